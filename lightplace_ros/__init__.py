@@ -1,0 +1,1 @@
+"""lightplace: active signal emitter placement as a ROS 2 Jazzy node graph."""

@@ -1,0 +1,1 @@
+"""Pure algorithms (numpy, scipy, gtsam). Nothing under this package imports rclpy or messages."""

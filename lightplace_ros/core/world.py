@@ -1,0 +1,233 @@
+"""The static world: a rectangular workspace, a grid of measurement cells, and obstacles.
+
+Obstacles are signed distance functions (negative inside). Everything here is vectorised
+over points so the light model and the belief can query thousands of points at once.
+
+Cell indexing: cell ``k = row * nx + col``; its centre is
+``origin + ((col + 0.5) * spacing, (row + 0.5) * spacing)``. ``x`` grows with ``col``,
+``y`` with ``row``. The workspace is ``[origin_x, origin_x + nx*spacing] x [origin_y, ...]``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+#: The four grid moves, as (d_col, d_row): right, up, left, down.
+MOVES: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
+
+
+class WorldError(ValueError):
+    """A world, obstacle or point that cannot be used (the message says why)."""
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned rectangle given by its centre and half extents (metres)."""
+
+    cx: float
+    cy: float
+    half_w: float
+    half_h: float
+    reflectivity: float = 0.35
+
+    def __post_init__(self) -> None:
+        if not (self.half_w > 0 and self.half_h > 0):
+            raise WorldError(f"box half extents must be positive, got {self.half_w}, {self.half_h}")
+        if not 0.0 <= self.reflectivity <= 1.0:
+            raise WorldError(f"reflectivity must be in [0, 1], got {self.reflectivity}")
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        q = np.abs(points - (self.cx, self.cy)) - (self.half_w, self.half_h)
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        inside = np.minimum(np.maximum(q[..., 0], q[..., 1]), 0.0)
+        return outside + inside
+
+    def segment_hits(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True where segment a->b touches the closed box (slab test)."""
+        d = b - a
+        lo = np.array([self.cx - self.half_w, self.cy - self.half_h])
+        hi = np.array([self.cx + self.half_w, self.cy + self.half_h])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            t1 = (lo - a) * inv
+            t2 = (hi - a) * inv
+        tmin = np.minimum(t1, t2)
+        tmax = np.maximum(t1, t2)
+        # Axis-parallel segments: inside the slab means the whole [0,1] range, else never.
+        parallel = d == 0.0
+        inside_slab = (a >= lo) & (a <= hi)
+        tmin = np.where(parallel, np.where(inside_slab, -np.inf, np.inf), tmin)
+        tmax = np.where(parallel, np.where(inside_slab, np.inf, -np.inf), tmax)
+        enter = np.maximum(np.max(tmin, axis=-1), 0.0)
+        leave = np.minimum(np.min(tmax, axis=-1), 1.0)
+        return enter <= leave
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Disc given by its centre and radius (metres)."""
+
+    cx: float
+    cy: float
+    radius: float
+    reflectivity: float = 0.35
+
+    def __post_init__(self) -> None:
+        if not self.radius > 0:
+            raise WorldError(f"circle radius must be positive, got {self.radius}")
+        if not 0.0 <= self.reflectivity <= 1.0:
+            raise WorldError(f"reflectivity must be in [0, 1], got {self.reflectivity}")
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(points - (self.cx, self.cy), axis=-1) - self.radius
+
+    def segment_hits(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True where segment a->b comes within the radius of the centre."""
+        d = b - a
+        c = np.array([self.cx, self.cy])
+        dd = np.einsum("...i,...i->...", d, d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(dd > 0, np.einsum("...i,...i->...", c - a, d) / dd, 0.0)
+        closest = a + np.clip(t, 0.0, 1.0)[..., None] * d
+        return np.linalg.norm(closest - c, axis=-1) <= self.radius
+
+
+Obstacle = Box | Circle
+
+
+@dataclass(frozen=True)
+class World:
+    """Workspace, measurement grid and obstacles. Immutable; derived arrays are cached."""
+
+    nx: int = 13
+    ny: int = 13
+    spacing: float = 0.35
+    origin: tuple[float, float] = (0.0, 0.0)
+    obstacles: tuple[Obstacle, ...] = field(default_factory=tuple)
+    reflective_walls: bool = False
+    wall_reflectivity: float = 0.35
+
+    def __post_init__(self) -> None:
+        if int(self.nx) != self.nx or int(self.ny) != self.ny or self.nx < 1 or self.ny < 1:
+            raise WorldError(f"grid size must be positive integers, got {self.nx} x {self.ny}")
+        if not self.spacing > 0:
+            raise WorldError(f"grid spacing must be positive, got {self.spacing}")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+
+    # --- geometry of the workspace -------------------------------------------------------
+    @property
+    def width(self) -> float:
+        return self.nx * self.spacing
+
+    @property
+    def height(self) -> float:
+        return self.ny * self.spacing
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the workspace."""
+        x0, y0 = self.origin
+        return x0, y0, x0 + self.width, y0 + self.height
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+    @cached_property
+    def cell_centres(self) -> np.ndarray:
+        """(n_cells, 2) centres of all cells, free or not, in cell-index order."""
+        cols, rows = np.meshgrid(np.arange(self.nx), np.arange(self.ny))
+        xy = np.stack([(cols.ravel() + 0.5) * self.spacing, (rows.ravel() + 0.5) * self.spacing], 1)
+        return xy + np.asarray(self.origin)
+
+    def cell_of(self, col: int, row: int) -> int:
+        return row * self.nx + col
+
+    def col_row(self, cell: int) -> tuple[int, int]:
+        return cell % self.nx, cell // self.nx
+
+    # --- obstacles -------------------------------------------------------------------------
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance to the nearest obstacle (inf when there are none)."""
+        points = np.asarray(points, dtype=float)
+        if not self.obstacles:
+            return np.full(points.shape[:-1], np.inf)
+        return np.min(np.stack([o.sdf(points) for o in self.obstacles]), axis=0)
+
+    def in_workspace(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=float)
+        x0, y0, x1, y1 = self.bounds
+        return (points[..., 0] >= x0) & (points[..., 0] <= x1) & (points[..., 1] >= y0) & (
+            points[..., 1] <= y1)
+
+    def in_obstacle(self, points: np.ndarray) -> np.ndarray:
+        return self.sdf(points) <= 0.0
+
+    def segment_blocked(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """True where the segment a->b touches any obstacle. a, b: (..., 2)."""
+        a = np.asarray(a, dtype=float)
+        b = np.asarray(b, dtype=float)
+        blocked = np.zeros(np.broadcast_shapes(a.shape, b.shape)[:-1], dtype=bool)
+        for o in self.obstacles:
+            blocked |= o.segment_hits(a, b)
+        return blocked
+
+    def line_of_sight(self, a, b) -> bool:
+        """True when the straight segment between two points is free of obstacles."""
+        return not bool(self.segment_blocked(np.asarray(a, float), np.asarray(b, float)))
+
+    # --- cells and moves -------------------------------------------------------------------
+    @cached_property
+    def free_mask(self) -> np.ndarray:
+        """(n_cells,) True for cells whose centre lies outside every obstacle."""
+        return self.sdf(self.cell_centres) > 0.0
+
+    @cached_property
+    def free_cells(self) -> np.ndarray:
+        """Indices of the free cells, ascending. Beliefs and maps are indexed by position here."""
+        return np.flatnonzero(self.free_mask)
+
+    @cached_property
+    def free_index(self) -> np.ndarray:
+        """(n_cells,) position of each cell in ``free_cells``, -1 for blocked cells."""
+        index = np.full(self.n_cells, -1, dtype=int)
+        index[self.free_cells] = np.arange(self.free_cells.size)
+        return index
+
+    @cached_property
+    def move_graph(self) -> tuple[tuple[int, ...], ...]:
+        """For each cell, the cells reachable by one of the 4 moves, in ``MOVES`` order.
+
+        A move needs both cells free and the segment between their centres obstacle-free.
+        Blocked cells have no moves.
+        """
+        neighbours: list[tuple[int, ...]] = []
+        for cell in range(self.n_cells):
+            col, row = self.col_row(cell)
+            reachable = []
+            if self.free_mask[cell]:
+                for dc, dr in MOVES:
+                    c, r = col + dc, row + dr
+                    if 0 <= c < self.nx and 0 <= r < self.ny:
+                        other = self.cell_of(c, r)
+                        if self.free_mask[other] and self.line_of_sight(
+                                self.cell_centres[cell], self.cell_centres[other]):
+                            reachable.append(other)
+            neighbours.append(tuple(reachable))
+        return tuple(neighbours)
+
+    def require_free_cell(self, cell: int) -> int:
+        """Return ``cell`` if it is a free cell index, else raise a clear WorldError."""
+        if not (0 <= int(cell) < self.n_cells) or int(cell) != cell:
+            raise WorldError(f"cell {cell} is outside the {self.nx}x{self.ny} grid")
+        if not self.free_mask[int(cell)]:
+            raise WorldError(f"cell {cell} (col, row = {self.col_row(int(cell))}) is inside an obstacle")
+        return int(cell)
+
+    def nearest_cell(self, point) -> int:
+        """Index of the cell whose centre is nearest to ``point`` (free or not)."""
+        d = np.linalg.norm(self.cell_centres - np.asarray(point, float), axis=1)
+        return int(np.argmin(d))

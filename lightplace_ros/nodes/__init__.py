@@ -1,0 +1,1 @@
+"""Thin rclpy nodes: parameters, conversions, calls into ``lightplace_ros.core``."""
