@@ -1,0 +1,35 @@
+"""Benchmarks behind ``lightplace bench``.
+
+Each module in ``BENCH_MODULES`` exposes ``rows(quick: bool) -> list[BenchRow]``. A row is a
+measured cost, optionally beside the budget the issues set, so the table reads at a glance.
+Benchmarks never fail: a slow machine prints a slow number.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+#: modules under lightplace_ros.bench, in table order
+BENCH_MODULES = ("lighting", "belief", "planning", "mission", "graph")
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    component: str          # what was timed, e.g. "light model, 20 lights, 1 reflection, 13x13"
+    seconds: float          # median wall time of one call
+    budget_seconds: float | None = None   # the target from the issues, if any
+    note: str = ""          # extra context (sizes, memory, errors against the exact model)
+
+
+def median_time(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` over ``repeat`` calls after ``warmup`` untimed calls."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    times.sort()
+    return times[len(times) // 2]
