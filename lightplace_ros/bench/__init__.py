@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 #: modules under lightplace_ros.bench, in table order
-BENCH_MODULES = ("lighting", "belief", "planning", "mission", "graph")
+BENCH_MODULES = ("lighting", "belief", "planning", "placement", "mission", "graph")
 
 
 @dataclass(frozen=True)
