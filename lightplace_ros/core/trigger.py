@@ -1,0 +1,99 @@
+"""When to re-configure the lights (paper IV-D): Logprob, Every n, First Step, Last Step.
+
+Protocol with the mission loop: steps are numbered 1..total_steps; step 0 is the initial
+placement, after which the loop calls ``reset(0)``. After each belief update at step t it calls
+``should_reconfigure(t, log_likelihood_t)``; when that returns True the placer runs and the loop
+calls ``reset(t)`` (optionally with the log-likelihood under the new configuration).
+"""
+from __future__ import annotations
+
+import math
+
+
+class TriggerError(ValueError):
+    """A trigger name or parameter that cannot be used (the message says why)."""
+
+
+class Trigger:
+    """Base class: never re-configures; subclasses override ``should_reconfigure``."""
+
+    def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
+        return False
+
+    def reset(self, step: int, log_likelihood: float | None = None) -> None:
+        """Called after every placement (including the initial one at step 0)."""
+
+
+class Logprob(Trigger):
+    """Re-configure when log L_t has fallen significantly below its max since the last placement.
+
+    The paper's test ``log L_t < alpha * max_{tau in [t_c, t-1]} log L_tau`` (alpha >= 1) only
+    means "fallen below the max" for a negative max: for a positive max, alpha * max lies above
+    it and would fire always. We use ``threshold = max - (alpha - 1) * |max|``, identical to the
+    paper for max < 0 and a drop of (alpha - 1) * |max| below the max for any sign (for max = 0
+    any negative value fires). The max runs over the values seen since the last ``reset``;
+    ``reset(t_c, log_likelihood)`` may seed it with the value under the new configuration (the
+    paper's tau = t_c), otherwise the first call after a reset only records its value.
+    """
+
+    def __init__(self, alpha: float = 1.07) -> None:
+        if not (alpha >= 1.0 and math.isfinite(alpha)):
+            raise TriggerError(f"Logprob alpha must be a finite number >= 1, got {alpha}")
+        self.alpha = float(alpha)
+        self.best: float | None = None
+
+    def threshold(self) -> float | None:
+        if self.best is None:
+            return None
+        return self.best - (self.alpha - 1.0) * abs(self.best)
+
+    def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
+        limit = self.threshold()
+        fire = limit is not None and log_likelihood < limit
+        self.best = log_likelihood if self.best is None else max(self.best, log_likelihood)
+        return fire
+
+    def reset(self, step: int, log_likelihood: float | None = None) -> None:
+        self.best = log_likelihood
+
+
+class EveryN(Trigger):
+    """Re-configure at steps n, 2n, 3n, ... (the paper's best baseline: n = 10)."""
+
+    def __init__(self, n: int = 10) -> None:
+        if int(n) != n or n < 1:
+            raise TriggerError(f"EveryN n must be a positive integer, got {n}")
+        self.n = int(n)
+
+    def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
+        return step > 0 and step % self.n == 0
+
+
+class FirstStep(Trigger):
+    """Keep the initial (analytical-model) configuration for the whole mission."""
+
+
+class LastStep(Trigger):
+    """Re-configure once, at the final step ``total_steps`` (sampling without interleaving)."""
+
+    def __init__(self, total_steps: int) -> None:
+        if int(total_steps) != total_steps or total_steps < 1:
+            raise TriggerError(f"LastStep total_steps must be a positive integer, got {total_steps}")
+        self.total_steps = int(total_steps)
+
+    def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
+        return step == self.total_steps
+
+
+_TRIGGERS = {"logprob": Logprob, "every_n": EveryN, "first_step": FirstStep, "last_step": LastStep}
+
+
+def make_trigger(name: str, **params) -> Trigger:
+    """Build a trigger by name ('logprob', 'every_n', 'first_step', 'last_step'; '-' works too)."""
+    key = name.strip().lower().replace("-", "_").replace(" ", "_")
+    if key not in _TRIGGERS:
+        raise TriggerError(f"unknown trigger {name!r}; choose one of {sorted(_TRIGGERS)}")
+    try:
+        return _TRIGGERS[key](**params)
+    except TypeError as exc:
+        raise TriggerError(f"bad parameters {params} for trigger {key!r}: {exc}") from None
