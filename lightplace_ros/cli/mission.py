@@ -1,0 +1,72 @@
+"""``lightplace mission``: one simulated mission in-process, printed as JSON or a summary."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from lightplace_ros.core.mission import (MODELS, PLACERS, PLANNERS, SYSTEMS, TRIGGERS,
+                                         MissionSettings, run_mission)
+
+
+def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags shared by ``lightplace mission`` and ``lightplace graph``."""
+    parser.add_argument("--level", default="A", help="task level A, B, C or a level YAML file")
+    parser.add_argument("--env-seed", type=int, default=1, help="obstacles, unknown and target lights")
+    parser.add_argument("--seed", type=int, default=0, help="robot start cell and all run randomness")
+    parser.add_argument("--steps", type=int, default=100, help="mission steps (move + sense)")
+    parser.add_argument("--system", choices=sorted(SYSTEMS), default="proposed",
+                        help="proposed = factor graph + Logprob 1.07; baseline = residual GP + Every 10")
+    parser.add_argument("--model", choices=MODELS, help="override the system's belief model")
+    parser.add_argument("--trigger", choices=TRIGGERS, help="override the system's trigger")
+    parser.add_argument("--trigger-param", type=float,
+                        help="Logprob alpha or Every-n period (default: the system's)")
+    parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default nelder-mead)")
+    parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+
+
+def settings_from_args(args: argparse.Namespace) -> MissionSettings:
+    return MissionSettings.for_system(
+        args.system, level=args.level, env_seed=args.env_seed, seed=args.seed, steps=args.steps,
+        model=args.model, trigger=args.trigger, trigger_param=args.trigger_param,
+        placer=args.placer, planner=args.planner)
+
+
+def print_summary(result) -> None:
+    print(f"final RMSE {result.final_rmse:.3f} after {len(result.rmse_per_step)} steps; "
+          f"placements at steps {result.placement_steps}; wall {result.wall_seconds:.1f} s")
+    for component, seconds in sorted(result.component_seconds.items(), key=lambda kv: -kv[1]):
+        print(f"  {component:<16} {seconds:8.3f} s")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_mission_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        settings = settings_from_args(args)
+        settings.validate()
+    except ValueError as exc:
+        print(f"lightplace mission: {exc}", file=sys.stderr)
+        return 2
+    progress = None
+    bar = None
+    if not args.json and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=settings.steps, desc="mission", unit="step")
+        progress = lambda step: bar.update(1)  # noqa: E731
+    try:
+        result = run_mission(settings, progress=progress)
+    except ValueError as exc:
+        print(f"lightplace mission: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        print(json.dumps(result.to_json_dict()))
+    else:
+        print_summary(result)
+    return 0

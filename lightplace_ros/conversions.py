@@ -1,0 +1,143 @@
+"""The one place where ROS messages become core types and back.
+
+Nodes call these functions and nothing else touches message fields, so a change of an
+interface in ``msg_defs/`` is a change here. Arrays are float64 end to end: a value crosses
+the graph bit for bit, which the lockstep equality with the in-process mission relies on.
+"""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Point, Pose, PoseStamped
+from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration as LightConfigurationMsg
+from lightplace_msgs.msg import Measurement, Plan, StepReport
+from nav_msgs.msg import OccupancyGrid, Path
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from lightplace_ros.core.lighting import LightConfiguration
+from lightplace_ros.core.planner import BeliefSnapshot
+from lightplace_ros.core.world import World
+
+#: the fixed frame every message is expressed in
+FRAME_ID = "map"
+
+
+def header(stamp=None) -> Header:
+    h = Header(frame_id=FRAME_ID)
+    if stamp is not None:
+        h.stamp = stamp
+    return h
+
+
+# --- light configurations ------------------------------------------------------------------
+def configuration_to_msg(configuration: LightConfiguration, config_id: int, step: int,
+                         stamp=None) -> LightConfigurationMsg:
+    return LightConfigurationMsg(
+        header=header(stamp), config_id=int(config_id), step=int(step),
+        positions=[Point(x=float(x), y=float(y), z=0.0) for x, y in configuration.positions],
+        brightness=[float(b) for b in configuration.brightness])
+
+
+def configuration_from_msg(msg: LightConfigurationMsg) -> LightConfiguration:
+    positions = np.array([[p.x, p.y] for p in msg.positions], dtype=float).reshape(-1, 2)
+    return LightConfiguration(positions=positions, brightness=np.array(msg.brightness, dtype=float))
+
+
+# --- robot pose ------------------------------------------------------------------------------
+def cell_pose_to_msg(world: World, cell: int, step: int, stamp=None) -> CellPose:
+    x, y = world.cell_centres[cell]
+    pose = Pose()
+    pose.position.x, pose.position.y = float(x), float(y)
+    pose.orientation.w = 1.0
+    return CellPose(header=header(stamp), step=int(step), cell=int(cell), pose=pose)
+
+
+def path_to_msg(world: World, cells, stamp=None) -> Path:
+    """A nav_msgs/Path through the centres of ``cells`` (for RViz / Foxglove)."""
+    msg = Path(header=header(stamp))
+    for cell in cells:
+        pose = PoseStamped(header=header(stamp))
+        pose.pose.position.x, pose.pose.position.y = map(float, world.cell_centres[cell])
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+# --- measurements ----------------------------------------------------------------------------
+def measurement_to_msg(step: int, config_id: int, cell: int, value: float, variance: float,
+                       stamp=None) -> Measurement:
+    return Measurement(header=header(stamp), step=int(step), config_id=int(config_id),
+                       cell=int(cell), value=float(value), variance=float(variance))
+
+
+# --- beliefs ---------------------------------------------------------------------------------
+def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihood: float,
+                  stamp=None) -> BeliefState:
+    return BeliefState(
+        header=header(stamp), step=int(step), config_id=int(config_id),
+        free_cells=[int(c) for c in world.free_cells],
+        mean=belief.mean(), std=belief.std(),
+        mean_unknown=belief.mean_unknown(), std_unknown=belief.std_unknown(),
+        mean_configured=belief.mean_configured(), std_configured=belief.std_configured(),
+        covariance=belief.covariance().ravel(),
+        measurement_variance=float(belief.measurement_variance),
+        log_likelihood_desired=float(log_likelihood))
+
+
+def snapshot_from_msg(msg: BeliefState) -> BeliefSnapshot:
+    n = len(msg.free_cells)
+    return BeliefSnapshot(mean=np.array(msg.mean, dtype=float),
+                          covariance=np.array(msg.covariance, dtype=float).reshape(n, n),
+                          measurement_variance=float(msg.measurement_variance))
+
+
+def check_belief_grid(world: World, msg: BeliefState) -> None:
+    """Raise ValueError when a belief was computed on another grid than this node's world."""
+    if not np.array_equal(np.asarray(msg.free_cells), world.free_cells):
+        raise ValueError(f"belief has {len(msg.free_cells)} free cells, this node's world has "
+                         f"{world.free_cells.size}: the nodes were started with different worlds")
+
+
+# --- plans and step reports ------------------------------------------------------------------
+def plan_to_msg(step: int, cells, stamp=None) -> Plan:
+    return Plan(header=header(stamp), step=int(step), cells=[int(c) for c in cells])
+
+
+def step_report_to_msg(step: int, config_id: int, reconfigured: bool, log_likelihood: float,
+                       objective: float, evaluations: int, stamp=None) -> StepReport:
+    return StepReport(header=header(stamp), step=int(step), config_id=int(config_id),
+                      reconfigured=bool(reconfigured), log_likelihood=float(log_likelihood),
+                      placement_objective=float(objective), placement_evaluations=int(evaluations))
+
+
+# --- visualisation ---------------------------------------------------------------------------
+def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp=None) -> OccupancyGrid:
+    """A free-cell map as an OccupancyGrid (0..100 = 0..scale_max; obstacles 100, unknown -1).
+
+    OccupancyGrid is what every ROS viewer draws; the scale is in the message's frame-less
+    ``info`` only implicitly, so viewers show relative intensity.
+    """
+    msg = OccupancyGrid(header=header(stamp))
+    msg.info.resolution = float(world.spacing)
+    msg.info.width, msg.info.height = world.nx, world.ny
+    msg.info.origin.position.x, msg.info.origin.position.y = world.origin
+    msg.info.origin.orientation.w = 1.0
+    data = np.full(world.n_cells, 100, dtype=np.int8)
+    scaled = np.clip(np.asarray(values) / max(scale_max, 1e-12) * 100.0, 0, 100)
+    data[world.free_cells] = np.where(np.isfinite(scaled), np.round(scaled), -1).astype(np.int8)
+    msg.data = data.tolist()
+    return msg
+
+
+def lights_to_markers(configuration: LightConfiguration, stamp=None) -> MarkerArray:
+    """One sphere per light, its shade the brightness (for RViz / Foxglove)."""
+    markers = MarkerArray()
+    markers.markers.append(Marker(header=header(stamp), ns="lights", action=Marker.DELETEALL))
+    for i, ((x, y), b) in enumerate(zip(configuration.positions, configuration.brightness)):
+        m = Marker(header=header(stamp), ns="lights", id=i, type=Marker.SPHERE, action=Marker.ADD)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), 0.1
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 0.12
+        m.color = ColorRGBA(r=1.0, g=0.85, b=0.1, a=float(0.2 + 0.8 * b))
+        markers.markers.append(m)
+    return markers

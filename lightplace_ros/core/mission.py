@@ -1,0 +1,273 @@
+"""The in-process mission loop: the oracle the ROS node graph must reproduce exactly.
+
+A mission is: initial placement (analytical model only) and a first plan at step 0, then for
+each step 1..T: move (per plan) -> sense -> belief update -> trigger (maybe place) -> plan.
+
+The loop is assembled from the same four components the nodes wrap, so the graph and this loop
+run the same code on the same inputs with the same per-component random streams:
+``SimulatedEnvironment`` (sim node), the belief (belief node), ``Reconfigurer`` (trigger/placer
+node) and ``Navigator`` (planner node).
+"""
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from lightplace_ros.core.belief import FactorGraphBelief, load_belief_params
+from lightplace_ros.core.gp_belief import ResidualGPBelief
+from lightplace_ros.core.lighting import LightConfiguration
+from lightplace_ros.core.planner import BeliefSnapshot, Plan, load_planner_params, make_planner
+from lightplace_ros.core.placement import load_placement_params, place_lights
+from lightplace_ros.core.scenario import Scenario, make_scenario, prediction_model, truth_model
+from lightplace_ros.core.seeding import component_rng
+from lightplace_ros.core.transport import TransportBasis
+from lightplace_ros.core.trigger import make_trigger
+
+#: named systems: (model, trigger, trigger parameter)
+SYSTEMS = {
+    "proposed": ("factor-graph", "logprob", 1.07),
+    "baseline": ("gp", "every", 10),
+}
+MODELS = ("factor-graph", "gp")
+TRIGGERS = ("logprob", "every", "first", "last")
+PLACERS = ("nelder-mead", "improved")
+PLANNERS = ("pomcpow", "greedy", "random")
+
+
+class MissionError(ValueError):
+    """Mission settings that cannot run (the message names the setting)."""
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """Everything that determines a mission. Same settings -> same mission, bit for bit."""
+
+    level: str = "A"
+    env_seed: int = 1
+    seed: int = 0
+    steps: int = 100
+    model: str = "factor-graph"
+    trigger: str = "logprob"
+    trigger_param: float = 1.07
+    placer: str = "nelder-mead"
+    planner: str = "pomcpow"
+    sensor_noise_std: float = 1.0
+
+    @classmethod
+    def for_system(cls, system: str, **overrides) -> "MissionSettings":
+        if system not in SYSTEMS:
+            raise MissionError(f"unknown system {system!r}; choose one of {sorted(SYSTEMS)}")
+        model, trigger, param = SYSTEMS[system]
+        base = cls(model=model, trigger=trigger, trigger_param=param)
+        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+
+    def validate(self) -> None:
+        for name, value, choices in (("model", self.model, MODELS), ("trigger", self.trigger, TRIGGERS),
+                                     ("placer", self.placer, PLACERS),
+                                     ("planner", self.planner, PLANNERS)):
+            if value not in choices:
+                raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        if int(self.steps) != self.steps or self.steps < 1:
+            raise MissionError(f"steps must be a positive integer, got {self.steps}")
+        if not self.sensor_noise_std >= 0:
+            raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+
+    def rng(self, component: str) -> np.random.Generator:
+        """The random stream of one component of this mission."""
+        return component_rng(component, self.env_seed, self.seed)
+
+
+def rmse(desired: np.ndarray, actual: np.ndarray) -> float:
+    """Root mean square difference over free cells."""
+    return float(np.sqrt(np.mean((np.asarray(desired) - np.asarray(actual)) ** 2)))
+
+
+class SimulatedEnvironment:
+    """The simulated truth: 5-reflection light of the configured lights + unknown light + noise."""
+
+    def __init__(self, scenario: Scenario, noise_std: float, rng: np.random.Generator):
+        self.scenario = scenario
+        self.world = scenario.world
+        self._truth = truth_model(scenario.world)
+        self._points = scenario.world.cell_centres[scenario.world.free_cells]
+        self._noise_std = float(noise_std)
+        self._rng = rng
+        self.true_total: np.ndarray | None = None
+
+    def apply_configuration(self, configuration: LightConfiguration) -> None:
+        """Validate and apply a configuration (raises LightingError for an invalid one)."""
+        configuration.validate(self.world)
+        self.true_total = self.scenario.unknown + self._truth.intensity(configuration, self._points)
+
+    def measure(self, cell: int) -> float:
+        """One noisy reading of the total light at a free cell."""
+        true_value = self.true_total[self.world.free_index[self.world.require_free_cell(cell)]]
+        return float(true_value + self._noise_std * self._rng.standard_normal())
+
+    def rmse(self) -> float:
+        return rmse(self.scenario.desired, self.true_total)
+
+
+class Reconfigurer:
+    """Trigger + placer: decides when to re-place the lights and where they go."""
+
+    def __init__(self, scenario: Scenario, settings: MissionSettings, basis: TransportBasis,
+                 rng: np.random.Generator):
+        self.scenario = scenario
+        self.settings = settings
+        self._basis = basis
+        self._rng = rng
+        self._params = load_placement_params()
+        self._prediction = prediction_model(scenario.world)
+        self._points = scenario.world.cell_centres[scenario.world.free_cells]
+        self.trigger = make_trigger(settings.trigger, settings.trigger_param, total_steps=settings.steps)
+        self.configuration: LightConfiguration | None = None
+        self.config_id = 0
+        self.last_objective = float("nan")
+        self.last_evaluations = 0
+
+    def place(self, unknown_mean: np.ndarray) -> LightConfiguration:
+        """Optimise a new configuration given the current estimate of the unknown light."""
+        result = place_lights(self.scenario.world, self.scenario.desired, unknown_mean,
+                              self.scenario.level.n_configured_lights, self._basis,
+                              mode=self.settings.placer, rng=self._rng,
+                              initial=self.configuration, params=self._params)
+        self.configuration = result.configuration
+        self.last_objective = float(result.objective)
+        self.last_evaluations = int(result.evaluations)
+        return self.configuration
+
+    def predicted_configured(self) -> np.ndarray:
+        """The 1-reflection prediction of L^s for the active configuration (free-cell order)."""
+        return self._prediction.intensity(self.configuration, self._points)
+
+    def decide(self, step: int, log_likelihood: float) -> bool:
+        """True when the trigger fires at this step (the caller then calls ``place``)."""
+        fire = self.trigger.should_reconfigure(step, log_likelihood)
+        if fire:
+            self.trigger.reset(step)
+        return fire
+
+
+class Navigator:
+    """The planner plus the queue of planned cells still to execute."""
+
+    def __init__(self, scenario: Scenario, settings: MissionSettings, rng: np.random.Generator):
+        self._planner = make_planner(settings.planner, scenario.world, load_planner_params())
+        self._rng = rng
+        self.queue: list[int] = []
+        self.last_plan: Plan | None = None
+
+    def update(self, cell: int, snapshot: BeliefSnapshot, replan: bool) -> None:
+        """Plan again from ``cell`` when the queue is empty or the belief changed configuration."""
+        if replan or not self.queue:
+            self.last_plan = self._planner.plan(cell, snapshot, self._rng)
+            self.queue = list(self.last_plan.cells)
+
+    def next_cell(self) -> int:
+        return self.queue.pop(0)
+
+
+def make_belief(model: str, world):
+    """The belief for a model name ("factor-graph" or "gp") with its params from params/."""
+    params = load_belief_params()
+    if model == "factor-graph":
+        return FactorGraphBelief(world, params)
+    return ResidualGPBelief(world, params)
+
+
+def snapshot_of(belief) -> BeliefSnapshot:
+    """What the planner needs from a belief: mean and covariance of L, sensor noise."""
+    return BeliefSnapshot(mean=belief.mean(), covariance=belief.covariance(),
+                          measurement_variance=belief.measurement_variance)
+
+
+_BASIS_CACHE: dict = {}
+
+
+def transport_basis(world) -> TransportBasis:
+    """The transport basis of a world's 1-reflection model, built once per world per process."""
+    if world not in _BASIS_CACHE:
+        _BASIS_CACHE[world] = TransportBasis.build(prediction_model(world),
+                                                   world.cell_centres[world.free_cells])
+    return _BASIS_CACHE[world]
+
+
+@dataclass
+class MissionResult:
+    settings: dict
+    final_rmse: float
+    rmse_per_step: list[float]
+    placement_steps: list[int]
+    path: list[int]
+    log_likelihood_per_step: list[float]
+    placement_objectives: list[float]
+    wall_seconds: float
+    component_seconds: dict = field(default_factory=dict)
+
+    def to_json_dict(self, timings: bool = True) -> dict:
+        d = asdict(self)
+        if not timings:
+            d.pop("wall_seconds")
+            d.pop("component_seconds")
+        return d
+
+
+def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
+    """Run one mission in-process. ``progress(step)`` is called after each step if given."""
+    settings.validate()
+    start = time.perf_counter()
+    seconds: dict[str, float] = defaultdict(float)
+
+    def timed(component, fn, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        seconds[component] += time.perf_counter() - t0
+        return out
+
+    scenario = timed("scenario", make_scenario, settings.level, settings.env_seed, settings.seed)
+    world = scenario.world
+    basis = timed("transport basis", transport_basis, world)
+    env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
+    belief = make_belief(settings.model, world)
+    reconfigurer = Reconfigurer(scenario, settings, basis, settings.rng("placer"))
+    navigator = Navigator(scenario, settings, settings.rng("planner"))
+
+    def configure(unknown_mean):
+        configuration = timed("placement", reconfigurer.place, unknown_mean)
+        timed("simulated truth", env.apply_configuration, configuration)
+        timed("belief", belief.set_configuration, reconfigurer.config_id,
+              timed("prediction", reconfigurer.predicted_configured))
+
+    configure(np.zeros(world.free_cells.size))
+    placement_steps = [0]
+    objectives = [reconfigurer.last_objective]
+    cell = scenario.start_cell
+    timed("planning", navigator.update, cell, snapshot_of(belief), True)
+    path, rmses, lls = [cell], [], []
+    for step in range(1, settings.steps + 1):
+        cell = navigator.next_cell()
+        value = env.measure(cell)
+        timed("belief", belief.add_measurement, cell, value)
+        ll = timed("belief", belief.log_likelihood, scenario.desired)
+        reconfigured = reconfigurer.decide(step, ll)
+        if reconfigured:
+            reconfigurer.config_id += 1
+            configure(belief.mean_unknown())
+            placement_steps.append(step)
+            objectives.append(reconfigurer.last_objective)
+        path.append(cell)
+        rmses.append(env.rmse())
+        lls.append(ll)
+        if step < settings.steps:
+            timed("planning", navigator.update, cell, snapshot_of(belief), reconfigured)
+        if progress is not None:
+            progress(step)
+    return MissionResult(settings=asdict(settings), final_rmse=rmses[-1], rmse_per_step=rmses,
+                         placement_steps=placement_steps, path=path, log_likelihood_per_step=lls,
+                         placement_objectives=objectives,
+                         wall_seconds=time.perf_counter() - start,
+                         component_seconds=dict(seconds))

@@ -1,0 +1,90 @@
+"""Belief node: the factor-graph belief (or the residual-GP baseline) over the light map.
+
+Consumes ``light_configuration`` and ``measurement``, publishes ``belief``
+(lightplace_msgs/BeliefState: mean/std of L, L^u, L^s, the covariance of L the planner scores
+hypothetical measurements with, and the log-likelihood of the desired map) after every event,
+plus ``belief/mean_map`` and ``belief/std_map`` (nav_msgs/OccupancyGrid) for viewers.
+
+The belief is a pure function of the ordered event history, and both input topics keep their
+history (transient local), so a restarted belief node receives every event again and rebuilds
+the same belief bit for bit. ``core.event_order.EventSequencer`` applies events in mission order
+whatever order they arrive in.
+"""
+from __future__ import annotations
+
+from nav_msgs.msg import OccupancyGrid
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
+from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement
+
+from lightplace_ros import conversions
+from lightplace_ros.core.event_order import EventSequencer
+from lightplace_ros.core.mission import make_belief
+from lightplace_ros.core.scenario import make_scenario, prediction_model
+from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class BeliefNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_belief")
+        settings = declare_mission_parameters(self)
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        self.world = scenario.world
+        self.desired = scenario.desired
+        self.belief = make_belief(settings.model, self.world)
+        self.prediction = prediction_model(self.world)
+        self.points = self.world.cell_centres[self.world.free_cells]
+        self.sequencer = EventSequencer()
+        self.step = 0
+        self.config_id = -1
+        self.pub = self.create_publisher(BeliefState, "belief", QoSProfile(
+            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.mean_pub = self.create_publisher(OccupancyGrid, "belief/mean_map", LATCHED)
+        self.std_pub = self.create_publisher(OccupancyGrid, "belief/std_map", LATCHED)
+        self._scale = float(self.desired.max()) * 1.5
+        self.create_subscription(LightConfiguration, "light_configuration",
+                                 self.on_configuration, HISTORY)
+        self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
+        self.get_logger().info(f"{settings.model} belief over {self.world.free_cells.size} free cells")
+
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        self.sequencer.add_configuration(msg.config_id, msg.step, msg)
+        self._apply_ready_events()
+
+    def on_measurement(self, msg: Measurement) -> None:
+        self.sequencer.add_measurement(msg.step, msg.config_id, msg)
+        self._apply_ready_events()
+
+    def _apply_ready_events(self) -> None:
+        for kind, msg in self.sequencer.ready():
+            if kind == "configuration":
+                configuration = conversions.configuration_from_msg(msg)
+                self.belief.set_configuration(
+                    msg.config_id, self.prediction.intensity(configuration, self.points))
+                self.config_id = msg.config_id
+            else:
+                try:
+                    self.belief.add_measurement(msg.cell, msg.value)
+                except ValueError as exc:
+                    self.get_logger().error(f"measurement of step {msg.step} rejected: {exc}")
+                    continue
+                self.step = msg.step
+            self._publish()
+
+    def _publish(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        log_likelihood = self.belief.log_likelihood(self.desired)
+        self.pub.publish(conversions.belief_to_msg(self.world, self.belief, self.step,
+                                                   self.config_id, log_likelihood, stamp))
+        self.mean_pub.publish(conversions.grid_to_msg(self.world, self.belief.mean(), self._scale, stamp))
+        self.std_pub.publish(conversions.grid_to_msg(self.world, self.belief.std(),
+                                                     float(self.belief.std().max()), stamp))
+
+
+def main(args=None):
+    return run_node(BeliefNode, args)

@@ -1,0 +1,112 @@
+"""Light-sensor ingestion node: raw readings in, validated measurements tagged with cell, step
+and configuration out.
+
+A raw ``sensor_msgs/Illuminance`` on ``light_sensor/raw`` becomes a ``lightplace_msgs/Measurement``
+on ``measurement`` only when
+- the value is finite, non-negative and below the saturation level (else dropped, counted, warned);
+- a fresh robot pose (``robot_pose``, stamped within ``pose_timeout`` of the reading) names a
+  step not measured yet (else dropped: a reading is never attributed to a guessed place);
+- a light configuration is active (``light_configuration``).
+The measurement topic keeps the whole mission's history (transient local), so a belief node that
+restarts receives every measurement again and rebuilds its state exactly.
+"""
+from __future__ import annotations
+
+import math
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.time import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sensor_msgs.msg import Illuminance
+
+from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
+
+from lightplace_ros import conversions
+from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.mission_parameters import declare_double
+
+#: transient-local depth that holds a whole mission's history for late joiners
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class LightSensorNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_light_sensor")
+        self.saturation = declare_double(self, "saturation", 1e6,
+                                         "readings at or above this value are dropped (sensor units)", 0.0)
+        self.variance = declare_double(self, "measurement_variance", 1.0,
+                                       "variance attached to each measurement (sensor units^2)", 0.0)
+        self.pose_timeout = declare_double(self, "pose_timeout", 1.0,
+                                           "a pose older than this (s) is not fresh", 0.0)
+        self.dropped = {"not finite": 0, "negative": 0, "saturated": 0, "no fresh pose": 0}
+        self.pose: CellPose | None = None
+        self.pending: Illuminance | None = None
+        self.last_step = 0
+        self.config_id: int | None = None
+        self.pub = self.create_publisher(Measurement, "measurement", HISTORY)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LATCHED)
+        self.create_subscription(Illuminance, "light_sensor/raw", self.on_reading, 10)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
+        self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
+                                 LATCHED)
+        self.create_timer(0.1, self._expire_pending)
+
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        self.config_id = msg.config_id
+
+    def on_pose(self, msg: CellPose) -> None:
+        self.pose = msg
+        self._emit_if_ready()
+
+    def on_reading(self, msg: Illuminance) -> None:
+        value = msg.illuminance
+        reason = ("not finite" if not math.isfinite(value) else "negative" if value < 0
+                  else "saturated" if value >= self.saturation else None)
+        if reason is not None:
+            return self._drop(reason, value)
+        if self.pending is not None:
+            self._drop("no fresh pose", self.pending.illuminance)
+        self.pending = msg  # its pose may still be on its way: topics are not ordered
+        self._emit_if_ready()
+        return None
+
+    def _expire_pending(self) -> None:
+        """Drop a reading whose pose has not come within ``pose_timeout``."""
+        if self.pending is None:
+            return
+        age = (self.get_clock().now() - Time.from_msg(self.pending.header.stamp)).nanoseconds
+        if age * 1e-9 > self.pose_timeout:
+            reading, self.pending = self.pending, None
+            self._drop("no fresh pose", reading.illuminance)
+
+    def _emit_if_ready(self) -> None:
+        if self.pending is None or self.config_id is None or not self._pose_is_fresh(self.pending):
+            return
+        reading, self.pending = self.pending, None
+        self.last_step = self.pose.step
+        self.pub.publish(conversions.measurement_to_msg(
+            self.pose.step, self.config_id, self.pose.cell, reading.illuminance, self.variance,
+            reading.header.stamp))
+
+    def _pose_is_fresh(self, reading: Illuminance) -> bool:
+        if self.pose is None or self.pose.step <= self.last_step:
+            return False
+        age = (Time.from_msg(reading.header.stamp) - Time.from_msg(self.pose.header.stamp)).nanoseconds
+        return abs(age) * 1e-9 <= self.pose_timeout
+
+    def _drop(self, reason: str, value: float) -> None:
+        self.dropped[reason] += 1
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN, name=f"{self.get_name()}: dropped readings",
+            message=f"last dropped: {reason}",
+            values=[KeyValue(key=k, value=str(v)) for k, v in self.dropped.items()])
+        self.diagnostics_pub.publish(DiagnosticArray(header=conversions.header(
+            self.get_clock().now().to_msg()), status=[status]))
+        self.get_logger().warning(f"dropped reading {value!r}: {reason} "
+                                  f"({self.dropped[reason]} so far)")
+
+
+def main(args=None):
+    return run_node(LightSensorNode, args)

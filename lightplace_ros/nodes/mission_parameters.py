@@ -1,0 +1,90 @@
+"""The mission parameters every graph node declares, with descriptors and validation.
+
+All nodes build the same scenario from the same (level, env_seed, seed), so they agree on the
+world without a world topic; the grid parameters are declared too so that a node started with a
+params file for another grid stops at start, naming the parameter, instead of computing on a
+different world.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+
+from lightplace_ros.core.mission import MissionError, MissionSettings
+from lightplace_ros.core.scenario import load_level
+from lightplace_ros.nodes._spin import ParameterError
+
+_DESCRIPTIONS = {
+    "level": "task level A, B, C or the path of a level YAML file",
+    "env_seed": "environment seed: obstacles, unknown lights and target lights",
+    "seed": "run seed: robot start cell and every component's random stream",
+    "steps": "number of mission steps (move + sense)",
+    "model": "belief model: factor-graph or gp",
+    "trigger": "re-configuration trigger: logprob, every, first or last",
+    "trigger_param": "Logprob alpha (>= 1) or Every-n period",
+    "placer": "placement optimiser: nelder-mead or improved",
+    "planner": "path planner: pomcpow, greedy or random",
+    "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
+}
+_INTEGER_MIN = {"env_seed": 0, "seed": 0, "steps": 1}
+_GRID = (("grid_nx", "cells along x"), ("grid_ny", "cells along y"))
+
+
+def declare_mission_parameters(node) -> MissionSettings:
+    """Declare the mission parameters on ``node`` and return validated settings.
+
+    Raises ParameterError naming the parameter when a value is out of range or inconsistent.
+    """
+    defaults = MissionSettings()
+    values = {}
+    for f in fields(MissionSettings):
+        default = getattr(defaults, f.name)
+        descriptor = ParameterDescriptor(description=_DESCRIPTIONS[f.name], read_only=True)
+        if isinstance(default, int):
+            descriptor.type = ParameterType.PARAMETER_INTEGER
+            descriptor.integer_range = [IntegerRange(from_value=_INTEGER_MIN.get(f.name, 0),
+                                                     to_value=2**31 - 1, step=1)]
+        elif isinstance(default, float):
+            descriptor.type = ParameterType.PARAMETER_DOUBLE
+        else:
+            descriptor.type = ParameterType.PARAMETER_STRING
+        values[f.name] = _checked(node, f.name, default, descriptor)
+    settings = MissionSettings(**values)
+    try:
+        settings.validate()
+        level = load_level(settings.level)
+    except (MissionError, ValueError) as exc:
+        raise ParameterError(str(exc)) from None
+    for name, description in _GRID:
+        expected = level.grid[0] if name == "grid_nx" else level.grid[1]
+        value = _checked(node, name, expected, ParameterDescriptor(
+            description=f"{description}; must match the level", read_only=True,
+            type=ParameterType.PARAMETER_INTEGER))
+        if value != expected:
+            raise ParameterError(f"parameter '{name}' = {value} does not match level "
+                                 f"{level.name}'s grid ({expected})")
+    return settings
+
+
+def declare_double(node, name: str, default: float, description: str, low: float = 0.0,
+                   high: float = 1e12) -> float:
+    """Declare a bounded double parameter; ParameterError naming it when out of range."""
+    descriptor = ParameterDescriptor(
+        description=description, read_only=True, type=ParameterType.PARAMETER_DOUBLE,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+    return float(_checked(node, name, float(default), descriptor))
+
+
+def _checked(node, name, default, descriptor):
+    """Declare one parameter; turn rclpy's type/range refusals into a ParameterError."""
+    try:
+        value = node.declare_parameter(name, default, descriptor).value
+    except Exception as exc:  # rclpy raises several exception types for bad overrides
+        raise ParameterError(f"parameter '{name}': {exc}") from None
+    if isinstance(default, int) and not isinstance(default, bool):
+        low = _INTEGER_MIN.get(name, 0)
+        if value < low:
+            raise ParameterError(f"parameter '{name}' must be >= {low}, got {value}")
+    return value

@@ -1,0 +1,108 @@
+"""Trigger / placer node: decides when to re-configure the lights and where they go.
+
+Protocol, one step at a time (the lockstep that makes a graph run equal the in-process one):
+1. at start: place with the analytical model alone, call ``apply_configuration`` (the simulator,
+   or the operator prompt in the field), publish the applied configuration on
+   ``light_configuration`` (history kept, transient local) as configuration 0 of step 0;
+2. for every belief of (step t, active configuration): ask the trigger; if it fires, place with
+   the belief's unknown-light mean, apply, publish configuration c+1 decided at step t, and wait
+   for the belief of (t, c+1);
+3. publish ``step_report`` (step, configuration, reconfigured, log-likelihood, objective): the
+   planner moves on only when it has the report of the step.
+The decisions are ``core.mission.Reconfigurer``'s, the same object the in-process mission uses.
+"""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from visualization_msgs.msg import MarkerArray
+
+from lightplace_msgs.msg import BeliefState, LightConfiguration, StepReport
+from lightplace_msgs.srv import ApplyConfiguration
+
+from lightplace_ros import conversions
+from lightplace_ros.core.mission import Reconfigurer, transport_basis
+from lightplace_ros.core.scenario import make_scenario
+from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class PlacerNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_placer")
+        settings = declare_mission_parameters(self)
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        self.world = scenario.world
+        self.steps = settings.steps
+        self.reconfigurer = Reconfigurer(scenario, settings, transport_basis(self.world),
+                                         settings.rng("placer"))
+        self.config_pub = self.create_publisher(LightConfiguration, "light_configuration", HISTORY)
+        self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
+        self.marker_pub = self.create_publisher(MarkerArray, "lights", LATCHED)
+        self.apply_client = self.create_client(ApplyConfiguration, "apply_configuration")
+        self.create_subscription(BeliefState, "belief", self.on_belief, QoSProfile(
+            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.decided_step = -1      # the last step whose report went out
+        self.awaiting: tuple[int, int] | None = None   # belief (step, config) to report on
+        self.pending_log_likelihood = float("nan")
+        self._start_timer = self.create_timer(0.1, self._start)
+
+    def _start(self) -> None:
+        """Initial placement, once the configuration service is there."""
+        if not self.apply_client.service_is_ready():
+            return
+        self._start_timer.cancel()
+        self._configure(0, np.zeros(self.world.free_cells.size))
+
+    def _configure(self, step: int, unknown_mean: np.ndarray) -> None:
+        configuration = self.reconfigurer.place(unknown_mean)
+        msg = conversions.configuration_to_msg(configuration, self.reconfigurer.config_id, step,
+                                               self.get_clock().now().to_msg())
+        future = self.apply_client.call_async(ApplyConfiguration.Request(configuration=msg))
+        future.add_done_callback(lambda f: self._on_applied(f, step))
+
+    def _on_applied(self, future, step: int) -> None:
+        response = future.result()
+        if not response.accepted:
+            self.get_logger().error(f"configuration not applied, mission paused: {response.message}")
+            return
+        applied = response.applied
+        self.reconfigurer.configuration = conversions.configuration_from_msg(applied)
+        self.config_pub.publish(applied)
+        self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration))
+        self.awaiting = (step, self.reconfigurer.config_id)
+
+    def on_belief(self, msg: BeliefState) -> None:
+        conversions.check_belief_grid(self.world, msg)
+        key = (msg.step, msg.config_id)
+        if self.awaiting is not None:
+            if key == self.awaiting:
+                self.awaiting = None
+                self._report(msg.step, True, self.pending_log_likelihood if msg.step else
+                             msg.log_likelihood_desired)
+            return
+        if msg.step != self.decided_step + 1 or msg.config_id != self.reconfigurer.config_id:
+            return  # a repeat, or a belief of a step already decided
+        if self.reconfigurer.decide(msg.step, msg.log_likelihood_desired):
+            self.pending_log_likelihood = msg.log_likelihood_desired
+            self.reconfigurer.config_id += 1
+            self._configure(msg.step, np.array(msg.mean_unknown, dtype=float))
+        else:
+            self._report(msg.step, False, msg.log_likelihood_desired)
+
+    def _report(self, step: int, reconfigured: bool, log_likelihood: float) -> None:
+        self.decided_step = step
+        self.report_pub.publish(conversions.step_report_to_msg(
+            step, self.reconfigurer.config_id, reconfigured, log_likelihood,
+            self.reconfigurer.last_objective, self.reconfigurer.last_evaluations,
+            self.get_clock().now().to_msg()))
+        if step >= self.steps:
+            self.get_logger().info(f"mission complete after {step} steps")
+
+
+def main(args=None):
+    return run_node(PlacerNode, args)

@@ -1,0 +1,92 @@
+"""Simulated environment node: stands in for the robot, its light sensor and the light sources.
+
+Serves the same interfaces a real robot does:
+- action ``go_to_cell`` (lightplace_msgs/GoToCell): the robot "drives" to a neighbouring cell
+  instantly, then publishes its pose (``robot_pose``, latched) and one raw reading
+  (``light_sensor/raw``, sensor_msgs/Illuminance) stamped like the pose;
+- service ``apply_configuration`` (lightplace_msgs/ApplyConfiguration): lights move instantly;
+  a configuration with a light inside an obstacle (or otherwise invalid) is refused with a
+  clear message.
+The physics is ``core.mission.SimulatedEnvironment``: the same code the in-process mission runs.
+"""
+from __future__ import annotations
+
+from rclpy.action import ActionServer
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import Illuminance
+
+from lightplace_msgs.action import GoToCell
+from lightplace_msgs.msg import CellPose
+from lightplace_msgs.srv import ApplyConfiguration
+from nav_msgs.msg import OccupancyGrid
+
+from lightplace_ros import conversions
+from lightplace_ros.core.mission import SimulatedEnvironment
+from lightplace_ros.core.scenario import make_scenario
+from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_sim")
+        settings = declare_mission_parameters(self)
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        self.world = scenario.world
+        self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
+        self.cell = scenario.start_cell
+        self.pose_pub = self.create_publisher(CellPose, "robot_pose", LATCHED)
+        self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
+        self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
+        self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
+        self.create_service(ApplyConfiguration, "apply_configuration", self.on_apply)
+        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal)
+        self._scale = float(scenario.desired.max()) * 1.5
+        self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale))
+        self.pose_pub.publish(conversions.cell_pose_to_msg(self.world, self.cell, 0,
+                                                           self.get_clock().now().to_msg()))
+        self.get_logger().info(f"simulating level {scenario.level.name}, env {settings.env_seed}, "
+                               f"seed {settings.seed}; robot at cell {self.cell}")
+
+    def on_apply(self, request, response):
+        configuration = conversions.configuration_from_msg(request.configuration)
+        try:
+            self.env.apply_configuration(configuration)
+        except ValueError as exc:
+            response.accepted = False
+            response.message = f"configuration {request.configuration.config_id} refused: {exc}"
+            self.get_logger().warning(response.message)
+            return response
+        response.accepted = True
+        response.message = "applied"
+        response.applied = request.configuration
+        self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale))
+        return response
+
+    def on_goal(self, goal_handle):
+        goal = goal_handle.request
+        result = GoToCell.Result(cell=self.cell)
+        if self.env.true_total is None:
+            result.message = "no light configuration applied yet"
+        elif goal.cell not in self.world.move_graph[self.cell]:
+            result.message = f"cell {goal.cell} is not one move from cell {self.cell}"
+        else:
+            self.cell = int(goal.cell)
+            stamp = self.get_clock().now().to_msg()
+            self.pose_pub.publish(conversions.cell_pose_to_msg(self.world, self.cell, goal.step, stamp))
+            reading = Illuminance(header=conversions.header(stamp),
+                                  illuminance=self.env.measure(self.cell), variance=0.0)
+            self.raw_pub.publish(reading)
+            result.success, result.cell, result.message = True, self.cell, "arrived"
+            goal_handle.succeed()
+            return result
+        self.get_logger().warning(f"goal for step {goal.step} aborted: {result.message}")
+        goal_handle.abort()
+        return result
+
+
+def main(args=None):
+    return run_node(SimNode, args)
