@@ -1,0 +1,324 @@
+"""Belief over the light intensity of every free cell: the factor graph of paper section IV-B.
+
+Two variables per free cell: ``v_s`` (light of the configured sources, key ``i``) and ``v_u``
+(unknown light, key ``n + i``), ``i`` = position in ``World.free_cells``. Factors, all linear and
+pre-whitened (unit noise, rows divided by sigma):
+
+* analytical: ``v_s[i] = prediction[i]``, sigma = relative * |prediction| + floor;
+* links between move-graph neighbours (free cells, obstacle-free segment), sigma growing with
+  distance: ``v_u[i] - v_u[j] = 0`` and ``v_s[i] - v_s[j] = pred[i] - pred[j]`` (the analytical
+  *error* is smooth, the inverse-square field is not; ``link_to_prediction=False`` gives 0);
+* weak prior on every ``v_u`` (else the information matrix is singular where nothing is measured);
+* additive measurement ``v_s[i] + v_u[i] = y`` (one JacobianFactor on two keys);
+* on re-configuration, measurements under the old configuration no longer constrain ``v_s``.
+  Paper mode: a unary previous-configuration factor on ``v_u`` at every cell measured so far,
+  with the current posterior mean and variance (replacing earlier ones, which that posterior
+  already contains). Exact mode: the old ``v_s`` are eliminated with gtsam and the resulting
+  joint factor on the measured ``v_u`` is kept, so no information is double counted or lost.
+
+Means come from gtsam's sparse elimination (``GaussianFactorGraph.optimize``). Covariances come
+from gtsam's information matrix (``hessian``) inverted by dense Cholesky, or above
+``dense_limit`` variables from gtsam's sparse Jacobian by sparse LU solves of only the needed
+columns. The belief is a pure function of its event history (``history()`` / ``replay``).
+"""
+from __future__ import annotations
+
+import copy
+import math
+
+import gtsam
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
+
+from lightplace_ros.core.belief_params import BeliefError, FactorGraphParams
+from lightplace_ros.core.world import World
+
+__all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "condition_on_measurement",
+           "link_edges"]
+
+_UNIT = gtsam.noiseModel.Unit.Create(1)
+_SPARSE_CHUNK = 256
+
+
+def condition_on_measurement(cov: np.ndarray, pos: int, measurement_variance: float) -> np.ndarray:
+    """Covariance of L after a (hypothetical) measurement at free position ``pos``.
+
+    ``C' = C - C[:, pos] C[pos, :] / (C[pos, pos] + measurement_variance)``; exact Gaussian
+    conditioning, independent of the measured value, so planners need no graph re-solve.
+    """
+    col = cov[:, pos]
+    return cov - np.outer(col, col / (col[pos] + measurement_variance))
+
+
+def link_edges(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Free-position pairs (i < j) joined by a link, and their centre distances.
+
+    Links follow ``World.move_graph``: 4-neighbours, both free, segment free of obstacles.
+    """
+    pairs = [(world.free_index[a], world.free_index[b])
+             for a in world.free_cells for b in world.move_graph[a] if a < b]
+    pairs = np.array(pairs, dtype=int).reshape(-1, 2)
+    centres = world.cell_centres[world.free_cells]
+    return pairs, np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1)
+
+
+class HistoryBelief:
+    """Input validation, event history and the derived outputs shared by both beliefs.
+
+    Subclasses implement ``_apply_configuration(pred)``, ``_apply_measurement(pos, value)``,
+    ``mean_unknown``, ``mean_configured``, ``_variances() -> (var_s, var_u, var_L)`` and
+    ``covariance``.
+    """
+
+    measurement_variance: float
+
+    def __init__(self, world: World, params) -> None:
+        self.world = world
+        self.params = params
+        self.n = int(world.free_cells.size)
+        self._history: list[dict] = []
+        self.config_id: int | None = None
+        self._prediction: np.ndarray | None = None
+
+    # --- events ---------------------------------------------------------------------------
+    def set_configuration(self, config_id: int, predicted_configured: np.ndarray) -> None:
+        """Switch to a new light configuration with its predicted L^s (free-cell order)."""
+        try:
+            pred = np.array(predicted_configured, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise BeliefError(f"predicted map is not numeric: {exc}") from None
+        if pred.size != self.n:
+            raise BeliefError(f"predicted map has {pred.size} values, the world has {self.n} free cells")
+        bad = np.flatnonzero(~np.isfinite(pred))
+        if bad.size:
+            raise BeliefError(f"predicted map is not finite at free positions {bad[:10].tolist()}")
+        self._history.append({"event": "configuration", "config_id": int(config_id),
+                              "predicted": pred.tolist()})
+        self._apply_configuration(pred)
+        self.config_id = int(config_id)
+        self._prediction = pred
+
+    def add_measurement(self, cell: int, value: float) -> None:
+        """Add a sensor reading ``value`` (>= 0, finite) taken at World cell index ``cell``."""
+        pos = self._check_cell(cell)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise BeliefError(f"measurement value {value!r} is not a number") from None
+        if not math.isfinite(value) or value < 0.0:
+            raise BeliefError(f"measurement value {value!r} at cell {cell} must be finite and >= 0")
+        if self._prediction is None:
+            raise BeliefError("no light configuration yet: call set_configuration before add_measurement")
+        self._history.append({"event": "measurement", "cell": int(cell), "value": value})
+        self._apply_measurement(pos, value)
+
+    def _check_cell(self, cell) -> int:
+        if isinstance(cell, (bool, np.bool_)) or not isinstance(cell, (int, np.integer, float)):
+            raise BeliefError(f"cell must be an integer cell index, got {cell!r}")
+        if cell != int(cell):
+            raise BeliefError(f"cell must be an integer cell index, got {cell!r}")
+        if not 0 <= int(cell) < self.world.n_cells:
+            raise BeliefError(f"cell {cell!r} is outside the {self.world.nx}x{self.world.ny} grid")
+        pos = int(self.world.free_index[int(cell)])
+        if pos < 0:
+            raise BeliefError(f"cell {int(cell)} (col, row = {self.world.col_row(int(cell))}) is "
+                              "inside an obstacle: no measurement can be taken there")
+        return pos
+
+    # --- persistence ----------------------------------------------------------------------
+    def history(self) -> list[dict]:
+        """The events so far, as JSON-serialisable dicts (floats round-trip exactly)."""
+        return copy.deepcopy(self._history)
+
+    @classmethod
+    def replay(cls, world: World, params, history: list[dict]):
+        """Rebuild a belief from ``history()``: the same events give bit-identical outputs."""
+        belief = cls(world, params)
+        for event in history:
+            if event["event"] == "configuration":
+                belief.set_configuration(event["config_id"], event["predicted"])
+            elif event["event"] == "measurement":
+                belief.add_measurement(event["cell"], event["value"])
+            else:
+                raise BeliefError(f"unknown history event {event.get('event')!r}")
+        return belief
+
+    # --- outputs --------------------------------------------------------------------------
+    def _require_configuration(self) -> None:
+        if self._prediction is None:
+            raise BeliefError("the belief has no light configuration yet")
+
+    def mean(self) -> np.ndarray:
+        """Posterior mean of L = L^s + L^u per free cell."""
+        return self.mean_configured() + self.mean_unknown()
+
+    def std(self) -> np.ndarray:
+        """Posterior std of L: sqrt(var_s + var_u + 2 cov_su), never sigma_s + sigma_u."""
+        return np.sqrt(self._variances()[2])
+
+    def std_unknown(self) -> np.ndarray:
+        return np.sqrt(self._variances()[1])
+
+    def std_configured(self) -> np.ndarray:
+        return np.sqrt(self._variances()[0])
+
+    def log_likelihood(self, desired: np.ndarray) -> float:
+        """sum_x log N(desired(x) | mean(x), std(x)) (paper's trigger), cells independent."""
+        desired = np.asarray(desired, dtype=float).reshape(-1)
+        if desired.size != self.n or not np.all(np.isfinite(desired)):
+            raise BeliefError(f"desired map must be {self.n} finite values, got {desired.size}")
+        var = self._variances()[2]
+        return float(-0.5 * np.sum((desired - self.mean()) ** 2 / var + np.log(2 * np.pi * var)))
+
+
+class FactorGraphBelief(HistoryBelief):
+    """The paper's factor graph, solved with gtsam's linear machinery (see module docstring)."""
+
+    def __init__(self, world: World, params: FactorGraphParams = FactorGraphParams()) -> None:
+        super().__init__(world, params)
+        n = self.n
+        self.measurement_variance = params.measurement_sigma ** 2
+        self._ordering = gtsam.Ordering(list(range(2 * n)))
+        self._edges, distance = link_edges(world)
+        self._edge_sigma = params.link_sigma(distance)
+        self._static = [_diff(n + i, n + j, 0.0, s) for (i, j), s in zip(self._edges, self._edge_sigma)]
+        self._static += [_unary(n + i, params.unknown_prior_mean, params.unknown_prior_sigma)
+                         for i in range(n)]
+        self._configured: list = []     # analytical + v_s links of the current configuration
+        self._measurements: list = []   # measurement factors of the current configuration
+        self._measured: set[int] = set()  # free positions measured under any configuration
+        self._past: list = []           # previous-configuration factors (paper) / v_u marginals (exact)
+        self._graph = gtsam.GaussianFactorGraph()
+        self._cache: dict = {}
+
+    # --- events ---------------------------------------------------------------------------
+    def _apply_configuration(self, pred: np.ndarray) -> None:
+        if self._measurements:
+            self._past = self._carry_over()
+        p = self.params
+        sig = p.analytical_sigma(pred)
+        self._configured = [_unary(i, pred[i], sig[i]) for i in range(self.n)]
+        for (i, j), s in zip(self._edges, self._edge_sigma):
+            value = pred[i] - pred[j] if p.link_to_prediction else 0.0
+            self._configured.append(_diff(i, j, value, s))
+        self._measurements = []
+        self._graph = gtsam.GaussianFactorGraph()
+        for factor in self._static + self._configured + self._past:
+            self._graph.push_back(factor)
+        self._cache = {}
+
+    def _apply_measurement(self, pos: int, value: float) -> None:
+        sigma = self.params.measurement_sigma
+        a = np.array([[1.0 / sigma]])
+        factor = gtsam.JacobianFactor(pos, a, self.n + pos, a, np.array([value / sigma]), _UNIT)
+        self._measurements.append(factor)
+        self._measured.add(pos)
+        self._graph.push_back(factor)
+        self._cache = {}
+
+    def _carry_over(self) -> list:
+        """Factors that keep what the old configuration's measurements said about v_u."""
+        if self.params.mode == "paper":
+            measured = np.array(sorted(self._measured))
+            mean_u = self.mean_unknown()[measured]
+            var_u = self._variances()[1][measured]
+            return [_unary(self.n + i, m, math.sqrt(v)) for i, m, v in zip(measured, mean_u, var_u)]
+        old = gtsam.GaussianFactorGraph()
+        for factor in self._configured + self._measurements:
+            old.push_back(factor)
+        _, marginal = old.eliminatePartialSequential(gtsam.Ordering(list(range(self.n))))
+        kept = [marginal.at(k) for k in range(marginal.size()) if len(marginal.at(k).keys())]
+        return self._past + kept
+
+    # --- solution -------------------------------------------------------------------------
+    def _solution(self) -> np.ndarray:
+        """Stacked means [v_s; v_u] from gtsam's elimination (keys 0..2n-1 in order)."""
+        self._require_configuration()
+        if "x" not in self._cache:
+            self._cache["x"] = self._graph.optimize().vector()
+        return self._cache["x"]
+
+    def mean_configured(self) -> np.ndarray:
+        return self._solution()[: self.n].copy()
+
+    def mean_unknown(self) -> np.ndarray:
+        return self._solution()[self.n:].copy()
+
+    def _dense(self) -> bool:
+        return 2 * self.n <= self.params.dense_limit
+
+    def joint_covariance(self) -> np.ndarray:
+        """(2n, 2n) covariance of [v_s; v_u]: dense inverse of gtsam's information matrix."""
+        self._require_configuration()
+        if "joint" not in self._cache:
+            info, _ = self._graph.hessian(self._ordering)
+            chol, status = lapack.dpotrf(info, lower=1)
+            if status != 0:
+                raise BeliefError("information matrix is not positive definite")
+            inv, _ = lapack.dpotri(chol, lower=1)
+            self._cache["joint"] = np.tril(inv) + np.tril(inv, -1).T
+        return self._cache["joint"]
+
+    def _sparse_columns(self, positions: np.ndarray):
+        """Yield (chunk, X_s, X_u): covariance columns of v_s and v_u keys, by sparse LU."""
+        if "lu" not in self._cache:
+            rows, cols, vals = self._graph.sparseJacobian_()
+            ncol = 2 * self.n
+            keep = cols <= ncol                       # drop the right-hand-side column
+            a = sp.csc_matrix((vals[keep], (rows[keep] - 1, cols[keep] - 1)),
+                              shape=(int(rows.max()), ncol))
+            self._cache["lu"] = spla.splu((a.T @ a).tocsc())
+        lu = self._cache["lu"]
+        for start in range(0, positions.size, _SPARSE_CHUNK):
+            chunk = positions[start:start + _SPARSE_CHUNK]
+            rhs = np.zeros((2 * self.n, 2 * chunk.size))
+            rhs[chunk, np.arange(chunk.size)] = 1.0
+            rhs[self.n + chunk, chunk.size + np.arange(chunk.size)] = 1.0
+            x = lu.solve(rhs)
+            yield chunk, x[:, :chunk.size], x[:, chunk.size:]
+
+    def _variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Marginal variances (v_s, v_u, L) per free cell; L includes 2 cov(v_s, v_u)."""
+        self._require_configuration()
+        if "var" not in self._cache:
+            n = self.n
+            if self._dense():
+                d = np.diag(self.joint_covariance())
+                cross = np.diag(self.joint_covariance()[:n, n:])
+                var_s, var_u = d[:n], d[n:]
+            else:
+                var_s, var_u, cross = np.empty(n), np.empty(n), np.empty(n)
+                for chunk, xs, xu in self._sparse_columns(np.arange(n)):
+                    k = np.arange(chunk.size)
+                    var_s[chunk], var_u[chunk] = xs[chunk, k], xu[n + chunk, k]
+                    cross[chunk] = xs[n + chunk, k]
+            self._cache["var"] = (var_s, var_u, var_s + var_u + 2.0 * cross)
+        return self._cache["var"]
+
+    def covariance(self, positions: np.ndarray | None = None) -> np.ndarray:
+        """Posterior covariance of L (n_free x n_free), or its columns at free ``positions``."""
+        self._require_configuration()
+        n = self.n
+        positions = np.arange(n) if positions is None else np.asarray(positions, dtype=int)
+        if self._dense():
+            j = self.joint_covariance()
+            t = j[:n] + j[n:]                         # T J with T = [I I]
+            return t[:, positions] + t[:, n + positions]
+        out = np.empty((n, positions.size))
+        for start, (chunk, xs, xu) in zip(range(0, positions.size, _SPARSE_CHUNK),
+                                          self._sparse_columns(positions)):
+            both = xs + xu
+            out[:, start:start + chunk.size] = both[:n] + both[n:]
+        return out
+
+
+def _unary(key: int, mean: float, sigma: float):
+    return gtsam.JacobianFactor(key, np.array([[1.0 / sigma]]), np.array([mean / sigma]), _UNIT)
+
+
+def _diff(key_a: int, key_b: int, value: float, sigma: float):
+    """Factor ``x_a - x_b = value`` with std ``sigma``."""
+    return gtsam.JacobianFactor(key_a, np.array([[1.0 / sigma]]), key_b, np.array([[-1.0 / sigma]]),
+                                np.array([value / sigma]), _UNIT)
