@@ -1,0 +1,62 @@
+"""Smoke-graph node 2: takes one Measurement, asks for a light configuration, reports, exits.
+
+It places ``n_lights`` lights around the measured cell's neighbourhood (fixed positions:
+this is a plumbing test) and calls ApplyConfiguration; it exits 0 once the call returned
+accepted, 1 if it was refused or nothing arrived within ``timeout_s``.
+"""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import Point
+from rclpy.node import Node
+
+from lightplace_msgs.msg import LightConfiguration, Measurement
+from lightplace_msgs.srv import ApplyConfiguration
+from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
+
+
+class SmokeListener(Node):
+    def __init__(self) -> None:
+        super().__init__("smoke_listener")
+        self.n_lights = declare(self, "n_lights", 2, lambda v: 1 <= v <= 16, "in 1..16")
+        timeout_s = declare(self, "timeout_s", 30.0, lambda v: v > 0, "> 0")
+        self.client = self.create_client(ApplyConfiguration, "apply_configuration")
+        self.subscription = self.create_subscription(Measurement, "measurement",
+                                                     self.on_measurement, 10)
+        self.pending = None
+        self.create_timer(timeout_s, self.on_timeout)
+
+    def on_measurement(self, msg: Measurement) -> None:
+        if self.pending is not None or not self.client.service_is_ready():
+            return  # one request at a time; the talker republishes until the service is up
+        print(f"received Measurement step={msg.step} cell={msg.cell} value={msg.value:g} "
+              f"variance={msg.variance:g}", flush=True)
+        config = LightConfiguration(config_id=1, step=msg.step,
+                                    positions=[Point(x=0.35 * (i + 1), y=0.7) for i in
+                                               range(self.n_lights)],
+                                    brightness=[0.5] * self.n_lights)
+        config.header.stamp = self.get_clock().now().to_msg()
+        self.pending = self.client.call_async(ApplyConfiguration.Request(configuration=config))
+        self.pending.add_done_callback(self.on_response)
+
+    def on_response(self, future) -> None:
+        response = future.result()
+        applied = response.applied
+        print(f"ApplyConfiguration accepted={response.accepted} message='{response.message}' "
+              f"applied config_id={applied.config_id} lights={len(applied.positions)}",
+              flush=True)
+        raise NodeFinished(0 if response.accepted else 1)
+
+    def on_timeout(self) -> None:
+        print("no measurement and service response within timeout_s", file=sys.stderr,
+              flush=True)
+        raise NodeFinished(1)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SmokeListener, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""Per-run ROS 2 isolation: environment for child processes, domain ids, Fast DDS leftovers.
+
+Pure standard library (no rclpy), so the launcher, the CLI and pytest's conftest can use it
+without paying for, or being re-exec'ed by, the ROS wheels' bootstrapper.
+"""
+from __future__ import annotations
+
+import os
+import random
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Mapping
+
+PACKAGE = "lightplace_ros"
+FAST_DISCOVERY_PROFILE = "params/fastdds_fast_discovery.xml"
+
+#: Domain ids whose DDS ports stay clear of Linux's ephemeral range (ROS 2 docs); 0 is left
+#: out so an isolated run never joins a default-domain graph on the same machine.
+SAFE_DOMAIN_IDS = tuple(range(1, 102)) + tuple(range(215, 233))
+
+#: Variables the ros-wheels bootstrapper sets when it re-execs a venv's interpreter.
+_BOOTSTRAP_MARKER = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+
+#: Variables that would widen or redirect discovery against the isolation we set up.
+_DISCOVERY_OVERRIDES = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "FASTDDS_DEFAULT_PROFILES_FILE",
+                        "ROS_DISCOVERY_SERVER")
+
+
+def share_file(relative: str) -> Path:
+    """Path of a data file of this package, in a source checkout / editable install or in
+    a colcon install (``share/lightplace_ros/<relative>``). Raises FileNotFoundError."""
+    source = Path(__file__).resolve().parent.parent / relative
+    if source.exists():
+        return source
+    share = Path(sys.prefix) / "share" / PACKAGE / relative
+    if share.exists():
+        return share
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        installed = Path(get_package_share_directory(PACKAGE)) / relative
+    except (ImportError, LookupError):
+        installed = share
+    if installed.exists():
+        return installed
+    raise FileNotFoundError(f"{relative} not found in the source tree nor in share/{PACKAGE}")
+
+
+def _domain_looks_free(domain_id: int) -> bool:
+    """True if the metatraffic unicast port of participant 0 in this domain can be bound
+    (Fast DDS: 7400 + 250 * domain + 10); a bound port means some graph already uses it."""
+    port = 7400 + 250 * domain_id + 10
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def pick_domain_id(rng: random.Random | None = None) -> int:
+    """A ROS_DOMAIN_ID from SAFE_DOMAIN_IDS that no local graph seems to use. Random (seeded
+    by pid and clock unless ``rng`` is given) so concurrent runs rarely collide."""
+    rng = rng or random.Random(os.getpid() * 1_000_003 + time.monotonic_ns())
+    candidates = list(SAFE_DOMAIN_IDS)
+    rng.shuffle(candidates)
+    for domain_id in candidates:
+        if _domain_looks_free(domain_id):
+            return domain_id
+    return candidates[0]
+
+
+def strip_wheels_bootstrap(env: dict[str, str]) -> dict[str, str]:
+    """Remove what the ros-wheels bootstrapper leaked into ``env``: its marker and the
+    LD_LIBRARY_PATH entries of this interpreter's prefix. A child python (of this venv or
+    another) then re-execs itself once with the library path of *its own* venv, instead of
+    inheriting ours; the other LD_LIBRARY_PATH entries the user had are kept."""
+    if env.pop(_BOOTSTRAP_MARKER, None) is None:
+        return env
+    prefix = os.path.realpath(sys.prefix) + os.sep
+    kept = [part for part in env.get("LD_LIBRARY_PATH", "").split(os.pathsep)
+            if part and not (os.path.realpath(part) + os.sep).startswith(prefix)]
+    if kept:
+        env["LD_LIBRARY_PATH"] = os.pathsep.join(kept)
+    else:
+        env.pop("LD_LIBRARY_PATH", None)
+    return env
+
+
+def isolated_env(run_dir: Path | str, domain_id: int, discovery_range: str = "LOCALHOST",
+                 base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for the processes of one run: its own domain, localhost-only discovery
+    (unless ``discovery_range`` says SUBNET, e.g. on the robot), logs under ``run_dir``,
+    the fast-discovery Fast DDS profile, the Fast DDS rmw and unbuffered Python output."""
+    if discovery_range not in ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF"):
+        raise ValueError(f"discovery_range must be LOCALHOST, SUBNET, SYSTEM_DEFAULT or OFF, "
+                         f"not {discovery_range!r}")
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, not {domain_id}")
+    env = strip_wheels_bootstrap(dict(os.environ if base is None else base))
+    for name in _DISCOVERY_OVERRIDES:
+        env.pop(name, None)
+    log_dir = Path(run_dir) / "ros_log"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env.update({
+        "ROS_DOMAIN_ID": str(domain_id),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": discovery_range,
+        "ROS_LOG_DIR": str(log_dir),
+        "FASTRTPS_DEFAULT_PROFILES_FILE": str(share_file(FAST_DISCOVERY_PROFILE)),
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        "PYTHONUNBUFFERED": "1",
+    })
+    return env
+
+
+def _paths_in_use() -> set[str]:
+    """Every /dev/shm path some process has mapped or open (from /proc/*/maps and fd)."""
+    used: set[str] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            with open(proc / "maps", encoding="utf-8", errors="replace") as maps:
+                used.update(line.split(None, 5)[-1].strip() for line in maps if "/dev/shm/" in line)
+            for fd in (proc / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    used.add(target)
+        except OSError:
+            continue  # the process ended, or is not ours to read
+    return used
+
+
+def clean_fastdds_shm(min_age_s: float = 5.0, shm: Path = Path("/dev/shm")) -> list[Path]:
+    """Remove Fast DDS shared-memory segments, port files and semaphores that no process
+    maps or holds open (left behind by killed participants; they slow later discovery).
+    Files younger than ``min_age_s`` are kept: a starting participant may not have mapped
+    its new segment yet. Returns the removed paths."""
+    candidates = [p for p in shm.glob("*fastrtps_*") if p.is_file()]
+    if not candidates:
+        return []
+    in_use = _paths_in_use()
+    now = time.time()
+    removed = []
+    for path in candidates:
+        try:
+            if str(path) in in_use or now - path.stat().st_mtime < min_age_s:
+                continue
+            path.unlink()
+            removed.append(path)
+        except OSError:
+            continue
+    return removed
