@@ -1,0 +1,110 @@
+"""Residual-GP baseline belief: analytical prediction + a GP on the measurement residuals.
+
+Each measurement's residual is ``y - prediction[cell]`` with the prediction of the configuration
+active when it was taken, so residuals stay valid across re-configurations. The GP has a
+squared-exponential kernel on cell centres (Euclidean: it ignores obstacles, the baseline's known
+weakness) and a Gaussian noise term. Outputs, in the Belief protocol's terms:
+
+* ``mean_unknown`` / ``std_unknown``: the GP posterior of the residual (latent, no noise);
+* ``mean_configured`` / ``std_configured``: the current analytical prediction, std 0 (the GP has
+  no separate model of the configured light; all uncertainty sits in the residual);
+* ``mean`` = prediction + residual mean, ``std`` = residual std (a std, never a variance),
+  ``covariance`` = GP posterior covariance of the residual at the free cells.
+
+Hyperparameters come from ``GPParams``; with ``fit_hyperparameters`` they are re-fitted by
+maximum marginal likelihood after every measurement (deterministic, so ``replay`` reproduces it).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.optimize import minimize
+
+from lightplace_ros.core.belief import HistoryBelief
+from lightplace_ros.core.belief_params import GPParams
+from lightplace_ros.core.world import World
+
+_LOG_BOUNDS = np.log([(0.1, 10.0), (0.1, 1.0e3), (0.1, 100.0)])   # lengthscale, signal, noise
+
+
+def se_kernel(a: np.ndarray, b: np.ndarray, lengthscale: float, signal_sigma: float) -> np.ndarray:
+    """Squared-exponential kernel ``s^2 exp(-|a - b|^2 / (2 l^2))`` between point sets."""
+    d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+    return signal_sigma ** 2 * np.exp(-0.5 * d2 / lengthscale ** 2)
+
+
+def log_marginal_likelihood(x: np.ndarray, r: np.ndarray, lengthscale, signal_sigma, noise_sigma) -> float:
+    """log N(r | 0, K(x, x) + noise^2 I)."""
+    k = se_kernel(x, x, lengthscale, signal_sigma) + noise_sigma ** 2 * np.eye(len(r))
+    c = cho_factor(k, lower=True)
+    return float(-0.5 * r @ cho_solve(c, r) - np.sum(np.log(np.diag(c[0])))
+                 - 0.5 * len(r) * np.log(2 * np.pi))
+
+
+class ResidualGPBelief(HistoryBelief):
+    """GP on residual = measurement - analytical prediction (see module docstring)."""
+
+    def __init__(self, world: World, params: GPParams = GPParams()) -> None:
+        super().__init__(world, params)
+        self.hyper = (params.lengthscale, params.signal_sigma, params.noise_sigma)
+        self.measurement_variance = params.noise_sigma ** 2
+        self._centres = world.cell_centres[world.free_cells]
+        self._positions: list[int] = []
+        self._residuals: list[float] = []
+        self._cache: tuple | None = None
+
+    def _apply_configuration(self, pred: np.ndarray) -> None:
+        pass  # residuals keep the prediction of their own configuration
+
+    def _apply_measurement(self, pos: int, value: float) -> None:
+        self._positions.append(pos)
+        self._residuals.append(value - float(self._prediction[pos]))
+        if self.params.fit_hyperparameters and len(self._residuals) >= 2:
+            self.fit_hyperparameters()
+        self._cache = None
+
+    def fit_hyperparameters(self) -> tuple[float, float, float]:
+        """Maximise the log marginal likelihood over (lengthscale, signal, noise) from the current
+        values (L-BFGS-B in log space, bounded); sets and returns the new hyperparameters."""
+        x = self._centres[self._positions]
+        r = np.asarray(self._residuals)
+        res = minimize(lambda t: -log_marginal_likelihood(x, r, *np.exp(t)), np.log(self.hyper),
+                       method="L-BFGS-B", bounds=_LOG_BOUNDS)
+        self.hyper = tuple(float(v) for v in np.exp(res.x))
+        self.measurement_variance = self.hyper[2] ** 2
+        self._cache = None
+        return self.hyper
+
+    def _posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """GP posterior (mean, covariance) of the residual at all free cells."""
+        self._require_configuration()
+        if self._cache is None:
+            lengthscale, signal, noise = self.hyper
+            prior = se_kernel(self._centres, self._centres, lengthscale, signal)
+            if not self._positions:
+                self._cache = (np.zeros(self.n), prior)
+            else:
+                x = self._centres[self._positions]
+                k = se_kernel(x, x, lengthscale, signal) + noise ** 2 * np.eye(len(x))
+                chol = np.linalg.cholesky(k)
+                cross = se_kernel(x, self._centres, lengthscale, signal)       # (m, n)
+                v = solve_triangular(chol, cross, lower=True)
+                alpha = cho_solve((chol, True), np.asarray(self._residuals))
+                self._cache = (cross.T @ alpha, prior - v.T @ v)
+        return self._cache
+
+    def mean_unknown(self) -> np.ndarray:
+        return self._posterior()[0].copy()
+
+    def mean_configured(self) -> np.ndarray:
+        self._require_configuration()
+        return self._prediction.copy()
+
+    def _variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # Rounding can leave a tiny negative variance at well-measured cells; floor it.
+        var_u = np.maximum(np.diag(self._posterior()[1]), 1e-12)
+        return np.zeros(self.n), var_u, var_u
+
+    def covariance(self) -> np.ndarray:
+        """Posterior covariance of L = prediction + residual (the prediction is fixed)."""
+        return self._posterior()[1].copy()
