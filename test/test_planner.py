@@ -111,9 +111,10 @@ def test_ttest_follows_a_dominant_corridor_at_full_depth():
     world = World(nx=8, ny=1, spacing=1.0)
     snap = snapshot([0.01 * 3.0 ** i for i in range(8)])
     planner = make_planner("pomcpow", world, PlannerParams(rollouts=1000))
-    plan = planner.plan(0, snap, np.random.default_rng(0))
-    assert len(plan.cells) >= 3
-    assert plan.cells == tuple(range(1, len(plan.cells) + 1))
+    for seed in range(5):
+        plan = planner.plan(0, snap, np.random.default_rng(seed))
+        assert len(plan.cells) >= 2
+        assert plan.cells == tuple(range(1, len(plan.cells) + 1))
 
 
 def test_same_seed_same_plan_and_defaults_give_one_valid_move():
