@@ -231,3 +231,76 @@ class World:
         """Index of the cell whose centre is nearest to ``point`` (free or not)."""
         d = np.linalg.norm(self.cell_centres - np.asarray(point, float), axis=1)
         return int(np.argmin(d))
+
+    # --- ray casting (used by the light model) -----------------------------------------------
+    @cached_property
+    def _obstacle_arrays(self) -> tuple[np.ndarray, ...]:
+        """Boxes as (lo, hi, reflectivity) and circles as (centre, radius, reflectivity) arrays."""
+        boxes = [o for o in self.obstacles if isinstance(o, Box)]
+        circles = [o for o in self.obstacles if isinstance(o, Circle)]
+        lo = np.array([(b.cx - b.half_w, b.cy - b.half_h) for b in boxes]).reshape(-1, 2)
+        hi = np.array([(b.cx + b.half_w, b.cy + b.half_h) for b in boxes]).reshape(-1, 2)
+        centre = np.array([(c.cx, c.cy) for c in circles]).reshape(-1, 2)
+        radius = np.array([c.radius for c in circles])
+        refl = np.array([o.reflectivity for o in boxes + circles])
+        return lo, hi, centre, radius, refl
+
+    def ray_cast(self, origins: np.ndarray, dirs: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """First obstacle surface along unit rays: (distance, outward normal, reflectivity).
+
+        The distance is the first root of the SDF along the ray - the point sphere tracing
+        converges to - computed in closed form for boxes and discs (exact, one pass). A ray
+        that starts inside or on an obstacle hits it at distance 0. No hit: distance inf,
+        normal 0, reflectivity 0. origins, dirs: (K, 2).
+        """
+        origins = np.asarray(origins, dtype=float)
+        dirs = np.asarray(dirs, dtype=float)
+        lo, hi, centre, radius, refl = self._obstacle_arrays
+        k = origins.shape[0]
+        dist = np.full((1, k), np.inf)  # row 0: "no hit"; one row per obstacle, boxes first
+        if lo.shape[0]:
+            with np.errstate(divide="ignore"):
+                inv = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
+            scaled = origins * inv
+            t1x = lo[:, 0:1] * inv[:, 0] - scaled[:, 0]
+            t2x = hi[:, 0:1] * inv[:, 0] - scaled[:, 0]
+            t1y = lo[:, 1:2] * inv[:, 1] - scaled[:, 1]
+            t2y = hi[:, 1:2] * inv[:, 1] - scaled[:, 1]
+            near_x, near_y = np.minimum(t1x, t2x), np.minimum(t1y, t2y)
+            near = np.maximum(near_x, near_y)
+            far = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
+            miss = (near > far) | (far < 0.0)
+            np.maximum(near, 0.0, out=near)
+            near[miss] = np.inf
+            dist = np.concatenate([dist, near])
+        if radius.size:
+            w = origins[None, :, :] - centre[:, None, :]
+            b = np.einsum("cki,ki->ck", w, dirs)
+            c = np.einsum("cki,cki->ck", w, w) - radius[:, None] ** 2
+            disc = b * b - c
+            root = -b - np.sqrt(np.maximum(disc, 0.0))
+            hit = (disc >= 0.0) & ((root >= 0.0) | (c <= 0.0))
+            dist = np.concatenate([dist, np.where(hit, np.where(c <= 0.0, 0.0, root), np.inf)])
+        t = dist.min(axis=0)
+        first = np.zeros(k, dtype=int)
+        for row in range(1, dist.shape[0]):  # argmin along a short axis 0, faster as a loop
+            first[dist[row] == t] = row
+        normal = np.zeros((k, 2))
+        reflectivity = np.zeros(k)
+        hit = np.isfinite(t)
+        obstacle = first - 1
+        n_box = lo.shape[0]
+        on_box = hit & (obstacle < n_box)
+        if on_box.any():
+            rows = np.flatnonzero(on_box)
+            axis = (near_y[obstacle[rows], rows] > near_x[obstacle[rows], rows]).astype(int)
+            normal[rows, axis] = -np.sign(dirs[rows, axis])
+        on_circle = hit & (obstacle >= n_box)
+        if on_circle.any():
+            rows = np.flatnonzero(on_circle)
+            c_idx = obstacle[rows] - n_box
+            surface = origins[rows] + t[rows, None] * dirs[rows]
+            normal[rows] = (surface - centre[c_idx]) / radius[c_idx, None]
+        reflectivity[hit] = refl[obstacle[hit]]
+        return t, normal, reflectivity

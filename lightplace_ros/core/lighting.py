@@ -1,0 +1,209 @@
+"""Analytical light model (paper IV-A): rays from each light, specular reflections, 1/d^2.
+
+The intensity at a point x is the sum, over lights i, rays r reaching x and their reflections,
+of ``P * b_i * prod(R) / d^2`` where d is the path length from the light along the ray (clipped
+below at ``clip_distance``) and R the reflectivities of the obstacles the ray bounced off.
+
+Estimator (why it does not depend on the ray count or on the query points):
+* Direct light (0 bounces) is exact: ``P b / d^2`` when the segment light->x is obstacle-free,
+  0 otherwise. This is the limit of the ray estimator below as the ray count grows.
+* Reflected light: ``n_rays`` rays leave each light at angles ``(j + 1/2) * 2pi/n_rays``; each
+  ray owns the angular wedge of width ``2pi/n_rays`` around it. A ray is cast to the first
+  obstacle surface (``World.ray_cast``), reflected about the surface normal and cast again, up
+  to ``n_reflections`` times. Unfolded, the segment after a bounce is a straight ray from a
+  virtual source V (the light mirrored through the faces hit), and its wedge is a cone at V.
+  Rays mirrored by the same faces share V and their cones tile the plane like the direct
+  wedges, so a point in front of a mirror lies in exactly one cone per virtual source: it
+  receives that ray's ``P b prod(R) / |x - V|^2`` if its projection falls on the segment.
+  Lookup is by angle from V (one bin per point and virtual source), never by a bounding box,
+  so a point's value does not depend on which other points are asked. Axis-aligned faces map
+  ray directions onto the same angular lattice (n_rays even), which makes the lookup exact for
+  boxes; disc reflections are binned by the nearest lattice wedge.
+* Workspace walls are open by default (a ray stops there); ``World.reflective_walls`` makes
+  them mirrors with ``World.wall_reflectivity``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lightplace_ros.core.world import World
+
+_PUSH = 1e-9        # move a reflected ray's origin off the surface it left (metres)
+_V_RESOLUTION = 1e-7  # virtual sources closer than this are one source (metres)
+
+
+class LightingError(ValueError):
+    """A light configuration or light model parameter that cannot be used (message says why)."""
+
+
+@dataclass(frozen=True)
+class LightConfiguration:
+    """Positions (N, 2) in metres and brightness (N,) in [0, 1] of N omnidirectional lights."""
+
+    positions: np.ndarray
+    brightness: np.ndarray
+
+    def __post_init__(self) -> None:
+        positions = np.array(self.positions, dtype=float)
+        brightness = np.array(self.brightness, dtype=float)
+        if positions.size == 0:
+            positions = positions.reshape(0, 2)
+        if positions.ndim != 2 or positions.shape[1] != 2:
+            raise LightingError(f"light positions must have shape (N, 2), got {positions.shape}")
+        if brightness.ndim != 1:
+            raise LightingError(f"brightness must have shape (N,), got {brightness.shape}")
+        if positions.shape[0] != brightness.shape[0]:
+            raise LightingError(f"{positions.shape[0]} light positions but {brightness.shape[0]} "
+                                "brightness values")
+        if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(brightness))):
+            raise LightingError("light positions and brightness must be finite (got NaN or inf)")
+        positions.flags.writeable = False
+        brightness.flags.writeable = False
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "brightness", brightness)
+
+    @property
+    def n_lights(self) -> int:
+        return int(self.brightness.shape[0])
+
+    def validate(self, world: World) -> "LightConfiguration":
+        """Return self if every light is usable in ``world``, else raise a clear LightingError."""
+        bad = np.flatnonzero((self.brightness < 0.0) | (self.brightness > 1.0))
+        if bad.size:
+            raise LightingError(f"light {bad[0]} has brightness {self.brightness[bad[0]]:g}, "
+                                "outside [0, 1]")
+        outside = np.flatnonzero(~world.in_workspace(self.positions))
+        if outside.size:
+            x0, y0, x1, y1 = world.bounds
+            raise LightingError(f"light {outside[0]} at {tuple(self.positions[outside[0]])} is outside "
+                                f"the workspace [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
+        inside = np.flatnonzero(world.in_obstacle(self.positions))
+        if inside.size:
+            raise LightingError(f"light {inside[0]} at {tuple(self.positions[inside[0]])} is inside "
+                                "an obstacle")
+        return self
+
+
+class LightModel:
+    """The analytical light model of one world, with ``n_reflections`` specular bounces."""
+
+    def __init__(self, world: World, n_reflections: int = 1, intensity_constant: float = 100.0,
+                 clip_distance: float = 0.316, n_rays: int = 360) -> None:
+        if int(n_reflections) != n_reflections or n_reflections < 0:
+            raise LightingError(f"n_reflections must be a non-negative integer, got {n_reflections}")
+        if int(n_rays) != n_rays or n_rays < 8 or n_rays % 2:
+            raise LightingError(f"n_rays must be an even integer >= 8, got {n_rays}")
+        if not (intensity_constant > 0 and clip_distance > 0):
+            raise LightingError("intensity_constant and clip_distance must be positive, got "
+                                f"{intensity_constant}, {clip_distance}")
+        self.world = world
+        self.n_reflections = int(n_reflections)
+        self.intensity_constant = float(intensity_constant)
+        self.clip_distance = float(clip_distance)
+        self.n_rays = int(n_rays)
+        angles = (np.arange(self.n_rays) + 0.5) * (2 * np.pi / self.n_rays)
+        self._ray_dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+
+    def intensity(self, config: LightConfiguration, points: np.ndarray) -> np.ndarray:
+        """(M,) light at ``points`` (M, 2) from the configured lights."""
+        return config.brightness @ self.unit_maps(config.positions, points)
+
+    def unit_maps(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(N, M): light at each point from each light at brightness 1."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        maps = self._direct(positions, points)
+        if self.n_reflections:
+            maps += self._reflected(positions, points)
+        return self.intensity_constant * maps
+
+    def _falloff(self, d: np.ndarray) -> np.ndarray:
+        return 1.0 / np.maximum(d, self.clip_distance) ** 2
+
+    def _direct(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Exact line-of-sight term 1/d^2 (unit light, P = 1)."""
+        diff = points[None, :, :] - positions[:, None, :]
+        d = np.linalg.norm(diff, axis=2)
+        if not self.world.obstacles:
+            return self._falloff(d)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dirs = np.where(d[..., None] > 0, diff / d[..., None], 1.0)
+        origins = np.broadcast_to(positions[:, None, :], diff.shape).reshape(-1, 2)
+        t, _, _ = self.world.ray_cast(origins, dirs.reshape(-1, 2))
+        visible = (t.reshape(d.shape) > d) | (d == 0.0)
+        return np.where(visible, self._falloff(d), 0.0)
+
+    def _wall_exit(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance to the workspace boundary along each ray and the inward wall normal there."""
+        x0, y0, x1, y1 = self.world.bounds
+        with np.errstate(divide="ignore", invalid="ignore"):
+            target = np.where(dirs > 0, (x1, y1), (x0, y0))
+            t_axes = np.where(dirs != 0, (target - origins) / dirs, np.inf)
+        axis = t_axes.argmin(axis=1)
+        t = np.maximum(t_axes[np.arange(len(t_axes)), axis], 0.0)
+        normal = np.zeros_like(dirs)
+        normal[np.arange(len(axis)), axis] = -np.sign(dirs[np.arange(len(axis)), axis])
+        return t, normal
+
+    def _reflected(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Sum over bounces 1..k of the wedge estimator (unit light, P = 1)."""
+        n, m = positions.shape[0], points.shape[0]
+        out = np.zeros(n * m)
+        emitting = self.world.in_workspace(positions) & ~self.world.in_obstacle(positions)
+        light = np.repeat(np.flatnonzero(emitting), self.n_rays)
+        origin = positions[light]
+        direction = np.tile(self._ray_dirs, (int(emitting.sum()), 1))
+        travelled = np.zeros(light.size)
+        gain = np.ones(light.size)
+        for bounce in range(self.n_reflections + 1):
+            t_hit, normal, refl = self.world.ray_cast(origin, direction)
+            t_wall, wall_normal = self._wall_exit(origin, direction)
+            length = np.minimum(t_hit, t_wall)
+            if bounce:
+                self._deposit(out, m, points, light, origin, direction, travelled, length, gain)
+            if bounce == self.n_reflections:
+                break
+            on_wall = t_wall < t_hit
+            if self.world.reflective_walls:
+                normal = np.where(on_wall[:, None], wall_normal, normal)
+                refl = np.where(on_wall, self.world.wall_reflectivity, refl)
+            else:
+                refl = np.where(on_wall, 0.0, refl)
+            keep = refl > 0.0
+            light, normal, length = light[keep], normal[keep], length[keep]
+            origin = origin[keep] + length[:, None] * direction[keep] + _PUSH * normal
+            d = direction[keep]
+            direction = d - 2.0 * np.einsum("ki,ki->k", d, normal)[:, None] * normal
+            travelled = travelled[keep] + length
+            gain = gain[keep] * refl[keep]
+        return out.reshape(n, m)
+
+    def _deposit(self, out, m, points, light, origin, direction, travelled, length, gain) -> None:
+        """Add each reflected segment's light to the points inside its wedge (see module doc)."""
+        if light.size == 0:
+            return
+        width = 2 * np.pi / self.n_rays
+        source = origin - travelled[:, None] * direction
+        ray_bin = np.floor(np.arctan2(direction[:, 1], direction[:, 0]) / width).astype(int) % self.n_rays
+        # group segments by (light, virtual source); one table row of wedges per group
+        q = np.round(source / _V_RESOLUTION).astype(np.int64)
+        order = np.lexsort((q[:, 1], q[:, 0], light))
+        new_group = np.ones(order.size, dtype=bool)
+        new_group[1:] = (np.diff(light[order]) != 0) | np.any(np.diff(q[order], axis=0) != 0, axis=1)
+        group = np.empty(order.size, dtype=int)
+        group[order] = np.cumsum(new_group) - 1
+        heads = order[new_group]
+        table = np.full((heads.size, self.n_rays), -1)
+        table[group, ray_bin] = np.arange(light.size)
+        rel = points[None, :, :] - source[heads][:, None, :]
+        point_bin = np.floor(np.arctan2(rel[..., 1], rel[..., 0]) / width).astype(int) % self.n_rays
+        seg = table[np.arange(heads.size)[:, None], point_bin]
+        g_idx, p_idx = np.nonzero(seg >= 0)
+        s = seg[g_idx, p_idx]
+        along = np.einsum("ki,ki->k", points[p_idx] - origin[s], direction[s])
+        ok = (along >= 0.0) & (along <= length[s])
+        s, p_idx, g_idx = s[ok], p_idx[ok], g_idx[ok]
+        d = np.linalg.norm(rel[g_idx, p_idx], axis=1)
+        out += np.bincount(light[s] * m + p_idx, weights=gain[s] * self._falloff(d), minlength=out.size)
