@@ -1,10 +1,29 @@
 """Python package ``lightplace_ros``: pip-installable (editable) and colcon-buildable (ament_python)."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
+PACKAGE = "lightplace_ros"
+
+#: console script -> entry point. One per node (``ros2 run lightplace_ros <name>`` on a
+#: colcon install); add graph nodes here as they land.
+NODES = {
+    "smoke_talker": "lightplace_ros.nodes.smoke_talker:main",
+    "smoke_listener": "lightplace_ros.nodes.smoke_listener:main",
+}
+
 setup(
-    name="lightplace_ros",
+    name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["lightplace_ros", "lightplace_ros.*"]),
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     python_requires=">=3.10",
-    entry_points={"console_scripts": ["lightplace = lightplace_ros.cli:main"]},
+    # Where colcon/ament expect the package marker, manifest, launch and parameter files.
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py") + glob("launch/*.yaml")),
+        (f"share/{PACKAGE}/params", glob("params/*.xml") + glob("params/*.yaml")),
+    ],
+    entry_points={"console_scripts": ["lightplace = lightplace_ros.cli:main"]
+                  + [f"{name} = {target}" for name, target in NODES.items()]},
 )

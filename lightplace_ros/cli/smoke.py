@@ -1,0 +1,35 @@
+"""``lightplace smoke``: run the two-node smoke graph (launch/smoke.yaml) and report.
+
+The talker publishes a lightplace_msgs/Measurement and serves ApplyConfiguration; the
+listener takes the measurement, calls the service and exits. Checks the whole chain: the
+interface package, rclpy, Fast DDS discovery, and the launcher's isolation.
+"""
+from __future__ import annotations
+
+import argparse
+
+from lightplace_ros import ros_env
+from lightplace_ros.cli.launch import add_run_arguments, execute, report, start_launcher
+from lightplace_ros.launcher import NodeFailed, load_graph
+
+HELP = "run the two-node smoke graph (message + service) and report"
+GRAPH = "launch/smoke.yaml"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_run_arguments(parser)
+    parser.set_defaults(timeout=60.0)
+
+
+def run(args: argparse.Namespace) -> int:
+    launcher = start_launcher(load_graph(ros_env.share_file(GRAPH)), args)
+    try:
+        result = execute(launcher, args.timeout)
+    except NodeFailed as exc:
+        return report(exc.result)
+    if result.ok:
+        print("smoke: talker -> listener Measurement and listener -> talker "
+              "ApplyConfiguration both worked:")
+        for line in launcher.stdout("listener").splitlines():
+            print(f"  {line}")
+    return report(result)

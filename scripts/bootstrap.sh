@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Set up (or bring up to date) the project's virtualenv in .venv:
+#   1. create .venv if missing (python3 -m venv),
+#   2. pip install the pinned requirements/all.txt,
+#   3. build and install the interface package msg_defs/ (lightplace_msgs) into the venv,
+#   4. pip install this package editable (console scripts: lightplace, one per node).
+# Each step is skipped when the hash of its inputs matches the stamp it left in
+# .venv/.bootstrap/, so a run with nothing changed takes a second or two.
+# Needs only python3 (>= 3.10, with venv), gcc/g++, make and cmake >= 3.20.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+STAMPS="$VENV/.bootstrap"
+PYTHON="${PYTHON:-python3}"
+cd "$ROOT"
+
+say() { printf 'bootstrap: %s\n' "$*" >&2; }
+
+# hash_of FILE...: one hash over the names and contents of the given files.
+hash_of() { sha256sum "$@" | sha256sum | cut -d' ' -f1; }
+
+# step NAME HASH COMMAND...: run COMMAND unless the stamp NAME holds HASH; stamp on success.
+step() {
+    local name="$1" hash="$2"; shift 2
+    if [[ -f "$STAMPS/$name" && "$(cat "$STAMPS/$name")" == "$hash" ]]; then
+        return 0
+    fi
+    say "$name ..."
+    local start=$SECONDS
+    "$@"
+    echo "$hash" > "$STAMPS/$name"
+    say "$name done ($((SECONDS - start)) s)"
+}
+
+if [[ ! -x "$VENV/bin/python" ]]; then
+    say "creating $VENV with $("$PYTHON" --version 2>&1)"
+    "$PYTHON" -m venv "$VENV"
+fi
+mkdir -p "$STAMPS"
+PIP=("$VENV/bin/python" -m pip --disable-pip-version-check --no-input -q)
+# The interpreter's identity is part of every step's inputs: a rebuilt venv redoes them all.
+VENV_ID="$("$VENV/bin/python" -c 'import sys; print(sys.version, sys.prefix)')"
+
+REQ_HASH="$(hash_of requirements/*.txt <(echo "$VENV_ID"))"
+step requirements "$REQ_HASH" "${PIP[@]}" install -r requirements/all.txt
+
+# rosidl output depends on the .msg files, the build files and the pinned ROS wheels.
+MSG_FILES=(msg_defs/CMakeLists.txt msg_defs/package.xml msg_defs/pyproject.toml
+           msg_defs/cmake/*.cmake msg_defs/msg/* msg_defs/srv/* msg_defs/action/*)
+MSG_HASH="$(hash_of "${MSG_FILES[@]}" requirements/ros*.txt <(echo "$VENV_ID"))"
+step lightplace_msgs "$MSG_HASH" "${PIP[@]}" install --no-build-isolation --no-deps ./msg_defs
+
+# An editable install only needs redoing when the packaging metadata changes.
+PKG_HASH="$(hash_of setup.py setup.cfg package.xml <(echo "$VENV_ID"))"
+step lightplace_ros "$PKG_HASH" "${PIP[@]}" install --no-deps -e .
