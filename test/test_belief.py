@@ -233,6 +233,20 @@ def test_replay_is_bit_identical(mode):
         assert np.array_equal(getattr(b, name)(), getattr(restored, name)())
 
 
+def test_state_independent_of_queries_and_equal_to_batch():
+    world = small_world()
+    configs = scenario(world, np.random.default_rng(4), 2)
+    quiet = run(world, FactorGraphParams(), configs)
+    busy = FactorGraphBelief(world)
+    for cid, (pred, meas) in enumerate(configs):
+        busy.set_configuration(cid, pred)
+        for i, y in meas:
+            busy.add_measurement(int(world.free_cells[i]), y)
+            busy.covariance(), busy.std(), busy.mean()
+    assert np.array_equal(quiet.covariance(), busy.covariance())
+    np.testing.assert_allclose(quiet.joint_covariance(), quiet._batch_joint(), atol=1e-10)
+
+
 def test_bad_inputs_raise_belief_error():
     world = small_world()
     b = FactorGraphBelief(world)

@@ -17,7 +17,8 @@ pre-whitened (unit noise, rows divided by sigma):
   joint factor on the measured ``v_u`` is kept, so no information is double counted or lost.
 
 Means come from gtsam's sparse elimination (``GaussianFactorGraph.optimize``). Covariances come
-from gtsam's information matrix (``hessian``) inverted by dense Cholesky, or above
+from gtsam's information matrix (``hessian``) inverted by dense Cholesky once per configuration
+and then conditioned by exact rank-1 updates per measurement, or above
 ``dense_limit`` variables from gtsam's sparse Jacobian by sparse LU solves of only the needed
 columns. The belief is a pure function of its event history (``history()`` / ``replay``).
 """
@@ -192,6 +193,7 @@ class FactorGraphBelief(HistoryBelief):
         self._past: list = []           # previous-configuration factors (paper) / v_u marginals (exact)
         self._graph = gtsam.GaussianFactorGraph()
         self._cache: dict = {}
+        self._joint: np.ndarray | None = None  # dense path: joint covariance, kept up to date
 
     # --- events ---------------------------------------------------------------------------
     def _apply_configuration(self, pred: np.ndarray) -> None:
@@ -208,6 +210,7 @@ class FactorGraphBelief(HistoryBelief):
         for factor in self._static + self._configured + self._past:
             self._graph.push_back(factor)
         self._cache = {}
+        self._joint = self._batch_joint() if self._dense() else None
 
     def _apply_measurement(self, pos: int, value: float) -> None:
         sigma = self.params.measurement_sigma
@@ -217,6 +220,13 @@ class FactorGraphBelief(HistoryBelief):
         self._measured.add(pos)
         self._graph.push_back(factor)
         self._cache = {}
+        if self._joint is not None:
+            # Exact rank-1 conditioning on h = e_s + e_u (O(n^2), vs O(n^3) for a re-inversion);
+            # the tests check it against the dense batch solution. Done eagerly so the state
+            # depends only on the history, not on which outputs were queried when.
+            j = self._joint
+            col = j[:, pos] + j[:, self.n + pos]
+            self._joint = j - np.outer(col, col / (col[pos] + col[self.n + pos] + self.measurement_variance))
 
     def _carry_over(self) -> list:
         """Factors that keep what the old configuration's measurements said about v_u."""
@@ -250,16 +260,20 @@ class FactorGraphBelief(HistoryBelief):
         return 2 * self.n <= self.params.dense_limit
 
     def joint_covariance(self) -> np.ndarray:
-        """(2n, 2n) covariance of [v_s; v_u]: dense inverse of gtsam's information matrix."""
+        """(2n, 2n) covariance of [v_s; v_u] (dense path only; read-only view)."""
         self._require_configuration()
-        if "joint" not in self._cache:
-            info, _ = self._graph.hessian(self._ordering)
-            chol, status = lapack.dpotrf(info, lower=1)
-            if status != 0:
-                raise BeliefError("information matrix is not positive definite")
-            inv, _ = lapack.dpotri(chol, lower=1)
-            self._cache["joint"] = np.tril(inv) + np.tril(inv, -1).T
-        return self._cache["joint"]
+        if self._joint is None:
+            raise BeliefError(f"{2 * self.n} variables exceed dense_limit; use covariance(positions)")
+        return self._joint
+
+    def _batch_joint(self) -> np.ndarray:
+        """Dense inverse of gtsam's information matrix (Cholesky, LAPACK potrf/potri)."""
+        info, _ = self._graph.hessian(self._ordering)
+        chol, status = lapack.dpotrf(info, lower=1)
+        if status != 0:
+            raise BeliefError("information matrix is not positive definite")
+        inv, _ = lapack.dpotri(chol, lower=1)
+        return np.tril(inv) + np.tril(inv, -1).T
 
     def _sparse_columns(self, positions: np.ndarray):
         """Yield (chunk, X_s, X_u): covariance columns of v_s and v_u keys, by sparse LU."""
