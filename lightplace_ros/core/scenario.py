@@ -1,0 +1,212 @@
+"""Task levels (paper Table: A, B, C or a YAML file) and seeded scenarios.
+
+A scenario is one environment of a level: obstacles, unknown lights, target lights (fixed by
+the environment seed) and the robot's start cell (fixed by the run seed).
+
+* Desired map: the target lights at full brightness in the same workspace *without* obstacles
+  (paper V), evaluated at the free cells of the real world.
+* Unknown map: the unknown lights through the simulated-truth model (5 reflections) in the
+  world *with* obstacles. The paper does not condition L^u on obstacles (its footnote 1); we
+  do, because physical background light is shadowed too, and the factor graph does not assume
+  either way.
+* Unknown brightness defaults to 0.1, not the paper's 0.5: with half brightness the unknown
+  light alone is ~3x the desired light (see DESIGN.md), so no placement could match L^d.
+  At 0.1 mean L^u / mean L^d is below 1 on every level (params/levels/README.md).
+"""
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from lightplace_ros.core.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.world import Box, World
+
+#: simulation defaults (paper V): sensor units at 1 m, clip radius (m)
+INTENSITY_CONSTANT = 100.0
+CLIP_DISTANCE = 0.316
+TRUTH_REFLECTIONS = 5
+PREDICTION_REFLECTIONS = 1
+
+LEVEL_DIR = Path(__file__).resolve().parents[2] / "params" / "levels"
+
+
+class ScenarioError(ValueError):
+    """A task level or level file that cannot be used (the message says why)."""
+
+
+def truth_model(world: World) -> LightModel:
+    """The simulated truth: 5 reflections (what the simulated sensor measures)."""
+    return LightModel(world, TRUTH_REFLECTIONS, INTENSITY_CONSTANT, CLIP_DISTANCE)
+
+
+def prediction_model(world: World) -> LightModel:
+    """The robot's analytical prediction: 1 reflection."""
+    return LightModel(world, PREDICTION_REFLECTIONS, INTENSITY_CONSTANT, CLIP_DISTANCE)
+
+
+@dataclass(frozen=True)
+class TaskLevel:
+    """Counts and geometry of one task level. Lengths in metres."""
+
+    name: str
+    n_obstacles: int
+    n_unknown_lights: int
+    n_target_lights: int
+    n_configured_lights: int
+    unknown_brightness: float = 0.1
+    obstacle_side_range: tuple[float, float] = (0.35, 0.7)
+    reflectivity: float = 0.35
+    grid: tuple[int, int] = (13, 13)
+    spacing: float = 0.35
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacle_side_range", tuple(float(v) for v in self.obstacle_side_range))
+        object.__setattr__(self, "grid", tuple(self.grid))
+        for name in ("n_obstacles", "n_unknown_lights", "n_target_lights", "n_configured_lights"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ScenarioError(f"level {self.name!r}: {name} must be a non-negative integer, got {value!r}")
+        if self.n_target_lights < 1 or self.n_configured_lights < 1:
+            raise ScenarioError(f"level {self.name!r}: needs at least one target and one configured light")
+        if not 0.0 <= self.unknown_brightness <= 1.0:
+            raise ScenarioError(f"level {self.name!r}: unknown_brightness must be in [0, 1], "
+                                f"got {self.unknown_brightness}")
+        lo, hi = self.obstacle_side_range
+        if not 0.0 < lo <= hi:
+            raise ScenarioError(f"level {self.name!r}: obstacle_side_range must be 0 < min <= max, "
+                                f"got {self.obstacle_side_range}")
+        if not 0.0 <= self.reflectivity <= 1.0:
+            raise ScenarioError(f"level {self.name!r}: reflectivity must be in [0, 1], got {self.reflectivity}")
+        if len(self.grid) != 2 or any(int(n) != n or n < 2 for n in self.grid):
+            raise ScenarioError(f"level {self.name!r}: grid must be two integers >= 2, got {self.grid}")
+        if not self.spacing > 0:
+            raise ScenarioError(f"level {self.name!r}: spacing must be positive, got {self.spacing}")
+        if hi >= min(self.grid) * self.spacing:
+            raise ScenarioError(f"level {self.name!r}: obstacles up to {hi} m do not fit the "
+                                f"{min(self.grid) * self.spacing:g} m workspace")
+
+
+LEVELS: dict[str, TaskLevel] = {
+    "A": TaskLevel("A", 8, 40, 7, 10),
+    "B": TaskLevel("B", 12, 60, 9, 15),
+    "C": TaskLevel("C", 16, 70, 12, 20),
+}
+
+
+def load_level(path_or_name: str | Path) -> TaskLevel:
+    """A built-in level ("A", "B", "C"), a YAML file, or the name of a file in params/levels."""
+    if isinstance(path_or_name, TaskLevel):
+        return path_or_name
+    if str(path_or_name) in LEVELS:
+        return LEVELS[str(path_or_name)]
+    path = Path(path_or_name)
+    if not path.is_file() and (LEVEL_DIR / f"{path_or_name}.yaml").is_file():
+        path = LEVEL_DIR / f"{path_or_name}.yaml"
+    if not path.is_file():
+        raise ScenarioError(f"no level named {path_or_name!r} (built-in: {', '.join(LEVELS)}) and no such file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML ({exc})") from exc
+    if not data:
+        raise ScenarioError(f"{path}: the level file is empty")
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: a level file must be a mapping of field: value")
+    fields = {f.name for f in dataclasses.fields(TaskLevel)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ScenarioError(f"{path}: unknown field(s) {unknown}; allowed: {sorted(fields)}")
+    data.setdefault("name", path.stem)
+    required = {f.name for f in dataclasses.fields(TaskLevel) if f.default is dataclasses.MISSING}
+    missing = sorted(required - set(data))
+    if missing:
+        raise ScenarioError(f"{path}: missing field(s) {missing}")
+    try:
+        return TaskLevel(**data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+    except TypeError as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One environment of a level and a robot start. Maps are in free-cell order."""
+
+    level: TaskLevel
+    world: World
+    unknown_lights: LightConfiguration
+    target_lights: LightConfiguration
+    desired: np.ndarray
+    unknown: np.ndarray
+    start_cell: int
+    env_seed: int
+    run_seed: int
+
+
+def _rng(tag: str, *seeds: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([*(int(s) for s in seeds), zlib.crc32(tag.encode())]))
+
+
+def _free_positions(rng: np.random.Generator, world: World, n: int) -> np.ndarray:
+    """n uniform positions in the workspace outside every obstacle (rejection sampling)."""
+    x0, y0, x1, y1 = world.bounds
+    out = np.zeros((0, 2))
+    for _ in range(1000):
+        if len(out) >= n:
+            return out[:n]
+        draw = rng.uniform((x0, y0), (x1, y1), size=(2 * n + 8, 2))
+        out = np.concatenate([out, draw[world.sdf(draw) > 0.0]])
+    raise ScenarioError("could not place lights outside the obstacles: the workspace is almost full")
+
+
+def _largest_component(world: World) -> np.ndarray:
+    """Free cells of the largest 4-connected component of the move graph."""
+    label = np.full(world.n_cells, -1)
+    best: list[int] = []
+    for seed in world.free_cells:
+        if label[seed] >= 0:
+            continue
+        label[seed] = seed
+        stack, component = [int(seed)], []
+        while stack:
+            cell = stack.pop()
+            component.append(cell)
+            for other in world.move_graph[cell]:
+                if label[other] < 0:
+                    label[other] = seed
+                    stack.append(other)
+        if len(component) > len(best):
+            best = component
+    return np.sort(np.array(best, dtype=int))
+
+
+def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scenario:
+    """The scenario of ``level`` for the seeds (same seeds, same scenario, bit for bit)."""
+    level = load_level(level)
+    rng = _rng("lightplace.scenario.environment", env_seed)
+    nx, ny = level.grid
+    bounds = World(nx=nx, ny=ny, spacing=level.spacing)
+    obstacles = []
+    for _ in range(level.n_obstacles):
+        half = rng.uniform(*level.obstacle_side_range) / 2.0
+        cx, cy = rng.uniform((half, half), (bounds.width - half, bounds.height - half))
+        obstacles.append(Box(float(cx), float(cy), half, half, level.reflectivity))
+    world = World(nx=nx, ny=ny, spacing=level.spacing, obstacles=tuple(obstacles))
+    if world.free_cells.size == 0:
+        raise ScenarioError(f"level {level.name!r}, env {env_seed}: the obstacles cover every cell")
+    unknown_lights = LightConfiguration(_free_positions(rng, world, level.n_unknown_lights),
+                                        np.full(level.n_unknown_lights, level.unknown_brightness))
+    target_lights = LightConfiguration(_free_positions(rng, world, level.n_target_lights),
+                                       np.ones(level.n_target_lights))
+    points = world.cell_centres[world.free_cells]
+    desired = truth_model(bounds).intensity(target_lights, points)
+    unknown = truth_model(world).intensity(unknown_lights, points)
+    start_cell = int(_rng("lightplace.scenario.start", env_seed, run_seed).choice(_largest_component(world)))
+    return Scenario(level, world, unknown_lights, target_lights, desired, unknown, start_cell,
+                    int(env_seed), int(run_seed))
