@@ -35,6 +35,17 @@ def _walk(world: World, rng: np.random.Generator, steps: int) -> list[int]:
     return path
 
 
+def _after(setup, fn, repeat: int) -> float:
+    """Median time of ``fn()``, each call preceded by an untimed ``setup()``."""
+    times = []
+    for _ in range(repeat):
+        setup()
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return sorted(times)[len(times) // 2]
+
+
 def _loaded(world, params, measurements, rng):
     b = FactorGraphBelief(world, params)
     b.set_configuration(0, rng.uniform(10, 300, b.n))
@@ -51,8 +62,8 @@ def _timing_rows(quick: bool) -> list[BenchRow]:
     cells = _walk(world, rng, 200)
     it = iter(cells)
     update = median_time(lambda: (b.add_measurement(next(it), 100.0), b.mean()), repeat)
-    marginals = median_time(lambda: (b.add_measurement(next(it), 100.0), b.mean(), b.std(),
-                                     b.covariance()), repeat) - update
+    marginals = _after(lambda: b.add_measurement(next(it), 100.0), lambda: (b.std(), b.covariance()),
+                       repeat)
     cov = b.covariance()
     pos = b.n // 2
     rank1 = median_time(lambda: condition_on_measurement(cov, pos, 1.0), 5 * repeat)
@@ -74,7 +85,7 @@ def _timing_rows(quick: bool) -> list[BenchRow]:
     return [
         BenchRow("belief FG: update after one measurement (means, gtsam optimize)", update, 10e-3, n),
         BenchRow("belief FG: all marginals (std of L/parts + covariance of L)", marginals, 20e-3,
-                 "dense inverse of gtsam hessian(), single call after an update"),
+                 "from the joint covariance kept by rank-1 updates (update row includes them)"),
         BenchRow("belief: hypothetical measurement, rank-1 covariance update", rank1, 20e-6,
                  f"{b.n}x{b.n} covariance"),
         BenchRow("belief: hypothetical measurement, entropy gain only (O(n))", score, 20e-6,
@@ -94,16 +105,16 @@ def _scaling_rows(quick: bool) -> list[BenchRow]:
         b = _loaded(world, FactorGraphParams(), 30, rng)
         cells = iter(_walk(world, rng, 50))
         update = median_time(lambda: (b.add_measurement(next(cells), 100.0), b.mean()), 3, 1)
-        b.add_measurement(next(cells), 100.0)
-        start = time.perf_counter()
-        b.std()
-        marg = time.perf_counter() - start
+        marg = _after(lambda: b.add_measurement(next(cells), 100.0), b.std, 3)
         if b._dense():
             memory, how = (2 * b.n) ** 2 * 8, "dense joint covariance"
         else:
             lu = b._cache["lu"]
             memory, how = (lu.L.nnz + lu.U.nnz) * 12, "sparse LU factors (chunked column solves)"
-        note = f"{b.n} free, {2 * b.n} vars; marginal std {marg * 1e3:.0f} ms; {how} {memory / 2**20:.1f} MiB"
+        start = time.perf_counter()
+        b.set_configuration(1, rng.uniform(10, 300, b.n))
+        recfg = time.perf_counter() - start
+        note = f"{b.n} free, {2 * b.n} vars; all std {marg * 1e3:.1f} ms; re-configuration {recfg * 1e3:.0f} ms; {how} {memory / 2**20:.1f} MiB"
         rows.append(BenchRow(f"belief FG scaling {size}x{size}: update (means)", update, None, note))
     return rows
 
