@@ -90,7 +90,7 @@ class LightModel:
     """The analytical light model of one world, with ``n_reflections`` specular bounces."""
 
     def __init__(self, world: World, n_reflections: int = 1, intensity_constant: float = 100.0,
-                 clip_distance: float = 0.316, n_rays: int = 360) -> None:
+                 clip_distance: float = 0.316, n_rays: int = 256) -> None:
         if int(n_reflections) != n_reflections or n_reflections < 0:
             raise LightingError(f"n_reflections must be a non-negative integer, got {n_reflections}")
         if int(n_rays) != n_rays or n_rays < 8 or n_rays % 2:

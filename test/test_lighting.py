@@ -1,0 +1,114 @@
+"""Light model against closed forms (inverse square, shadows, image sources)."""
+import numpy as np
+import pytest
+
+from lightplace_ros.core.lighting import LightConfiguration, LightingError, LightModel
+from lightplace_ros.core.world import Box, World
+
+P = 100.0
+CLIP = 0.316
+
+
+def closed_form(light, points, gain=1.0):
+    d = np.maximum(np.linalg.norm(points - light, axis=1), CLIP)
+    return P * gain / d**2
+
+
+def cluttered_world():
+    return World(obstacles=(Box(1.0, 1.2, 0.3, 0.2), Box(3.0, 3.1, 0.25, 0.35), Box(2.2, 2.0, 0.2, 0.2),
+                            Box(3.6, 1.0, 0.3, 0.15)))
+
+
+def test_free_space_single_light_is_inverse_square():
+    world = World()
+    light = np.array([1.3, 2.9])
+    for k in (0, 1, 5):
+        got = LightModel(world, k).intensity(LightConfiguration([light], [0.7]), world.cell_centres)
+        np.testing.assert_allclose(got, 0.7 * closed_form(light, world.cell_centres), rtol=0.02)
+
+
+def test_two_lights_sum():
+    world = cluttered_world()
+    lights = np.array([[0.3, 0.4], [2.6, 3.9]])
+    model = LightModel(world, 2)
+    both = model.intensity(LightConfiguration(lights, [1.0, 0.5]), world.cell_centres)
+    alone = [model.intensity(LightConfiguration(lights[i:i + 1], [b]), world.cell_centres)
+             for i, b in enumerate((1.0, 0.5))]
+    np.testing.assert_allclose(both, alone[0] + alone[1], rtol=1e-12)
+
+
+def test_direct_light_zero_behind_box():
+    world = World(obstacles=(Box(2.0, 2.0, 0.5, 0.5),))
+    got = LightModel(world, 0).unit_maps([[0.5, 2.0]], [[3.0, 2.0], [3.5, 2.1], [2.0, 0.5]])[0]
+    assert got[0] == 0.0 and got[1] == 0.0
+    assert got[2] == pytest.approx(closed_form(np.array([0.5, 2.0]), np.array([[2.0, 0.5]]))[0])
+
+
+def test_mirror_path_matches_image_source():
+    # a tall mirror wall at x = 2.4 (reflectivity 0.3); a blocker hides the cells from the light
+    world = World(obstacles=(Box(2.5, 2.0, 0.1, 2.0, reflectivity=0.3), Box(1.0, 2.0, 0.6, 0.1)))
+    light = np.array([1.0, 1.0])
+    points = np.array([[1.0, 3.0], [0.7, 3.5], [1.6, 2.6], [2.0, 3.0]])
+    assert np.all(LightModel(world, 0).unit_maps([light], points) == 0.0)
+    image = np.array([2 * 2.4 - light[0], light[1]])
+    got = LightModel(world, 1).unit_maps([light], points)[0]
+    np.testing.assert_allclose(got, closed_form(image, points, gain=0.3), rtol=1e-9)
+
+
+def test_more_reflections_never_darker():
+    world = cluttered_world()
+    config = LightConfiguration([[0.4, 2.2], [2.9, 0.5], [4.2, 4.2]], [1.0, 0.6, 0.3])
+    maps = [LightModel(world, k).intensity(config, world.cell_centres) for k in (0, 1, 5)]
+    assert np.all(maps[2] >= maps[1]) and np.all(maps[1] >= maps[0]) and np.all(maps[0] >= 0)
+    assert maps[1].sum() > maps[0].sum()
+
+
+def test_stable_when_ray_count_doubles():
+    world = cluttered_world()
+    config = LightConfiguration([[0.4, 2.2], [2.9, 0.5]], [1.0, 1.0])
+    points = world.cell_centres[world.free_cells]
+    coarse, fine = (LightModel(world, 5, n_rays=n).intensity(config, points) for n in (256, 512))
+    assert np.abs(coarse - fine).mean() / fine.mean() < 0.01
+    assert np.quantile(np.abs(coarse - fine), 0.95) / fine.mean() < 0.05
+
+
+def test_point_independent_of_other_query_points():
+    world = cluttered_world()
+    model = LightModel(world, 5)
+    lights = np.array([[0.4, 2.2], [2.9, 0.5]])
+    everything = model.unit_maps(lights, world.cell_centres)
+    for cell in (0, 40, 100, 168):
+        alone = model.unit_maps(lights, world.cell_centres[cell:cell + 1])
+        np.testing.assert_allclose(alone[:, 0], everything[:, cell], rtol=1e-12)
+
+
+def test_reflective_walls_add_light():
+    open_world, walled = World(), World(reflective_walls=True, wall_reflectivity=0.5)
+    config = LightConfiguration([[1.0, 1.0]], [1.0])
+    a = LightModel(open_world, 1).intensity(config, open_world.cell_centres)
+    b = LightModel(walled, 1).intensity(config, walled.cell_centres)
+    assert np.all(b >= a) and b.sum() > 1.05 * a.sum()
+
+
+@pytest.mark.parametrize("positions, brightness, message", [
+    ([[2.0, 2.0]], [0.5], "inside an obstacle"),
+    ([[5.0, 1.0]], [0.5], "outside the workspace"),
+    ([[1.0, 1.0]], [1.5], r"outside \[0, 1\]"),
+    ([[1.0, 1.0]], [-0.1], r"outside \[0, 1\]"),
+])
+def test_validate_rejects_bad_lights(positions, brightness, message):
+    world = World(obstacles=(Box(2.0, 2.0, 0.3, 0.3),))
+    with pytest.raises(LightingError, match=message):
+        LightConfiguration(positions, brightness).validate(world)
+
+
+def test_malformed_configurations_raise():
+    with pytest.raises(LightingError, match="shape"):
+        LightConfiguration([1.0, 2.0, 3.0], [1.0])
+    with pytest.raises(LightingError, match="brightness values"):
+        LightConfiguration([[1.0, 2.0]], [1.0, 0.5])
+    with pytest.raises(LightingError, match="finite"):
+        LightConfiguration([[np.nan, 2.0]], [1.0])
+    with pytest.raises(LightingError, match="n_rays"):
+        LightModel(World(), n_rays=7)
+    assert LightConfiguration([[1.0, 1.0]], [0.5]).validate(World()).n_lights == 1

@@ -1,0 +1,41 @@
+"""Transport basis: interpolation against the exact model."""
+import numpy as np
+
+from lightplace_ros.core.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.transport import TransportBasis
+from lightplace_ros.core.world import Box, World
+
+
+def test_basis_matches_model_at_nodes_and_nearby():
+    world = World(obstacles=(Box(2.0, 2.0, 0.4, 0.4),))
+    model = LightModel(world, 1)
+    points = world.cell_centres[world.free_cells]
+    basis = TransportBasis.build(model, points, lattice_spacing=0.1)
+    node = np.array([[basis.xs[3], basis.ys[9]]])
+    np.testing.assert_allclose(basis.unit_maps(node), model.unit_maps(node, points), rtol=1e-12)
+    config = LightConfiguration([[0.7, 0.8], [3.9, 3.3]], [1.0, 0.4])
+    np.testing.assert_allclose(basis.intensity(config), config.brightness @ basis.unit_maps(config.positions))
+    far_from_shadows = LightConfiguration([[0.2, 0.2]], [1.0])
+    exact = model.intensity(far_from_shadows, points)
+    assert np.abs(basis.intensity(far_from_shadows) - exact).mean() / exact.mean() < 0.05
+
+
+def test_nodes_inside_obstacles_do_not_darken_neighbours():
+    world = World(obstacles=(Box(2.0, 2.0, 0.5, 0.5),))
+    model = LightModel(world, 0)
+    points = np.array([[0.3, 0.6]])
+    basis = TransportBasis.build(model, points, lattice_spacing=0.2)
+    assert not basis.valid.all()
+    beside_wall = np.array([[2.0, 1.48]])    # just below the box; two of its nodes are inside
+    got = basis.unit_maps(beside_wall)[0, 0]
+    exact = model.unit_maps(beside_wall, points)[0, 0]
+    assert got > 0.8 * exact
+
+
+def test_position_with_only_invalid_nodes_falls_back_to_exact():
+    world = World(obstacles=(Box(1.0, 2.0, 0.99, 0.5), Box(3.01, 2.0, 1.0, 0.5)))  # 2 cm gap at x = 2
+    model = LightModel(world, 1)
+    points = world.cell_centres[world.free_cells]
+    basis = TransportBasis.build(model, points, lattice_spacing=0.5)
+    gap = np.array([[2.0, 2.0]])
+    np.testing.assert_allclose(basis.unit_maps(gap), model.unit_maps(gap, points))
