@@ -249,8 +249,9 @@ class Launcher:
                 continue
             if code == 0 and proc.spec.on_exit == "shutdown":
                 return self._finish(True, f"node '{name}' finished; graph stopped")
-            return self._finish(False, f"node '{name}' died with exit code {_describe(code)};"
-                                       f" stopped the other nodes", failed=name)
+            return self._finish(False, f"node '{name}' exited with code {_describe(code)} "
+                                       f"while the graph was running; stopped the other "
+                                       f"nodes", failed=name)
         return None
 
     def run(self, timeout: float | None = None) -> RunResult:
@@ -326,6 +327,10 @@ class Launcher:
 
     def pid(self, name: str) -> int:
         return self._procs[name].popen.pid
+
+    def signal(self, name: str, signum: int = signal.SIGTERM) -> None:
+        """Send ``signum`` to node ``name`` (e.g. to test how the graph copes with a loss)."""
+        self._procs[name].signal(signum)
 
     # -- internals -------------------------------------------------------------------------
     def _pause(self) -> None:

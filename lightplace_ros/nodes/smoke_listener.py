@@ -2,7 +2,9 @@
 
 It places ``n_lights`` lights around the measured cell's neighbourhood (fixed positions:
 this is a plumbing test) and calls ApplyConfiguration; it exits 0 once the call returned
-accepted, 1 if it was refused or nothing arrived within ``timeout_s``.
+accepted, 1 if it was refused or nothing arrived within ``timeout_s``. With
+``exit_when_done: false`` it keeps running after the call instead (a long-lived graph for
+tests of stopping).
 """
 from __future__ import annotations
 
@@ -21,11 +23,12 @@ class SmokeListener(Node):
         super().__init__("smoke_listener")
         self.n_lights = declare(self, "n_lights", 2, lambda v: 1 <= v <= 16, "in 1..16")
         timeout_s = declare(self, "timeout_s", 30.0, lambda v: v > 0, "> 0")
+        self.exit_when_done = declare(self, "exit_when_done", True)
         self.client = self.create_client(ApplyConfiguration, "apply_configuration")
         self.subscription = self.create_subscription(Measurement, "measurement",
                                                      self.on_measurement, 10)
         self.pending = None
-        self.create_timer(timeout_s, self.on_timeout)
+        self.timeout_timer = self.create_timer(timeout_s, self.on_timeout)
 
     def on_measurement(self, msg: Measurement) -> None:
         if self.pending is not None or not self.client.service_is_ready():
@@ -46,7 +49,9 @@ class SmokeListener(Node):
         print(f"ApplyConfiguration accepted={response.accepted} message='{response.message}' "
               f"applied config_id={applied.config_id} lights={len(applied.positions)}",
               flush=True)
-        raise NodeFinished(0 if response.accepted else 1)
+        self.timeout_timer.cancel()
+        if self.exit_when_done or not response.accepted:
+            raise NodeFinished(0 if response.accepted else 1)
 
     def on_timeout(self) -> None:
         print("no measurement and service response within timeout_s", file=sys.stderr,

@@ -26,6 +26,8 @@ class SmokeTalker(Node):
         self.service = self.create_service(ApplyConfiguration, "apply_configuration",
                                            self.on_apply)
         self.create_timer(1.0 / self.rate_hz, self.publish)
+        print(f"publishing Measurement on {self.publisher.topic_name} at {self.rate_hz:g} Hz, "
+              f"serving {self.service.srv_name}", flush=True)
 
     def publish(self) -> None:
         self.step += 1

@@ -1,0 +1,180 @@
+"""The process launcher: healthy graphs start and stop cleanly, failures name the node.
+
+Real node processes, each test in its own ROS domain (conftest). Every wait is on a
+condition with a deadline; nothing sleeps a fixed time.
+"""
+from __future__ import annotations
+
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from lightplace_ros import ros_env
+from lightplace_ros.launcher import GraphError, Launcher, NodeFailed, NodeSpec, load_graph
+
+TALKER = NodeSpec(name="talker", module="lightplace_ros.nodes.smoke_talker")
+LISTENER = NodeSpec(name="listener", module="lightplace_ros.nodes.smoke_listener",
+                    parameters={"exit_when_done": False})
+ANSWERED = "ApplyConfiguration accepted=True"
+LIGHTPLACE = str(Path(sys.executable).parent / "lightplace")  # the venv's console script
+
+
+def _python(name: str, code: str, **kwargs) -> NodeSpec:
+    """A plain (non-ROS) process node running ``code``."""
+    return NodeSpec(name=name, command=[sys.executable, "-c", code], **kwargs)
+
+
+def _launcher(iso, nodes, **kwargs) -> Launcher:
+    return Launcher(nodes, domain_id=iso.domain_id, run_dir=iso.run_dir, **kwargs)
+
+
+def test_healthy_graph_exchanges_and_stops_within_10s_of_sigint(ros_isolation):
+    with _launcher(ros_isolation, [TALKER, LISTENER]) as run:
+        run.wait_for(lambda: ANSWERED in run.stdout("listener"), timeout=60)
+        assert run.running() == {"talker": True, "listener": True}
+        start = time.monotonic()
+        result = run.stop()
+    assert time.monotonic() - start < 10
+    assert result.ok, result.message
+    assert result.returncodes == {"talker": 0, "listener": 0}  # clean SIGINT exits, no kill
+    assert "served ApplyConfiguration" in run.stdout("talker")
+    assert list((ros_isolation.run_dir / "ros_log").iterdir()), "nodes logged elsewhere"
+
+
+def test_graph_ends_when_shutdown_node_finishes(ros_isolation):
+    listener = NodeSpec(name="listener", module="lightplace_ros.nodes.smoke_listener",
+                        on_exit="shutdown")
+    result = _launcher(ros_isolation, [TALKER, listener]).run(timeout=60)
+    assert result.ok, result.message
+    assert "'listener' finished" in result.message
+    assert result.returncodes == {"talker": 0, "listener": 0}
+
+
+def test_bad_parameter_fails_the_run_naming_the_node(ros_isolation):
+    bad = NodeSpec(name="bad_listener", module="lightplace_ros.nodes.smoke_listener",
+                   parameters={"n_lights": 0})
+    result = _launcher(ros_isolation, [TALKER, bad]).run(timeout=60)
+    assert not result.ok
+    assert result.failed_node == "bad_listener"
+    assert "'bad_listener' exited with code 2" in result.message
+    assert "n_lights must be in 1..16, got 0" in result.stderr_tail
+    assert "Traceback" not in result.stderr_tail
+    assert result.returncodes["talker"] == 0
+
+
+@pytest.mark.parametrize("code, described", [("sys.exit(3)", "code 3"),
+                                             ("os.kill(os.getpid(), 11)", "-11 (SIGSEGV)")])
+def test_crash_mid_run_is_reported_with_code_and_stderr(ros_isolation, code, described):
+    crasher = _python("crasher", f"import os, sys; sys.stderr.write('boom\\n'); {code}")
+    with _launcher(ros_isolation, [TALKER, crasher]) as run:
+        with pytest.raises(NodeFailed) as failure:
+            run.wait_for(lambda: False, timeout=60)
+    result = failure.value.result
+    assert result.failed_node == "crasher"
+    assert described in result.message
+    assert result.stderr_tail == "boom"
+    assert result.returncodes["talker"] in (0, -signal.SIGINT)  # SIGINT may beat rclpy.init
+
+
+def test_sigterm_ends_a_node_cleanly(ros_isolation):
+    with _launcher(ros_isolation, [TALKER]) as run:
+        run.wait_for(lambda: "serving" in run.stdout("talker"), timeout=60)
+        run.signal("talker", signal.SIGTERM)
+        with pytest.raises(NodeFailed, match="'talker' exited with code 0"):
+            run.wait_for(lambda: False, timeout=10)  # it was not meant to stop on its own
+    assert run.result.returncodes == {"talker": 0}
+
+
+@pytest.mark.parametrize("ignored, expected", [("SIGINT", -signal.SIGTERM),
+                                               ("SIGINT, signal.SIGTERM", -signal.SIGKILL)])
+def test_stop_escalates_when_signals_are_ignored(ros_isolation, ignored, expected):
+    stubborn = _python("stubborn", "import signal, sys\n"
+                                   f"for s in (signal.{ignored},): signal.signal(s, signal.SIG_IGN)\n"
+                                   "print('ready', flush=True)\nsys.stdin.read()\nsignal.pause()")
+    with _launcher(ros_isolation, [stubborn], sigint_timeout=0.5, sigterm_timeout=0.5) as run:
+        run.wait_for(lambda: "ready" in run.stdout("stubborn"), timeout=30)
+        start = time.monotonic()
+        result = run.stop()
+    assert result.returncodes == {"stubborn": expected}
+    assert time.monotonic() - start < 5
+
+
+def test_cli_stops_cleanly_on_sigint(ros_isolation, tmp_path):
+    graph = tmp_path / "graph.yaml"
+    graph.write_text("nodes:\n"
+                     "  - {name: talker, module: lightplace_ros.nodes.smoke_talker}\n"
+                     "  - name: listener\n    module: lightplace_ros.nodes.smoke_listener\n"
+                     "    parameters: {exit_when_done: false}\n")
+    proc = subprocess.Popen([LIGHTPLACE, "launch", str(graph),
+                             "--domain-id", str(ros_isolation.domain_id),
+                             "--run-dir", str(tmp_path / "cli_run")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
+    deadline = time.monotonic() + 60
+    seen = []
+    try:
+        while not any(ANSWERED in line for line in seen):
+            seen.append(lines.get(timeout=max(0.1, deadline - time.monotonic())))
+        start = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+        assert time.monotonic() - start < 10
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_cli_exits_nonzero_naming_the_crashed_node(ros_isolation, tmp_path):
+    graph = tmp_path / "graph.yaml"
+    graph.write_text("nodes:\n  - {name: talker, module: lightplace_ros.nodes.smoke_talker,"
+                     " parameters: {rate_hz: -1.0}}\n")
+    proc = subprocess.run([LIGHTPLACE, "launch", str(graph),
+                           "--domain-id", str(ros_isolation.domain_id), "--quiet"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1
+    assert "node 'talker' exited with code 2" in proc.stderr
+    assert "rate_hz must be > 0, got -1.0" in proc.stderr
+
+
+def test_isolated_env_sets_isolation_and_strips_bootstrap_leaks(tmp_path, monkeypatch):
+    monkeypatch.setenv("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "1")
+    monkeypatch.setenv("LD_LIBRARY_PATH", f"{sys.prefix}/lib:/opt/user/lib")
+    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "0")
+    env = ros_env.isolated_env(tmp_path, 42)
+    assert env["ROS_DOMAIN_ID"] == "42"
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_LOG_DIR"] == str(tmp_path / "ros_log")
+    assert env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp"
+    assert "fast_discovery" in open(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read()
+    assert env["LD_LIBRARY_PATH"] == "/opt/user/lib"
+    assert "_ROS_WHEELS_BOOTSTRAP_COMPLETE" not in env and "ROS_LOCALHOST_ONLY" not in env
+    with pytest.raises(ValueError, match="ROS_DOMAIN_ID"):
+        ros_env.isolated_env(tmp_path, 300)
+
+
+def test_pick_domain_id_is_safe():
+    assert ros_env.pick_domain_id() in ros_env.SAFE_DOMAIN_IDS
+
+
+def test_graph_description_from_yaml_and_errors(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text("nodes:\n  - {name: a, command: 'prog --flag', params_file: p.yaml,"
+                    " parameters: {rate: 2.5, fast: true, xs: [1, 2]}, remaps: {x: /y}}\n")
+    (spec,) = load_graph(path)
+    assert spec.argv() == ["prog", "--flag", "--ros-args", "-r", "__node:=a", "--params-file",
+                           str(tmp_path / "p.yaml"), "-p", "rate:=2.5", "-p", "fast:=true",
+                           "-p", "xs:=[1, 2]", "-r", "x:=/y"]
+    for bad, match in [({"nodes": [{"name": "a"}]}, "exactly one"),
+                       ({"nodes": [{"name": "a", "module": "m", "colour": 1}]}, "unknown keys"),
+                       ({"nodes": [{"name": "a", "module": "m", "on_exit": "x"}]}, "on_exit"),
+                       ({"nodes": [{"name": "a", "module": "m"}] * 2}, "unique"),
+                       ({"nodes": []}, "non-empty")]:
+        with pytest.raises(GraphError, match=match):
+            load_graph(bad)

@@ -1,0 +1,54 @@
+"""lightplace_msgs is importable, installed where bag tools look, and serializes losslessly."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import Point, Pose
+from rclpy.serialization import deserialize_message, serialize_message
+
+import lightplace_msgs.action as act
+import lightplace_msgs.msg as msg
+import lightplace_msgs.srv as srv
+
+MESSAGES = ["LightConfiguration", "Measurement", "BeliefState", "CellPose", "StepReport",
+            "Plan"]
+
+
+def _config() -> msg.LightConfiguration:
+    return msg.LightConfiguration(config_id=3, step=10, positions=[Point(x=0.35, y=1.05)],
+                                  brightness=[0.25])
+
+
+SAMPLES = [
+    _config(),
+    msg.Measurement(step=4, config_id=1, cell=-1, value=123.5, variance=2.0),
+    msg.BeliefState(step=2, free_cells=[0, 5], mean=[1.0, 2.0], std=[0.1, 0.2],
+                    covariance=[1.0, 0.5, 0.5, 2.0], measurement_variance=0.01,
+                    log_likelihood_desired=-12.5),
+    msg.CellPose(step=1, cell=7, pose=Pose()),
+    msg.StepReport(step=9, config_id=2, reconfigured=True, log_likelihood=-3.0,
+                   placement_objective=41.5, placement_evaluations=800),
+    msg.Plan(step=3, cells=[1, 2, 15]),
+    srv.ApplyConfiguration.Request(configuration=_config()),
+    srv.ApplyConfiguration.Response(accepted=True, message="ok", applied=_config()),
+    act.GoToCell.Goal(step=5, cell=12),
+    act.GoToCell.Result(success=True, cell=12, message="arrived"),
+    act.GoToCell.Feedback(distance_remaining=0.35),
+]
+
+
+@pytest.mark.parametrize("sample", SAMPLES, ids=lambda s: type(s).__name__)
+def test_round_trip_through_cdr(sample):
+    again = deserialize_message(serialize_message(sample), type(sample))
+    assert again == sample
+
+
+def test_interface_definitions_are_installed_for_bag_writers():
+    share = Path(sys.prefix) / "share" / "lightplace_msgs"
+    for name in MESSAGES:
+        assert (share / "msg" / f"{name}.msg").is_file()
+        assert (share / "msg" / f"{name}.json").is_file()  # carries the type hash
+    assert (share / "srv" / "ApplyConfiguration.srv").is_file()
+    assert (share / "action" / "GoToCell.action").is_file()
