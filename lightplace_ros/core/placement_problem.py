@@ -1,0 +1,164 @@
+"""The placement problem of paper eq. (1), as cheap vectorised pieces the optimisers share.
+
+With the target ``r = L^d - mean(L^u)`` (free-cell order) and the unit maps ``M`` (row i: the
+light at every free cell from light i at full brightness), the objective is
+
+    J(p, b) = sum_x | r_x - (b @ M(p))_x |,
+
+subject to every light inside the workspace and outside every obstacle, and b in [0, 1]. Here a
+position is *valid* when it keeps ``margin`` metres from every obstacle and from the workspace
+edge, so a valid position stays valid under the float round-off of messages and YAML.
+
+Two exact sub-problems make the improved placer work:
+- ``optimal_brightness``: for fixed positions, the best brightnesses are the bounded L1 fit
+  ``min_b sum |r - M^T b|, 0 <= b <= 1``, a linear program that HiGHS solves exactly.
+- ``best_single_light``: moving one light while the others stay put, the best brightness at a
+  candidate position with map m is ``argmin_b sum_x m_x |e_x / m_x - b|`` (e = what the other
+  lights leave unexplained): the weighted median of e/m with weights m, clipped to [0, 1]
+  (the function is convex and piecewise linear in b). Vectorised over all candidates.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+from typing import Protocol
+
+import numpy as np
+from scipy.optimize import linprog
+
+from lightplace_ros.core.world import Box, Circle, World
+
+
+class UnitMapProvider(Protocol):
+    """Anything that gives the light at every free cell from unit-brightness lights."""
+
+    def unit_maps(self, positions: np.ndarray) -> np.ndarray:
+        """(N, 2) light positions -> (N, n_free) intensities at the free cells (brightness 1)."""
+
+
+class PlacementError(ValueError):
+    """Placement inputs that cannot be optimised (the message says which and why)."""
+
+
+class ObstacleClearance:
+    """Vectorised ``World.sdf``: boxes and circles stacked into arrays (~20x faster for 16)."""
+
+    def __init__(self, world: World):
+        boxes = [o for o in world.obstacles if isinstance(o, Box)]
+        circles = [o for o in world.obstacles if isinstance(o, Circle)]
+        self._others = [o for o in world.obstacles if not isinstance(o, (Box, Circle))]
+        self._box_c = np.array([(b.cx, b.cy) for b in boxes]).reshape(-1, 2)
+        self._box_h = np.array([(b.half_w, b.half_h) for b in boxes]).reshape(-1, 2)
+        self._circ_c = np.array([(c.cx, c.cy) for c in circles]).reshape(-1, 2)
+        self._circ_r = np.array([c.radius for c in circles])
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """(P, 2) points -> (P,) signed distance to the nearest obstacle (inf if none)."""
+        best = np.full(points.shape[0], np.inf)
+        if self._box_c.size:
+            q = np.abs(points[:, None, :] - self._box_c) - self._box_h
+            outside = np.sqrt(np.sum(np.maximum(q, 0.0) ** 2, axis=-1))
+            inside = np.minimum(np.max(q, axis=-1), 0.0)
+            best = np.minimum(best, np.min(outside + inside, axis=1))
+        if self._circ_c.size:
+            d = np.linalg.norm(points[:, None, :] - self._circ_c, axis=-1) - self._circ_r
+            best = np.minimum(best, np.min(d, axis=1))
+        for o in self._others:
+            best = np.minimum(best, o.sdf(points))
+        return best
+
+
+class PlacementProblem:
+    """One instance of eq. (1): world, target residual, unit-map provider and margin."""
+
+    #: spacing (m) of the fine lattice that invalid positions are projected onto
+    PROJECTION_SPACING = 0.025
+
+    def __init__(self, world: World, target: np.ndarray, maps: UnitMapProvider, margin: float):
+        self.world = world
+        self.target = target
+        self.maps = maps
+        self.margin = float(margin)
+        x0, y0, x1, y1 = world.bounds
+        self.lower = np.array([x0, y0]) + self.margin
+        self.upper = np.array([x1, y1]) - self.margin
+        if np.any(self.lower >= self.upper):
+            raise PlacementError(f"margin {margin} m leaves no room in the workspace")
+        self.clearance = ObstacleClearance(world)
+        #: |r| summed: the objective with every light off, the scale for tolerances
+        self.scale = float(np.sum(np.abs(target)))
+
+    def objective(self, positions: np.ndarray, brightness: np.ndarray) -> float:
+        return float(np.sum(np.abs(self.target - brightness @ self.maps.unit_maps(positions))))
+
+    def valid(self, positions: np.ndarray) -> np.ndarray:
+        """(P,) True where a position keeps the margin from obstacles and the workspace edge."""
+        inside = np.all((positions >= self.lower) & (positions <= self.upper), axis=1)
+        return inside & (self.clearance(positions) > self.margin)
+
+    def lattice(self, spacing: float) -> np.ndarray:
+        """Valid points of a square lattice (offset half a step from the workspace edge)."""
+        x0, y0, x1, y1 = self.world.bounds
+        xs = np.arange(x0 + spacing / 2, x1, spacing)
+        ys = np.arange(y0 + spacing / 2, y1, spacing)
+        points = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+        points = points[self.valid(points)]
+        if points.size == 0:
+            raise PlacementError(f"no valid light position on a {spacing} m lattice: the "
+                                 f"obstacles (plus margin {self.margin} m) cover the workspace")
+        return points
+
+    @cached_property
+    def fine_lattice(self) -> np.ndarray:
+        return self.lattice(self.PROJECTION_SPACING)
+
+    def project(self, positions: np.ndarray) -> np.ndarray:
+        """Replace every invalid position by the nearest point of the fine valid lattice."""
+        positions = np.array(positions, dtype=float)
+        bad = ~self.valid(positions)
+        if np.any(bad):
+            d = np.linalg.norm(positions[bad, None, :] - self.fine_lattice, axis=-1)
+            positions[bad] = self.fine_lattice[np.argmin(d, axis=1)]
+        return positions
+
+    def random_positions(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        return self.fine_lattice[rng.integers(0, len(self.fine_lattice), size=n)]
+
+
+def optimal_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
+    """Exact ``argmin_{0<=b<=1} sum |target - b @ maps|`` for (N, n) maps, by one HiGHS LP.
+
+    Solved in dual form, which has N rows instead of the primal's 2n (3x faster here):
+    ``min_b max_{|y|<=1} y.(r - M^T b) = max_{|y|<=1, w>=0, w>=My} r.y - sum w``; the optimal
+    b are the multipliers of the rows ``My - w <= 0``. Maps and target are scaled by one
+    common factor (b is unchanged) to keep HiGHS well conditioned for sensor units in the
+    thousands.
+    """
+    n_lights, n_cells = maps.shape
+    s = max(float(np.max(np.abs(maps), initial=0.0)), float(np.max(np.abs(target), initial=0.0)))
+    s = s if s > 0 else 1.0
+    cost = np.concatenate([-target / s, np.ones(n_lights)])
+    a_ub = np.hstack([maps / s, -np.eye(n_lights)])
+    bounds = [(-1.0, 1.0)] * n_cells + [(0.0, None)] * n_lights
+    result = linprog(cost, A_ub=a_ub, b_ub=np.zeros(n_lights), bounds=bounds, method="highs")
+    if result.status != 0:
+        raise PlacementError(f"brightness LP failed: {result.message}")
+    b = np.clip(-result.ineqlin.marginals, 0.0, 1.0)
+    return b, float(np.sum(np.abs(target - b @ maps)))
+
+
+def best_single_light(maps: np.ndarray, unexplained: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each candidate map (C, n): the best brightness in [0, 1] and the resulting error.
+
+    The error ``sum_x |e_x - b m_x|`` is convex piecewise linear in b with kinks at e_x / m_x
+    and slopes summing weights m_x, so its minimiser is the weighted median of e/m (clipped).
+    """
+    lit = maps > 0.0
+    weights = np.where(lit, maps, 0.0)
+    ratios = np.where(lit, unexplained / np.where(lit, maps, 1.0), 0.0)
+    flat = (np.argsort(ratios, axis=1) + maps.shape[1] * np.arange(len(maps))[:, None]).ravel()
+    sorted_ratios = ratios.ravel()[flat].reshape(maps.shape)
+    cumulative = np.cumsum(weights.ravel()[flat].reshape(maps.shape), axis=1)
+    median = np.argmax(cumulative >= 0.5 * cumulative[:, -1:], axis=1)
+    brightness = np.clip(sorted_ratios[np.arange(len(maps)), median], 0.0, 1.0)
+    errors = np.sum(np.abs(unexplained - brightness[:, None] * maps), axis=1)
+    return brightness, errors

@@ -1,0 +1,220 @@
+"""The two optimisers behind ``place_lights``: paper-faithful Nelder-Mead and the improved search.
+
+Nelder-Mead (paper IV-E) runs over all 3N variables at once. Box constraints are enforced by a
+smooth bijection ``u = (sin z + 1) / 2`` (positions between the workspace bounds shrunk by the
+margin, brightness in [0, 1]); obstacles by a linear penalty on intrusion into the margin, and
+any light still too close at the end is projected onto the nearest valid point of a fine lattice.
+``adaptive=True`` (Gao & Han) and an explicit initial simplex make it usable in 60 dimensions;
+the evaluation budget is large enough for it to meet its tolerances on typical cases.
+
+The improved search exploits that L^s is linear in brightness:
+1. Candidate positions: the valid points of a lattice (default: the grid-cell centres); their
+   unit maps are fetched once per call.
+2. Block coordinate descent on (p_i, b_i): for one light at a time, with the others fixed, the
+   exact best (candidate, brightness) pair is found for every candidate at once
+   (``best_single_light``, a weighted median). Starting from all lights off, the first sweep is
+   a greedy insertion (matching pursuit in L1).
+3. When a sweep moves no light, the brightnesses of all lights are re-fitted jointly by the
+   exact LP (``optimal_brightness``); sweeps repeat until neither moves nor the LP improve.
+4. Off-lattice refinement (pattern search): each light tries the 8 compass moves at each of
+   the shrinking ``refine_steps``, again with its exact best brightness; at one step, passes
+   over all lights (and the joint LP, as in 3) repeat until nothing improves.
+5. Restarts (steps 2-3 only): from the greedy start and from the caller's current
+   configuration (if given), then ``restarts`` kicks of the best layout (a fraction of its
+   lights moved to random candidates with random brightness); the best layout is refined (4).
+Every accepted move strictly lowers the objective, so the search terminates; it is a local
+search over positions, exact in the brightnesses.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from lightplace_ros.core.placement_problem import (PlacementProblem, best_single_light,
+                                                   optimal_brightness)
+
+#: the 8 compass directions of the refinement moves
+_COMPASS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)],
+                    dtype=float) / np.array([1, np.sqrt(2), 1, np.sqrt(2), 1, np.sqrt(2), 1,
+                                             np.sqrt(2)])[:, None]
+
+
+@dataclass
+class SearchOutcome:
+    positions: np.ndarray
+    brightness: np.ndarray
+    evaluations: int
+    converged: bool
+
+
+# --- Nelder-Mead ---------------------------------------------------------------------------
+
+class _IntrusionGrid:
+    """How far points reach into the obstacle margin, looked up on a 2 cm grid.
+
+    A table lookup costs a few microseconds against tens for the exact SDF of 16 obstacles,
+    and the penalty only has to steer the simplex; validity is checked exactly afterwards.
+    """
+
+    SPACING = 0.02
+
+    def __init__(self, problem: PlacementProblem):
+        self.lower, upper = problem.lower, problem.upper
+        self.shape = np.ceil((upper - self.lower) / self.SPACING).astype(int) + 1
+        xs = self.lower[0] + self.SPACING * np.arange(self.shape[0])
+        ys = self.lower[1] + self.SPACING * np.arange(self.shape[1])
+        points = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+        depth = np.maximum(problem.margin - problem.clearance(points), 0.0)
+        self.depth = depth.reshape(self.shape)
+
+    def total(self, points: np.ndarray) -> float:
+        # decoded points lie within [lower, upper], so the rounded index is inside the table
+        index = np.rint((points - self.lower) / self.SPACING).astype(int)
+        return float(self.depth[index[:, 0], index[:, 1]].sum())
+
+
+def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray, *,
+                max_evaluations: int, xatol: float, fatol_relative: float, initial_step: float,
+                obstacle_penalty: float) -> SearchOutcome:
+    """Minimise eq. (1) from the given start with scipy's adaptive Nelder-Mead."""
+    n = len(positions)
+    lo, span = problem.lower, problem.upper - problem.lower
+    # an intrusion of one grid spacing costs ``obstacle_penalty`` times the all-lights-off error
+    weight = obstacle_penalty * max(problem.scale, 1e-12) / problem.world.spacing
+
+    def decode(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = (np.sin(z) + 1.0) / 2.0
+        return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:]
+
+    intrusion = _IntrusionGrid(problem)
+
+    def cost(z: np.ndarray) -> float:
+        p, b = decode(z)
+        return problem.objective(p, b) + weight * intrusion.total(p)
+
+    u0 = np.concatenate([((positions - lo) / span).ravel(), brightness])
+    z0 = np.arcsin(np.clip(2.0 * u0 - 1.0, -1.0, 1.0))
+    simplex = np.vstack([z0, z0 + initial_step * np.eye(3 * n)])
+    result = minimize(cost, z0, method="Nelder-Mead",
+                      options={"maxfev": max_evaluations, "maxiter": max_evaluations,
+                               "xatol": xatol, "fatol": fatol_relative * problem.scale,
+                               "adaptive": True, "initial_simplex": simplex})
+    p, b = decode(result.x)
+    return SearchOutcome(problem.project(p), b, int(result.nfev), bool(result.status == 0))
+
+
+# --- improved search ------------------------------------------------------------------------
+
+class _Layout:
+    """A configuration with its unit maps and running total, updated one light at a time."""
+
+    def __init__(self, problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray):
+        self.problem = problem
+        self.positions = np.array(positions, dtype=float)
+        self.brightness = np.array(brightness, dtype=float)
+        self.maps = problem.maps.unit_maps(self.positions)
+        self._update()
+
+    def _update(self) -> None:
+        self.total = self.brightness @ self.maps
+        self.error = float(np.sum(np.abs(self.problem.target - self.total)))
+
+    def copy(self) -> "_Layout":
+        twin = object.__new__(_Layout)
+        twin.problem = self.problem
+        twin.positions, twin.brightness = self.positions.copy(), self.brightness.copy()
+        twin.maps = self.maps.copy()
+        twin._update()
+        return twin
+
+    def set_light(self, i: int, position: np.ndarray, unit_map: np.ndarray, brightness: float):
+        self.positions[i], self.maps[i], self.brightness[i] = position, unit_map, brightness
+        self._update()
+
+    def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float) -> bool:
+        """Move light i to the best of the candidate positions (exact brightness) if it helps."""
+        unexplained = self.problem.target - (self.total - self.brightness[i] * self.maps[i])
+        brightness, errors = best_single_light(maps, unexplained)
+        k = int(np.argmin(errors))
+        if errors[k] >= self.error - tol:
+            return False
+        self.set_light(i, positions[k], maps[k], brightness[k])
+        return True
+
+    def fit_brightness(self, tol: float) -> bool:
+        """Re-fit all brightnesses jointly (exact LP); keep them if the error drops."""
+        brightness, error = optimal_brightness(self.maps, self.problem.target)
+        if error >= self.error - tol:
+            return False
+        self.brightness = brightness
+        self._update()
+        return True
+
+
+class ImprovedSearch:
+    """Coordinate descent over candidate positions with exact brightnesses, plus restarts."""
+
+    def __init__(self, problem: PlacementProblem, *, candidate_spacing: float, restarts: int,
+                 kick_fraction: float, max_sweeps: int, refine_steps: tuple[float, ...],
+                 min_improvement: float):
+        self.problem = problem
+        self.candidates = problem.lattice(candidate_spacing)
+        self.candidate_maps = problem.maps.unit_maps(self.candidates)
+        self.restarts = restarts
+        self.kick_fraction = kick_fraction
+        self.max_sweeps = max_sweeps
+        self.refine_steps = refine_steps
+        self.tol = min_improvement * max(problem.scale, 1e-12)
+        self.evaluations = 0
+
+    def run(self, n: int, rng: np.random.Generator, initial: np.ndarray | None = None,
+            initial_brightness: np.ndarray | None = None) -> SearchOutcome:
+        starts = [_Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n))]
+        if initial is not None:
+            starts.append(_Layout(self.problem, self.problem.project(initial), initial_brightness))
+        best, converged = None, False
+        for layout in starts:
+            done = self._settle(layout, self._lattice_pass)
+            if best is None or layout.error < best.error:
+                best, converged = layout, done
+        n_kick = max(1, int(round(self.kick_fraction * n)))
+        for _ in range(self.restarts):
+            layout = best.copy()
+            for i in rng.choice(n, size=min(n_kick, n), replace=False):
+                k = int(rng.integers(len(self.candidates)))
+                layout.set_light(i, self.candidates[k], self.candidate_maps[k], rng.uniform())
+            done = self._settle(layout, self._lattice_pass)
+            if layout.error < best.error - self.tol:
+                best, converged = layout, done
+        for step in self.refine_steps:
+            self._settle(best, lambda lay: self._compass_pass(lay, step))
+        return SearchOutcome(best.positions, best.brightness, self.evaluations, converged)
+
+    def _settle(self, layout: _Layout, one_pass) -> bool:
+        """Repeat passes until none moves a light and the joint LP does not help either."""
+        for _ in range(self.max_sweeps):
+            if one_pass(layout):
+                continue
+            self.evaluations += 1
+            if not layout.fit_brightness(self.tol):
+                return True
+        return False
+
+    def _lattice_pass(self, layout: _Layout) -> bool:
+        moved = False
+        for i in range(len(layout.positions)):
+            moved |= layout.try_move(i, self.candidates, self.candidate_maps, self.tol)
+            self.evaluations += len(self.candidates)
+        return moved
+
+    def _compass_pass(self, layout: _Layout, step: float) -> bool:
+        moved = False
+        for i in range(len(layout.positions)):
+            moves = layout.positions[i] + step * _COMPASS
+            moves = moves[self.problem.valid(moves)]
+            if len(moves):
+                moved |= layout.try_move(i, moves, self.problem.maps.unit_maps(moves), self.tol)
+                self.evaluations += len(moves)
+        return moved

@@ -1,0 +1,41 @@
+# Light placement (lightplace_ros/core/placement.py, placement_search.py).
+# Objective: paper eq. (1), sum over free cells |L^d - (mean L^u + L^s)|. Lengths in metres.
+# The defaults of PlacementParams equal these values (test/test_placement.py checks it).
+
+# Minimum clearance of every light from obstacles and from the workspace edge (m).
+margin: 0.05
+
+# --- "nelder-mead" mode (paper-faithful; scipy adaptive Nelder-Mead over all 3N variables) ---
+# Evaluation budget. Large enough that typical level-C cases (60 variables) meet the
+# tolerances below instead of stopping on the budget (the authors' code stopped after ~100).
+nm_max_evaluations: 40000
+# Convergence (both must hold): simplex size in the transformed variables, in radians
+# (0.01 rad is at most ~2 cm of position and 0.005 of brightness) ...
+nm_xatol: 1.0e-2
+# ... and spread of objective values over the simplex, relative to the all-lights-off
+# objective sum |r| (tighter, 1e-4, needs ~40-55k evaluations at level C instead of ~30-40k).
+nm_fatol_relative: 1.0e-3
+# Initial simplex edge in the transformed variables u = (sin z + 1)/2 (0.6 rad ~ 30% of the
+# range near the centre; larger steps explored better than 0.3 in trials).
+nm_initial_step: 0.6
+# Penalty for a light closer than `margin` to an obstacle: an intrusion of one grid spacing
+# costs this many times the all-lights-off objective. Lights still too close at the end are
+# projected onto the nearest valid point of a 2.5 cm lattice.
+nm_obstacle_penalty: 1.0
+
+# --- "improved" mode (exact brightnesses inside a position search) ---
+# Spacing of the candidate-position lattice (offset half a step from the edge; 0.35 = cell centres).
+candidate_spacing: 0.35
+# Kick-and-repolish restarts from the best layout found (deterministic given the rng).
+restarts: 3
+# Fraction of the lights a restart moves to random candidates.
+kick_fraction: 0.25
+# Maximum passes per descent (a pass: every light vs. every candidate; the joint LP runs when
+# a pass moves nothing). Also bounds the passes of each refinement step.
+max_sweeps: 8
+# Off-lattice refinement (pattern search): 8 compass moves per light at each of these step
+# lengths (m), repeated at one step until no light improves.
+refine_steps: [0.175, 0.0875, 0.04375, 0.02, 0.01]
+# A move (or LP re-fit) is accepted only if it lowers the objective by more than this
+# fraction of the all-lights-off objective sum |r| (stops endless tiny moves).
+min_improvement: 1.0e-5

@@ -1,0 +1,205 @@
+"""Placement (paper eq. 1): exact sub-problems, recovery of known lights, constraints, seeding.
+
+All cases use a free-space inverse-square provider written here (P / max(d, 0.316)^2), so the
+placer is tested independently of the light model and the transport basis.
+"""
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from lightplace_ros.core.lighting import LightConfiguration
+from lightplace_ros.core.placement import (PlacementError, PlacementParams, load_placement_params,
+                                           place_lights)
+from lightplace_ros.core.placement_problem import (ObstacleClearance, best_single_light,
+                                                   optimal_brightness)
+from lightplace_ros.core.world import Box, Circle, World
+
+P = 3070.811
+
+
+class FreeSpaceMaps:
+    """Unit maps of unshadowed inverse-square lights at the free cells of a world."""
+
+    def __init__(self, world: World):
+        self.points = world.cell_centres[world.free_cells]
+        self.calls = 0
+
+    def unit_maps(self, positions: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        d2 = np.sum((np.asarray(positions)[:, None, :] - self.points) ** 2, axis=-1)
+        return P / np.maximum(d2, 0.316 ** 2)
+
+
+def known_lights_case(world: World, k: int, seed: int):
+    """A desired map made by k random lights at valid positions, and those lights."""
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = world.bounds
+    positions = []
+    while len(positions) < k:
+        p = rng.uniform((x0 + 0.2, y0 + 0.2), (x1 - 0.2, y1 - 0.2))
+        if world.sdf(p[None])[0] > 0.2:
+            positions.append(p)
+    brightness = rng.uniform(0.3, 1.0, k)
+    maps = FreeSpaceMaps(world)
+    return maps, brightness @ maps.unit_maps(np.array(positions))
+
+
+def assert_valid(world: World, config: LightConfiguration, margin: float) -> None:
+    config.validate(world)
+    x0, y0, x1, y1 = world.bounds
+    p = config.positions
+    assert np.all(p >= (x0 + margin - 1e-12, y0 + margin - 1e-12))
+    assert np.all(p <= (x1 - margin + 1e-12, y1 - margin + 1e-12))
+    assert np.all(world.sdf(p) > margin)
+    assert np.all((config.brightness >= 0) & (config.brightness <= 1))
+
+
+OBSTACLE_WORLD = World(obstacles=(Box(1.2, 1.2, 0.3, 0.2), Box(3.3, 1.0, 0.25, 0.35),
+                                  Circle(2.3, 3.2, 0.3), Box(0.9, 3.6, 0.2, 0.3)))
+
+
+def test_defaults_match_yaml():
+    assert load_placement_params() == PlacementParams()
+    assert {f.name for f in fields(PlacementParams)} >= {"margin", "restarts"}
+
+
+def test_vectorised_clearance_matches_world_sdf():
+    points = np.random.default_rng(0).uniform(-0.5, 5.0, (500, 2))
+    np.testing.assert_allclose(ObstacleClearance(OBSTACLE_WORLD)(points), OBSTACLE_WORLD.sdf(points),
+                               atol=1e-12)
+
+
+def test_lp_brightness_matches_independent_solutions():
+    rng = np.random.default_rng(3)
+    world = World(nx=5, ny=5)
+    maps = FreeSpaceMaps(world).unit_maps(rng.uniform(0, 1.75, (3, 2)))
+    target = np.array([0.7, 0.2, 1.3]) @ maps + rng.normal(0, 300, maps.shape[1])
+    b, error = optimal_brightness(maps, target)
+    # independent check 1: a fine grid over the (convex) problem cannot do better
+    grid = np.linspace(0, 1, 41)
+    bb = np.stack(np.meshgrid(grid, grid, grid, indexing="ij"), -1).reshape(-1, 3)
+    brute = np.min(np.sum(np.abs(target - bb @ maps), axis=1))
+    assert error <= brute + 1e-9 * brute
+    # independent check 2: one light -> exact 1-D minimisation matches LP and weighted median
+    one = maps[:1]
+    f = lambda x: float(np.sum(np.abs(target - x * one[0])))
+    ref = minimize_scalar(f, bounds=(0, 1), method="bounded", options={"xatol": 1e-10})
+    b1, e1 = optimal_brightness(one, target)
+    bm, em = best_single_light(one, target)
+    assert e1 == pytest.approx(ref.fun, rel=1e-7) and em[0] == pytest.approx(ref.fun, rel=1e-7)
+    assert b1[0] == pytest.approx(bm[0], abs=1e-6)
+
+
+def test_brightness_bounds_are_active_when_needed():
+    world = World(nx=4, ny=4)
+    maps = FreeSpaceMaps(world).unit_maps(np.array([[0.7, 0.7]]))
+    assert optimal_brightness(maps, 3.0 * maps[0])[0][0] == pytest.approx(1.0)
+    assert optimal_brightness(maps, -maps[0])[0][0] == pytest.approx(0.0)
+
+
+def test_improved_recovers_known_lights_without_obstacles():
+    world = World()
+    for seed in range(2):
+        maps, desired = known_lights_case(world, 7, seed)
+        r = place_lights(world, desired, np.zeros_like(desired), 7, maps, mode="improved",
+                         rng=np.random.default_rng(seed))
+        assert r.objective < 0.01 * np.sum(desired), r
+        assert r.converged
+
+
+def test_nelder_mead_reduces_error_and_reports_budget():
+    """Nelder-Mead converges (within its budget) to a local optimum: on this case it removes
+    more than 70% of the all-off error, short of the ~100% of the improved mode."""
+    world = World()
+    maps, desired = known_lights_case(world, 5, 1)
+    r = place_lights(world, desired, np.zeros_like(desired), 5, maps, mode="nelder-mead",
+                     rng=np.random.default_rng(0))
+    assert r.objective < 0.3 * np.sum(desired), r
+    assert 0 < r.evaluations <= PlacementParams().nm_max_evaluations
+    assert r.converged
+
+
+def test_improved_beats_brute_force_on_one_light():
+    """1 light, candidate positions = the placer's own lattice: enumerate lattice x brightness."""
+    world = World(nx=6, ny=6, obstacles=(Box(1.0, 1.0, 0.2, 0.2),))
+    rng = np.random.default_rng(4)
+    maps = FreeSpaceMaps(world)
+    desired = 0.6 * maps.unit_maps(np.array([[1.5, 0.4]]))[0] + rng.uniform(0, 800, world.free_cells.size)
+    params = PlacementParams(refine_steps=())
+    r = place_lights(world, desired, np.zeros_like(desired), 1, maps, mode="improved",
+                     rng=np.random.default_rng(0), params=params)
+    xs = np.arange(0.175, world.width, 0.35)
+    lattice = np.stack(np.meshgrid(xs, xs), -1).reshape(-1, 2)
+    lattice = lattice[world.sdf(lattice) > params.margin]
+    b = np.linspace(0, 1, 1001)
+    errors = np.abs(desired - b[:, None, None] * maps.unit_maps(lattice)[None]).sum(-1)
+    assert r.objective <= errors.min() + 1e-6 * errors.min()
+    refined = place_lights(world, desired, np.zeros_like(desired), 1, maps, mode="improved",
+                           rng=np.random.default_rng(0))
+    assert refined.objective <= r.objective
+
+
+@pytest.mark.parametrize("mode", ["improved", "nelder-mead"])
+def test_constraints_hold_with_obstacles(mode):
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    # the desired map wants light in obstacles: target lights at obstacle centres
+    desired = np.ones(3) @ maps.unit_maps(np.array([[1.2, 1.2], [3.3, 1.0], [2.3, 3.2]]))
+    params = PlacementParams(nm_max_evaluations=5000)
+    r = place_lights(world, desired, np.zeros_like(desired), 6, maps, mode=mode,
+                     rng=np.random.default_rng(1), params=params)
+    assert_valid(world, r.configuration, params.margin)
+    assert r.objective == pytest.approx(
+        np.sum(np.abs(desired - r.configuration.brightness @ maps.unit_maps(r.configuration.positions))))
+
+
+def test_initial_placement_and_warm_start():
+    """Step 0 is unknown_mean = 0; a warm start from the current configuration never loses."""
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    desired = np.full(world.free_cells.size, 2000.0)
+    first = place_lights(world, desired, np.zeros_like(desired), 5, maps, mode="improved",
+                         rng=np.random.default_rng(0))
+    unknown = np.linspace(0, 800, desired.size)
+    again = place_lights(world, desired, unknown, 5, maps, mode="improved",
+                         rng=np.random.default_rng(1), initial=first.configuration,
+                         params=replace(PlacementParams(), restarts=0))
+    stay = np.sum(np.abs(desired - unknown - first.configuration.brightness
+                         @ maps.unit_maps(first.configuration.positions)))
+    assert again.objective <= stay
+    nm = place_lights(world, desired, unknown, 5, maps, mode="nelder-mead",
+                      rng=np.random.default_rng(1), initial=first.configuration,
+                      params=PlacementParams(nm_max_evaluations=3000))
+    assert_valid(world, nm.configuration, PlacementParams().margin)
+
+
+@pytest.mark.parametrize("mode", ["improved", "nelder-mead"])
+def test_same_seed_same_result(mode):
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    desired = np.full(world.free_cells.size, 1500.0)
+    params = PlacementParams(nm_max_evaluations=2000)
+    a, b = (place_lights(world, desired, np.zeros_like(desired), 4, maps, mode=mode,
+                         rng=np.random.default_rng(7), params=params) for _ in range(2))
+    np.testing.assert_array_equal(a.configuration.positions, b.configuration.positions)
+    np.testing.assert_array_equal(a.configuration.brightness, b.configuration.brightness)
+    assert a.objective == b.objective and a.evaluations == b.evaluations
+
+
+def test_bad_inputs_raise_clear_errors():
+    world = World()
+    maps = FreeSpaceMaps(world)
+    desired = np.ones(world.free_cells.size)
+    rng = np.random.default_rng(0)
+    with pytest.raises(PlacementError, match="mode"):
+        place_lights(world, desired, desired, 2, maps, mode="simplex", rng=rng)
+    with pytest.raises(PlacementError, match="n_lights"):
+        place_lights(world, desired, desired, 0, maps, mode="improved", rng=rng)
+    with pytest.raises(PlacementError, match="desired"):
+        place_lights(world, desired[:-1], desired, 2, maps, mode="improved", rng=rng)
+    with pytest.raises(PlacementError, match="margin"):
+        PlacementParams(margin=-1.0)
