@@ -16,6 +16,12 @@ factor_graph:
   # measurement still informs ~3-4 cells around it (random-walk std after k hops: 8 sqrt(k)).
   link_floor: 1.0
   link_rate: 20.0
+  # Links between v_u use their own rate: the simulated unknown light (40-70 lights at 0.1
+  # brightness, many close to some cell) differs between neighbouring cells by 65-125 units RMS
+  # (levels A-C, 5 environments each), so 1 + 200 * 0.35 = 71 units per link. A tighter link
+  # makes the belief confident about light it has not seen, and the Logprob trigger then fires
+  # on almost every step.
+  unknown_link_rate: 200.0
   # true: v_s links constrain (v_s - prediction) between neighbours, i.e. the analytical model's
   # error is smooth; the inverse-square field itself is not (a constant 8-unit link would flatten
   # the 1000-unit peak next to a light). false: the paper-literal v_s_i - v_s_j = 0.

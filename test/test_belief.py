@@ -65,7 +65,7 @@ def add_config(d, world, s0, u0, pred, meas):
 
 def add_unknown(d, world, u0, n):
     for i, j, dist in neighbours(world):
-        d.row([(u0 + i, 1.0), (u0 + j, -1.0)], 0.0, P.link_floor + P.link_rate * dist)
+        d.row([(u0 + i, 1.0), (u0 + j, -1.0)], 0.0, P.link_floor + P.unknown_link_rate * dist)
     for i in range(n):
         d.row([(u0 + i, 1.0)], P.unknown_prior_mean, P.unknown_prior_sigma)
 

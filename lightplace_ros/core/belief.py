@@ -184,7 +184,8 @@ class FactorGraphBelief(HistoryBelief):
         self._ordering = gtsam.Ordering(list(range(2 * n)))
         self._edges, distance = link_edges(world)
         self._edge_sigma = params.link_sigma(distance)
-        self._static = [_diff(n + i, n + j, 0.0, s) for (i, j), s in zip(self._edges, self._edge_sigma)]
+        unknown_sigma = params.link_sigma(distance, unknown=True)
+        self._static = [_diff(n + i, n + j, 0.0, s) for (i, j), s in zip(self._edges, unknown_sigma)]
         self._static += [_unary(n + i, params.unknown_prior_mean, params.unknown_prior_sigma)
                          for i in range(n)]
         self._configured: list = []     # analytical + v_s links of the current configuration

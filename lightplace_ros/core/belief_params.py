@@ -31,7 +31,8 @@ class FactorGraphParams:
     analytical_relative: float = 0.2      # analytical factor sigma = relative * |prediction| + floor
     analytical_floor: float = 1.0
     link_floor: float = 1.0               # link sigma = floor + rate * centre distance
-    link_rate: float = 20.0               # units per metre
+    link_rate: float = 20.0               # units per metre, links between v_s (model error)
+    unknown_link_rate: float = 200.0      # units per metre, links between v_u (unknown light)
     link_to_prediction: bool = True       # v_s links constrain v_s - prediction (else v_s itself)
     unknown_prior_mean: float = 0.0
     unknown_prior_sigma: float = 1.0e3    # weak; keeps the information matrix non-singular
@@ -42,7 +43,7 @@ class FactorGraphParams:
     def __post_init__(self) -> None:
         for name in ("measurement_sigma", "analytical_floor", "link_floor", "unknown_prior_sigma"):
             _positive(name, getattr(self, name))
-        for name in ("analytical_relative", "link_rate"):
+        for name in ("analytical_relative", "link_rate", "unknown_link_rate"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise BeliefError(f"belief parameter {name} must be >= 0, got {value!r}")
@@ -52,8 +53,10 @@ class FactorGraphParams:
     def analytical_sigma(self, predicted):
         return self.analytical_relative * abs(predicted) + self.analytical_floor
 
-    def link_sigma(self, distance):
-        return self.link_floor + self.link_rate * distance
+    def link_sigma(self, distance, unknown: bool = False):
+        """Sigma of a link between v_s variables, or between v_u variables if ``unknown``."""
+        rate = self.unknown_link_rate if unknown else self.link_rate
+        return self.link_floor + rate * distance
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,12 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from lightplace_ros.core.belief import FactorGraphBelief, load_belief_params
+from lightplace_ros.core.belief import FactorGraphBelief
+from lightplace_ros.core.belief_params import load_belief_params
 from lightplace_ros.core.gp_belief import ResidualGPBelief
 from lightplace_ros.core.lighting import LightConfiguration
-from lightplace_ros.core.planner import BeliefSnapshot, Plan, load_planner_params, make_planner
+from lightplace_ros.core.params import params_file
+from lightplace_ros.core.planner import BeliefSnapshot, Plan, PlannerParams, make_planner
 from lightplace_ros.core.placement import load_placement_params, place_lights
 from lightplace_ros.core.scenario import Scenario, make_scenario, prediction_model, truth_model
 from lightplace_ros.core.seeding import component_rng
@@ -80,6 +82,12 @@ class MissionSettings:
         return component_rng(component, self.env_seed, self.seed)
 
 
+def configuration_dict(configuration: LightConfiguration) -> dict:
+    """A configuration as plain JSON data."""
+    return {"positions": configuration.positions.tolist(),
+            "brightness": configuration.brightness.tolist()}
+
+
 def rmse(desired: np.ndarray, actual: np.ndarray) -> float:
     """Root mean square difference over free cells."""
     return float(np.sqrt(np.mean((np.asarray(desired) - np.asarray(actual)) ** 2)))
@@ -123,7 +131,7 @@ class Reconfigurer:
         self._params = load_placement_params()
         self._prediction = prediction_model(scenario.world)
         self._points = scenario.world.cell_centres[scenario.world.free_cells]
-        self.trigger = make_trigger(settings.trigger, settings.trigger_param, total_steps=settings.steps)
+        self.trigger = build_trigger(settings)
         self.configuration: LightConfiguration | None = None
         self.config_id = 0
         self.last_objective = float("nan")
@@ -146,17 +154,33 @@ class Reconfigurer:
 
     def decide(self, step: int, log_likelihood: float) -> bool:
         """True when the trigger fires at this step (the caller then calls ``place``)."""
-        fire = self.trigger.should_reconfigure(step, log_likelihood)
-        if fire:
-            self.trigger.reset(step)
-        return fire
+        return self.trigger.should_reconfigure(step, log_likelihood)
+
+    def placed(self, step: int, log_likelihood_after: float) -> None:
+        """Restart the trigger's history from the belief under the new configuration."""
+        self.trigger.reset(step, log_likelihood_after)
+
+
+def build_trigger(settings: MissionSettings):
+    """The trigger a mission's settings name, with its parameter."""
+    if settings.trigger == "logprob":
+        return make_trigger("logprob", alpha=float(settings.trigger_param))
+    if settings.trigger == "every":
+        period = settings.trigger_param
+        if period != int(period) or period < 1:
+            raise MissionError(f"the Every-n period must be a positive integer, got {period}")
+        return make_trigger("every_n", n=int(period))
+    if settings.trigger == "first":
+        return make_trigger("first_step")
+    return make_trigger("last_step", total_steps=settings.steps)
 
 
 class Navigator:
     """The planner plus the queue of planned cells still to execute."""
 
     def __init__(self, scenario: Scenario, settings: MissionSettings, rng: np.random.Generator):
-        self._planner = make_planner(settings.planner, scenario.world, load_planner_params())
+        params = PlannerParams.from_yaml(params_file("planner.yaml"))
+        self._planner = make_planner(settings.planner, scenario.world, params)
         self._rng = rng
         self.queue: list[int] = []
         self.last_plan: Plan | None = None
@@ -173,10 +197,10 @@ class Navigator:
 
 def make_belief(model: str, world):
     """The belief for a model name ("factor-graph" or "gp") with its params from params/."""
-    params = load_belief_params()
+    graph_params, gp_params = load_belief_params(params_file("belief.yaml"))
     if model == "factor-graph":
-        return FactorGraphBelief(world, params)
-    return ResidualGPBelief(world, params)
+        return FactorGraphBelief(world, graph_params)
+    return ResidualGPBelief(world, gp_params)
 
 
 def snapshot_of(belief) -> BeliefSnapshot:
@@ -205,6 +229,7 @@ class MissionResult:
     path: list[int]
     log_likelihood_per_step: list[float]
     placement_objectives: list[float]
+    final_configuration: dict
     wall_seconds: float
     component_seconds: dict = field(default_factory=dict)
 
@@ -236,13 +261,14 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
     reconfigurer = Reconfigurer(scenario, settings, basis, settings.rng("placer"))
     navigator = Navigator(scenario, settings, settings.rng("planner"))
 
-    def configure(unknown_mean):
+    def configure(step, unknown_mean):
         configuration = timed("placement", reconfigurer.place, unknown_mean)
         timed("simulated truth", env.apply_configuration, configuration)
         timed("belief", belief.set_configuration, reconfigurer.config_id,
               timed("prediction", reconfigurer.predicted_configured))
+        reconfigurer.placed(step, timed("belief", belief.log_likelihood, scenario.desired))
 
-    configure(np.zeros(world.free_cells.size))
+    configure(0, np.zeros(world.free_cells.size))
     placement_steps = [0]
     objectives = [reconfigurer.last_objective]
     cell = scenario.start_cell
@@ -256,7 +282,7 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         reconfigured = reconfigurer.decide(step, ll)
         if reconfigured:
             reconfigurer.config_id += 1
-            configure(belief.mean_unknown())
+            configure(step, belief.mean_unknown())
             placement_steps.append(step)
             objectives.append(reconfigurer.last_objective)
         path.append(cell)
@@ -269,5 +295,6 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
     return MissionResult(settings=asdict(settings), final_rmse=rmses[-1], rmse_per_step=rmses,
                          placement_steps=placement_steps, path=path, log_likelihood_per_step=lls,
                          placement_objectives=objectives,
+                         final_configuration=configuration_dict(reconfigurer.configuration),
                          wall_seconds=time.perf_counter() - start,
                          component_seconds=dict(seconds))

@@ -88,3 +88,7 @@ class BeliefNode(Node):
 
 def main(args=None):
     return run_node(BeliefNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

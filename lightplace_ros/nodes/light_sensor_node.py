@@ -110,3 +110,7 @@ class LightSensorNode(Node):
 
 def main(args=None):
     return run_node(LightSensorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

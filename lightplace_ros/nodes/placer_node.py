@@ -82,6 +82,7 @@ class PlacerNode(Node):
         if self.awaiting is not None:
             if key == self.awaiting:
                 self.awaiting = None
+                self.reconfigurer.placed(msg.step, msg.log_likelihood_desired)
                 self._report(msg.step, True, self.pending_log_likelihood if msg.step else
                              msg.log_likelihood_desired)
             return
@@ -106,3 +107,7 @@ class PlacerNode(Node):
 
 def main(args=None):
     return run_node(PlacerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

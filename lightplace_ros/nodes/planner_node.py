@@ -110,3 +110,7 @@ class PlannerNode(Node):
 
 def main(args=None):
     return run_node(PlannerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -28,6 +28,8 @@ from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: the pose history (the route) stays available to late joiners such as the mission monitor
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SimNode(Node):
@@ -38,7 +40,7 @@ class SimNode(Node):
         self.world = scenario.world
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell
-        self.pose_pub = self.create_publisher(CellPose, "robot_pose", LATCHED)
+        self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
         self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
         self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
@@ -90,3 +92,7 @@ class SimNode(Node):
 
 def main(args=None):
     return run_node(SimNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,50 @@
+"""``lightplace graph``: a simulated mission through the ROS 2 node graph (headless).
+
+Same flags and the same JSON as ``lightplace mission``; the in-process mission is the oracle
+the graph reproduces for the same seeds.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from lightplace_ros.cli.mission import add_mission_arguments, settings_from_args
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_mission_arguments(parser)
+    parser.add_argument("--timeout", type=float, default=3600.0, help="give up after this many seconds")
+    parser.add_argument("--figure", default="mission.png",
+                        help="write the result picture here (not with --json); '' for none")
+    parser.add_argument("--verbose", action="store_true", help="echo the nodes' output")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from lightplace_ros.graph import run_graph
+
+    try:
+        settings = settings_from_args(args)
+        settings.validate()
+    except ValueError as exc:
+        print(f"lightplace graph: {exc}", file=sys.stderr)
+        return 2
+    if not args.json:
+        print(f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
+              f"{settings.steps} steps through the node graph ...", flush=True)
+    try:
+        result = run_graph(settings, timeout=args.timeout, echo=print if args.verbose else None)
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"lightplace graph: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps; "
+          f"placements at steps {result['placement_steps']}; wall {result['wall_seconds']:.1f} s")
+    if args.figure:
+        from lightplace_ros.plots import mission_figure
+        mission_figure(result, args.figure)
+        print(f"picture of the result: {args.figure}")
+    return 0

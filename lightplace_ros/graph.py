@@ -1,0 +1,54 @@
+"""The simulated-mission node graph: which node processes, with which parameters.
+
+Used by ``lightplace graph`` and the sim-in-the-loop tests. Pure description plus a runner on
+top of ``lightplace_ros.launcher``; the nodes themselves live in ``lightplace_ros/nodes``.
+"""
+from __future__ import annotations
+
+import json
+import tempfile
+from dataclasses import asdict
+from pathlib import Path
+
+from lightplace_ros.core.mission import MissionSettings
+from lightplace_ros.launcher import Launcher, NodeSpec
+
+#: node name -> module, in start order
+SIM_GRAPH = (
+    ("sim", "lightplace_ros.nodes.sim_node"),
+    ("light_sensor", "lightplace_ros.nodes.light_sensor_node"),
+    ("belief", "lightplace_ros.nodes.belief_node"),
+    ("planner", "lightplace_ros.nodes.planner_node"),
+    ("placer", "lightplace_ros.nodes.placer_node"),
+)
+
+
+def mission_parameters(settings: MissionSettings) -> dict:
+    return {k: v for k, v in asdict(settings).items()}
+
+
+def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSpec]:
+    """The five mission nodes plus the monitor that writes the result and ends the run."""
+    params = mission_parameters(settings)
+    specs = [NodeSpec(name=name, module=module, parameters=params) for name, module in SIM_GRAPH]
+    specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
+                          parameters={**params, "result_file": str(result_file)},
+                          on_exit="shutdown"))
+    return specs
+
+
+def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
+              run_dir: str | Path | None = None) -> dict:
+    """Run a simulated mission through the node graph; return the result JSON object.
+
+    Raises launcher.NodeFailed (naming the node) if a node dies, TimeoutError on timeout.
+    """
+    settings.validate()
+    run_dir = Path(run_dir or tempfile.mkdtemp(prefix="lightplace_graph_"))
+    result_file = run_dir / "result.json"
+    launcher = Launcher(sim_graph_specs(settings, result_file), run_dir=run_dir, echo=echo)
+    with launcher:
+        result = launcher.run(timeout=timeout)
+    if not result.ok:
+        raise RuntimeError(result.message + (f"\n{result.stderr_tail}" if result.stderr_tail else ""))
+    return json.loads(result_file.read_text(encoding="utf-8"))

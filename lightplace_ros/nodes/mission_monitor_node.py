@@ -1,0 +1,95 @@
+"""Mission monitor node: watches a simulated mission through the graph and writes its result.
+
+Listens to ``step_report``, ``robot_pose`` and ``light_configuration`` (all with history, so it
+may join late), evaluates each step's light with the simulated truth (noise-free, the same
+``SimulatedEnvironment`` the in-process mission uses) and, after the report of the last step,
+writes the same JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
+from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
+
+from lightplace_ros import conversions
+from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
+from lightplace_ros.core.scenario import make_scenario
+from lightplace_ros.nodes._spin import ParameterError, run_node
+from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class MissionMonitorNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_mission_monitor")
+        self.settings = declare_mission_parameters(self)
+        self.result_file = self.declare_parameter("result_file", "").value
+        if not self.result_file:
+            raise ParameterError("parameter 'result_file' must name the file to write the result to")
+        scenario = make_scenario(self.settings.level, self.settings.env_seed, self.settings.seed)
+        self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng("unused"))
+        self.start_cell = scenario.start_cell
+        self.reports: dict[int, StepReport] = {}
+        self.configurations: dict[int, LightConfiguration] = {}
+        self.cells: dict[int, int] = {}
+        self.started = time.perf_counter()
+        self.done = False
+        self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
+        self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
+                                 HISTORY)
+
+    def on_pose(self, msg: CellPose) -> None:
+        if msg.step > 0:
+            self.cells[msg.step] = msg.cell
+
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        self.configurations[msg.config_id] = msg
+
+    def on_report(self, msg: StepReport) -> None:
+        self.reports[msg.step] = msg
+        self._finish_if_complete()
+
+    def _finish_if_complete(self) -> None:
+        steps = self.settings.steps
+        if self.done or len(self.reports) < steps + 1 or len(self.cells) < steps:
+            return
+        if any(r.reconfigured and r.config_id not in self.configurations
+               for r in self.reports.values()):
+            return
+        rmses, lls, placements, objectives = [], [], [], []
+        final = None
+        for step in range(steps + 1):
+            report = self.reports[step]
+            if report.reconfigured:
+                placements.append(step)
+                objectives.append(report.placement_objective)
+                final = conversions.configuration_from_msg(self.configurations[report.config_id])
+                self.env.apply_configuration(final)
+            if step > 0:
+                rmses.append(self.env.rmse())
+                lls.append(report.log_likelihood)
+        result = MissionResult(
+            settings=asdict(self.settings), final_rmse=rmses[-1], rmse_per_step=rmses,
+            placement_steps=placements, path=[self.start_cell] + [self.cells[s] for s in range(1, steps + 1)],
+            log_likelihood_per_step=lls, placement_objectives=objectives,
+            final_configuration=configuration_dict(final),
+            wall_seconds=time.perf_counter() - self.started, component_seconds={})
+        with open(self.result_file, "w", encoding="utf-8") as f:
+            json.dump(result.to_json_dict(), f)
+        self.get_logger().info(f"mission result written to {self.result_file}")
+        self.done = True
+
+
+def main(args=None):
+    return run_node(MissionMonitorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
