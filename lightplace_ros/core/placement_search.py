@@ -2,8 +2,9 @@
 
 Nelder-Mead (paper IV-E) runs over all 3N variables at once. Box constraints are enforced by a
 smooth bijection ``u = (sin z + 1) / 2`` (positions between the workspace bounds shrunk by the
-margin, brightness in [0, 1]); obstacles by a linear penalty on intrusion into the margin, and
-any light still too close at the end is projected onto the nearest valid point of a fine lattice.
+margin, brightness in [0, 1]); obstacles by a linear penalty on intrusion into the margin (an
+intruding light shines from the nearest valid point meanwhile), and any light still too close
+at the end is projected onto the nearest valid point of a fine lattice.
 ``adaptive=True`` (Gao & Han) and an explicit initial simplex make it usable in 60 dimensions;
 the evaluation budget is large enough for it to meet its tolerances on typical cases.
 
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.spatial import cKDTree
 
 from lightplace_ros.core.placement_problem import (PlacementProblem, best_single_light,
                                                    optimal_brightness)
@@ -51,11 +53,14 @@ class SearchOutcome:
 
 # --- Nelder-Mead ---------------------------------------------------------------------------
 
-class _IntrusionGrid:
-    """How far points reach into the obstacle margin, looked up on a 2 cm grid.
+class _MarginTable:
+    """Per 2 cm grid cell: how far it reaches into the obstacle margin, and a valid stand-in.
 
-    A table lookup costs a few microseconds against tens for the exact SDF of 16 obstacles,
-    and the penalty only has to steer the simplex; validity is checked exactly afterwards.
+    Nelder-Mead evaluates many positions inside obstacles. A table lookup gives the penalty in
+    microseconds (the exact SDF of 16 obstacles costs tens), and evaluating the light of an
+    intruding light at the nearest valid point keeps the objective continuous and avoids the
+    slow exact-model fallback a basis may take inside obstacles. Validity of the result is
+    checked exactly afterwards.
     """
 
     SPACING = 0.02
@@ -68,11 +73,21 @@ class _IntrusionGrid:
         points = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
         depth = np.maximum(problem.margin - problem.clearance(points), 0.0)
         self.depth = depth.reshape(self.shape)
+        stand_in = points.copy()
+        inside = depth > 0
+        if np.any(inside):
+            fine = problem.fine_lattice
+            stand_in[inside] = fine[cKDTree(fine).query(points[inside])[1]]
+        self.stand_in = stand_in.reshape(*self.shape, 2)
 
-    def total(self, points: np.ndarray) -> float:
+    def lookup(self, points: np.ndarray) -> tuple[np.ndarray, float]:
+        """Points with intruders replaced by their stand-ins, and the summed intrusion depth."""
         # decoded points lie within [lower, upper], so the rounded index is inside the table
-        index = np.rint((points - self.lower) / self.SPACING).astype(int)
-        return float(self.depth[index[:, 0], index[:, 1]].sum())
+        ix, iy = np.rint((points - self.lower) / self.SPACING).astype(int).T
+        depth = self.depth[ix, iy]
+        if not depth.any():
+            return points, 0.0
+        return np.where(depth[:, None] > 0, self.stand_in[ix, iy], points), float(depth.sum())
 
 
 def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray, *,
@@ -88,11 +103,12 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
         u = (np.sin(z) + 1.0) / 2.0
         return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:]
 
-    intrusion = _IntrusionGrid(problem)
+    table = _MarginTable(problem)
 
     def cost(z: np.ndarray) -> float:
         p, b = decode(z)
-        return problem.objective(p, b) + weight * intrusion.total(p)
+        p, depth = table.lookup(p)
+        return problem.objective(p, b) + weight * depth
 
     u0 = np.concatenate([((positions - lo) / span).ravel(), brightness])
     z0 = np.arcsin(np.clip(2.0 * u0 - 1.0, -1.0, 1.0))
