@@ -32,7 +32,7 @@ restarts: 3
 kick_fraction: 0.25
 # Maximum passes per descent (a pass: every light vs. every candidate; the joint LP runs when
 # a pass moves nothing). Also bounds the passes of each refinement step.
-max_sweeps: 8
+max_sweeps: 14
 # Off-lattice refinement (pattern search): 8 compass moves per light at each of these step
 # lengths (m), repeated at one step until no light improves.
 refine_steps: [0.175, 0.0875, 0.04375, 0.02, 0.01]

@@ -42,7 +42,7 @@ class PlacementParams:
     candidate_spacing: float = 0.35
     restarts: int = 3
     kick_fraction: float = 0.25
-    max_sweeps: int = 8
+    max_sweeps: int = 14
     refine_steps: tuple[float, ...] = (0.175, 0.0875, 0.04375, 0.02, 0.01)
     min_improvement: float = 1e-5
 
