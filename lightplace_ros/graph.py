@@ -23,13 +23,9 @@ SIM_GRAPH = (
 )
 
 
-def mission_parameters(settings: MissionSettings) -> dict:
-    return {k: v for k, v in asdict(settings).items()}
-
-
 def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run."""
-    params = mission_parameters(settings)
+    params = asdict(settings)
     specs = [NodeSpec(name=name, module=module, parameters=params) for name, module in SIM_GRAPH]
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},
@@ -38,7 +34,7 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSp
 
 
 def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
-              run_dir: str | Path | None = None) -> dict:
+              run_dir: str | Path | None = None, domain_id: int | None = None) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
 
     Raises launcher.NodeFailed (naming the node) if a node dies, TimeoutError on timeout.
@@ -46,7 +42,8 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
     settings.validate()
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="lightplace_graph_"))
     result_file = run_dir / "result.json"
-    launcher = Launcher(sim_graph_specs(settings, result_file), run_dir=run_dir, echo=echo)
+    launcher = Launcher(sim_graph_specs(settings, result_file), run_dir=run_dir, echo=echo,
+                        domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)
     if not result.ok:

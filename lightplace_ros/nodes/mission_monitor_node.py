@@ -19,7 +19,7 @@ from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
 from lightplace_ros.core.scenario import make_scenario
-from lightplace_ros.nodes._spin import ParameterError, run_node
+from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -39,7 +39,6 @@ class MissionMonitorNode(Node):
         self.configurations: dict[int, LightConfiguration] = {}
         self.cells: dict[int, int] = {}
         self.started = time.perf_counter()
-        self.done = False
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
@@ -58,7 +57,7 @@ class MissionMonitorNode(Node):
 
     def _finish_if_complete(self) -> None:
         steps = self.settings.steps
-        if self.done or len(self.reports) < steps + 1 or len(self.cells) < steps:
+        if len(self.reports) < steps + 1 or len(self.cells) < steps:
             return
         if any(r.reconfigured and r.config_id not in self.configurations
                for r in self.reports.values()):
@@ -84,7 +83,7 @@ class MissionMonitorNode(Node):
         with open(self.result_file, "w", encoding="utf-8") as f:
             json.dump(result.to_json_dict(), f)
         self.get_logger().info(f"mission result written to {self.result_file}")
-        self.done = True
+        raise NodeFinished(0)
 
 
 def main(args=None):
