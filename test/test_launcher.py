@@ -94,9 +94,9 @@ def test_sigterm_ends_a_node_cleanly(ros_isolation):
 @pytest.mark.parametrize("ignored, expected", [("SIGINT", -signal.SIGTERM),
                                                ("SIGINT, signal.SIGTERM", -signal.SIGKILL)])
 def test_stop_escalates_when_signals_are_ignored(ros_isolation, ignored, expected):
-    stubborn = _python("stubborn", "import signal, sys\n"
+    stubborn = _python("stubborn", "import signal\n"
                                    f"for s in (signal.{ignored},): signal.signal(s, signal.SIG_IGN)\n"
-                                   "print('ready', flush=True)\nsys.stdin.read()\nsignal.pause()")
+                                   "print('ready', flush=True)\nsignal.pause()")
     with _launcher(ros_isolation, [stubborn], sigint_timeout=0.5, sigterm_timeout=0.5) as run:
         run.wait_for(lambda: "ready" in run.stdout("stubborn"), timeout=30)
         start = time.monotonic()
