@@ -54,8 +54,8 @@ class SimNode(Node):
                                f"seed {settings.seed}; robot at cell {self.cell}")
 
     def on_apply(self, request, response):
-        configuration = conversions.configuration_from_msg(request.configuration)
-        try:
+        try:  # building the configuration validates it too (NaN, length mismatch)
+            configuration = conversions.configuration_from_msg(request.configuration)
             self.env.apply_configuration(configuration)
         except ValueError as exc:
             response.accepted = False

@@ -1,0 +1,235 @@
+"""Bad input and faults against the REAL node processes (issue 6, "Done means" point 2).
+
+Every test runs its nodes through ``lightplace_ros.launcher.Launcher`` in its own ROS domain
+(``ros_isolation``); the test process talks to them with its own rclpy context. Nothing waits
+a fixed time: every wait is on a condition (a message, a count, a process state) with a
+generous timeout.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import time
+from contextlib import contextmanager
+from dataclasses import asdict
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Point  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from sensor_msgs.msg import Illuminance  # noqa: E402
+
+from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepReport  # noqa: E402
+from lightplace_msgs.srv import ApplyConfiguration  # noqa: E402
+
+from lightplace_ros import conversions  # noqa: E402
+from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
+from lightplace_ros.core.scenario import make_scenario  # noqa: E402
+from lightplace_ros.graph import sim_graph_specs  # noqa: E402
+from lightplace_ros.launcher import Launcher, NodeSpec  # noqa: E402
+
+pytestmark = pytest.mark.timeout(240)
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: generous: node start (imports, scenario) and discovery on a loaded 2-core machine
+START_TIMEOUT = 60.0
+MISSION_PARAMS = asdict(MissionSettings(level="A", env_seed=1, seed=0, steps=12))
+
+
+# --- helpers -----------------------------------------------------------------------------------
+class RosProbe:
+    """This test's own rclpy node, in its own context, spun on demand."""
+
+    def __init__(self, name: str):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)  # ROS_DOMAIN_ID etc. already set by ros_isolation
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout: float, launcher: Launcher | None = None,
+                   what: str = "condition") -> None:
+        """Spin until ``condition()``; fail if a watched launcher's run ends first."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if launcher is not None and launcher.poll() is not None:
+                pytest.fail(f"graph ended while waiting for {what}: {launcher.result.message}\n"
+                            f"{launcher.result.stderr_tail}")
+            if time.monotonic() >= deadline:
+                pytest.fail(f"{what} not met within {timeout:g} s")
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@contextmanager
+def probe(name: str):
+    p = RosProbe(name)
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def _launcher(iso, specs, subdir: str | None = None) -> Launcher:
+    run_dir = iso.run_dir / subdir if subdir else iso.run_dir
+    return Launcher(specs, domain_id=iso.domain_id, run_dir=run_dir)
+
+
+def _stamp_now(node, offset_s: float = 0.0):
+    """The node clock's time plus ``offset_s`` seconds, as a message stamp."""
+    return (node.get_clock().now() + Duration(nanoseconds=int(offset_s * 1e9))).to_msg()
+
+
+# --- 1. light-sensor ingestion ------------------------------------------------------------------
+def test_light_sensor_drops_bad_readings_counts_them_and_keeps_running(ros_isolation):
+    scenario = make_scenario("A", 1, 0)
+    world = scenario.world
+    cell = int(world.free_cells[3])
+    counts: dict[str, int] = {}
+    measurements: list[Measurement] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if "dropped readings" in status.name:
+                counts.clear()
+                counts.update({kv.key: int(kv.value) for kv in status.values})
+
+    spec = NodeSpec(name="light_sensor", module="lightplace_ros.nodes.light_sensor_node",
+                    parameters={"saturation": 1e5, "pose_timeout": 1.0})
+    with _launcher(ros_isolation, [spec]) as launcher, probe("fault_probe_sensor") as p:
+        raw = p.node.create_publisher(Illuminance, "light_sensor/raw", 10)
+        pose_pub = p.node.create_publisher(CellPose, "robot_pose", LATCHED)
+        config_pub = p.node.create_publisher(LightConfiguration, "light_configuration", LATCHED)
+        p.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics,
+                                   QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        p.node.create_subscription(Measurement, "measurement", measurements.append, HISTORY)
+        p.spin_until(lambda: (raw.get_subscription_count() >= 1
+                              and pose_pub.get_subscription_count() >= 1
+                              and config_pub.get_subscription_count() >= 1
+                              and p.node.count_publishers("/diagnostics") >= 1
+                              and p.node.count_publishers("measurement") >= 1),
+                     START_TIMEOUT, launcher, "light_sensor node discovered")
+
+        def reading(value: float, offset_s: float = 0.0) -> Illuminance:
+            return Illuminance(header=conversions.header(_stamp_now(p.node, offset_s)),
+                               illuminance=value, variance=0.0)
+
+        # bad values: dropped at once, each counted under its reason
+        for value in (math.nan, math.inf, -3.0, 1e5, 5e7):
+            raw.publish(reading(value))
+        p.spin_until(lambda: (counts.get("not finite") == 2 and counts.get("negative") == 1
+                              and counts.get("saturated") == 2), 30.0, launcher,
+                     "bad-value counts on /diagnostics")
+        assert counts["no fresh pose"] == 0
+        assert measurements == []
+        p.spin_until(lambda: all(w in launcher.stderr("light_sensor") for w in (
+            "dropped reading nan: not finite", "dropped reading -3.0: negative",
+            "dropped reading 50000000.0: saturated")), 30.0, launcher, "warnings logged")
+        assert "WARN" in launcher.stderr("light_sensor")
+
+        # a valid value without any pose: dropped once the pose timeout has passed
+        raw.publish(reading(12.0))
+        p.spin_until(lambda: counts.get("no fresh pose") == 1, 30.0, launcher,
+                     "reading without pose dropped")
+
+        # a configuration is active, but the only pose is stale (5 s older than the reading)
+        config_pub.publish(conversions.configuration_to_msg(
+            _free_configuration(world), 0, 0, _stamp_now(p.node)))
+        pose_pub.publish(conversions.cell_pose_to_msg(world, cell, 1, _stamp_now(p.node, -5.0)))
+        p.spin_until(lambda: p.node.count_publishers("robot_pose") >= 1, 10.0, launcher)
+        raw.publish(reading(13.0))
+        p.spin_until(lambda: counts.get("no fresh pose") == 2, 30.0, launcher,
+                     "reading with a stale pose dropped")
+        assert measurements == []
+
+        # a valid reading with a fresh pose and an active configuration -> one Measurement
+        stamp = _stamp_now(p.node)
+        pose_pub.publish(conversions.cell_pose_to_msg(world, cell, 1, stamp))
+        raw.publish(Illuminance(header=conversions.header(stamp), illuminance=42.5, variance=0.0))
+        p.spin_until(lambda: len(measurements) >= 1, 30.0, launcher, "a Measurement")
+        m = measurements[0]
+        assert (m.step, m.config_id, m.cell, m.value, m.variance) == (1, 0, cell, 42.5, 1.0)
+        assert counts == {"not finite": 2, "negative": 1, "saturated": 2, "no fresh pose": 2}
+        assert launcher.running() == {"light_sensor": True}
+        assert launcher.poll() is None
+    assert "Traceback" not in launcher.stderr("light_sensor")
+
+
+def _free_configuration(world):
+    """A valid configuration: one half-bright light at a free cell centre."""
+    from lightplace_ros.core.lighting import LightConfiguration as Config
+    return Config(positions=world.cell_centres[world.free_cells[:1]], brightness=[0.5])
+
+
+# --- 2. the simulator refuses invalid configurations --------------------------------------------
+def test_sim_refuses_light_inside_obstacle(ros_isolation):
+    world = make_scenario("A", 1, 0).world
+    obstacle = world.obstacles[0]
+    free = world.cell_centres[world.free_cells[0]]
+    spec = NodeSpec(name="sim", module="lightplace_ros.nodes.sim_node", parameters=MISSION_PARAMS)
+    with _launcher(ros_isolation, [spec]) as launcher, probe("fault_probe_sim") as p:
+        client = p.node.create_client(ApplyConfiguration, "apply_configuration")
+        p.spin_until(client.service_is_ready, START_TIMEOUT, launcher, "apply_configuration")
+
+        def call(positions, brightness, config_id):
+            request = ApplyConfiguration.Request(configuration=LightConfiguration(
+                header=conversions.header(), config_id=config_id, step=0,
+                positions=[Point(x=float(x), y=float(y)) for x, y in positions],
+                brightness=[float(b) for b in brightness]))
+            future = client.call_async(request)
+            p.spin_until(future.done, 30.0, launcher, f"response to configuration {config_id}")
+            return future.result()
+
+        refused = call([free, (obstacle.cx, obstacle.cy)], [0.5, 0.5], 7)
+        assert refused.accepted is False
+        assert "configuration 7 refused" in refused.message
+        assert "light 1" in refused.message and "inside an obstacle" in refused.message
+        assert f"{obstacle.cx:.3f}"[:4] in refused.message
+
+        # malformed (NaN position, length mismatch): refused too, the simulator keeps serving
+        nan = call([(math.nan, 1.0)], [0.5], 8)
+        assert nan.accepted is False and "configuration 8 refused" in nan.message
+        assert "finite" in nan.message
+        mismatch = call([free, free], [0.5], 9)
+        assert mismatch.accepted is False and "configuration 9 refused" in mismatch.message
+
+        accepted = call([free], [0.5], 10)
+        assert accepted.accepted is True
+        assert accepted.applied.config_id == 10
+        assert launcher.running() == {"sim": True}
+        assert launcher.poll() is None
+    assert "inside an obstacle" in launcher.stderr("sim")  # the refusal is logged as a warning
+    assert "Traceback" not in launcher.stderr("sim")
+
+
+# --- 3. invalid parameters stop a node at start ------------------------------------------------
+@pytest.mark.parametrize("node, module, override, name", [
+    ("sim", "sim_node", {"grid_nx": 12}, "grid_nx"),
+    ("placer", "placer_node", {"steps": -3}, "steps"),
+    ("belief", "belief_node", {"env_seed": -1}, "env_seed"),
+    ("light_sensor", "light_sensor_node", {"pose_timeout": -1.0}, "pose_timeout"),
+])
+def test_invalid_parameter_stops_node_with_exit_code_2(ros_isolation, node, module, override, name):
+    params = {**MISSION_PARAMS, **override} if node != "light_sensor" else override
+    spec = NodeSpec(name=node, module=f"lightplace_ros.nodes.{module}", parameters=params)
+    launcher = _launcher(ros_isolation, [spec])
+    with launcher:
+        result = launcher.run(timeout=START_TIMEOUT)
+    stderr = launcher.stderr(node)
+    assert not result.ok and result.failed_node == node, result.message
+    assert result.returncodes[node] == 2, stderr
+    assert f"{node}: parameter error:" in stderr
+    assert f"parameter '{name}'" in stderr and str(list(override.values())[0]) in stderr
+    assert "Traceback" not in stderr
