@@ -10,6 +10,12 @@ PACKAGE = "lightplace_ros"
 NODES = {
     "smoke_talker": "lightplace_ros.nodes.smoke_talker:main",
     "smoke_listener": "lightplace_ros.nodes.smoke_listener:main",
+    "lightplace_sim": "lightplace_ros.nodes.sim_node:main",
+    "lightplace_light_sensor": "lightplace_ros.nodes.light_sensor_node:main",
+    "lightplace_belief": "lightplace_ros.nodes.belief_node:main",
+    "lightplace_planner": "lightplace_ros.nodes.planner_node:main",
+    "lightplace_placer": "lightplace_ros.nodes.placer_node:main",
+    "lightplace_mission_monitor": "lightplace_ros.nodes.mission_monitor_node:main",
 }
 
 setup(

@@ -58,3 +58,52 @@ def scenario_figure(scenario, path) -> None:
                  f"mean L^u / mean L^d = {ratio:.2f}")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def mission_figure(result: dict, path) -> None:
+    """Like the paper's Fig. 1c: the final light with the placed lights and the robot's route,
+    beside the desired map and the per-cell error, plus RMSE over the steps.
+
+    ``result`` is the JSON object of ``lightplace mission`` / ``lightplace graph``; the final
+    light is recomputed with the simulated truth from the scenario and the final configuration.
+    """
+    from lightplace_ros.core.lighting import LightConfiguration
+    from lightplace_ros.core.mission import SimulatedEnvironment
+    from lightplace_ros.core.scenario import make_scenario
+
+    settings = result["settings"]
+    scenario = make_scenario(settings["level"], settings["env_seed"], settings["seed"])
+    world = scenario.world
+    final = LightConfiguration(np.asarray(result["final_configuration"]["positions"], float),
+                               np.asarray(result["final_configuration"]["brightness"], float))
+    env = SimulatedEnvironment(scenario, 0.0, np.random.default_rng(0))
+    env.apply_configuration(final)
+    x0, y0, x1, y1 = world.bounds
+    fig, axes = plt.subplots(1, 4, figsize=(20, 5), constrained_layout=True)
+    vmax = np.quantile(np.concatenate([scenario.desired, env.true_total]), 0.98)
+    error = env.true_total - scenario.desired
+    panels = ((f"final light (RMSE {result['final_rmse']:.1f})", env.true_total, "inferno", 0, vmax),
+              ("desired light $L^d$", scenario.desired, "inferno", 0, vmax),
+              ("final - desired", error, "coolwarm", -np.abs(error).max(), np.abs(error).max()))
+    for ax, (title, values, cmap, lo, hi) in zip(axes, panels):
+        im = ax.imshow(_grid_image(world, values), origin="lower", extent=(x0, x1, y0, y1),
+                       cmap=cmap, vmin=lo, vmax=hi)
+        _draw_obstacles(ax, world)
+        ax.set(xlim=(x0, x1), ylim=(y0, y1), aspect="equal", title=title, xlabel="x (m)", ylabel="y (m)")
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    route = world.cell_centres[np.asarray(result["path"])]
+    axes[0].plot(*route.T, "-", c="tab:cyan", lw=1.5, label="robot route")
+    axes[0].scatter(*route[0], marker="s", s=50, c="tab:green", label="start", zorder=4)
+    axes[0].scatter(*final.positions.T, s=30 + 120 * final.brightness, c="yellow", edgecolors="k",
+                    label="placed lights (size = brightness)", zorder=4)
+    axes[0].legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=2)
+    steps = np.arange(1, len(result["rmse_per_step"]) + 1)
+    axes[3].plot(steps, result["rmse_per_step"], c="k")
+    for step in result["placement_steps"][1:]:
+        axes[3].axvline(step, c="tab:orange", lw=0.6, alpha=0.6)
+    axes[3].set(title="RMSE per step (orange: re-configurations)", xlabel="step", ylabel="RMSE")
+    s = settings
+    fig.suptitle(f"level {s['level']}, env {s['env_seed']}, seed {s['seed']}: {s['model']} + "
+                 f"{s['trigger']} {s['trigger_param']:g}, {s['placer']} placer, {s['planner']} planner")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

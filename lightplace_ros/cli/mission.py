@@ -21,7 +21,7 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trigger", choices=TRIGGERS, help="override the system's trigger")
     parser.add_argument("--trigger-param", type=float,
                         help="Logprob alpha or Every-n period (default: the system's)")
-    parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default nelder-mead)")
+    parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default improved; nelder-mead is the paper's)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
     parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
 

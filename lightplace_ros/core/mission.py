@@ -54,7 +54,7 @@ class MissionSettings:
     model: str = "factor-graph"
     trigger: str = "logprob"
     trigger_param: float = 1.07
-    placer: str = "nelder-mead"
+    placer: str = "improved"          # "nelder-mead" is the paper's optimiser (slower, worse)
     planner: str = "pomcpow"
     sensor_noise_std: float = 1.0
 
