@@ -56,13 +56,15 @@ class RosProbe:
         self.executor.add_node(self.node)
 
     def spin_until(self, condition, timeout: float, launcher: Launcher | None = None,
-                   what: str = "condition") -> None:
+                   what: str = "condition", watch: tuple[Launcher, ...] = ()) -> None:
         """Spin until ``condition()``; fail if a watched launcher's run ends first."""
         deadline = time.monotonic() + timeout
+        watched = ((launcher,) if launcher is not None else ()) + tuple(watch)
         while not condition():
-            if launcher is not None and launcher.poll() is not None:
-                pytest.fail(f"graph ended while waiting for {what}: {launcher.result.message}\n"
-                            f"{launcher.result.stderr_tail}")
+            for run in watched:
+                if run.poll() is not None:
+                    pytest.fail(f"graph ended while waiting for {what}: {run.result.message}\n"
+                                f"{run.result.stderr_tail}")
             if time.monotonic() >= deadline:
                 pytest.fail(f"{what} not met within {timeout:g} s")
             self.executor.spin_once(timeout_sec=0.05)
@@ -148,7 +150,6 @@ def test_light_sensor_drops_bad_readings_counts_them_and_keeps_running(ros_isola
         config_pub.publish(conversions.configuration_to_msg(
             _free_configuration(world), 0, 0, _stamp_now(p.node)))
         pose_pub.publish(conversions.cell_pose_to_msg(world, cell, 1, _stamp_now(p.node, -5.0)))
-        p.spin_until(lambda: p.node.count_publishers("robot_pose") >= 1, 10.0, launcher)
         raw.publish(reading(13.0))
         p.spin_until(lambda: counts.get("no fresh pose") == 2, 30.0, launcher,
                      "reading with a stale pose dropped")
@@ -233,3 +234,71 @@ def test_invalid_parameter_stops_node_with_exit_code_2(ros_isolation, node, modu
     assert f"{node}: parameter error:" in stderr
     assert f"parameter '{name}'" in stderr and str(list(override.values())[0]) in stderr
     assert "Traceback" not in stderr
+
+
+# --- 4. the belief node killed mid-mission and restarted ------------------------------------------
+def test_belief_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation):
+    import numpy as np
+    from lightplace_msgs.msg import BeliefState
+
+    # re-configurations at steps 0, 4, 8, 12: the kill (after step 3) precedes two of them
+    settings = MissionSettings(level="A", env_seed=1, seed=0, steps=12, trigger="every",
+                               trigger_param=4.0)  # float: the nodes declare it DOUBLE
+    oracle = run_mission(settings).to_json_dict(timings=False)
+    assert len(oracle["placement_steps"]) >= 3
+    result_file = ros_isolation.run_dir / "result.json"
+    specs = sim_graph_specs(settings, result_file)
+    belief_spec = next(s for s in specs if s.name == "belief")
+    rest = [s for s in specs if s.name != "belief"]
+
+    reports: dict[int, StepReport] = {}
+    beliefs: list[dict] = [{}, {}]   # (step, config_id) -> BeliefState, before / after the kill
+    generation = [0]
+
+    def on_belief(msg: BeliefState) -> None:
+        beliefs[generation[0]].setdefault((msg.step, msg.config_id), msg)
+
+    graph = _launcher(ros_isolation, rest, "graph")
+    first = _launcher(ros_isolation, [belief_spec], "belief_1")
+    second = None
+    with graph, first, probe("fault_probe_mission") as p:
+        p.node.create_subscription(StepReport, "step_report",
+                                   lambda m: reports.setdefault(m.step, m), HISTORY)
+        p.node.create_subscription(BeliefState, "belief", on_belief, QoSProfile(
+            depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        p.spin_until(lambda: any(step >= 3 for step in reports), 120.0, graph,
+                     "step_report of step >= 3", watch=(first,))
+        killed_after = max(reports)
+        assert killed_after < settings.steps, "the mission ended before the kill"
+        os.kill(first.pid("belief"), signal.SIGKILL)
+        first.stop()
+        assert first.result.returncodes["belief"] == -signal.SIGKILL
+        generation[0] = 1
+
+        second = _launcher(ros_isolation, [belief_spec], "belief_2")
+        with second:
+            p.spin_until(lambda: graph.poll() is not None, 180.0, None,
+                         "the mission to complete after the restart", watch=(second,))
+            assert graph.result.ok, graph.result.message + "\n" + graph.result.stderr_tail
+            assert second.running() == {"belief": True}
+        assert "Traceback" not in second.stderr("belief")
+
+    assert max(reports) == settings.steps and killed_after < settings.steps
+    # the restarted node rebuilt the same belief, bit for bit, for the events it had seen
+    common = sorted(set(beliefs[0]) & set(beliefs[1]))
+    print(f"killed after step {killed_after}; beliefs before {sorted(beliefs[0])}, "
+          f"after {sorted(beliefs[1])}")
+    assert common, (sorted(beliefs[0]), sorted(beliefs[1]))
+    assert max(common) >= (killed_after, 0), "the restarted node did not rebuild the state " \
+        "it had reached before the kill"
+    for key in common:
+        a, b = beliefs[0][key], beliefs[1][key]
+        for field in ("mean", "std", "mean_unknown", "covariance"):
+            assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field))), \
+                (key, field)
+        assert a.log_likelihood_desired == b.log_likelihood_desired
+    result = json.loads(result_file.read_text(encoding="utf-8"))
+    assert result["path"] == oracle["path"]
+    assert result["placement_steps"] == oracle["placement_steps"]
+    assert result["final_rmse"] == pytest.approx(oracle["final_rmse"], abs=1e-9)
+    assert result["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
