@@ -1,0 +1,40 @@
+"""The in-process mission loop: seeded, complete, and clear about bad settings."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from lightplace_ros.core.mission import MissionError, MissionSettings, run_mission
+
+
+def test_same_seeds_same_mission_json():
+    settings = MissionSettings.for_system("baseline", level="A", steps=12)
+    first = run_mission(settings).to_json_dict(timings=False)
+    second = run_mission(settings).to_json_dict(timings=False)
+    assert json.dumps(first) == json.dumps(second)
+    assert first["placement_steps"][:2] == [0, 10], "Every 10 re-configures at step 10"
+    assert len(first["path"]) == 13 and len(first["rmse_per_step"]) == 12
+
+
+def test_other_seed_other_start():
+    a = run_mission(MissionSettings(steps=2, seed=0)).path[0]
+    b = run_mission(MissionSettings(steps=2, seed=5)).path[0]
+    assert a != b
+
+
+@pytest.mark.parametrize("override", [dict(model="kalman"), dict(steps=0), dict(placer="magic"),
+                                      dict(trigger="every", trigger_param=2.5)])
+def test_bad_settings_raise_clear_errors(override):
+    with pytest.raises(MissionError):
+        settings = MissionSettings(**override)
+        settings.validate()
+        run_mission(settings)
+
+
+def test_cli_reports_bad_flags_without_traceback():
+    proc = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--steps", "0", "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "steps must be a positive integer" in proc.stderr
+    assert "Traceback" not in proc.stderr
