@@ -25,7 +25,9 @@ SIM_GRAPH = (
 
 def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run."""
-    params = asdict(settings)
+    # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
+    params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
+              for k, v in asdict(settings).items()}
     specs = [NodeSpec(name=name, module=module, parameters=params) for name, module in SIM_GRAPH]
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},

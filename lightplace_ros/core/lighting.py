@@ -77,13 +77,18 @@ class LightConfiguration:
         outside = np.flatnonzero(~world.in_workspace(self.positions))
         if outside.size:
             x0, y0, x1, y1 = world.bounds
-            raise LightingError(f"light {outside[0]} at {tuple(self.positions[outside[0]])} is outside "
+            raise LightingError(f"light {outside[0]} at {_xy(self.positions[outside[0]])} is outside "
                                 f"the workspace [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
         inside = np.flatnonzero(world.in_obstacle(self.positions))
         if inside.size:
-            raise LightingError(f"light {inside[0]} at {tuple(self.positions[inside[0]])} is inside "
+            raise LightingError(f"light {inside[0]} at {_xy(self.positions[inside[0]])} is inside "
                                 "an obstacle")
         return self
+
+
+def _xy(point) -> str:
+    """A position for messages: (1.234, 5.678) m."""
+    return f"({point[0]:.3f}, {point[1]:.3f}) m"
 
 
 class LightModel:

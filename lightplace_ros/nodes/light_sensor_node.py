@@ -55,6 +55,7 @@ class LightSensorNode(Node):
 
     def on_configuration(self, msg: LightConfiguration) -> None:
         self.config_id = msg.config_id
+        self._emit_if_ready()
 
     def on_pose(self, msg: CellPose) -> None:
         self.pose = msg
