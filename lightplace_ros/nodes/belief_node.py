@@ -14,19 +14,17 @@ from __future__ import annotations
 
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief
 from lightplace_ros.core.scenario import make_scenario, prediction_model
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class BeliefNode(Node):
@@ -42,8 +40,7 @@ class BeliefNode(Node):
         self.sequencer = EventSequencer()
         self.step = 0
         self.config_id = -1
-        self.pub = self.create_publisher(BeliefState, "belief", QoSProfile(
-            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.pub = self.create_publisher(BeliefState, "belief", BELIEF)
         self.mean_pub = self.create_publisher(OccupancyGrid, "belief/mean_map", LATCHED)
         self.std_pub = self.create_publisher(OccupancyGrid, "belief/std_map", LATCHED)
         self._scale = float(self.desired.max()) * 1.5

@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.time import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import Illuminance
@@ -23,12 +22,10 @@ from sensor_msgs.msg import Illuminance
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_double
 
-#: transient-local depth that holds a whole mission's history for late joiners
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class LightSensorNode(Node):

@@ -12,17 +12,16 @@ import time
 from dataclasses import asdict
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import HISTORY
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
 from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class MissionMonitorNode(Node):

@@ -15,20 +15,18 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from visualization_msgs.msg import MarkerArray
 
 from lightplace_msgs.msg import BeliefState, LightConfiguration, StepReport
 from lightplace_msgs.srv import ApplyConfiguration
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
 from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class PlacerNode(Node):
@@ -44,8 +42,7 @@ class PlacerNode(Node):
         self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
         self.marker_pub = self.create_publisher(MarkerArray, "lights", LATCHED)
         self.apply_client = self.create_client(ApplyConfiguration, "apply_configuration")
-        self.create_subscription(BeliefState, "belief", self.on_belief, QoSProfile(
-            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.decided_step = -1      # the last step whose report went out
         self.awaiting: tuple[int, int] | None = None   # belief (step, config) to report on
         self.pending_log_likelihood = float("nan")

@@ -11,19 +11,17 @@ from __future__ import annotations
 from nav_msgs.msg import Path
 from rclpy.action import ActionClient
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from lightplace_msgs.action import GoToCell
 from lightplace_msgs.msg import BeliefState, CellPose, Plan, StepReport
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.mission import Navigator
 from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class PlannerNode(Node):
@@ -43,8 +41,7 @@ class PlannerNode(Node):
         self.planned_path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         self.route_pub = self.create_publisher(Path, "path", LATCHED)
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
-        self.create_subscription(BeliefState, "belief", self.on_belief, QoSProfile(
-            depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from rclpy.action import ActionServer
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import Illuminance
 
 from lightplace_msgs.action import GoToCell
@@ -22,14 +21,12 @@ from lightplace_msgs.srv import ApplyConfiguration
 from nav_msgs.msg import OccupancyGrid
 
 from lightplace_ros import conversions
+from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: the pose history (the route) stays available to late joiners such as the mission monitor
-HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SimNode(Node):

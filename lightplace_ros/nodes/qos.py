@@ -1,0 +1,12 @@
+"""The QoS profiles of the graph's topics, in one place so publishers and subscribers match.
+
+- LATCHED: state a late joiner needs only the latest of (transient local, depth 1).
+- HISTORY: a whole mission's events (configurations, measurements, poses, step reports),
+  transient local with room for every step, so a restarted node receives them all again.
+- BELIEF: the latest few beliefs (transient local); each is large (the covariance of L).
+"""
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+BELIEF = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
