@@ -266,9 +266,10 @@ def test_belief_node_killed_and_restarted_mission_completes_with_same_result(ros
                                    lambda m: reports.setdefault(m.step, m), HISTORY)
         p.node.create_subscription(BeliefState, "belief", on_belief, QoSProfile(
             depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        p.spin_until(lambda: any(step >= 3 for step in reports), 120.0, graph,
-                     "step_report of step >= 3", watch=(first,))
-        killed_after = max(reports)
+        # wait on the belief itself: its step report may arrive before it does (two topics)
+        p.spin_until(lambda: any(step >= 3 for step, _ in beliefs[0]), 120.0, graph,
+                     "a belief of step >= 3", watch=(first,))
+        killed_after = max(step for step, _ in beliefs[0])
         assert killed_after < settings.steps, "the mission ended before the kill"
         os.kill(first.pid("belief"), signal.SIGKILL)
         first.stop()
