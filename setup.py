@@ -16,6 +16,10 @@ NODES = {
     "lightplace_planner": "lightplace_ros.nodes.planner_node:main",
     "lightplace_placer": "lightplace_ros.nodes.placer_node:main",
     "lightplace_mission_monitor": "lightplace_ros.nodes.mission_monitor_node:main",
+    "lightplace_recorder": "lightplace_ros.nodes.recorder_node:main",
+    "lightplace_turtlebot_bridge": "lightplace_ros.nodes.turtlebot_bridge_node:main",
+    "lightplace_kobuki_standin": "lightplace_ros.nodes.kobuki_standin_node:main",
+    "lightplace_serial_lux": "lightplace_ros.nodes.serial_lux_node:main",
 }
 
 setup(

@@ -18,6 +18,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "launch": ("launch", "start a node graph, each node its own process, isolated"),
     "smoke": ("smoke", "run the two-node smoke graph (message + service) and report"),
     "graph": ("graph", "run a simulated mission through the ROS 2 node graph"),
+    "record": ("record", "record topics of a live graph to a rosbag2-compatible MCAP file"),
+    "replay": ("replay", "republish a recorded MCAP bag, or rebuild its beliefs offline"),
+    "bag-info": ("bag_info", "summarise an MCAP bag: topics, types, counts, steps, configurations"),
+    "calibrate": ("calibrate", "fit the light intensity constant (and reflectivity) from readings"),
+    "operator": ("operator", "the operator placement prompt that serves light configurations (field)"),
+    "experiment": ("experiment", "reproduce the paper's experiments: runs, CSV, figures, summary"),
 }
 
 
