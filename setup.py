@@ -33,6 +33,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py") + glob("launch/*.yaml")),
         (f"share/{PACKAGE}/params", glob("params/*.xml") + glob("params/*.yaml")),
+        (f"share/{PACKAGE}/params/levels", glob("params/levels/*.yaml")),
     ],
     entry_points={"console_scripts": ["lightplace = lightplace_ros.cli:main"]
                   + [f"{name} = {target}" for name, target in NODES.items()]},

@@ -24,6 +24,7 @@ import numpy as np
 import yaml
 
 from lightplace_ros.core.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.params import params_file
 from lightplace_ros.core.world import Box, World
 
 #: simulation defaults (paper V): sensor units at 1 m, clip radius (m)
@@ -32,7 +33,7 @@ CLIP_DISTANCE = 0.316
 TRUTH_REFLECTIONS = 5
 PREDICTION_REFLECTIONS = 1
 
-LEVEL_DIR = Path(__file__).resolve().parents[2] / "params" / "levels"
+LEVEL_DIR = params_file("levels")
 
 
 class ScenarioError(ValueError):
