@@ -57,6 +57,7 @@ class MissionSettings:
     placer: str = "improved"          # "nelder-mead" is the paper's optimiser (slower, worse)
     planner: str = "pomcpow"
     sensor_noise_std: float = 1.0
+    planner_depth: int = 0            # planning horizon in moves; 0 = params/planner.yaml's (15)
 
     @classmethod
     def for_system(cls, system: str, **overrides) -> "MissionSettings":
@@ -74,6 +75,8 @@ class MissionSettings:
                 raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
         if int(self.steps) != self.steps or self.steps < 1:
             raise MissionError(f"steps must be a positive integer, got {self.steps}")
+        if int(self.planner_depth) != self.planner_depth or self.planner_depth < 0:
+            raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
         if not self.sensor_noise_std >= 0:
             raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
 
@@ -180,6 +183,8 @@ class Navigator:
 
     def __init__(self, scenario: Scenario, settings: MissionSettings, rng: np.random.Generator):
         params = PlannerParams.from_yaml(params_file("planner.yaml"))
+        if settings.planner_depth:
+            params = replace(params, depth=int(settings.planner_depth))
         self._planner = make_planner(settings.planner, scenario.world, params)
         self._rng = rng
         self.queue: list[int] = []

@@ -27,6 +27,7 @@ _DESCRIPTIONS = {
     "placer": "placement optimiser: nelder-mead or improved",
     "planner": "path planner: pomcpow, greedy or random",
     "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
+    "planner_depth": "planning horizon in moves; 0 = params/planner.yaml's (field: 7)",
 }
 _INTEGER_MIN = {"env_seed": 0, "seed": 0, "steps": 1}
 _GRID = (("grid_nx", "cells along x"), ("grid_ny", "cells along y"))

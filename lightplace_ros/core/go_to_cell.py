@@ -1,0 +1,155 @@
+"""Rotate-then-drive go-to-point control for a differential-drive robot (Kobuki / Turtlebot2).
+
+Pure: the controller sees a pose (x, y, yaw in the odometry frame) and the time, and returns a
+velocity command (linear m/s, angular rad/s) and an outcome. The Turtlebot bridge node calls it
+at a fixed rate with the latest odometry; tests call it with a simulated unicycle.
+
+Control law, one call at a time:
+1. within ``position_tolerance`` of the goal -> ARRIVED, zero command;
+2. heading error > ``heading_tolerance`` -> rotate in place (P on the error, saturated at
+   ``max_angular``, at least ``min_angular`` so static friction does not stall it); once driving,
+   the robot only stops to rotate again when the error exceeds ``drive_heading_limit``;
+3. otherwise drive: P on the distance (saturated at ``max_linear``) with a small heading
+   correction; the speed is scaled down as cos(heading error) so it never drives sideways.
+Failure outcomes: TIMEOUT when the goal takes longer than ``timeout``; BLOCKED when neither the
+distance nor the heading error improved for ``stall_timeout`` (a wall, a box, stuck wheels).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+
+class Outcome(str, Enum):
+    RUNNING = "running"
+    ARRIVED = "arrived"
+    TIMEOUT = "timeout"
+    BLOCKED = "blocked"
+
+
+class ControllerError(ValueError):
+    """Controller parameters that cannot work (the message names the parameter)."""
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    position_tolerance: float = 0.05    # m
+    heading_tolerance: float = 0.15     # rad: rotate in place above this before driving
+    drive_heading_limit: float = 0.6    # rad: while driving, stop and rotate above this
+    max_linear: float = 0.2             # m/s (Kobuki: 0.7 max; 0.2 keeps the sensor steady)
+    max_angular: float = 1.0            # rad/s
+    min_angular: float = 0.15           # rad/s while rotating in place
+    k_linear: float = 1.0               # 1/s
+    k_angular: float = 2.0              # 1/s
+    timeout: float = 30.0               # s per goal
+    stall_timeout: float = 5.0          # s without progress -> BLOCKED
+    stall_distance: float = 0.02        # m of distance decrease that counts as progress
+    stall_angle: float = 0.05           # rad of heading-error decrease that counts as progress
+
+    def validate(self) -> "ControllerParams":
+        for name in ("position_tolerance", "heading_tolerance", "max_linear", "max_angular",
+                     "k_linear", "k_angular", "timeout", "stall_timeout", "stall_distance",
+                     "stall_angle"):
+            if not getattr(self, name) > 0:
+                raise ControllerError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.min_angular <= self.max_angular:
+            raise ControllerError(f"min_angular must be in [0, max_angular], got {self.min_angular}")
+        if not self.drive_heading_limit >= self.heading_tolerance:
+            raise ControllerError("drive_heading_limit must be >= heading_tolerance, got "
+                                  f"{self.drive_heading_limit} < {self.heading_tolerance}")
+        return self
+
+
+@dataclass(frozen=True)
+class Command:
+    linear: float = 0.0   # m/s along the robot's x axis
+    angular: float = 0.0  # rad/s about z
+
+
+STOP = Command()
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _clip(v: float, limit: float) -> float:
+    return max(-limit, min(limit, v))
+
+
+class GoToPointController:
+    """One goal: call ``update(x, y, yaw, now)`` until the outcome is not RUNNING."""
+
+    def __init__(self, goal_x: float, goal_y: float, start_time: float,
+                 params: ControllerParams | None = None):
+        self.params = (params or ControllerParams()).validate()
+        self.goal = (float(goal_x), float(goal_y))
+        self.start_time = float(start_time)
+        self.outcome = Outcome.RUNNING
+        self.driving = False
+        self.distance = math.inf
+        self._best = (math.inf, math.inf)   # best distance, best |heading error| since progress
+        self._progress_time = float(start_time)
+
+    def update(self, x: float, y: float, yaw: float, now: float) -> tuple[Command, Outcome]:
+        if self.outcome is not Outcome.RUNNING:
+            return STOP, self.outcome
+        p = self.params
+        dx, dy = self.goal[0] - x, self.goal[1] - y
+        self.distance = math.hypot(dx, dy)
+        if self.distance <= p.position_tolerance:
+            return self._end(Outcome.ARRIVED)
+        error = wrap_angle(math.atan2(dy, dx) - yaw)
+        self._track_progress(self.distance, abs(error), now)
+        if now - self.start_time > p.timeout:
+            return self._end(Outcome.TIMEOUT)
+        if now - self._progress_time > p.stall_timeout:
+            return self._end(Outcome.BLOCKED)
+        limit = p.drive_heading_limit if self.driving else p.heading_tolerance
+        if abs(error) > limit:
+            self.driving = False
+            w = _clip(p.k_angular * error, p.max_angular)
+            if abs(w) < p.min_angular:
+                w = math.copysign(p.min_angular, error)
+            return Command(0.0, w), Outcome.RUNNING
+        self.driving = True
+        v = min(p.k_linear * self.distance, p.max_linear) * max(math.cos(error), 0.0)
+        return Command(v, _clip(p.k_angular * error, p.max_angular)), Outcome.RUNNING
+
+    def _track_progress(self, distance: float, abs_error: float, now: float) -> None:
+        best_d, best_e = self._best
+        if distance < best_d - self.params.stall_distance or abs_error < best_e - self.params.stall_angle:
+            self._best = (min(distance, best_d), min(abs_error, best_e))
+            self._progress_time = now
+        elif best_d == math.inf:
+            self._best = (distance, abs_error)
+
+    def _end(self, outcome: Outcome) -> tuple[Command, Outcome]:
+        self.outcome = outcome
+        return STOP, outcome
+
+    def describe(self, now: float) -> str:
+        """One line for the action result's message."""
+        elapsed = now - self.start_time
+        if self.outcome is Outcome.ARRIVED:
+            return f"arrived in {elapsed:.1f} s"
+        if self.outcome is Outcome.TIMEOUT:
+            return (f"timeout: goal not reached within {self.params.timeout:g} s "
+                    f"({self.distance:.2f} m to go)")
+        if self.outcome is Outcome.BLOCKED:
+            return (f"blocked: no progress for {self.params.stall_timeout:g} s "
+                    f"({self.distance:.2f} m to go)")
+        return f"running for {elapsed:.1f} s, {self.distance:.2f} m to go"
+
+
+def integrate_unicycle(x: float, y: float, yaw: float, command: Command, dt: float
+                       ) -> tuple[float, float, float]:
+    """Exact unicycle motion under a constant command for ``dt`` seconds."""
+    v, w = command.linear, command.angular
+    if abs(w) < 1e-9:
+        return x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw
+    new_yaw = yaw + w * dt
+    return (x + v / w * (math.sin(new_yaw) - math.sin(yaw)),
+            y - v / w * (math.cos(new_yaw) - math.cos(yaw)), wrap_angle(new_yaw))
