@@ -23,12 +23,19 @@ SIM_GRAPH = (
 )
 
 
-def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSpec]:
-    """The five mission nodes plus the monitor that writes the result and ends the run."""
+def sim_graph_specs(settings: MissionSettings, result_file: Path,
+                    record: str | Path | None = None) -> list[NodeSpec]:
+    """The five mission nodes plus the monitor that writes the result and ends the run;
+    with ``record``, first a recorder writing every topic (and the settings) to that bag."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
     params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
               for k, v in asdict(settings).items()}
     specs = [NodeSpec(name=name, module=module, parameters=params) for name, module in SIM_GRAPH]
+    if record:
+        # first, so it sees every message; on the run's end it drains and closes the bag on SIGINT
+        specs.insert(0, NodeSpec(name="recorder", module="lightplace_ros.nodes.recorder_node",
+                                 parameters={**params, "output": str(Path(record).resolve()),
+                                             "mission_metadata": True}))
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},
                           on_exit="shutdown"))
@@ -36,15 +43,17 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path) -> list[NodeSp
 
 
 def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
-              run_dir: str | Path | None = None, domain_id: int | None = None) -> dict:
+              run_dir: str | Path | None = None, domain_id: int | None = None,
+              record: str | Path | None = None) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
+    ``record``: also record the whole mission to this MCAP bag (closed when this returns).
 
     Raises launcher.NodeFailed (naming the node) if a node dies, TimeoutError on timeout.
     """
     settings.validate()
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="lightplace_graph_"))
     result_file = run_dir / "result.json"
-    launcher = Launcher(sim_graph_specs(settings, result_file), run_dir=run_dir, echo=echo,
+    launcher = Launcher(sim_graph_specs(settings, result_file, record), run_dir=run_dir, echo=echo,
                         domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)

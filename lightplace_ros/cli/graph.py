@@ -17,6 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figure", default="mission.png",
                         help="write the result picture here (not with --json); '' for none")
     parser.add_argument("--verbose", action="store_true", help="echo the nodes' output")
+    parser.add_argument("--record", metavar="BAG.mcap", default=None,
+                        help="record the whole mission to this rosbag2-compatible MCAP bag")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
               f"{settings.steps} steps through the node graph ...", flush=True)
     try:
-        result = run_graph(settings, timeout=args.timeout, echo=print if args.verbose else None)
+        result = run_graph(settings, timeout=args.timeout, echo=print if args.verbose else None,
+                           record=args.record)
     except (RuntimeError, TimeoutError) as exc:
         print(f"lightplace graph: {exc}", file=sys.stderr)
         return 1

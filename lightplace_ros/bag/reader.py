@@ -1,0 +1,114 @@
+"""Read MCAP bags record by record (so a bag cut off by a crash reads up to its last chunk).
+
+Errors become :class:`BagError` with one line saying what is wrong with which file.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+from mcap.records import Channel, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
+
+
+class BagError(Exception):
+    """A bag that cannot be read: missing, not MCAP, truncated or corrupt (one-line message)."""
+
+
+@dataclass
+class BagMessage:
+    topic: str
+    type_name: str
+    log_time_ns: int
+    publish_time_ns: int
+    data: bytes
+
+
+@dataclass
+class BagContents:
+    """Everything but the messages: channels (topic -> type, metadata), metadata records, and
+    whether the bag ended properly (``complete``; False for a bag cut off by a crash)."""
+    types: dict[str, str] = field(default_factory=dict)
+    channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    schemas: dict[str, str] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    complete: bool = False
+
+
+def read_messages(path: str | Path, topics=None, allow_truncated: bool = False,
+                  contents: BagContents | None = None) -> Iterator[BagMessage]:
+    """Yield the messages of ``path`` in file order (optionally only ``topics``); fill
+    ``contents`` on the way. A bag without its end raises BagError unless ``allow_truncated``."""
+    path = Path(path)
+    contents = contents if contents is not None else BagContents()
+    wanted = None if topics is None else {_absolute(t) for t in topics}
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    try:
+        stream = open(path, "rb")
+    except OSError as exc:
+        raise BagError(f"cannot open bag {path}: {exc.strerror}") from None
+    count = 0
+    with stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True, record_size_limit=2**30).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                    contents.schemas[record.name] = record.data.decode("utf-8", errors="replace")
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                    schema = schemas.get(record.schema_id)
+                    contents.types[record.topic] = schema.name if schema else ""
+                    contents.channel_metadata[record.topic] = dict(record.metadata)
+                elif isinstance(record, Message):
+                    channel = channels.get(record.channel_id)
+                    if channel is None:
+                        raise BagError(f"bag {path} is corrupt: message on unknown channel "
+                                       f"{record.channel_id}")
+                    if wanted is None or channel.topic in wanted:
+                        count += 1
+                        yield BagMessage(channel.topic, contents.types[channel.topic],
+                                         record.log_time, record.publish_time, record.data)
+                elif isinstance(record, Metadata):
+                    contents.metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, (DataEnd, Footer)):
+                    contents.complete = True
+        except BagError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any failure of a damaged file, as one line
+            if _is_truncation(exc) and allow_truncated:
+                return
+            raise BagError(_describe(path, exc, count)) from None
+    if not contents.complete and not allow_truncated:
+        raise BagError(f"bag {path} is truncated after {count} messages (no end record); "
+                       f"the recorder was probably killed")
+
+
+def read_contents(path: str | Path, allow_truncated: bool = False) -> BagContents:
+    contents = BagContents()
+    for _ in read_messages(path, topics=(), allow_truncated=allow_truncated, contents=contents):
+        pass
+    return contents
+
+
+def _absolute(topic: str) -> str:
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def _is_truncation(exc: Exception) -> bool:
+    from mcap.exceptions import EndOfFile
+    return isinstance(exc, (EndOfFile, EOFError, struct.error))
+
+
+def _describe(path: Path, exc: Exception, count: int) -> str:
+    from mcap.exceptions import EndOfFile, InvalidMagic
+    if isinstance(exc, InvalidMagic):
+        return f"{path} is not an MCAP bag (bad magic bytes)"
+    if _is_truncation(exc) or isinstance(exc, EndOfFile):
+        return (f"bag {path} is truncated after {count} messages (it ends inside a record); "
+                f"the recorder was probably killed")
+    if isinstance(exc, CRCValidationError):
+        return f"bag {path} is corrupt after {count} messages: chunk checksum mismatch"
+    return f"bag {path} is corrupt after {count} messages: {type(exc).__name__}: {exc}".splitlines()[0]

@@ -1,0 +1,84 @@
+"""Rebuild the belief offline from a bag's configurations and measurements and compare it with
+the beliefs the belief node recorded (same code path as ``nodes/belief_node.py``)."""
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+
+from lightplace_ros.bag.decode import Decoder
+from lightplace_ros.bag.reader import BagContents, BagError, read_messages
+
+MISSION = "lightplace_mission"
+
+
+def mission_settings(metadata: dict[str, dict[str, str]], overrides: dict | None = None):
+    """MissionSettings from the bag's ``lightplace_mission`` record (plus ``overrides``)."""
+    from lightplace_ros.core.mission import MissionSettings
+    record = dict(metadata.get(MISSION, {}))
+    record.update({k: str(v) for k, v in (overrides or {}).items() if v is not None})
+    if not record:
+        raise BagError("the bag has no mission settings (record it with `lightplace graph "
+                       "--record`, or give --level/--env-seed/--seed/--model)")
+    values = {}
+    for f in fields(MissionSettings):
+        if f.name in record:
+            default = getattr(MissionSettings, f.name)
+            values[f.name] = type(default)(float(record[f.name])) if isinstance(default, (int, float)) \
+                and not isinstance(default, bool) else record[f.name]
+    return MissionSettings(**values)
+
+
+def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bool = False) -> dict:
+    """Replay the recorded events through a fresh belief; return max |mean|/|std| differences
+    against the recorded beliefs of the same (step, config_id), and how many were compared."""
+    from lightplace_ros.core.event_order import EventSequencer
+    from lightplace_ros.core.lighting import LightConfiguration
+    from lightplace_ros.core.mission import make_belief
+    from lightplace_ros.core.scenario import make_scenario, prediction_model
+
+    contents = BagContents()
+    wanted = ("/light_configuration", "/measurement", "/belief")
+    messages = sorted(read_messages(path, topics=wanted, allow_truncated=allow_truncated,
+                                    contents=contents), key=lambda m: m.log_time_ns)
+    settings = mission_settings(contents.metadata, overrides)
+    decoder = Decoder(contents.schemas)
+    scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+    world = scenario.world
+    belief = make_belief(settings.model, world)
+    prediction = prediction_model(world)
+    points = world.cell_centres[world.free_cells]
+    sequencer = EventSequencer()
+    recorded = {}
+    for m in messages:
+        msg = decoder.decode(m.type_name, m.data)
+        if m.topic == "/light_configuration":
+            sequencer.add_configuration(msg.config_id, msg.step, msg)
+        elif m.topic == "/measurement":
+            sequencer.add_measurement(msg.step, msg.config_id, msg)
+        else:
+            recorded[(msg.step, msg.config_id)] = msg
+    step, config_id = 0, -1
+    diffs_mean, diffs_std, compared, missing = [], [], 0, 0
+    for kind, msg in sequencer.ready():
+        if kind == "configuration":
+            configuration = LightConfiguration(
+                positions=np.array([[p.x, p.y] for p in msg.positions], dtype=float).reshape(-1, 2),
+                brightness=np.array(msg.brightness, dtype=float))
+            belief.set_configuration(msg.config_id, prediction.intensity(configuration, points))
+            config_id = msg.config_id
+        else:
+            belief.add_measurement(msg.cell, msg.value)
+            step = msg.step
+        ref = recorded.get((step, config_id))
+        if ref is None:
+            missing += 1
+            continue
+        compared += 1
+        diffs_mean.append(float(np.max(np.abs(np.asarray(ref.mean) - belief.mean()))))
+        diffs_std.append(float(np.max(np.abs(np.asarray(ref.std) - belief.std()))))
+    return {"settings": settings, "compared": compared, "recorded": len(recorded),
+            "missing": missing, "max_mean_diff": max(diffs_mean, default=float("nan")),
+            "max_std_diff": max(diffs_std, default=float("nan")), "final_step": step,
+            "final_config_id": config_id}

@@ -1,0 +1,40 @@
+"""``lightplace bag-info run.mcap``: topics, types, counts, duration, steps, configurations."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="an .mcap bag")
+    parser.add_argument("--json", action="store_true", help="one JSON object")
+    parser.add_argument("--allow-truncated", action="store_true",
+                        help="summarise a bag cut off by a crash up to its last complete chunk")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.bag.info import summarize
+    from lightplace_ros.bag.reader import BagError
+    try:
+        info = summarize(args.bag, allow_truncated=args.allow_truncated)
+    except BagError as exc:
+        print(f"lightplace bag-info: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    print(f"bag:       {info['path']} ({info['bytes'] / 1e6:.2f} MB"
+          f"{'' if info['complete'] else ', TRUNCATED'})")
+    print(f"messages:  {info['messages']} over {info['duration_s']:.2f} s")
+    print(f"steps:     {info['steps']}")
+    if info["mission"]:
+        print("mission:   " + " ".join(f"{k}={v}" for k, v in info["mission"].items()))
+    configs = info["configurations"]
+    print(f"configurations: {len(configs)} ("
+          + ", ".join(f"#{c['config_id']}@step {c['step']}" for c in configs) + ")")
+    width = max([len(t) for t in info["topics"]] + [5])
+    print(f"{'topic':<{width}}  {'count':>6}  type")
+    for topic, t in info["topics"].items():
+        print(f"{topic:<{width}}  {t['count']:>6}  {t['type']}")
+    return 0

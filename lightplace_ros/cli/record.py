@@ -1,0 +1,28 @@
+"""``lightplace record -o run.mcap [topics]``: record a live graph to a rosbag2-compatible MCAP
+bag until Ctrl-C (runs the recorder node in this process; no topics = every topic found)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("topics", nargs="*", help="topics to record (default: all discovered)")
+    parser.add_argument("-o", "--output", required=True, help="the .mcap file to write")
+    parser.add_argument("--flush-period", type=float, default=1.0,
+                        help="write the open chunk out after this many seconds (crash safety)")
+    parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args",
+                        help="extra ROS arguments for the recorder node")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.nodes import recorder_node
+    if args.flush_period <= 0:
+        print("lightplace record: --flush-period must be > 0", file=sys.stderr)
+        return 2
+    topics = "[" + ", ".join(f"'{t}'" for t in args.topics) + "]" if args.topics else "['']"
+    ros_args = ["--ros-args", "-p", f"output:={args.output}", "-p", f"topics:={topics}",
+                "-p", f"flush_period:={float(args.flush_period)}", *args.ros_args]
+    print(f"recording {' '.join(args.topics) or 'all topics'} to {args.output}; Ctrl-C to stop",
+          file=sys.stderr, flush=True)
+    return recorder_node.main(["lightplace_record", *ros_args])

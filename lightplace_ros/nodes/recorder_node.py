@@ -1,0 +1,147 @@
+"""Recorder node: records topics of a live graph to a rosbag2-compatible MCAP bag.
+
+Parameters: ``output`` (the .mcap path, required), ``topics`` (names; empty = every topic it
+discovers, except /rosout, /parameter_events and hidden ones), ``chunk_size``,
+``flush_period`` (see ``lightplace_ros.bag.writer`` for the flush policy) and
+``mission_metadata`` (true: also declare the mission parameters and store them in the bag's
+``lightplace_mission`` metadata record, which ``lightplace replay --rebuild-belief`` uses).
+
+Subscriptions are raw (the CDR bytes go to the bag untouched) with the publishers' QoS:
+transient local when every publisher offers it (so a late recorder still gets the history),
+reliable unless a publisher is best effort. On SIGINT/SIGTERM it drains what is still
+arriving, closes the bag (summary and footer) and exits 0.
+"""
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+import time
+from dataclasses import asdict
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from lightplace_ros.bag.writer import CHUNK_SIZE, FLUSH_PERIOD_S, BagWriter
+
+MISSION_METADATA = "lightplace_mission"
+EXCLUDED = ("/rosout", "/parameter_events")
+DISCOVERY_PERIOD_S = 0.1
+_POLICY_NAMES = {
+    "history": {HistoryPolicy.KEEP_LAST: "keep_last", HistoryPolicy.KEEP_ALL: "keep_all"},
+    "reliability": {ReliabilityPolicy.RELIABLE: "reliable", ReliabilityPolicy.BEST_EFFORT: "best_effort"},
+    "durability": {DurabilityPolicy.TRANSIENT_LOCAL: "transient_local",
+                   DurabilityPolicy.VOLATILE: "volatile"},
+}
+
+
+def message_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def profile_dict(qos) -> dict:
+    """An offered QoS profile as ``lightplace_ros.bag.schema.qos_yaml`` takes it."""
+    out = {key: table.get(getattr(qos, key), "system_default") for key, table in _POLICY_NAMES.items()}
+    out["depth"] = qos.depth
+    out["liveliness"] = "automatic" if int(qos.liveliness) in (0, 1) else "manual_by_topic"
+    for key in ("deadline", "lifespan", "liveliness_lease_duration"):
+        out[f"{key}_ns"] = getattr(qos, key).nanoseconds
+    return out
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_recorder")
+        output = self.declare_parameter("output", "").value
+        if not output:
+            from lightplace_ros.nodes._spin import ParameterError
+            raise ParameterError("parameter 'output' must name the .mcap file to write")
+        self.wanted = [t if t.startswith("/") else "/" + t for t in
+                       self.declare_parameter("topics", [""]).value if t]
+        chunk_size = self.declare_parameter("chunk_size", CHUNK_SIZE).value
+        flush_period = self.declare_parameter("flush_period", FLUSH_PERIOD_S).value
+        self.writer = BagWriter(output, chunk_size=chunk_size, flush_period=flush_period)
+        if self.declare_parameter("mission_metadata", False).value:
+            from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+            settings = declare_mission_parameters(self)
+            self.writer.add_metadata(MISSION_METADATA, asdict(settings))
+        self.received = 0
+        self.last_received = time.monotonic()
+        self._recorded: dict = {}
+        self.create_timer(DISCOVERY_PERIOD_S, self._discover)
+        self.create_timer(0.25, self.writer.maybe_flush)
+        self._discover()
+        self.get_logger().info(f"recording {self.wanted or 'all topics'} to {output}")
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or len(types) != 1:
+                continue
+            if self.wanted and topic not in self.wanted:
+                continue
+            if not self.wanted and (topic in EXCLUDED or "/_" in topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            self._subscribe(topic, types[0], [p.qos_profile for p in publishers])
+
+    def _subscribe(self, topic: str, type_name: str, offered: list) -> None:
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError):
+            self.get_logger().warning(f"cannot record {topic}: type {type_name} not installed")
+            self._recorded[topic] = None
+            return
+        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+        qos = QoSProfile(depth=max([1000] + [q.depth for q in offered]),
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
+        self.writer.add_topic(topic, type_name, [profile_dict(q) for q in offered])
+
+        def on_message(data: bytes, info: dict) -> None:
+            now = time.time_ns()
+            self.writer.write(topic, data, info.get("received_timestamp") or now,
+                              info.get("source_timestamp") or now)
+            self.received += 1
+            self.last_received = time.monotonic()
+
+        self._recorded[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0) -> int:
+    """Spin until SIGINT/SIGTERM, then drain (until ``drain_s`` without a message, at most
+    ``drain_max_s``), close the bag and return 0."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.append(True))
+    try:
+        node = RecorderNode()
+    except Exception as exc:  # noqa: BLE001 - a parameter or file problem, one line
+        print(f"recorder: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        while not stop and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+        end = time.monotonic() + drain_max_s
+        while time.monotonic() < end and time.monotonic() - node.last_received < drain_s:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.close()
+        node.get_logger().info(f"recorded {node.writer.count} messages")
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
