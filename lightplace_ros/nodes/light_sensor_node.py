@@ -9,6 +9,18 @@ on ``measurement`` only when
 - a light configuration is active (``light_configuration``).
 The measurement topic keeps the whole mission's history (transient local), so a belief node that
 restarts receives every measurement again and rebuilds its state exactly.
+
+Two modes:
+- ``buffer_size`` = 1 (default, the simulator graph): one reading = one measurement, as above.
+- ``buffer_size`` = N > 1 (field, a driver streaming readings): when the pose of a new step
+  arrives (the robot stopped), the next N valid readings stamped at or after the stop are
+  buffered and their median is the measurement, with the variance of a median
+  (``core.sensor_buffer``, floored at ``measurement_variance``). Readings taken while moving are
+  ignored. A sensor that stays silent for ``buffer_timeout`` seconds is reported (error log,
+  ERROR on ``/diagnostics``) and nothing is published: the mission pauses until readings resume.
+``sensor_intensity_constant`` (> 0, from ``lightplace calibrate``) converts sensor units into
+the model's units (x INTENSITY_CONSTANT / sensor_intensity_constant); 0 = readings are already in
+model units (the simulator).
 """
 from __future__ import annotations
 
@@ -22,8 +34,10 @@ from sensor_msgs.msg import Illuminance
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
+from lightplace_ros.core.scenario import INTENSITY_CONSTANT
+from lightplace_ros.core.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double
 
 
@@ -37,6 +51,19 @@ class LightSensorNode(Node):
                                        "variance attached to each measurement (sensor units^2)", 0.0)
         self.pose_timeout = declare_double(self, "pose_timeout", 1.0,
                                            "a pose older than this (s) is not fresh", 0.0)
+        self.buffer_size = declare(self, "buffer_size", 1, lambda v: v >= 1, ">= 1")
+        self.buffer_timeout = declare_double(
+            self, "buffer_timeout", 5.0, "report a silent sensor after this long at a stop (s)", 0.0)
+        sensor_constant = declare_double(
+            self, "sensor_intensity_constant", 0.0,
+            "calibrated sensor units at 1 m from a light at full brightness; 0 = model units", 0.0)
+        if 0.0 < sensor_constant < 1e-9:
+            raise ParameterError(f"sensor_intensity_constant must be 0 or > 0, got {sensor_constant}")
+        self.scale = INTENSITY_CONSTANT / sensor_constant if sensor_constant > 0 else 1.0
+        self.buffer: StopBuffer | None = None
+        self.buffer_pose: CellPose | None = None
+        self.buffer_started = None
+        self.silent_reports = 0
         self.dropped = {"not finite": 0, "negative": 0, "saturated": 0, "no fresh pose": 0}
         self.pose: CellPose | None = None
         self.pending: Illuminance | None = None
@@ -52,10 +79,53 @@ class LightSensorNode(Node):
 
     def on_configuration(self, msg: LightConfiguration) -> None:
         self.config_id = msg.config_id
+        if self.buffer_size > 1:
+            self._emit_buffered()
+            return
         self._emit_if_ready()
+
+    def _emit_buffered(self) -> None:
+        """Publish the median of a full stop buffer once a configuration is active."""
+        if self.buffer is None or not self.buffer.full or self.config_id is None:
+            return
+        buffer, pose, self.buffer = self.buffer, self.buffer_pose, None
+        self.last_step = pose.step
+        if self.silent_reports:
+            self.get_logger().info(f"light sensor readings resumed; step {pose.step} measured")
+        self.pub.publish(conversions.measurement_to_msg(
+            pose.step, self.config_id, pose.cell, buffer.median(), buffer.variance(),
+            pose.header.stamp))
+
+    def _check_silence(self) -> None:
+        """While a stop's buffer is not full, report a silent sensor every buffer_timeout."""
+        if self.buffer is None or self.buffer.full:
+            return
+        waited = (self.get_clock().now() - self.buffer_started).nanoseconds * 1e-9
+        if waited <= self.buffer_timeout * (self.silent_reports + 1):
+            return
+        self.silent_reports += 1
+        pose = self.buffer_pose
+        message = (f"light sensor silent: {len(self.buffer.values)} of {self.buffer_size} readings "
+                   f"in {waited:.1f} s at step {pose.step} (cell {pose.cell}); no measurement "
+                   f"published, mission paused until readings resume")
+        self.get_logger().error(message)
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
+                                  name=f"{self.get_name()}: sensor silent", message=message)
+        self.diagnostics_pub.publish(DiagnosticArray(header=conversions.header(
+            self.get_clock().now().to_msg()), status=[status]))
 
     def on_pose(self, msg: CellPose) -> None:
         self.pose = msg
+        if self.buffer_size > 1:
+            if msg.step > self.last_step and (self.buffer_pose is None
+                                              or self.buffer_pose.step != msg.step):
+                self.buffer_pose = msg
+                self.buffer = StopBuffer(self.buffer_size, _seconds(msg.header.stamp),
+                                         self.variance)
+                self.buffer_started = self.get_clock().now()
+                self.silent_reports = 0
+            self._emit_buffered()
+            return
         self._emit_if_ready()
 
     def on_reading(self, msg: Illuminance) -> None:
@@ -64,6 +134,11 @@ class LightSensorNode(Node):
                   else "saturated" if value >= self.saturation else None)
         if reason is not None:
             return self._drop(reason, value)
+        if self.buffer_size > 1:
+            if self.buffer is not None:  # readings while moving (no stop yet) are not used
+                self.buffer.add(value * self.scale, _seconds(msg.header.stamp))
+                self._emit_buffered()
+            return None
         if self.pending is not None:
             self._drop("no fresh pose", self.pending.illuminance)
         self.pending = msg  # its pose may still be on its way: topics are not ordered
@@ -72,6 +147,8 @@ class LightSensorNode(Node):
 
     def _expire_pending(self) -> None:
         """Drop a reading whose pose has not come within ``pose_timeout``."""
+        if self.buffer_size > 1:
+            return self._check_silence()
         if self.pending is None:
             return
         age = (self.get_clock().now() - Time.from_msg(self.pending.header.stamp)).nanoseconds
@@ -85,7 +162,8 @@ class LightSensorNode(Node):
         reading, self.pending = self.pending, None
         self.last_step = self.pose.step
         self.pub.publish(conversions.measurement_to_msg(
-            self.pose.step, self.config_id, self.pose.cell, reading.illuminance, self.variance,
+            self.pose.step, self.config_id, self.pose.cell, reading.illuminance * self.scale,
+            self.variance,
             reading.header.stamp))
 
     def _pose_is_fresh(self, reading: Illuminance) -> bool:
@@ -104,6 +182,10 @@ class LightSensorNode(Node):
             self.get_clock().now().to_msg()), status=[status]))
         self.get_logger().warning(f"dropped reading {value!r}: {reason} "
                                   f"({self.dropped[reason]} so far)")
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def main(args=None):

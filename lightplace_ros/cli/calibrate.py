@@ -1,0 +1,56 @@
+"""``lightplace calibrate READINGS.csv``: fit the light intensity constant (and reflectivity).
+
+Take readings with the robot's sensor at measured distances from one configured light at full
+brightness (and, for the reflectivity, with a measured mirror path off a box or wall; see
+lightplace_ros/core/calibration.py for the CSV columns), then
+
+    lightplace calibrate readings.csv --params params/field.yaml --level-file params/levels/field.yaml
+
+prints the fit and writes ``sensor_intensity_constant`` into the params file and
+``reflectivity`` into the level file (comments and layout kept). Exit 1 on unusable readings.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = "fit the light intensity constant (and reflectivity) from readings"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("readings", help="CSV: distance_m, reading[, brightness, reflected_distance_m]")
+    parser.add_argument("--params", help="ROS params file to write sensor_intensity_constant into")
+    parser.add_argument("--level-file", help="level YAML to write the fitted reflectivity into")
+    parser.add_argument("--no-background", action="store_true",
+                        help="fit no ambient-light offset (dark room)")
+
+
+def run(args) -> int:
+    from lightplace_ros.core.calibration import CalibrationError, fit, load_readings, update_params_text
+    try:
+        result = fit(load_readings(args.readings), fit_background=not args.no_background)
+        print(result.summary())
+        writes = [(args.params, {"sensor_intensity_constant": result.intensity_constant})]
+        if result.reflectivity is not None:
+            if not 0.0 <= result.reflectivity <= 1.0:
+                raise CalibrationError(f"fitted reflectivity {result.reflectivity:.3f} is outside "
+                                       "[0, 1]: check the reflected path lengths")
+            writes.append((args.level_file, {"reflectivity": result.reflectivity}))
+        for path, values in writes:
+            if not path:
+                continue
+            path = Path(path)
+            try:
+                text = path.read_text(encoding="utf-8")
+            except OSError as exc:
+                raise CalibrationError(f"{path}: {exc.strerror}") from None
+            try:
+                path.write_text(update_params_text(text, values), encoding="utf-8")
+            except CalibrationError as exc:
+                raise CalibrationError(f"{path}: {exc}") from None
+            print(f"wrote {', '.join(values)} to {path}")
+    except CalibrationError as exc:
+        print(f"lightplace calibrate: {exc}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,169 @@
+"""Serial lux-sensor driver: one reading per line from a USB-serial microcontroller.
+
+Reads ``device`` (e.g. /dev/ttyACM0; a pseudo-terminal in tests) with plain file I/O, the
+terminal in raw mode at ``baud`` when it is one, and publishes each reading as
+``sensor_msgs/Illuminance`` on ``light_sensor/raw``, stamped when the line arrived. A line's
+reading is its first number ("412.5", "lux: 412.5", "412.5,ok"); a line without one is skipped
+with a warning. Nothing is ever invented:
+- device missing or unplugged (open fails, EIO/ENXIO/ENODEV on read): an error naming the
+  device, ERROR on ``/diagnostics``, and a retry to open it every ``reopen_period`` seconds;
+- device open but no reading for ``silence_timeout`` seconds: an error saying so (repeated every
+  ``silence_timeout``), ERROR on ``/diagnostics``.
+In both cases nothing is published, so the ingestion node publishes no measurement and the
+mission pauses until readings resume.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import re
+import termios
+import tty
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import Illuminance
+
+from lightplace_ros import conversions
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes.mission_parameters import declare_double
+from lightplace_ros.nodes.qos import LATCHED
+
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf)", re.I)
+_BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400)
+          if hasattr(termios, f"B{b}")}
+_UNPLUGGED = {errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF}
+MAX_LINE = 256
+
+
+def parse_line(line: str) -> float | None:
+    """The first number on a line, or None."""
+    match = _NUMBER.search(line)
+    return float(match.group(0)) if match else None
+
+
+class SerialLuxNode(Node):
+    def __init__(self):
+        super().__init__("lightplace_serial_lux")
+        self.device = declare(self, "device", "/dev/ttyACM0", lambda v: bool(v), "a device path")
+        self.baud = declare(self, "baud", 115200, lambda v: v in _BAUDS,
+                            f"one of {sorted(_BAUDS)}")
+        self.silence_timeout = declare_double(self, "silence_timeout", 2.0,
+                                              "report a silent sensor after this long (s)", 0.0)
+        self.reopen_period = declare_double(self, "reopen_period", 1.0,
+                                            "retry opening a missing device this often (s)", 0.0)
+        self.reading_variance = declare_double(self, "reading_variance", 0.0,
+                                               "variance put in each Illuminance (0 = unknown)", 0.0)
+        if self.silence_timeout <= 0 or self.reopen_period <= 0:
+            raise ParameterError("silence_timeout and reopen_period must be > 0")
+        self.pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LATCHED)
+        self.fd: int | None = None
+        self.partial = b""
+        self.count = 0
+        self.last_error = ""
+        self.last_reading = self.get_clock().now()
+        self.silent_reports = 0
+        self._open()
+        self.create_timer(0.02, self._poll)
+        self.create_timer(self.reopen_period, self._reopen)
+
+    # --- device ---------------------------------------------------------------------------
+    def _open(self) -> None:
+        try:
+            fd = os.open(self.device, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError as exc:
+            return self._error(f"cannot open light sensor device {self.device}: {exc.strerror}; "
+                               f"no readings published, retrying every {self.reopen_period:g} s")
+        if os.isatty(fd):
+            try:
+                tty.setraw(fd)
+                attrs = termios.tcgetattr(fd)
+                attrs[4] = attrs[5] = _BAUDS[self.baud]
+                termios.tcsetattr(fd, termios.TCSANOW, attrs)
+            except termios.error as exc:
+                os.close(fd)
+                return self._error(f"cannot configure {self.device} as a serial port: {exc}")
+        self.fd, self.partial = fd, b""
+        self.last_reading = self.get_clock().now()
+        self.silent_reports = 0
+        self.last_error = ""
+        self.get_logger().info(f"reading lux sensor on {self.device} at {self.baud} baud")
+        self._status(DiagnosticStatus.OK, f"reading {self.device}")
+
+    def _reopen(self) -> None:
+        if self.fd is None:
+            self._open()
+
+    def _close(self, why: str) -> None:
+        try:
+            os.close(self.fd)
+        except OSError:
+            pass
+        self.fd = None
+        self._error(f"light sensor device {self.device} {why}; no readings published, "
+                    f"retrying every {self.reopen_period:g} s")
+
+    # --- reading --------------------------------------------------------------------------
+    def _poll(self) -> None:
+        if self.fd is None:
+            return
+        try:
+            data = os.read(self.fd, 4096)
+        except BlockingIOError:
+            data = None
+        except OSError as exc:
+            if exc.errno in _UNPLUGGED:
+                return self._close(f"unplugged ({exc.strerror})")
+            raise
+        if data:
+            self._ingest(data)
+        if not os.path.exists(self.device):
+            return self._close("disappeared (unplugged)")
+        silent = (self.get_clock().now() - self.last_reading).nanoseconds * 1e-9
+        if silent > self.silence_timeout * (self.silent_reports + 1):
+            self.silent_reports += 1
+            self._error(f"light sensor on {self.device} silent: no reading for {silent:.1f} s; "
+                        f"nothing published", force=True)
+
+    def _ingest(self, data: bytes) -> None:
+        lines = (self.partial + data).split(b"\n")
+        self.partial = lines.pop()[-MAX_LINE:]
+        for raw in lines:
+            text = raw.decode("ascii", errors="replace").strip()
+            if not text:
+                continue
+            value = parse_line(text)
+            if value is None:
+                self.get_logger().warning(f"skipped a line without a reading: {text[:60]!r}")
+                continue
+            now = self.get_clock().now()
+            self.pub.publish(Illuminance(header=conversions.header(now.to_msg()),
+                                         illuminance=value, variance=self.reading_variance))
+            self.count += 1
+            if self.silent_reports:
+                self.get_logger().info(f"light sensor on {self.device} reading again")
+                self._status(DiagnosticStatus.OK, f"reading {self.device}")
+            self.silent_reports = 0
+            self.last_reading = now
+
+    # --- reporting ------------------------------------------------------------------------
+    def _error(self, message: str, force: bool = False) -> None:
+        if message != self.last_error or force:  # a retry loop says it once, not every second
+            self.get_logger().error(message)
+            self._status(DiagnosticStatus.ERROR, message)
+        self.last_error = message
+
+    def _status(self, level, message: str) -> None:
+        self.diagnostics_pub.publish(DiagnosticArray(
+            header=conversions.header(self.get_clock().now().to_msg()),
+            status=[DiagnosticStatus(level=level, name=f"{self.get_name()}: lux sensor",
+                                     message=message, hardware_id=self.device)]))
+
+
+def main(args=None):
+    return run_node(SerialLuxNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

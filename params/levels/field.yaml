@@ -1,0 +1,18 @@
+# The paper's field trial (section VI, Field Tests): Turtlebot2 in a warehouse, 13x13 grid at
+# 0.35 m, five 0.5 x 0.5 m cardboard boxes, a desired map from three lights, four configured
+# 1440-lumen lights (the environment with two purposely placed unknown lights; use 5 configured
+# and 0 unknown for the other one). Obstacles and target lights are drawn from env_seed like the
+# simulated levels (measure the real boxes' positions and pick the env_seed whose layout you
+# rebuild, or edit the layout in the scenario); the unknown lights only feed the simulated truth
+# (a real run measures the real ones). reflectivity: the authors' field fit (0.61-0.65); rerun
+# `lightplace calibrate ... --level-file params/levels/field.yaml` to replace it.
+name: field
+n_obstacles: 5
+obstacle_side_range: [0.5, 0.5]
+n_unknown_lights: 2
+unknown_brightness: 1.0      # 1800 lm wall lights vs 1440 lm configured ones: clipped to 1
+n_target_lights: 3
+n_configured_lights: 4
+reflectivity: 0.63
+grid: [13, 13]
+spacing: 0.35

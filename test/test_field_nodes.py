@@ -1,0 +1,270 @@
+"""Field nodes against stand-ins (issue 8): bridge + Kobuki stand-in, serial driver on a pty,
+buffered ingestion, operator prompt on a pty. Headless, one ROS domain per test, every wait on
+a condition."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from sensor_msgs.msg import Illuminance  # noqa: E402
+
+from lightplace_msgs.action import GoToCell  # noqa: E402
+from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement  # noqa: E402
+from lightplace_msgs.srv import ApplyConfiguration  # noqa: E402
+
+from lightplace_ros import conversions  # noqa: E402
+from lightplace_ros.core.lighting import LightConfiguration as Config  # noqa: E402
+from lightplace_ros.core.scenario import make_scenario  # noqa: E402
+from lightplace_ros.launcher import NodeSpec  # noqa: E402
+from lightplace_ros.nodes.qos import HISTORY, LATCHED  # noqa: E402
+
+from field_helpers import (START_TIMEOUT, PtyOperator, PtySensor, RosProbe,  # noqa: E402
+                           field_params, launcher)
+
+pytestmark = pytest.mark.timeout(120)
+MISSION = {"level": "field", "env_seed": 1, "seed": 0, "steps": 4}
+SCENARIO = make_scenario("field", 1, 0)
+WORLD = SCENARIO.world
+
+
+def _standin(**params) -> NodeSpec:
+    x, y = WORLD.cell_centres[SCENARIO.start_cell]
+    return NodeSpec(name="kobuki", module="lightplace_ros.nodes.kobuki_standin_node",
+                    parameters={"x": float(x) + 1.0, "y": float(y) - 0.5, **params})
+
+
+def _bridge(iso, **params) -> NodeSpec:
+    return NodeSpec(name="turtlebot_bridge", module="lightplace_ros.nodes.turtlebot_bridge_node",
+                    params_file=field_params(iso.run_dir.parent, **{
+                        "/**": MISSION, "turtlebot_bridge": {
+                            "grid_origin_x": 1.0, "grid_origin_y": -0.5, "max_linear": 0.5,
+                            "max_angular": 2.0, **params}}))
+
+
+def _goal(p: RosProbe, client, step: int, cell: int, watch):
+    p.spin_until(lambda: client.server_is_ready(), START_TIMEOUT, "go_to_cell server", watch)
+    future = client.send_goal_async(GoToCell.Goal(step=step, cell=cell))
+    p.spin_until(future.done, 10.0, "goal accepted", watch)
+    result = future.result().get_result_async()
+    p.spin_until(result.done, 40.0, f"result of step {step}", watch)
+    return result.result().result
+
+
+def test_bridge_drives_the_standin_to_cells_and_publishes_poses(ros_isolation):
+    poses: list[CellPose] = []
+    start = SCENARIO.start_cell
+    route = [start, WORLD.move_graph[start][0]]
+    route.append(next(c for c in WORLD.move_graph[route[1]] if c != start))
+    with launcher(ros_isolation, [_standin(), _bridge(ros_isolation)], "bridge") as run:
+        p = RosProbe("probe_bridge")
+        try:
+            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
+            client = ActionClient(p.node, GoToCell, "go_to_cell")
+            p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose", [run])
+            assert poses[0].cell == start
+            for step, cell in enumerate(route[1:], start=1):
+                result = _goal(p, client, step, cell, [run])
+                assert result.success, result.message
+                assert result.cell == cell and result.message.startswith("arrived")
+                p.spin_until(lambda: any(m.step == step for m in poses), 10.0, "pose", [run])
+            assert [(m.step, m.cell) for m in poses] == list(enumerate(route))
+            bad = _goal(p, client, 9, int(np.flatnonzero(~WORLD.free_mask)[0]), [run])
+            assert not bad.success and "not a free cell" in bad.message
+        finally:
+            p.close()
+
+
+def test_goal_timeout_is_a_clear_failure_and_the_mission_does_not_advance(ros_isolation):
+    poses: list[CellPose] = []
+    start = SCENARIO.start_cell
+    specs = [_standin(speed_scale=0.05), _bridge(ros_isolation, goal_timeout=2.0, stall_timeout=20.0)]
+    with launcher(ros_isolation, specs, "timeout") as run:
+        p = RosProbe("probe_timeout")
+        try:
+            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
+            client = ActionClient(p.node, GoToCell, "go_to_cell")
+            p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose", [run])
+            began = time.monotonic()
+            result = _goal(p, client, 1, WORLD.move_graph[start][0], [run])
+            assert not result.success
+            assert result.message.startswith("timeout: goal not reached within 2 s"), result.message
+            assert time.monotonic() - began < 30
+            assert all(m.step == 0 for m in poses)           # no arrival pose for step 1
+            p.spin_until(lambda: "failed: timeout" in run.stderr("turtlebot_bridge"), 10.0,
+                         "timeout logged", [run])
+        finally:
+            p.close()
+
+
+def test_serial_driver_publishes_lines_and_reports_silent_and_unplugged(ros_isolation):
+    readings: list[float] = []
+    sensor = PtySensor()
+    spec = NodeSpec(name="serial_lux", module="lightplace_ros.nodes.serial_lux_node",
+                    parameters={"device": sensor.device, "silence_timeout": 1.0,
+                                "reopen_period": 0.5})
+    missing = NodeSpec(name="serial_lux_missing", module="lightplace_ros.nodes.serial_lux_node",
+                       parameters={"device": "/dev/nonexistent_lux"}, remaps={
+                           "light_sensor/raw": "missing/raw"})
+    with launcher(ros_isolation, [spec, missing], "serial") as run:
+        p = RosProbe("probe_serial")
+        try:
+            p.node.create_subscription(Illuminance, "light_sensor/raw",
+                                       lambda m: readings.append(m.illuminance), 10)
+            p.spin_until(lambda: "reading lux sensor on" in run.stderr("serial_lux"),
+                         START_TIMEOUT, "driver opened the pty", [run])
+            p.spin_until(lambda: p.node.count_publishers("light_sensor/raw") >= 1, START_TIMEOUT,
+                         "driver discovered", [run])
+            time.sleep(0.5)  # discovery of the subscription by the driver (not a result wait)
+            sensor.write("412.5\nlux: 7\nnot a number\n3e2,ok\n")
+            p.spin_until(lambda: len(readings) >= 3, 10.0, "three readings", [run])
+            assert readings == [412.5, 7.0, 300.0]
+            assert "skipped a line without a reading: 'not a number'" in run.stderr("serial_lux")
+            p.spin_until(lambda: "silent: no reading for" in run.stderr("serial_lux"), 10.0,
+                         "silence reported", [run])
+            sensor.unplug()
+            p.spin_until(lambda: "unplugged" in run.stderr("serial_lux")
+                         or "disappeared" in run.stderr("serial_lux"), 10.0, "unplug reported", [run])
+            assert readings == [412.5, 7.0, 300.0]          # nothing invented
+            assert ("cannot open light sensor device /dev/nonexistent_lux: No such file"
+                    in run.stderr("serial_lux_missing"))
+            assert run.running() == {"serial_lux": True, "serial_lux_missing": True}
+            assert "Traceback" not in run.stderr("serial_lux")
+        finally:
+            p.close()
+
+
+def test_buffered_ingestion_median_and_silent_sensor_pauses(ros_isolation):
+    measurements: list[Measurement] = []
+    errors: list[str] = []
+    spec = NodeSpec(name="light_sensor", module="lightplace_ros.nodes.light_sensor_node",
+                    parameters={"buffer_size": 5, "buffer_timeout": 1.0,
+                                "sensor_intensity_constant": 200.0})   # scale 100/200
+    with launcher(ros_isolation, [spec], "buffered") as run:
+        p = RosProbe("probe_buffered")
+        try:
+            raw = p.node.create_publisher(Illuminance, "light_sensor/raw", 10)
+            pose_pub = p.node.create_publisher(CellPose, "robot_pose", HISTORY)
+            config_pub = p.node.create_publisher(LightConfiguration, "light_configuration", HISTORY)
+            p.node.create_subscription(Measurement, "measurement", measurements.append, HISTORY)
+            p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: errors.extend(
+                s.message for s in m.status if "silent" in s.name), LATCHED)
+            p.spin_until(lambda: raw.get_subscription_count() >= 1
+                         and pose_pub.get_subscription_count() >= 1
+                         and config_pub.get_subscription_count() >= 1
+                         and p.node.count_publishers("measurement") >= 1,
+                         START_TIMEOUT, "ingestion discovered", [run])
+            config_pub.publish(conversions.configuration_to_msg(
+                Config(positions=np.array([[1.0, 1.0]]), brightness=np.ones(1)), 0, 0))
+
+            def reading(v, offset=0.0):
+                stamp = p.node.get_clock().now().nanoseconds * 1e-9 + offset
+                msg = Illuminance(header=conversions.header(), illuminance=float(v))
+                msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int(stamp % 1 * 1e9)
+                return msg
+
+            cell = int(WORLD.free_cells[5])
+            raw.publish(reading(5000.0))                         # while moving: not used
+            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cell, 1,
+                                                          p.node.get_clock().now().to_msg()))
+            time.sleep(0.2)  # let the pose land first (ordering across topics), not a result wait
+            for v in (40.0, 44.0, 1000.0, 42.0, 38.0):
+                raw.publish(reading(v, 0.01))
+            p.spin_until(lambda: len(measurements) == 1, 10.0, "buffered measurement", [run])
+            m = measurements[0]
+            assert (m.step, m.cell, m.config_id) == (1, cell, 0)
+            assert m.value == pytest.approx(42.0 * 0.5)
+            assert m.variance == pytest.approx(
+                max(1.0, 0.5 * math.pi * np.var(np.array([40, 44, 1000, 42, 38]) * 0.5, ddof=1) / 5))
+            # step 2: only two readings, then silence -> error, no measurement
+            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cell, 2,
+                                                          p.node.get_clock().now().to_msg()))
+            time.sleep(0.2)
+            raw.publish(reading(10.0, 0.01))
+            raw.publish(reading(12.0, 0.01))
+            p.spin_until(lambda: errors, 10.0, "silent sensor on /diagnostics", [run])
+            assert "2 of 5 readings" in errors[0] and "mission paused" in errors[0]
+            p.spin_until(lambda: "light sensor silent" in run.stderr("light_sensor"), 10.0,
+                         "silence logged", [run])
+            assert len(measurements) == 1
+            for v in (11.0, 13.0, 9.0):                          # readings resume
+                raw.publish(reading(v, 0.01))
+            p.spin_until(lambda: len(measurements) == 2, 10.0, "measurement after resume", [run])
+            assert measurements[1].step == 2 and measurements[1].value == pytest.approx(5.5)
+        finally:
+            p.close()
+
+
+def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
+    """The real placer asks the pty operator; abort -> no configuration, mission paused. Then
+    the probe asks again: an adjusted position comes back in ``applied``; then a timeout."""
+    configs: list[LightConfiguration] = []
+    params = field_params(ros_isolation.run_dir.parent, **{"/**": MISSION})
+    placer = NodeSpec(name="placer", module="lightplace_ros.nodes.placer_node", params_file=params)
+    op_spec = NodeSpec(name="operator", module="lightplace_ros.operator_prompt", params_file=params)
+    op = PtyOperator(op_spec, ros_isolation.env, ros_isolation.run_dir)
+    try:
+        with launcher(ros_isolation, [placer], "operator") as run:
+            p = RosProbe("probe_operator")
+            try:
+                p.node.create_subscription(LightConfiguration, "light_configuration",
+                                           configs.append, HISTORY)
+                p.spin_until(lambda: op.count("confirm?") >= 1, START_TIMEOUT,
+                             "operator prompt for configuration 0", [run])
+                assert "configuration 0 (step 0): place 4 lights" in op.output
+                assert "brightness" not in op.output.split("configuration 0")[1]  # fixed lights
+                assert "R robot, # obstacle" in op.output
+                op.send("a")
+                p.spin_until(lambda: "mission paused: aborted by the operator"
+                             in run.stderr("placer"), 20.0, "placer paused", [run])
+                assert configs == []
+                # the probe asks directly: move light 2, confirm
+                client = p.node.create_client(ApplyConfiguration, "apply_configuration")
+                requested = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
+                msg = conversions.configuration_to_msg(
+                    Config(positions=requested, brightness=np.full(4, 0.4)), 7, 3)
+                future = client.call_async(ApplyConfiguration.Request(configuration=msg))
+                p.spin_until(lambda: op.count("confirm?") >= 2, 20.0, "second prompt", [run])
+                op.send("m 2 0.9 9.0")                              # outside the workspace
+                p.spin_until(lambda: op.count("not accepted") >= 1, 10.0, "refusal", [run])
+                op.send("m 2 1.25 2.95")
+                p.spin_until(lambda: op.count("confirm?") >= 4, 10.0, "redrawn", [run])
+                op.send("y")
+                p.spin_until(future.done, 10.0, "response", [run])
+                response = future.result()
+                assert response.accepted and "light 2 moved to (1.25, 2.95)" in response.message
+                applied = conversions.configuration_from_msg(response.applied)
+                expected = requested.copy()
+                expected[1] = (1.25, 2.95)
+                np.testing.assert_array_equal(applied.positions, expected)
+                np.testing.assert_array_equal(applied.brightness, np.ones(4))   # fixed brightness
+                assert (response.applied.config_id, response.applied.step) == (7, 3)
+            finally:
+                p.close()
+    finally:
+        op.close()
+    # a clear timeout, with its own prompt process and a short timeout
+    op = PtyOperator(NodeSpec(name="operator", module="lightplace_ros.operator_prompt",
+                              params_file=field_params(ros_isolation.run_dir.parent, **{
+                                  "/**": MISSION, "operator": {"response_timeout": 1.5}})),
+                     ros_isolation.env, ros_isolation.run_dir / "timeout")
+    try:
+        p = RosProbe("probe_operator_timeout")
+        try:
+            client = p.node.create_client(ApplyConfiguration, "apply_configuration")
+            p.spin_until(client.service_is_ready, START_TIMEOUT, "operator service")
+            future = client.call_async(ApplyConfiguration.Request(configuration=msg))
+            p.spin_until(future.done, 20.0, "timeout response")
+            assert not future.result().accepted
+            assert future.result().message == "operator did not confirm within 1.5 s"
+            assert "timeout: no confirmation" in op.output
+        finally:
+            p.close()
+    finally:
+        op.close()
