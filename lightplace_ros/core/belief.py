@@ -32,6 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
+from threadpoolctl import ThreadpoolController
 
 from lightplace_ros.core.belief_params import BeliefError, FactorGraphParams
 from lightplace_ros.core.world import World
@@ -41,6 +42,20 @@ __all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "condition_on_me
 
 _UNIT = gtsam.noiseModel.Unit.Create(1)
 _SPARSE_CHUNK = 256
+_BLAS: ThreadpoolController | None = None
+
+
+def single_threaded_blas():
+    """Context manager: numpy's and scipy's OpenBLAS on one thread while inside.
+
+    On this 2-core machine a multi-threaded potrf/potri of the ~300x300 information matrix took
+    ~160-700 ms under load (its spinning threads fight the other processes and each other) and
+    ~10 ms on one thread. The controller is built once; entering the limit costs ~50 us.
+    """
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def condition_on_measurement(cov: np.ndarray, pos: int, measurement_variance: float) -> np.ndarray:
@@ -270,10 +285,11 @@ class FactorGraphBelief(HistoryBelief):
     def _batch_joint(self) -> np.ndarray:
         """Dense inverse of gtsam's information matrix (Cholesky, LAPACK potrf/potri)."""
         info, _ = self._graph.hessian(self._ordering)
-        chol, status = lapack.dpotrf(info, lower=1)
-        if status != 0:
-            raise BeliefError("information matrix is not positive definite")
-        inv, _ = lapack.dpotri(chol, lower=1)
+        with single_threaded_blas():
+            chol, status = lapack.dpotrf(info, lower=1)
+            if status != 0:
+                raise BeliefError("information matrix is not positive definite")
+            inv, _ = lapack.dpotri(chol, lower=1)
         return np.tril(inv) + np.tril(inv, -1).T
 
     def _sparse_columns(self, positions: np.ndarray):
