@@ -88,7 +88,10 @@ class PlacementProblem:
         self.scale = float(np.sum(np.abs(target)))
 
     def objective(self, positions: np.ndarray, brightness: np.ndarray) -> float:
-        return float(np.sum(np.abs(self.target - brightness @ self.maps.unit_maps(positions))))
+        combined = getattr(self.maps, "combined", None)  # TransportBasis: one product, no (N, M) maps
+        light = (combined(positions, brightness) if combined is not None
+                 else brightness @ self.maps.unit_maps(positions))
+        return float(np.abs(self.target - light).sum())
 
     def valid(self, positions: np.ndarray) -> np.ndarray:
         """(P,) True where a position keeps the margin from obstacles and the workspace edge."""

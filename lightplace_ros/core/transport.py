@@ -14,6 +14,10 @@ import numpy as np
 from lightplace_ros.core.lighting import LightConfiguration, LightModel
 
 
+_WX = np.array([0, 2, 0, 2])   # columns of [ux, uy, tx, ty] giving the x weight of each corner
+_WY = np.array([1, 1, 3, 3])   # ... and the y weight
+
+
 class TransportBasis:
     """Unit-light maps of ``model`` at the lattice nodes, for fixed query ``points`` (M, 2)."""
 
@@ -47,34 +51,61 @@ class TransportBasis:
 
     def _corners(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 4) node indices and bilinear weights (zero on invalid nodes, renormalised)."""
-        nx = self.xs.size
-        fx = np.interp(positions[:, 0], self.xs, np.arange(nx))
-        fy = np.interp(positions[:, 1], self.ys, np.arange(self.ys.size))
-        ix = np.minimum(fx.astype(int), nx - 2)
-        iy = np.minimum(fy.astype(int), self.ys.size - 2)
-        tx, ty = fx - ix, fy - iy
-        base = iy * nx + ix
-        nodes = np.stack([base, base + 1, base + nx, base + nx + 1], axis=1)
-        weights = np.stack([(1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty], axis=1)
-        weights = weights * self.valid[nodes]
+        nodes, weights, _ = self._blend(positions)
+        return nodes, weights
+
+    def _blend(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Node indices, bilinear weights and the orphan mask (all four nodes invalid).
+
+        The lattice is uniform, so the fractional node coordinate is plain arithmetic
+        ((p - x0) / step, clamped to the lattice like ``np.interp``), not a search; both axes
+        are done at once to keep the per-call numpy overhead small (this runs once per
+        placement objective evaluation).
+        """
+        lat = self.__dict__.get("_lattice")
+        if lat is None:
+            nx, ny = self.xs.size, self.ys.size
+            lat = self._lattice = (
+                np.array([self.xs[0], self.ys[0]]),
+                np.array([(nx - 1) / (self.xs[-1] - self.xs[0]), (ny - 1) / (self.ys[-1] - self.ys[0])]),
+                np.array([nx - 1.0, ny - 1.0]), np.array([nx - 2, ny - 2]), np.array([1, nx]),
+                np.array([0, 1, nx, nx + 1]), self.valid.astype(float))
+        origin, scale, top, last, stride, offsets, valid = lat
+        f = np.minimum(np.maximum((positions - origin) * scale, 0.0), top)
+        i = np.minimum(f.astype(int), last)
+        t = f - i
+        nodes = (i[:, 0] + i[:, 1] * stride[1])[:, None] + offsets
+        ut = np.concatenate([1.0 - t, t], axis=1)              # [ux, uy, tx, ty]
+        # [ux uy, tx uy, ux ty, tx ty]: the order of ``offsets``
+        weights = ut[:, _WX] * ut[:, _WY]
+        weights *= valid[nodes]
         total = weights.sum(axis=1, keepdims=True)
-        return nodes, np.divide(weights, total, out=np.zeros_like(weights), where=total > 0)
+        orphan = total[:, 0] == 0.0
+        if orphan.any():
+            return nodes, np.divide(weights, total, out=np.zeros_like(weights), where=~orphan[:, None]), orphan
+        return nodes, weights / total, orphan
 
     def unit_maps(self, positions: np.ndarray) -> np.ndarray:
         """(N, M) interpolated maps of unit lights at ``positions`` (N, 2)."""
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
-        nodes, weights = self._corners(positions)
-        out = np.einsum("nk,nkm->nm", weights, self.maps[nodes])
-        orphans = np.flatnonzero(weights.sum(axis=1) == 0)
-        if orphans.size:
+        nodes, weights, orphan = self._blend(positions)
+        out = np.matmul(weights[:, None, :], self.maps[nodes])[:, 0]
+        if orphan.any():
+            orphans = np.flatnonzero(orphan)
             out[orphans] = self.model.unit_maps(positions[orphans], self.points)
         return out
 
     def intensity(self, config: LightConfiguration) -> np.ndarray:
         """(M,) light of a configuration at the basis points."""
-        nodes, weights = self._corners(config.positions)
-        out = (weights * config.brightness[:, None]).ravel() @ self.maps[nodes.ravel()]
-        orphans = np.flatnonzero(weights.sum(axis=1) == 0)
-        if orphans.size:
-            out += config.brightness[orphans] @ self.model.unit_maps(config.positions[orphans], self.points)
+        return self.combined(config.positions, config.brightness)
+
+    def combined(self, positions: np.ndarray, brightness: np.ndarray) -> np.ndarray:
+        """(M,) ``brightness @ unit_maps(positions)`` in one product over the gathered nodes."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        brightness = np.asarray(brightness, dtype=float)
+        nodes, weights, orphan = self._blend(positions)
+        out = (weights * brightness[:, None]).ravel() @ self.maps[nodes.ravel()]
+        if orphan.any():
+            orphans = np.flatnonzero(orphan)
+            out += brightness[orphans] @ self.model.unit_maps(positions[orphans], self.points)
         return out
