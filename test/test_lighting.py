@@ -112,3 +112,21 @@ def test_malformed_configurations_raise():
     with pytest.raises(LightingError, match="n_rays"):
         LightModel(World(), n_rays=7)
     assert LightConfiguration([[1.0, 1.0]], [0.5]).validate(World()).n_lights == 1
+
+
+def test_ray_cast_fans_equals_ray_cast():
+    """The angular culling of shared-origin rays changes nothing: same distances, normals,
+    reflectivities bit for bit, also for sources on a box edge and inside a box."""
+    from lightplace_ros.core.scenario import make_scenario
+    world = make_scenario("C", 2, 0).world
+    rng = np.random.default_rng(1)
+    box = world.obstacles[0]
+    sources = np.vstack([rng.uniform(0, world.width, (20, 2)), [[box.cx - box.half_w, box.cy]],
+                         [[box.cx, box.cy]]])
+    fan = np.repeat(np.arange(len(sources)), 300)
+    angles = rng.uniform(-np.pi, np.pi, fan.size)
+    angles[:4] = (0.0, np.pi / 2, np.pi, -np.pi / 2)
+    dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    dirs[:4] = ((1, 0), (0, 1), (-1, 0), (0, -1))
+    for a, b in zip(world.ray_cast(sources[fan], dirs), world.ray_cast_fans(sources, fan, dirs)):
+        assert np.array_equal(a, b)

@@ -135,8 +135,8 @@ class LightModel:
             return self._falloff(d)
         with np.errstate(invalid="ignore", divide="ignore"):
             dirs = np.where(d[..., None] > 0, diff / d[..., None], 1.0)
-        origins = np.broadcast_to(positions[:, None, :], diff.shape).reshape(-1, 2)
-        t, _, _ = self.world.ray_cast(origins, dirs.reshape(-1, 2))
+        fan = np.repeat(np.arange(positions.shape[0]), points.shape[0])
+        t, _, _ = self.world.ray_cast_fans(positions, fan, dirs.reshape(-1, 2))
         visible = (t.reshape(d.shape) > d) | (d == 0.0)
         return np.where(visible, self._falloff(d), 0.0)
 
@@ -163,7 +163,10 @@ class LightModel:
         travelled = np.zeros(light.size)
         gain = np.ones(light.size)
         for bounce in range(self.n_reflections + 1):
-            t_hit, normal, refl = self.world.ray_cast(origin, direction)
+            if bounce == 0:  # every ray leaves its light: cull boxes by angle
+                t_hit, normal, refl = self.world.ray_cast_fans(positions, light, direction)
+            else:
+                t_hit, normal, refl = self.world.ray_cast(origin, direction)
             t_wall, wall_normal = self._wall_exit(origin, direction)
             length = np.minimum(t_hit, t_wall)
             if bounce:

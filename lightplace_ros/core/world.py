@@ -245,6 +245,94 @@ class World:
         refl = np.array([o.reflectivity for o in boxes + circles])
         return lo, hi, centre, radius, refl
 
+    def ray_cast_fans(self, sources: np.ndarray, fan: np.ndarray, dirs: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``ray_cast(sources[fan], dirs)`` for rays that share origins, testing each ray only
+        against the boxes inside its origin's angular range.
+
+        A box seen from outside covers an angular interval (its corners' angles, widened by
+        1e-9 rad); a ray can only hit it if its angle lies inside. Rays are sorted by angle per
+        source and each interval picks its rays by binary search, so only the (ray, box) pairs
+        that can hit are run through the same slab arithmetic as ``ray_cast`` (same distances,
+        bit for bit; among exactly equal distances the box listed last wins, as there).
+        A source inside or within 1e-7 m of a box tests every ray against it. Worlds with
+        circles use ``ray_cast``. sources: (S, 2); fan: (K,) source of each ray; dirs: (K, 2).
+        """
+        sources = np.asarray(sources, dtype=float).reshape(-1, 2)
+        fan = np.asarray(fan, dtype=int)
+        dirs = np.asarray(dirs, dtype=float)
+        lo, hi, centre, radius, refl = self._obstacle_arrays
+        k = fan.size
+        if radius.size or not lo.shape[0] or k == 0:
+            return self.ray_cast(sources[fan], dirs)
+        n_src, n_box = sources.shape[0], lo.shape[0]
+        # angular interval [a0, a0 + width] of each (source, box)
+        corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi,
+                            np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)          # (B, 4, 2)
+        rel_c = corners[None] - sources[:, None, None, :]                       # (S, B, 4, 2)
+        mid = 0.5 * (lo + hi)[None] - sources[:, None, :]                       # (S, B, 2)
+        base = np.arctan2(mid[..., 1], mid[..., 0])
+        cross = mid[..., None, 0] * rel_c[..., 1] - mid[..., None, 1] * rel_c[..., 0]
+        dot = mid[..., None, 0] * rel_c[..., 0] + mid[..., None, 1] * rel_c[..., 1]
+        phi = np.arctan2(cross, dot)                                             # (S, B, 4)
+        eps = 1e-9
+        a0 = base + phi.min(axis=2) - eps
+        width = phi.max(axis=2) - phi.min(axis=2) + 2 * eps
+        near_box = np.all((sources[:, None, :] >= lo[None] - 1e-7)
+                          & (sources[:, None, :] <= hi[None] + 1e-7), axis=2)   # (S, B)
+        a0 = np.where(near_box, -np.pi, a0)
+        width = np.where(near_box, 2 * np.pi, width)
+        a0 = np.mod(a0 + np.pi, 2 * np.pi) - np.pi                              # in [-pi, pi)
+        # rays sorted by (source, angle), the angles listed twice (+2 pi) for wrap-around
+        ang = np.arctan2(dirs[:, 1], dirs[:, 0])
+        stride = 16.0
+        key = fan * stride + (ang + np.pi)      # source s: keys in [16 s, 16 s + 4 pi] < 16 (s+1)
+        keys2 = np.concatenate([key, key + 2 * np.pi])
+        srt = np.argsort(keys2)
+        keys2 = keys2[srt]
+        ray2 = np.concatenate([np.arange(k), np.arange(k)])[srt]
+        s_idx = np.repeat(np.arange(n_src), n_box)
+        start = s_idx * stride + (a0.ravel() + np.pi)
+        i0 = np.searchsorted(keys2, start, side="left")
+        i1 = np.searchsorted(keys2, start + width.ravel(), side="right")
+        counts = np.maximum(i1 - i0, 0)
+        total = int(counts.sum())
+        pair_box = np.repeat(np.tile(np.arange(n_box), n_src), counts)
+        offs = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+        pair_ray = ray2[np.repeat(i0, counts) + offs]
+        # slab test on the candidate pairs only (the arithmetic of ray_cast)
+        o = sources[fan[pair_ray]]
+        d = dirs[pair_ray]
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / np.where(d == 0.0, 1e-300, d)
+        scaled = o * inv
+        t1 = lo[pair_box] * inv - scaled
+        t2 = hi[pair_box] * inv - scaled
+        near_xy = np.minimum(t1, t2)
+        near = np.maximum(near_xy[:, 0], near_xy[:, 1])
+        far = np.minimum(np.maximum(t1[:, 0], t2[:, 0]), np.maximum(t1[:, 1], t2[:, 1]))
+        miss = (near > far) | (far < 0.0)
+        np.maximum(near, 0.0, out=near)
+        near[miss] = np.inf
+        t = np.full(k, np.inf)
+        np.minimum.at(t, pair_ray, near)
+        win = np.flatnonzero((near == t[pair_ray]) & ~miss)
+        first = np.full(k, -1)
+        np.maximum.at(first, pair_ray[win], pair_box[win])
+        normal = np.zeros((k, 2))
+        reflectivity = np.zeros(k)
+        rows = np.flatnonzero(first >= 0)
+        if rows.size:
+            # the winning pair of each hit ray: its near_x / near_y decide the face
+            best = np.full(k, -1)
+            chosen = win[pair_box[win] == first[pair_ray[win]]]
+            best[pair_ray[chosen]] = chosen
+            sel = best[rows]
+            axis = (near_xy[sel, 1] > near_xy[sel, 0]).astype(int)
+            normal[rows, axis] = -np.sign(dirs[rows, axis])
+            reflectivity[rows] = refl[first[rows]]
+        return t, normal, reflectivity
+
     def ray_cast(self, origins: np.ndarray, dirs: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """First obstacle surface along unit rays: (distance, outward normal, reflectivity).
