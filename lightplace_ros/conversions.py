@@ -6,6 +6,8 @@ the graph bit for bit, which the lockstep equality with the in-process mission r
 """
 from __future__ import annotations
 
+import array
+
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration as LightConfigurationMsg
@@ -71,23 +73,34 @@ def measurement_to_msg(step: int, config_id: int, cell: int, value: float, varia
 
 
 # --- beliefs ---------------------------------------------------------------------------------
+def float64_field(values) -> array.array:
+    """A float64[] field value in one memory copy (the generated setter would otherwise copy
+    element by element; for the covariance that is n_free^2 Python floats per message)."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
 def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihood: float,
-                  stamp=None) -> BeliefState:
+                  stamp=None, mean: np.ndarray | None = None,
+                  std: np.ndarray | None = None) -> BeliefState:
+    """``mean`` / ``std`` of L may be passed when the caller has them already."""
     return BeliefState(
         header=header(stamp), step=int(step), config_id=int(config_id),
-        free_cells=[int(c) for c in world.free_cells],
-        mean=belief.mean(), std=belief.std(),
-        mean_unknown=belief.mean_unknown(), std_unknown=belief.std_unknown(),
-        mean_configured=belief.mean_configured(), std_configured=belief.std_configured(),
-        covariance=belief.covariance().ravel(),
+        free_cells=array.array("i", np.asarray(world.free_cells, dtype=np.int32).tobytes()),
+        mean=float64_field(belief.mean() if mean is None else mean),
+        std=float64_field(belief.std() if std is None else std),
+        mean_unknown=float64_field(belief.mean_unknown()),
+        std_unknown=float64_field(belief.std_unknown()),
+        mean_configured=float64_field(belief.mean_configured()),
+        std_configured=float64_field(belief.std_configured()),
+        covariance=float64_field(belief.covariance().ravel()),
         measurement_variance=float(belief.measurement_variance),
         log_likelihood_desired=float(log_likelihood))
 
 
 def snapshot_from_msg(msg: BeliefState) -> BeliefSnapshot:
     n = len(msg.free_cells)
-    return BeliefSnapshot(mean=np.array(msg.mean, dtype=float),
-                          covariance=np.array(msg.covariance, dtype=float).reshape(n, n),
+    return BeliefSnapshot(mean=np.frombuffer(msg.mean, dtype=np.float64).copy(),
+                          covariance=np.frombuffer(msg.covariance, dtype=np.float64).reshape(n, n).copy(),
                           measurement_variance=float(msg.measurement_variance))
 
 
@@ -125,7 +138,7 @@ def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp=None) 
     data = np.full(world.n_cells, 100, dtype=np.int8)
     scaled = np.clip(np.asarray(values) / max(scale_max, 1e-12) * 100.0, 0, 100)
     data[world.free_cells] = np.where(np.isfinite(scaled), np.round(scaled), -1).astype(np.int8)
-    msg.data = data.tolist()
+    msg.data = array.array("b", data.tobytes())
     return msg
 
 

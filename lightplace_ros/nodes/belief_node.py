@@ -76,11 +76,12 @@ class BeliefNode(Node):
     def _publish(self) -> None:
         stamp = self.get_clock().now().to_msg()
         log_likelihood = self.belief.log_likelihood(self.desired)
+        mean, std = self.belief.mean(), self.belief.std()   # computed once for all three messages
         self.pub.publish(conversions.belief_to_msg(self.world, self.belief, self.step,
-                                                   self.config_id, log_likelihood, stamp))
-        self.mean_pub.publish(conversions.grid_to_msg(self.world, self.belief.mean(), self._scale, stamp))
-        self.std_pub.publish(conversions.grid_to_msg(self.world, self.belief.std(),
-                                                     float(self.belief.std().max()), stamp))
+                                                   self.config_id, log_likelihood, stamp,
+                                                   mean=mean, std=std))
+        self.mean_pub.publish(conversions.grid_to_msg(self.world, mean, self._scale, stamp))
+        self.std_pub.publish(conversions.grid_to_msg(self.world, std, float(std.max()), stamp))
 
 
 def main(args=None):
