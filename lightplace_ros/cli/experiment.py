@@ -1,0 +1,82 @@
+"""``lightplace experiment model|trigger|system|all --out DIR``: paper section VI studies.
+
+Runs the missions of the chosen studies in parallel worker processes, appending one CSV row per
+finished run to DIR/runs.csv (a re-run skips the runs already there), then writes the figures
+and DIR/summary.md from every finished run of the panel.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+QUICK = {"envs": 1, "seeds": 1, "steps": 20}
+#: the full preset: 5 environments x 3 seeds (the paper's trigger-study panel; its system study
+#: used 5 x 5, which would take ~3 h on 2 cores, see RESULTS.md)
+FULL = {"envs": 5, "seeds": 3, "steps": 100}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", choices=("model", "trigger", "system", "all"))
+    parser.add_argument("--out", required=True, type=Path, help="output folder (runs.csv, figures, summary.md)")
+    parser.add_argument("--envs", type=int, help=f"environments, env seeds 1..N (default {FULL['envs']}; quick {QUICK['envs']})")
+    parser.add_argument("--seeds", type=int, help=f"run seeds 0..N-1 per environment (default {FULL['seeds']}; quick {QUICK['seeds']})")
+    parser.add_argument("--steps", type=int, help=f"steps per mission (default {FULL['steps']}; quick {QUICK['steps']})")
+    parser.add_argument("--workers", type=int, help="worker processes (default: cpu count)")
+    parser.add_argument("--quick", action="store_true", help="a tiny panel (1 env x 1 seed, 20 steps)")
+    parser.add_argument("--report-only", action="store_true", help="run nothing; figures and summary from runs.csv")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.experiments.figures import make_figures
+    from lightplace_ros.experiments.results import ResultsFile
+    from lightplace_ros.experiments.runner import default_workers, run_missions
+    from lightplace_ros.experiments.studies import Panel, all_runs, study_arms
+    from lightplace_ros.experiments.summary import write_summary
+
+    preset = QUICK if args.quick else FULL
+    panel = Panel(**{k: getattr(args, k) if getattr(args, k) is not None else v
+                     for k, v in preset.items()})
+    if min(panel.envs, panel.seeds, panel.steps) < 1:
+        print("lightplace experiment: --envs, --seeds and --steps must be >= 1", file=sys.stderr)
+        return 2
+    arms = study_arms([args.study])
+    runs = all_runs(arms, panel)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = ResultsFile(args.out / "runs.csv")
+    workers = args.workers or default_workers()
+    print(f"lightplace experiment {args.study}: {len(arms)} arms x {panel.envs} envs x "
+          f"{panel.seeds} seeds, {panel.steps} steps -> {len(runs)} distinct missions; "
+          f"{workers} workers; results in {results.path}", file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    code = 0
+    if not args.report_only:
+        previous = signal.signal(signal.SIGTERM, _sigterm)
+        try:
+            report = run_missions(runs, results, workers=workers,
+                                  progress=False if args.no_progress else None)
+        except RuntimeError as exc:
+            print(f"lightplace experiment: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print("lightplace experiment: interrupted; finished runs are in the CSV, re-run to "
+                  "resume", file=sys.stderr)
+            return 130
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        print(f"ran {report.executed}, skipped {report.skipped} already finished, "
+              f"{len(report.failures)} failed; {report.wall_seconds:.0f} s", file=sys.stderr)
+        code = 1 if report.failures else 0
+    rows = results.load()
+    figures = make_figures(arms, panel, rows, args.out)
+    summary = write_summary(args.out / "summary.md", arms, panel, rows, figures)
+    print(f"wrote {summary} and {len(figures)} figures ({time.perf_counter() - start:.0f} s)",
+          file=sys.stderr)
+    return code

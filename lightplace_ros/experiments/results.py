@@ -1,0 +1,120 @@
+"""The results CSV: one row per finished mission, appended and flushed as each run finishes.
+
+A row holds every setting (so a run is identified by its settings alone: ``run_key``), the final
+RMSE, the per-step RMSE and placement steps (JSON in a cell), and timings. Loading tolerates a
+file cut off mid-row by a kill: an unterminated last line is dropped (that run runs again).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import socket
+import time
+from dataclasses import asdict, fields
+from pathlib import Path
+
+from lightplace_ros.core.mission import MissionResult, MissionSettings
+
+SETTING_FIELDS = tuple(f.name for f in fields(MissionSettings))
+COLUMNS = ("key",) + SETTING_FIELDS + (
+    "final_rmse", "n_placements", "placement_steps", "rmse_per_step", "wall_seconds",
+    "placement_seconds", "component_seconds", "finished_at", "host", "pid")
+JSON_COLUMNS = ("placement_steps", "rmse_per_step", "component_seconds")
+
+
+def run_key(settings: MissionSettings) -> str:
+    """A stable text key of a mission's settings (floats in repr, so 10 and 10.0 agree)."""
+    d = asdict(settings)
+    return "|".join(f"{name}={_canonical(d[name])}" for name in SETTING_FIELDS)
+
+
+def _canonical(value) -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return repr(float(value))
+    return str(value)
+
+
+def settings_from_row(row: dict) -> MissionSettings:
+    kwargs = {}
+    for f in fields(MissionSettings):
+        raw = row[f.name]
+        kwargs[f.name] = type(f.default)(float(raw)) if isinstance(f.default, int) else (
+            float(raw) if isinstance(f.default, float) else raw)
+    return MissionSettings(**kwargs)
+
+
+def result_row(result: MissionResult) -> dict:
+    """The CSV row of a finished mission."""
+    settings = MissionSettings(**result.settings)
+    row = {"key": run_key(settings), **{k: result.settings[k] for k in SETTING_FIELDS}}
+    row.update(final_rmse=result.final_rmse, n_placements=len(result.placement_steps),
+               placement_steps=result.placement_steps, rmse_per_step=result.rmse_per_step,
+               wall_seconds=round(result.wall_seconds, 3),
+               placement_seconds=round(result.component_seconds.get("placement", 0.0), 3),
+               component_seconds={k: round(v, 3) for k, v in result.component_seconds.items()},
+               finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"), host=socket.gethostname(),
+               pid=os.getpid())
+    return row
+
+
+def _encode(row: dict) -> dict:
+    return {k: json.dumps(row[k]) if k in JSON_COLUMNS else row[k] for k in COLUMNS}
+
+
+def _decode(row: dict) -> dict:
+    out = dict(row)
+    for k in JSON_COLUMNS:
+        out[k] = json.loads(row[k])
+    out["final_rmse"] = float(row["final_rmse"])
+    out["n_placements"] = int(row["n_placements"])
+    out["wall_seconds"] = float(row["wall_seconds"])
+    out["placement_seconds"] = float(row["placement_seconds"])
+    out["settings"] = settings_from_row(row)
+    return out
+
+
+class ResultsFile:
+    """Append-only CSV of finished runs at ``path`` (created with a header when missing)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def _repair(self) -> None:
+        """Drop an unterminated last line (a row cut off by a kill)."""
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            cut = data.rfind(b"\n") + 1
+            with open(self.path, "r+b") as fh:
+                fh.truncate(cut)
+
+    def load(self) -> dict[str, dict]:
+        """Finished runs by key (decoded rows); unreadable rows are ignored (they run again)."""
+        self._repair()
+        rows: dict[str, dict] = {}
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return rows
+        with open(self.path, newline="") as fh:
+            for raw in csv.DictReader(fh):
+                try:
+                    row = _decode(raw)
+                except (KeyError, TypeError, ValueError):
+                    continue
+                if row["key"] == run_key(row["settings"]):
+                    rows[row["key"]] = row
+        return rows
+
+    def append(self, row: dict) -> None:
+        """Write one row and flush it to disk before returning."""
+        self._repair()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        with open(self.path, "a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+            if new:
+                writer.writeheader()
+            writer.writerow(_encode(row))
+            fh.flush()
+            os.fsync(fh.fileno())

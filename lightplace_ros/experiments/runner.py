@@ -1,0 +1,141 @@
+"""Run missions in parallel worker processes, resumably.
+
+Each finished mission is appended to the results CSV at once (by this, the parent process), so a
+killed experiment loses at most the runs in flight; on restart the keys already in the CSV are
+skipped. Workers are spawned (fresh interpreters; a script calling ``run_missions`` needs the
+``if __name__ == "__main__":`` guard) with single-threaded BLAS so that N workers
+use N cores and do not oversubscribe them.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+
+from lightplace_ros.core.mission import MissionSettings, run_mission
+from lightplace_ros.experiments.results import ResultsFile, result_row, run_key
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@dataclass
+class RunReport:
+    executed: int = 0
+    skipped: int = 0
+    failures: list[tuple[str, str]] = field(default_factory=list)
+    wall_seconds: float = 0.0
+
+
+def run_one(settings: MissionSettings) -> dict:
+    """One mission -> its CSV row (module level so worker processes can unpickle it)."""
+    return result_row(run_mission(settings))
+
+
+def _worker_init() -> None:
+    for name in _THREAD_VARS:
+        os.environ[name] = "1"
+    try:  # numpy may already be loaded by the spawned interpreter's imports
+        from threadpoolctl import threadpool_limits
+        threadpool_limits(1)
+    except ImportError:
+        pass
+
+
+def default_workers() -> int:
+    return os.cpu_count() or 1
+
+
+def run_missions(runs: list[MissionSettings], results: ResultsFile, workers: int | None = None,
+                 progress: bool | None = None, log=None) -> RunReport:
+    """Run every mission of ``runs`` not yet in ``results``; append each as it finishes."""
+    start = time.perf_counter()
+    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    done = results.load()
+    todo, seen = [], set(done)
+    for settings in runs:
+        key = run_key(settings)
+        if key not in seen:
+            seen.add(key)
+            todo.append(settings)
+    report = RunReport(skipped=len(runs) - len(todo))
+    workers = max(1, int(workers or default_workers()))
+    bar = _progress_bar(len(todo), progress)
+
+    def finished(settings, row=None, error=None):
+        if error is None:
+            results.append(row)
+            report.executed += 1
+        else:
+            report.failures.append((run_key(settings), error))
+            log(f"lightplace experiment: run failed ({run_key(settings)}):\n{error}")
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for settings in todo:
+                try:
+                    finished(settings, run_one(settings))
+                except Exception:  # noqa: BLE001 - a failed run is reported, the rest go on
+                    finished(settings, error=traceback.format_exc())
+        else:
+            _run_pool(todo, workers, finished)
+    finally:
+        if bar is not None:
+            bar.close()
+    report.wall_seconds = time.perf_counter() - start
+    return report
+
+
+def _run_pool(todo, workers, finished) -> None:
+    saved = {name: os.environ.get(name) for name in _THREAD_VARS}
+    for name in _THREAD_VARS:  # inherited by the spawned workers before they import numpy
+        os.environ[name] = "1"
+    try:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                   initializer=_worker_init)
+        try:
+            pending = {pool.submit(run_one, s): s for s in todo}
+            while pending:
+                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in ready:
+                    settings = pending.pop(future)
+                    try:
+                        row = future.result()
+                    except BrokenProcessPool as exc:
+                        # a worker died (killed, out of memory): every pending run fails alike
+                        raise RuntimeError(f"a worker process died ({exc}); finished runs are "
+                                           "in the CSV, re-run to resume") from None
+                    except Exception:  # noqa: BLE001
+                        finished(settings, error=traceback.format_exc())
+                    else:
+                        finished(settings, row)
+        except BaseException:
+            # interrupted (Ctrl-C, SIGTERM): drop the queue and stop the runs in flight; the
+            # finished ones are already in the CSV
+            processes = list((getattr(pool, "_processes", None) or {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                process.terminate()
+            raise
+        pool.shutdown(wait=True)
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _progress_bar(total: int, progress: bool | None):
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress or total == 0:
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc="missions", unit="run", smoothing=0.05)
