@@ -13,9 +13,11 @@ import time
 from pathlib import Path
 
 QUICK = {"envs": 1, "seeds": 1, "steps": 20}
-#: the full preset: 5 environments x 3 seeds (the paper's trigger-study panel; its system study
-#: used 5 x 5, which would take ~3 h on 2 cores, see RESULTS.md)
-FULL = {"envs": 5, "seeds": 3, "steps": 100}
+#: the full preset: 5 environments x 2 seeds. The paper used 5 x 3 (trigger study) and 5 x 5
+#: (model, system); on 2 cores, with Logprob missions re-placing on ~80 of 100 steps, 5 x 3 was
+#: estimated at ~2.2 h and 5 x 5 at ~3.5 h, over the 2 h budget (RESULTS.md). ``--seeds 3`` adds
+#: the third seed to a finished run (resumable).
+FULL = {"envs": 5, "seeds": 2, "steps": 100}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

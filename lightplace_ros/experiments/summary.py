@@ -6,6 +6,8 @@ level's number is the median of these over environments.
 """
 from __future__ import annotations
 
+import os
+import platform
 from datetime import datetime, timedelta
 from pathlib import Path
 
@@ -77,7 +79,7 @@ def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str])
              f"Panel: env seeds 1..{panel.envs} x run seeds 0..{panel.seeds - 1}, "
              f"{panel.steps} steps per mission. RMSE is the final RMSE of the true light against "
              "the desired map over free cells. Paper systems use the paper's Nelder-Mead placer.", ""]
-    lines += [_timing_line(arms, panel, rows), ""]
+    lines += [_timing_line(arms, panel, rows), "", f"Machine: {machine()}.", ""]
     studies = [s for s in ("model", "trigger", "system") if any(a.study == s for a in arms)]
     for study in studies:
         study_arms = [a for a in arms if a.study == study]
@@ -128,6 +130,18 @@ def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str])
             if name in figures:
                 lines += [f"![{name}]({figures[name]})", ""]
     return "\n".join(lines)
+
+
+def machine() -> str:
+    """CPU model, core count, OS and Python of this machine."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            model = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}")
 
 
 def _timing_line(arms, panel, rows) -> str:
