@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 QUICK = {"envs": 1, "seeds": 1, "steps": 20}
-#: the full preset: 5 environments x 2 seeds. The paper used 5 x 3 (trigger study) and 5 x 5
-#: (model, system); on 2 cores, with Logprob missions re-placing on ~80 of 100 steps, 5 x 3 was
-#: estimated at ~2.2 h and 5 x 5 at ~3.5 h, over the 2 h budget (RESULTS.md). ``--seeds 3`` adds
-#: the third seed to a finished run (resumable).
+#: the full preset: 5 environments x 2 seeds, ~1.2 h on this 2-core machine. The paper used
+#: 5 x 3 (trigger study) and 5 x 5 (model, system); 5 x 3 is ~1.5-2 h here (Logprob missions
+#: re-place on ~80 of 100 steps), 5 x 5 ~3 h (RESULTS.md). ``--seeds 3`` extends a finished run.
 FULL = {"envs": 5, "seeds": 2, "steps": 100}
 
 

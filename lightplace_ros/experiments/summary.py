@@ -54,6 +54,10 @@ def cumulative_placements(rows: list[dict], steps: int) -> np.ndarray:
     return np.cumsum(counts, axis=1).mean(axis=0)
 
 
+def _num(value, spec: str = ".1f") -> str:
+    return "-" if not np.isfinite(value) else format(value, spec)
+
+
 def _stats(values) -> str:
     if not len(values):
         return "| - | - | - |"
@@ -88,16 +92,22 @@ def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str])
                  "trigger": "Trigger study (level A, factor graph)",
                  "system": "System study (levels A, B, C)"}[study]
         lines += [f"## {title}", "", f"{done} of {total} runs finished.", ""]
-        if study in ("model", "trigger", "system"):
-            lines += ["| arm | median RMSE | IQR | mean RMSE | mean re-configurations | mean wall (s) |",
-                      "|---|---|---|---|---|---|"]
-            for arm in study_arms:
-                got = arm_rows(arm, panel, rows)
-                values = [r["final_rmse"] for r in got]
-                placements = np.mean([r["n_placements"] - 1 for r in got]) if got else float("nan")
-                wall = np.mean([r["wall_seconds"] for r in got]) if got else float("nan")
-                lines.append(f"| {arm.label} {_stats(values)} {placements:.1f} | {wall:.1f} |")
-            lines.append("")
+        reference = _reference_arm(study, study_arms)
+        ref_col = f" vs {reference.label.split('/')[-1]} (%) |" if reference else ""
+        lines += ["| arm | median RMSE | IQR | mean RMSE | mean re-configurations | mean wall (s) |"
+                  + ref_col, "|---|---|---|---|---|---|" + ("---|" if reference else "")]
+        for arm in study_arms:
+            got = arm_rows(arm, panel, rows)
+            values = [r["final_rmse"] for r in got]
+            placements = _num(np.mean([r["n_placements"] - 1 for r in got]) if got else np.nan)
+            wall = _num(np.mean([r["wall_seconds"] for r in got]) if got else np.nan)
+            line = f"| {arm.label} {_stats(values)} {placements} | {wall} |"
+            if reference:
+                ref = _reference_arm(study, study_arms, arm)
+                line += (f" {_num(improvement(arm, ref, panel, rows)[0], '+.1f')} |"
+                         if ref is not arm else " - |")
+            lines.append(line)
+        lines.append("")
         if study == "model":
             fg, gp = study_arms
             med, per_env = improvement(fg, gp, panel, rows)
@@ -106,7 +116,9 @@ def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str])
                       "\"a large reduction in final RMSE\" without a number.", ""]
         if study == "trigger":
             lines += ["Paper: Logprob 1.07 lowest RMSE; Every 10 best of Every n; First Step and "
-                      "Last Step worst. Re-configurations exclude the initial placement.", ""]
+                      "Last Step worst. Re-configurations exclude the initial placement; the last "
+                      "column is the improvement over Every 10 in final RMSE (per environment "
+                      "from medians over seeds, median over environments).", ""]
         if study == "system":
             lines += ["Improvement in final RMSE (per environment from medians over seeds, then "
                       "the median over environments):", "",
@@ -142,6 +154,18 @@ def machine() -> str:
         pass
     return (f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
             f"Python {platform.python_version()}")
+
+
+def _reference_arm(study: str, arms: list[Arm], arm: Arm | None = None) -> Arm | None:
+    """The arm improvements are reported against: Every 10 (trigger study), the same level's
+    baseline (system study); none for the model study (its two arms are compared below)."""
+    for other in arms:
+        if study == "trigger" and other.label == "Every 10":
+            return other
+        if study == "system" and other.label.endswith("/baseline") and (
+                arm is None or other.settings.level == arm.settings.level):
+            return other
+    return None
 
 
 def _timing_line(arms, panel, rows) -> str:
