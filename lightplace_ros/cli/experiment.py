@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 QUICK = {"envs": 1, "seeds": 1, "steps": 20}
-#: the full preset: 5 environments x 2 seeds, ~1.2 h on this 2-core machine. The paper used
-#: 5 x 3 (trigger study) and 5 x 5 (model, system); 5 x 3 is ~1.5-2 h here (Logprob missions
-#: re-place on ~80 of 100 steps), 5 x 5 ~3 h (RESULTS.md). ``--seeds 3`` extends a finished run.
-FULL = {"envs": 5, "seeds": 2, "steps": 100}
+#: the full preset: the paper's 5 environments x 5 seeds. Measured on this 2-core machine: 180
+#: distinct missions (5 x 2) in ~31 min of 2-worker wall time, so 5 x 5 (450) takes ~1.3 h.
+FULL = {"envs": 5, "seeds": 5, "steps": 100}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
