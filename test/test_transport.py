@@ -39,3 +39,35 @@ def test_position_with_only_invalid_nodes_falls_back_to_exact():
     basis = TransportBasis.build(model, points, lattice_spacing=0.5)
     gap = np.array([[2.0, 2.0]])
     np.testing.assert_allclose(basis.unit_maps(gap), model.unit_maps(gap, points))
+
+
+def test_l1_objective_kernel_is_bit_identical_to_objective():
+    """The preallocated Nelder-Mead kernel gives PlacementProblem.objective to the last bit,
+    also for lights on lattice nodes, next to / inside obstacles (orphan fallback)."""
+    from lightplace_ros.core.placement_problem import PlacementProblem
+    world = World(nx=6, ny=6, spacing=0.4, obstacles=(Box(1.2, 1.2, 0.3, 0.2),))
+    free = world.cell_centres[world.free_cells]
+    basis = TransportBasis.build(LightModel(world), free, lattice_spacing=0.2)
+    rng = np.random.default_rng(3)
+    problem = PlacementProblem(world, rng.uniform(0, 50, free.shape[0]), basis, 0.02)
+    kernel = problem.objective_function(4)
+    assert basis._blend(np.array([[1.2, 1.2]]))[2].all()
+    for trial in range(300):
+        p = rng.uniform(0, world.width, (4, 2))
+        if trial % 3 == 0:
+            p[:2] = basis.xs[rng.integers(0, basis.xs.size, (2, 2))]   # on lattice nodes
+        if trial % 7 == 0:
+            p[0] = (1.2, 1.2)      # all four surrounding nodes inside the box: orphan
+        b = rng.uniform(size=4)
+        assert kernel(p, b) == problem.objective(p, b)
+
+
+def test_in_obstacle_matches_sdf():
+    from lightplace_ros.core.world import Circle
+    world = World(obstacles=(Box(1.0, 1.0, 0.3, 0.2), Circle(3.0, 3.0, 0.4), Box(2.0, 3.5, 0.1, 0.5)))
+    rng = np.random.default_rng(0)
+    corners = np.array([[0.7, 0.8], [1.3, 1.2], [2.1, 3.0], [3.4, 3.0], [1.0, 1.2 + 1e-15]])
+    points = np.vstack([rng.uniform(-0.5, 5.0, (5000, 2)), corners])
+    assert np.array_equal(world.in_obstacle(points), world.sdf(points) <= 0.0)
+    assert np.array_equal(world.in_obstacle(points[:5000].reshape(50, -1, 2)),
+                          world.sdf(points[:5000].reshape(50, -1, 2)) <= 0.0)

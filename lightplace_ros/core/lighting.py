@@ -205,13 +205,17 @@ class LightModel:
         heads = order[new_group]
         table = np.full((heads.size, self.n_rays), -1)
         table[group, ray_bin] = np.arange(light.size)
-        rel = points[None, :, :] - source[heads][:, None, :]
-        point_bin = np.floor(np.arctan2(rel[..., 1], rel[..., 0]) / width).astype(int) % self.n_rays
+        # x and y of points - source as separate contiguous (groups, M) arrays (same values)
+        head_source = source[heads]
+        rel_x = points[:, 0] - head_source[:, 0:1]
+        rel_y = points[:, 1] - head_source[:, 1:2]
+        point_bin = np.floor(np.arctan2(rel_y, rel_x) / width).astype(int) % self.n_rays
         seg = table[np.arange(heads.size)[:, None], point_bin]
         g_idx, p_idx = np.nonzero(seg >= 0)
         s = seg[g_idx, p_idx]
         along = np.einsum("ki,ki->k", points[p_idx] - origin[s], direction[s])
         ok = (along >= 0.0) & (along <= length[s])
         s, p_idx, g_idx = s[ok], p_idx[ok], g_idx[ok]
-        d = np.linalg.norm(rel[g_idx, p_idx], axis=1)
+        dx, dy = rel_x[g_idx, p_idx], rel_y[g_idx, p_idx]
+        d = np.sqrt(dx * dx + dy * dy)      # np.linalg.norm(axis=1) of (dx, dy), same arithmetic
         out += np.bincount(light[s] * m + p_idx, weights=gain[s] * self._falloff(d), minlength=out.size)

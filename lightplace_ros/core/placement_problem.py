@@ -93,6 +93,12 @@ class PlacementProblem:
                  else brightness @ self.maps.unit_maps(positions))
         return float(np.abs(self.target - light).sum())
 
+    def objective_function(self, n: int):
+        """``objective`` for ``n`` lights as one callable; for a TransportBasis the
+        preallocated kernel ``l1_objective`` (same value to the last bit, much less overhead)."""
+        kernel = getattr(self.maps, "l1_objective", None)
+        return kernel(self.target, n) if kernel is not None else self.objective
+
     def valid(self, positions: np.ndarray) -> np.ndarray:
         """(P,) True where a position keeps the margin from obstacles and the workspace edge."""
         inside = np.all((positions >= self.lower) & (positions <= self.upper), axis=1)

@@ -104,11 +104,36 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
         return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:]
 
     table = _MarginTable(problem)
+    objective = problem.objective_function(n)
+    # ``decode`` + ``table.lookup`` into preallocated buffers (same arithmetic, bit for bit)
+    u_buf = np.empty(3 * n)
+    p_buf = u_buf[:2 * n].reshape(n, 2)
+    b_buf = u_buf[2 * n:]
+    positions_buf = np.empty((n, 2))
+    q_buf = np.empty((n, 2))
+    iq_buf = np.empty((n, 2), dtype=int)
+    cell_buf = np.empty(n, dtype=int)
+    depth_buf = np.empty(n)
+    cell_stride = np.array([table.shape[1], 1])
+    depth_flat = table.depth.reshape(-1)
+    stand_in_flat = table.stand_in.reshape(-1, 2)
 
     def cost(z: np.ndarray) -> float:
-        p, b = decode(z)
-        p, depth = table.lookup(p)
-        return problem.objective(p, b) + weight * depth
+        np.sin(z, out=u_buf)
+        np.add(u_buf, 1.0, out=u_buf)
+        np.divide(u_buf, 2.0, out=u_buf)
+        np.multiply(span, p_buf, out=positions_buf)
+        np.add(lo, positions_buf, out=positions_buf)
+        np.subtract(positions_buf, table.lower, out=q_buf)
+        np.divide(q_buf, table.SPACING, out=q_buf)
+        np.rint(q_buf, out=q_buf)
+        np.copyto(iq_buf, q_buf, casting="unsafe")
+        np.dot(iq_buf, cell_stride, out=cell_buf)
+        depth_flat.take(cell_buf, out=depth_buf, mode="clip")  # indices are in range
+        if not depth_buf.any():
+            return objective(positions_buf, b_buf) + weight * 0.0
+        p = np.where(depth_buf[:, None] > 0, stand_in_flat[cell_buf], positions_buf)
+        return objective(p, b_buf) + weight * float(depth_buf.sum())
 
     u0 = np.concatenate([((positions - lo) / span).ravel(), brightness])
     z0 = np.arcsin(np.clip(2.0 * u0 - 1.0, -1.0, 1.0))

@@ -109,3 +109,62 @@ class TransportBasis:
             orphans = np.flatnonzero(orphan)
             out += brightness[orphans] @ self.model.unit_maps(positions[orphans], self.points)
         return out
+
+    def l1_objective(self, target: np.ndarray, n: int):
+        """``f(positions, brightness) -> sum |target - combined(positions, brightness)|`` for
+        ``n`` lights, with preallocated buffers (the Nelder-Mead objective runs ~20k times).
+
+        The same arithmetic as ``combined`` followed by ``np.abs(target - light).sum()``, in the
+        same order and with the same numpy kernels (so the value is bit-identical), only with
+        far fewer temporaries and numpy calls. A configuration with an orphan light (all four
+        nodes invalid) takes the ``combined`` path.
+        """
+        self._blend(np.zeros((1, 2)))   # builds the cached lattice constants
+        origin, scale, top, last, stride, offsets, valid = self._lattice
+        maps, target = self.maps, np.array(target, dtype=float)
+        f = np.empty((n, 2))
+        i = np.empty((n, 2), dtype=int)
+        xy = np.empty((n, 2, 2))        # [coordinate, (1 - t, t)]
+        weights = np.empty((n, 4))      # [ux uy, tx uy, ux ty, tx ty], the order of ``offsets``
+        w3 = weights.reshape(n, 2, 2)   # [y factor, x factor]
+        flat = np.empty(n, dtype=int)
+        nodes = np.empty((n, 4), dtype=int)
+        nodes_flat = nodes.reshape(-1)
+        on = np.empty((n, 4))
+        total = np.empty((n, 1))
+        wb = np.empty((n, 4))
+        wb_flat = wb.reshape(-1)
+        gathered = np.empty((4 * n, maps.shape[1]))
+        light = np.empty(maps.shape[1])
+        residual = np.empty(maps.shape[1])
+        t = xy[:, :, 1]
+        u = xy[:, :, 0]
+        x_factor, y_factor = xy[:, None, 0, :], xy[:, 1, :, None]
+
+        def objective(positions: np.ndarray, brightness: np.ndarray) -> float:
+            np.subtract(positions, origin, out=f)
+            np.multiply(f, scale, out=f)
+            np.maximum(f, 0.0, out=f)
+            np.minimum(f, top, out=f)
+            np.copyto(i, f, casting="unsafe")          # f.astype(int)
+            np.minimum(i, last, out=i)
+            np.subtract(f, i, out=t)
+            np.subtract(1.0, t, out=u)
+            np.dot(i, stride, out=flat)
+            np.add(flat[:, None], offsets, out=nodes)
+            np.multiply(x_factor, y_factor, out=w3)
+            valid.take(nodes, out=on, mode="clip")      # indices are in range
+            np.multiply(weights, on, out=weights)
+            weights.sum(axis=1, keepdims=True, out=total)
+            if not total.all():                        # an orphan light: exact-model fallback
+                light_ = self.combined(positions, brightness)
+                return float(np.abs(target - light_).sum())
+            np.divide(weights, total, out=weights)
+            np.multiply(weights, brightness[:, None], out=wb)
+            maps.take(nodes_flat, axis=0, out=gathered, mode="clip")
+            np.matmul(wb_flat, gathered, out=light)
+            np.subtract(target, light, out=residual)
+            np.abs(residual, out=residual)
+            return float(residual.sum())
+
+        return objective

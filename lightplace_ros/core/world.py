@@ -164,7 +164,25 @@ class World:
             points[..., 1] <= y1)
 
     def in_obstacle(self, points: np.ndarray) -> np.ndarray:
-        return self.sdf(points) <= 0.0
+        """``sdf(points) <= 0``, with the boxes tested at once: a box's SDF is <= 0 exactly
+        when every ``|p - c| - h <= 0`` (its outside part is then 0, its inside part <= 0)."""
+        points = np.asarray(points, dtype=float)
+        centre, half, others = self._box_stack
+        inside = np.zeros(points.shape[:-1], dtype=bool)
+        if centre.shape[0]:
+            q = np.abs(points[..., None, :] - centre) - half
+            inside |= np.any(np.all(q <= 0.0, axis=-1), axis=-1)
+        for o in others:
+            inside |= o.sdf(points) <= 0.0
+        return inside
+
+    @cached_property
+    def _box_stack(self) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Box centres (B, 2), half extents (B, 2), and the other obstacles."""
+        boxes = [o for o in self.obstacles if isinstance(o, Box)]
+        centre = np.array([(b.cx, b.cy) for b in boxes], dtype=float).reshape(-1, 2)
+        half = np.array([(b.half_w, b.half_h) for b in boxes], dtype=float).reshape(-1, 2)
+        return centre, half, tuple(o for o in self.obstacles if not isinstance(o, Box))
 
     def segment_blocked(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """True where the segment a->b touches any obstacle. a, b: (..., 2)."""
@@ -287,10 +305,21 @@ class World:
         ang = np.arctan2(dirs[:, 1], dirs[:, 0])
         stride = 16.0
         key = fan * stride + (ang + np.pi)      # source s: keys in [16 s, 16 s + 4 pi] < 16 (s+1)
-        keys2 = np.concatenate([key, key + 2 * np.pi])
-        srt = np.argsort(keys2)
-        keys2 = keys2[srt]
-        ray2 = np.concatenate([np.arange(k), np.arange(k)])[srt]
+        # Sorting ``key`` alone groups the rays by source; each source's block of the doubled
+        # list is its sorted keys followed by the same keys + 2 pi (all >= its largest key),
+        # so the doubled list is scattered into place instead of sorted (same sorted values).
+        srt = np.argsort(key, kind="stable")   # runs of sorted angles: timsort is ~10x faster
+        key_sorted = key[srt]
+        src_sorted = fan[srt]
+        per_source = np.bincount(fan, minlength=n_src)
+        place = np.arange(k) + (np.cumsum(per_source) - per_source)[src_sorted]
+        shifted = place + per_source[src_sorted]
+        keys2 = np.empty(2 * k)
+        keys2[place] = key_sorted
+        keys2[shifted] = key_sorted + 2 * np.pi
+        ray2 = np.empty(2 * k, dtype=srt.dtype)
+        ray2[place] = srt
+        ray2[shifted] = srt
         s_idx = np.repeat(np.arange(n_src), n_box)
         start = s_idx * stride + (a0.ravel() + np.pi)
         i0 = np.searchsorted(keys2, start, side="left")
@@ -301,11 +330,12 @@ class World:
         offs = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         pair_ray = ray2[np.repeat(i0, counts) + offs]
         # slab test on the candidate pairs only (the arithmetic of ray_cast)
-        o = sources[fan[pair_ray]]
-        d = dirs[pair_ray]
+        # per ray, then gathered per pair (elementwise, so the same values as per pair)
         with np.errstate(divide="ignore"):
-            inv = 1.0 / np.where(d == 0.0, 1e-300, d)
-        scaled = o * inv
+            inv_ray = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
+        scaled_ray = sources[fan] * inv_ray
+        inv = inv_ray[pair_ray]
+        scaled = scaled_ray[pair_ray]
         t1 = lo[pair_box] * inv - scaled
         t2 = hi[pair_box] * inv - scaled
         near_xy = np.minimum(t1, t2)
