@@ -130,3 +130,6 @@ def test_ray_cast_fans_equals_ray_cast():
     dirs[:4] = ((1, 0), (0, 1), (-1, 0), (0, -1))
     for a, b in zip(world.ray_cast(sources[fan], dirs), world.ray_cast_fans(sources, fan, dirs)):
         assert np.array_equal(a, b)
+    t_only, no_normal, no_refl = world.ray_cast_fans(sources, fan, dirs, distances_only=True)
+    assert np.array_equal(t_only, world.ray_cast(sources[fan], dirs)[0])
+    assert no_normal is None and no_refl is None

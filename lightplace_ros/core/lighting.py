@@ -136,7 +136,8 @@ class LightModel:
         with np.errstate(invalid="ignore", divide="ignore"):
             dirs = np.where(d[..., None] > 0, diff / d[..., None], 1.0)
         fan = np.repeat(np.arange(positions.shape[0]), points.shape[0])
-        t, _, _ = self.world.ray_cast_fans(positions, fan, dirs.reshape(-1, 2))
+        t, _, _ = self.world.ray_cast_fans(positions, fan, dirs.reshape(-1, 2),
+                                          distances_only=True)
         visible = (t.reshape(d.shape) > d) | (d == 0.0)
         return np.where(visible, self._falloff(d), 0.0)
 

@@ -263,8 +263,9 @@ class World:
         refl = np.array([o.reflectivity for o in boxes + circles])
         return lo, hi, centre, radius, refl
 
-    def ray_cast_fans(self, sources: np.ndarray, fan: np.ndarray, dirs: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def ray_cast_fans(self, sources: np.ndarray, fan: np.ndarray, dirs: np.ndarray,
+                      distances_only: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """``ray_cast(sources[fan], dirs)`` for rays that share origins, testing each ray only
         against the boxes inside its origin's angular range.
 
@@ -275,6 +276,8 @@ class World:
         bit for bit; among exactly equal distances the box listed last wins, as there).
         A source inside or within 1e-7 m of a box tests every ray against it. Worlds with
         circles use ``ray_cast``. sources: (S, 2); fan: (K,) source of each ray; dirs: (K, 2).
+        ``distances_only``: return (distance, None, None), skipping the normals (the same
+        distances; what a line-of-sight test needs).
         """
         sources = np.asarray(sources, dtype=float).reshape(-1, 2)
         fan = np.asarray(fan, dtype=int)
@@ -282,7 +285,8 @@ class World:
         lo, hi, centre, radius, refl = self._obstacle_arrays
         k = fan.size
         if radius.size or not lo.shape[0] or k == 0:
-            return self.ray_cast(sources[fan], dirs)
+            t, normal, reflectivity = self.ray_cast(sources[fan], dirs)
+            return (t, None, None) if distances_only else (t, normal, reflectivity)
         n_src, n_box = sources.shape[0], lo.shape[0]
         # angular interval [a0, a0 + width] of each (source, box)
         corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi,
@@ -346,6 +350,8 @@ class World:
         near[miss] = np.inf
         t = np.full(k, np.inf)
         np.minimum.at(t, pair_ray, near)
+        if distances_only:
+            return t, None, None
         win = np.flatnonzero((near == t[pair_ray]) & ~miss)
         first = np.full(k, -1)
         np.maximum.at(first, pair_ray[win], pair_box[win])
