@@ -79,7 +79,9 @@ def test_crash_mid_run_is_reported_with_code_and_stderr(ros_isolation, code, des
     assert result.failed_node == "crasher"
     assert described in result.message
     assert result.stderr_tail == "boom"
-    assert result.returncodes["talker"] in (0, -signal.SIGINT)  # SIGINT may beat rclpy.init
+    # The talker is stopped while it may still be starting: 0 once its node runs; -SIGINT before
+    # rclpy.init; 1 when SIGINT lands during the ROS wheels' bootstrap re-exec of the interpreter.
+    assert result.returncodes["talker"] in (0, 1, -signal.SIGINT)
 
 
 def test_sigterm_ends_a_node_cleanly(ros_isolation):
