@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lightplace_ros.cli.mission import add_mission_arguments, settings_from_args
+from lightplace_ros.cli.mission import add_mission_arguments, print_summary, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,11 +26,8 @@ def run(args: argparse.Namespace) -> int:
 
     from lightplace_ros.graph import run_graph
 
-    try:
-        settings = settings_from_args(args)
-        settings.validate()
-    except ValueError as exc:
-        print(f"lightplace graph: {exc}", file=sys.stderr)
+    settings = settings_from_args(args, "graph")
+    if settings is None:
         return 2
     if not args.json:
         print(f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
@@ -44,8 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps; "
-          f"placements at steps {result['placement_steps']}; wall {result['wall_seconds']:.1f} s")
+    print_summary(result)
     if args.figure:
         from lightplace_ros.plots import mission_figure
         mission_figure(result, args.figure)

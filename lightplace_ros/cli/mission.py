@@ -26,17 +26,25 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
 
 
-def settings_from_args(args: argparse.Namespace) -> MissionSettings:
-    return MissionSettings.for_system(
-        args.system, level=args.level, env_seed=args.env_seed, seed=args.seed, steps=args.steps,
-        model=args.model, trigger=args.trigger, trigger_param=args.trigger_param,
-        placer=args.placer, planner=args.planner)
+def settings_from_args(args: argparse.Namespace, command: str) -> MissionSettings | None:
+    """Validated settings from the shared flags, or None after printing why they are unusable."""
+    try:
+        settings = MissionSettings.for_system(
+            args.system, level=args.level, env_seed=args.env_seed, seed=args.seed,
+            steps=args.steps, model=args.model, trigger=args.trigger,
+            trigger_param=args.trigger_param, placer=args.placer, planner=args.planner)
+        settings.validate()
+    except ValueError as exc:
+        print(f"lightplace {command}: {exc}", file=sys.stderr)
+        return None
+    return settings
 
 
-def print_summary(result) -> None:
-    print(f"final RMSE {result.final_rmse:.3f} after {len(result.rmse_per_step)} steps; "
-          f"placements at steps {result.placement_steps}; wall {result.wall_seconds:.1f} s")
-    for component, seconds in sorted(result.component_seconds.items(), key=lambda kv: -kv[1]):
+def print_summary(result: dict) -> None:
+    """The human-readable end of a mission (a ``MissionResult.to_json_dict()`` object)."""
+    print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps; "
+          f"placements at steps {result['placement_steps']}; wall {result['wall_seconds']:.1f} s")
+    for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
 
@@ -45,11 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        settings = settings_from_args(args)
-        settings.validate()
-    except ValueError as exc:
-        print(f"lightplace mission: {exc}", file=sys.stderr)
+    settings = settings_from_args(args, "mission")
+    if settings is None:
         return 2
     progress = None
     bar = None
@@ -68,5 +73,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_json_dict()))
     else:
-        print_summary(result)
+        print_summary(result.to_json_dict())
     return 0
