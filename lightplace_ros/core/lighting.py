@@ -142,25 +142,55 @@ class LightModel:
         return np.where(visible, self._falloff(d), 0.0)
 
     def _wall_exit(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distance to the workspace boundary along each ray and the inward wall normal there."""
+        """Distance to the workspace boundary along each ray, and whether that wall is
+        vertical (x = const; else horizontal). origins, dirs: (K, 2)."""
         x0, y0, x1, y1 = self.world.bounds
+        dx, dy = dirs[:, 0], dirs[:, 1]
         with np.errstate(divide="ignore", invalid="ignore"):
-            target = np.where(dirs > 0, (x1, y1), (x0, y0))
-            t_axes = np.where(dirs != 0, (target - origins) / dirs, np.inf)
-        axis = t_axes.argmin(axis=1)
-        t = np.maximum(t_axes[np.arange(len(t_axes)), axis], 0.0)
-        normal = np.zeros_like(dirs)
-        normal[np.arange(len(axis)), axis] = -np.sign(dirs[np.arange(len(axis)), axis])
-        return t, normal
+            tx = np.where(dx != 0, (np.where(dx > 0, x1, x0) - origins[:, 0]) / dx, np.inf)
+            ty = np.where(dy != 0, (np.where(dy > 0, y1, y0) - origins[:, 1]) / dy, np.inf)
+        vertical = tx <= ty
+        return np.maximum(np.where(vertical, tx, ty), 0.0), vertical
+
+    def _segment_lengths(self, origin: np.ndarray, direction: np.ndarray, t_hit: np.ndarray,
+                         normal: np.ndarray, refl: np.ndarray, need_lengths: bool):
+        """Where each ray ends - the first obstacle or the workspace wall - as (length, normal,
+        reflectivity) of that surface; ``length`` is None unless ``need_lengths``.
+
+        With open walls and every obstacle clear of them, a ray that hits an obstacle reaches
+        it before any wall, and a ray that hits none leaves the workspace and is lost: the wall
+        distances are then needed only for the rays that hit nothing, and only for a deposit.
+        """
+        hit = np.isfinite(t_hit)
+        if not self.world.reflective_walls and self.world.obstacles_clear_of_walls:
+            if not need_lengths:
+                return None, normal, refl
+            length = t_hit.copy()
+            lost = np.flatnonzero(~hit)
+            length[lost] = self._wall_exit(origin[lost], direction[lost])[0]
+            return length, normal, refl
+        t_wall, vertical = self._wall_exit(origin, direction)
+        on_wall = t_wall < t_hit
+        if self.world.reflective_walls:
+            wall_normal = np.zeros_like(direction)
+            axis = (~vertical).astype(int)
+            rows = np.arange(axis.size)
+            wall_normal[rows, axis] = -np.sign(direction[rows, axis])
+            normal = np.where(on_wall[:, None], wall_normal, normal)
+            refl = np.where(on_wall, self.world.wall_reflectivity, refl)
+        else:
+            refl = np.where(on_wall, 0.0, refl)
+        return np.minimum(t_hit, t_wall), normal, refl
 
     def _reflected(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Sum over bounces 1..k of the wedge estimator (unit light, P = 1)."""
         n, m = positions.shape[0], points.shape[0]
         out = np.zeros(n * m)
-        emitting = self.world.in_workspace(positions) & ~self.world.in_obstacle(positions)
-        light = np.repeat(np.flatnonzero(emitting), self.n_rays)
-        origin = positions[light]
-        direction = np.tile(self._ray_dirs, (int(emitting.sum()), 1))
+        emitting = np.flatnonzero(self.world.in_workspace(positions)
+                                  & ~self.world.in_obstacle(positions))
+        light = np.repeat(emitting, self.n_rays)
+        origin = np.repeat(positions[emitting], self.n_rays, axis=0)
+        direction = np.tile(self._ray_dirs, (emitting.size, 1))
         travelled = np.zeros(light.size)
         gain = np.ones(light.size)
         for bounce in range(self.n_reflections + 1):
@@ -168,22 +198,19 @@ class LightModel:
                 t_hit, normal, refl = self.world.ray_cast_fans(positions, light, direction)
             else:
                 t_hit, normal, refl = self.world.ray_cast(origin, direction)
-            t_wall, wall_normal = self._wall_exit(origin, direction)
-            length = np.minimum(t_hit, t_wall)
+            last = bounce == self.n_reflections
+            length, normal, refl = self._segment_lengths(origin, direction, t_hit, normal, refl,
+                                                         need_lengths=bounce > 0)
             if bounce:
                 self._deposit(out, m, points, light, origin, direction, travelled, length, gain)
-            if bounce == self.n_reflections:
+            if last:
                 break
-            on_wall = t_wall < t_hit
-            if self.world.reflective_walls:
-                normal = np.where(on_wall[:, None], wall_normal, normal)
-                refl = np.where(on_wall, self.world.wall_reflectivity, refl)
-            else:
-                refl = np.where(on_wall, 0.0, refl)
-            keep = refl > 0.0
+            keep = np.flatnonzero(refl > 0.0)
+            if length is None:  # the kept rays all hit an obstacle
+                length = t_hit
             light, normal, length = light[keep], normal[keep], length[keep]
-            origin = origin[keep] + length[:, None] * direction[keep] + _PUSH * normal
             d = direction[keep]
+            origin = origin[keep] + length[:, None] * d + _PUSH * normal
             direction = d - 2.0 * np.einsum("ki,ki->k", d, normal)[:, None] * normal
             travelled = travelled[keep] + length
             gain = gain[keep] * refl[keep]
@@ -193,30 +220,52 @@ class LightModel:
         """Add each reflected segment's light to the points inside its wedge (see module doc)."""
         if light.size == 0:
             return
-        width = 2 * np.pi / self.n_rays
+        n_rays = self.n_rays
+        width = 2 * np.pi / n_rays
         source = origin - travelled[:, None] * direction
-        ray_bin = np.floor(np.arctan2(direction[:, 1], direction[:, 0]) / width).astype(int) % self.n_rays
-        # group segments by (light, virtual source); one table row of wedges per group
-        q = np.round(source / _V_RESOLUTION).astype(np.int64)
-        order = np.lexsort((q[:, 1], q[:, 0], light))
-        new_group = np.ones(order.size, dtype=bool)
-        new_group[1:] = (np.diff(light[order]) != 0) | np.any(np.diff(q[order], axis=0) != 0, axis=1)
-        group = np.empty(order.size, dtype=int)
-        group[order] = np.cumsum(new_group) - 1
-        heads = order[new_group]
-        table = np.full((heads.size, self.n_rays), -1)
-        table[group, ray_bin] = np.arange(light.size)
-        # x and y of points - source as separate contiguous (groups, M) arrays (same values)
+        ray_bin = np.floor(np.arctan2(direction[:, 1], direction[:, 0]) / width).astype(int) % n_rays
+        group, heads = _group_by_source(light, source)
+        # One table row per (light, virtual source), flattened: the segment of each wedge, or
+        # -1. A point's angle a in [-pi, pi] gives b = floor(a / width) in [-n/2 - 1, n/2]
+        # (rounding near +-pi can reach either end); the row holds wedge b mod n at b + n/2 + 1,
+        # so lookups need no modulo.
+        half, stride = n_rays // 2, n_rays + 2
+        table = np.full(heads.size * stride, -1)
+        row_start = group * stride
+        low, high = ray_bin <= half, ray_bin >= half - 1
+        table[row_start[low] + ray_bin[low] + half + 1] = np.flatnonzero(low)
+        table[row_start[high] + ray_bin[high] - half + 1] = np.flatnonzero(high)
+        # x and y of points - source as separate contiguous (groups, M) arrays
         head_source = source[heads]
         rel_x = points[:, 0] - head_source[:, 0:1]
         rel_y = points[:, 1] - head_source[:, 1:2]
-        point_bin = np.floor(np.arctan2(rel_y, rel_x) / width).astype(int) % self.n_rays
-        seg = table[np.arange(heads.size)[:, None], point_bin]
-        g_idx, p_idx = np.nonzero(seg >= 0)
-        s = seg[g_idx, p_idx]
-        along = np.einsum("ki,ki->k", points[p_idx] - origin[s], direction[s])
-        ok = (along >= 0.0) & (along <= length[s])
-        s, p_idx, g_idx = s[ok], p_idx[ok], g_idx[ok]
-        dx, dy = rel_x[g_idx, p_idx], rel_y[g_idx, p_idx]
+        point_bin = np.arctan2(rel_y, rel_x)
+        point_bin /= width
+        np.floor(point_bin, out=point_bin)
+        point_bin += (np.arange(heads.size) * stride + half + 1)[:, None]
+        point_bin = point_bin.astype(int)
+        seg = table[point_bin].ravel()
+        pair = np.flatnonzero(seg >= 0)              # (group, point) flat index
+        s, p_idx = seg[pair], pair % m
+        along = ((points[p_idx, 0] - origin[s, 0]) * direction[s, 0]
+                 + (points[p_idx, 1] - origin[s, 1]) * direction[s, 1])
+        ok = np.flatnonzero((along >= 0.0) & (along <= length[s]))
+        s, p_idx, pair = s[ok], p_idx[ok], pair[ok]
+        dx, dy = rel_x.ravel()[pair], rel_y.ravel()[pair]
         d = np.sqrt(dx * dx + dy * dy)      # np.linalg.norm(axis=1) of (dx, dy), same arithmetic
         out += np.bincount(light[s] * m + p_idx, weights=gain[s] * self._falloff(d), minlength=out.size)
+
+
+def _group_by_source(light: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Group segments by (light, virtual source) with sources closer than _V_RESOLUTION
+    merged: the group of each segment (groups numbered in (light, x, y) order) and the first
+    segment of each group."""
+    q = np.round(source / _V_RESOLUTION).astype(np.int64)
+    qx, qy = q[:, 0], q[:, 1]
+    order = np.lexsort((qy, qx, light))
+    lo, qx, qy = light[order], qx[order], qy[order]
+    new_group = np.ones(order.size, dtype=bool)
+    new_group[1:] = (lo[1:] != lo[:-1]) | (qx[1:] != qx[:-1]) | (qy[1:] != qy[:-1])
+    group = np.empty(order.size, dtype=int)
+    group[order] = np.cumsum(new_group) - 1
+    return group, order[new_group]

@@ -252,6 +252,19 @@ class World:
 
     # --- ray casting (used by the light model) -----------------------------------------------
     @cached_property
+    def obstacles_clear_of_walls(self) -> bool:
+        """True when every obstacle keeps at least 1e-6 m from the workspace walls, so a ray
+        inside the workspace meets any obstacle it hits before it meets a wall."""
+        x0, y0, x1, y1 = self.bounds
+        margin = 1e-6
+        for o in self.obstacles:
+            hx, hy = (o.half_w, o.half_h) if isinstance(o, Box) else (o.radius, o.radius)
+            if not (o.cx - hx >= x0 + margin and o.cx + hx <= x1 - margin
+                    and o.cy - hy >= y0 + margin and o.cy + hy <= y1 - margin):
+                return False
+        return True
+
+    @cached_property
     def _obstacle_arrays(self) -> tuple[np.ndarray, ...]:
         """Boxes as (lo, hi, reflectivity) and circles as (centre, radius, reflectivity) arrays."""
         boxes = [o for o in self.obstacles if isinstance(o, Box)]
@@ -262,6 +275,14 @@ class World:
         radius = np.array([c.radius for c in circles])
         refl = np.array([o.reflectivity for o in boxes + circles])
         return lo, hi, centre, radius, refl
+
+    @cached_property
+    def _box_corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """Corners (B, 4, 2) and centres (B, 2) of the boxes, in ``_obstacle_arrays`` order."""
+        lo, hi = self._obstacle_arrays[:2]
+        corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi,
+                            np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+        return corners, 0.5 * (lo + hi)
 
     def ray_cast_fans(self, sources: np.ndarray, fan: np.ndarray, dirs: np.ndarray,
                       distances_only: bool = False
@@ -289,17 +310,17 @@ class World:
             return (t, None, None) if distances_only else (t, normal, reflectivity)
         n_src, n_box = sources.shape[0], lo.shape[0]
         # angular interval [a0, a0 + width] of each (source, box)
-        corners = np.stack([lo, np.stack([hi[:, 0], lo[:, 1]], 1), hi,
-                            np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)          # (B, 4, 2)
+        corners, centres = self._box_corners
         rel_c = corners[None] - sources[:, None, None, :]                       # (S, B, 4, 2)
-        mid = 0.5 * (lo + hi)[None] - sources[:, None, :]                       # (S, B, 2)
+        mid = centres[None] - sources[:, None, :]                               # (S, B, 2)
         base = np.arctan2(mid[..., 1], mid[..., 0])
         cross = mid[..., None, 0] * rel_c[..., 1] - mid[..., None, 1] * rel_c[..., 0]
         dot = mid[..., None, 0] * rel_c[..., 0] + mid[..., None, 1] * rel_c[..., 1]
         phi = np.arctan2(cross, dot)                                             # (S, B, 4)
         eps = 1e-9
-        a0 = base + phi.min(axis=2) - eps
-        width = phi.max(axis=2) - phi.min(axis=2) + 2 * eps
+        phi_min = phi.min(axis=2)
+        a0 = base + phi_min - eps
+        width = phi.max(axis=2) - phi_min + 2 * eps
         near_box = np.all((sources[:, None, :] >= lo[None] - 1e-7)
                           & (sources[:, None, :] <= hi[None] + 1e-7), axis=2)   # (S, B)
         a0 = np.where(near_box, -np.pi, a0)
@@ -333,18 +354,20 @@ class World:
         pair_box = np.repeat(np.tile(np.arange(n_box), n_src), counts)
         offs = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         pair_ray = ray2[np.repeat(i0, counts) + offs]
-        # slab test on the candidate pairs only (the arithmetic of ray_cast)
-        # per ray, then gathered per pair (elementwise, so the same values as per pair)
-        with np.errstate(divide="ignore"):
-            inv_ray = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
-        scaled_ray = sources[fan] * inv_ray
-        inv = inv_ray[pair_ray]
-        scaled = scaled_ray[pair_ray]
-        t1 = lo[pair_box] * inv - scaled
-        t2 = hi[pair_box] * inv - scaled
-        near_xy = np.minimum(t1, t2)
-        near = np.maximum(near_xy[:, 0], near_xy[:, 1])
-        far = np.minimum(np.maximum(t1[:, 0], t2[:, 0]), np.maximum(t1[:, 1], t2[:, 1]))
+        # slab test on the candidate pairs only (the arithmetic of ray_cast), per axis on
+        # contiguous 1-D arrays; per ray, then gathered per pair (elementwise: same values)
+        near_xy, far_xy = [], []
+        for axis in (0, 1):
+            with np.errstate(divide="ignore"):
+                inv_ray = 1.0 / np.where(dirs[:, axis] == 0.0, 1e-300, dirs[:, axis])
+            scaled = (sources[fan, axis] * inv_ray)[pair_ray]
+            inv = inv_ray[pair_ray]
+            t1 = lo[pair_box, axis] * inv - scaled
+            t2 = hi[pair_box, axis] * inv - scaled
+            near_xy.append(np.minimum(t1, t2))
+            far_xy.append(np.maximum(t1, t2))
+        near = np.maximum(near_xy[0], near_xy[1])
+        far = np.minimum(far_xy[0], far_xy[1])
         miss = (near > far) | (far < 0.0)
         np.maximum(near, 0.0, out=near)
         near[miss] = np.inf
@@ -364,7 +387,7 @@ class World:
             chosen = win[pair_box[win] == first[pair_ray[win]]]
             best[pair_ray[chosen]] = chosen
             sel = best[rows]
-            axis = (near_xy[sel, 1] > near_xy[sel, 0]).astype(int)
+            axis = (near_xy[1][sel] > near_xy[0][sel]).astype(int)
             normal[rows, axis] = -np.sign(dirs[rows, axis])
             reflectivity[rows] = refl[first[rows]]
         return t, normal, reflectivity
@@ -382,22 +405,10 @@ class World:
         dirs = np.asarray(dirs, dtype=float)
         lo, hi, centre, radius, refl = self._obstacle_arrays
         k = origins.shape[0]
-        dist = np.full((1, k), np.inf)  # row 0: "no hit"; one row per obstacle, boxes first
+        rows_of_dist = []  # one (k,) row per obstacle, boxes first
         if lo.shape[0]:
-            with np.errstate(divide="ignore"):
-                inv = 1.0 / np.where(dirs == 0.0, 1e-300, dirs)
-            scaled = origins * inv
-            t1x = lo[:, 0:1] * inv[:, 0] - scaled[:, 0]
-            t2x = hi[:, 0:1] * inv[:, 0] - scaled[:, 0]
-            t1y = lo[:, 1:2] * inv[:, 1] - scaled[:, 1]
-            t2y = hi[:, 1:2] * inv[:, 1] - scaled[:, 1]
-            near_x, near_y = np.minimum(t1x, t2x), np.minimum(t1y, t2y)
-            near = np.maximum(near_x, near_y)
-            far = np.minimum(np.maximum(t1x, t2x), np.maximum(t1y, t2y))
-            miss = (near > far) | (far < 0.0)
-            np.maximum(near, 0.0, out=near)
-            near[miss] = np.inf
-            dist = np.concatenate([dist, near])
+            near_x, near_y, near = _box_slabs(lo, hi, origins, dirs)
+            rows_of_dist.append(near)
         if radius.size:
             w = origins[None, :, :] - centre[:, None, :]
             b = np.einsum("cki,ki->ck", w, dirs)
@@ -405,15 +416,17 @@ class World:
             disc = b * b - c
             root = -b - np.sqrt(np.maximum(disc, 0.0))
             hit = (disc >= 0.0) & ((root >= 0.0) | (c <= 0.0))
-            dist = np.concatenate([dist, np.where(hit, np.where(c <= 0.0, 0.0, root), np.inf)])
+            rows_of_dist.append(np.where(hit, np.where(c <= 0.0, 0.0, root), np.inf))
+        if not rows_of_dist:
+            return np.full(k, np.inf), np.zeros((k, 2)), np.zeros(k)
+        dist = rows_of_dist[0] if len(rows_of_dist) == 1 else np.concatenate(rows_of_dist)
         t = dist.min(axis=0)
-        first = np.zeros(k, dtype=int)
+        obstacle = np.zeros(k, dtype=int)  # the last obstacle at the first distance
         for row in range(1, dist.shape[0]):  # argmin along a short axis 0, faster as a loop
-            first[dist[row] == t] = row
+            obstacle[dist[row] == t] = row
         normal = np.zeros((k, 2))
         reflectivity = np.zeros(k)
         hit = np.isfinite(t)
-        obstacle = first - 1
         n_box = lo.shape[0]
         on_box = hit & (obstacle < n_box)
         if on_box.any():
@@ -428,3 +441,26 @@ class World:
             normal[rows] = (surface - centre[c_idx]) / radius[c_idx, None]
         reflectivity[hit] = refl[obstacle[hit]]
         return t, normal, reflectivity
+
+
+def _box_slabs(lo: np.ndarray, hi: np.ndarray, origins: np.ndarray, dirs: np.ndarray):
+    """Slab test of K rays against B axis-aligned boxes: (near_x, near_y, distance), each
+    (B, K); distance is inf where the ray misses the box and 0 where it starts inside."""
+    with np.errstate(divide="ignore"):
+        inv = [1.0 / np.where(dirs[:, axis] == 0.0, 1e-300, dirs[:, axis]) for axis in (0, 1)]
+    near_xy, far_xy = [], []
+    for axis in (0, 1):
+        scaled = origins[:, axis] * inv[axis]
+        t1 = np.multiply.outer(lo[:, axis], inv[axis])
+        t1 -= scaled
+        t2 = np.multiply.outer(hi[:, axis], inv[axis])
+        t2 -= scaled
+        near_xy.append(np.minimum(t1, t2))
+        far_xy.append(np.maximum(t1, t2, out=t1))
+    near = np.maximum(near_xy[0], near_xy[1])
+    far = np.minimum(far_xy[0], far_xy[1], out=far_xy[0])
+    miss = near > far
+    miss |= far < 0.0
+    np.maximum(near, 0.0, out=near)
+    np.copyto(near, np.inf, where=miss)
+    return near_xy[0], near_xy[1], near
