@@ -55,6 +55,23 @@ def test_mirror_path_matches_image_source():
     np.testing.assert_allclose(got, closed_form(image, points, gain=0.3), rtol=1e-9)
 
 
+@pytest.mark.parametrize("n_rays", [244, 256])
+def test_mirror_light_on_the_line_through_the_images(n_rays):
+    # mirrors at x = 0.2 and x = 2.4; points level with the light between them sit at angle
+    # +-pi from the right image, where rounding lands on either end of the wedge range (with 244
+    # rays one wedge beyond -pi), and at angle 0 from the left image. Each point must get the
+    # direct light plus both image sources' light.
+    world = World(obstacles=(Box(0.15, 2.0, 0.05, 2.0, reflectivity=0.5),
+                             Box(2.5, 2.0, 0.1, 2.0, reflectivity=0.3)))
+    light = np.array([1.0, 2.0])
+    level = 2.0 + np.arange(-4, 5) * np.spacing(2.0)
+    points = np.array([[x, y] for x in (0.3, 0.6, 1.8) for y in level])
+    got = LightModel(world, 1, n_rays=n_rays).unit_maps([light], points)[0]
+    want = (closed_form(light, points) + closed_form(np.array([3.8, 2.0]), points, gain=0.3)
+            + closed_form(np.array([-0.6, 2.0]), points, gain=0.5))
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+
+
 def test_more_reflections_never_darker():
     world = cluttered_world()
     config = LightConfiguration([[0.4, 2.2], [2.9, 0.5], [4.2, 4.2]], [1.0, 0.6, 0.3])
