@@ -203,3 +203,96 @@ def test_bad_inputs_raise_clear_errors():
         place_lights(world, desired[:-1], desired, 2, maps, mode="improved", rng=rng)
     with pytest.raises(PlacementError, match="margin"):
         PlacementParams(margin=-1.0)
+
+
+# --- lights of fixed brightness (cannot be dimmed) -------------------------------------------
+
+def lattice_of(world: World, params: PlacementParams) -> np.ndarray:
+    """The improved placer's candidate lattice, rebuilt here: cell centres clear of obstacles."""
+    xs = np.arange(params.candidate_spacing / 2, world.width, params.candidate_spacing)
+    ys = np.arange(params.candidate_spacing / 2, world.height, params.candidate_spacing)
+    points = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    return points[world.sdf(points) > params.margin]
+
+
+@pytest.mark.parametrize("seed, dim", [(0, 1.0), (1, 1.0), (2, 1.0), (3, 0.02)])
+def test_fixed_brightness_improved_finds_brute_force_optimum(seed, dim):
+    """2 lights at b = 0.7 on a 6x6 grid: enumerate every pair of lattice points (a pair may
+    share one point) and compare with the placer restricted to the lattice (no refinement).
+    With ``dim`` < 1 the target is so dim that any light makes the error worse than all-off;
+    both lights must still be placed, where they harm least."""
+    world = World(nx=6, ny=6, obstacles=(Box(1.0, 1.0, 0.2, 0.2),))
+    rng = np.random.default_rng(seed)
+    maps = FreeSpaceMaps(world)
+    desired = dim * (0.8 * maps.unit_maps(rng.uniform(0.3, 1.8, (2, 2))).sum(0)
+                     + rng.uniform(0, 800, world.free_cells.size))
+    unknown = dim * rng.uniform(0, 300, world.free_cells.size)
+    params, b = PlacementParams(refine_steps=()), 0.7
+    r = place_lights(world, desired, unknown, 2, maps, mode="improved",
+                     rng=np.random.default_rng(0), params=params, fixed_brightness=b)
+    unit = maps.unit_maps(lattice_of(world, params))
+    i, j = np.triu_indices(len(unit))
+    brute = np.abs(desired - unknown - b * (unit[i] + unit[j])).sum(-1).min()
+    assert r.objective == pytest.approx(brute, rel=1e-9)
+    assert dim == 1.0 or brute > np.sum(np.abs(desired - unknown))   # the dim case is dim
+    assert np.all(r.configuration.brightness == b)
+    refined = place_lights(world, desired, unknown, 2, maps, mode="improved",
+                           rng=np.random.default_rng(0), fixed_brightness=b)
+    assert refined.objective <= r.objective and np.all(refined.configuration.brightness == b)
+
+
+@pytest.mark.parametrize("mode", ["improved", "nelder-mead"])
+@pytest.mark.parametrize("b", [0.35, 1.0])
+def test_fixed_brightness_is_returned_exactly_and_valid(mode, b):
+    """Every light at b exactly (also when warm-started from dimmed lights), valid positions, and
+    the reported objective is eq. (1) at b; Nelder-Mead ends no worse than its start."""
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    desired = np.ones(3) @ maps.unit_maps(np.array([[1.2, 1.2], [3.3, 1.0], [2.3, 3.2]]))
+    start = LightConfiguration(np.array([[0.5, 0.5], [2.0, 2.0], [4.0, 3.0]]),
+                               np.array([0.2, 0.0, 0.9]))
+    start_objective = np.sum(np.abs(desired - b * maps.unit_maps(start.positions).sum(0)))
+    params = PlacementParams(nm_max_evaluations=2000)
+    for initial in (None, start):
+        r = place_lights(world, desired, np.zeros_like(desired), 3, maps, mode=mode,
+                         rng=np.random.default_rng(2), initial=initial, params=params,
+                         fixed_brightness=b)
+        assert np.all(r.configuration.brightness == b)
+        assert_valid(world, r.configuration, params.margin)
+        assert r.objective == pytest.approx(
+            np.sum(np.abs(desired - b * maps.unit_maps(r.configuration.positions).sum(0))))
+        if initial is not None:
+            assert r.objective <= start_objective
+
+
+def test_default_is_dimmable_and_unchanged():
+    """``fixed_brightness=None`` is the default, bit for bit, and both placers still give the
+    results recorded before fixed brightness existed (objective, evaluations, brightnesses)."""
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    desired = np.ones(3) @ maps.unit_maps(np.array([[1.2, 1.2], [3.3, 1.0], [2.3, 3.2]]))
+    params = PlacementParams(nm_max_evaluations=4000)
+    recorded = {"improved": (268166.73556618724, 14446,
+                             [0.9152395794823045, 0.5544161164898089, 0.7950691602577669,
+                              0.49320948603934345]),
+                "nelder-mead": (506358.6613729861, 857,
+                                [0.14643005893332683, 0.022273610075285055,
+                                 0.6767281595285154, 0.8715860285255705])}
+    for mode, (objective, evaluations, brightness) in recorded.items():
+        a, b = (place_lights(world, desired, np.zeros_like(desired), 4, maps, mode=mode,
+                             rng=np.random.default_rng(0), params=params, **extra)
+                for extra in ({}, {"fixed_brightness": None}))
+        np.testing.assert_array_equal(a.configuration.positions, b.configuration.positions)
+        np.testing.assert_array_equal(a.configuration.brightness, b.configuration.brightness)
+        assert a.objective == pytest.approx(objective, rel=1e-9)
+        assert a.evaluations == evaluations
+        np.testing.assert_allclose(a.configuration.brightness, brightness, rtol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.5, float("nan"), float("inf")])
+def test_bad_fixed_brightness_raises(bad):
+    world = World(nx=4, ny=4)
+    desired = np.ones(world.free_cells.size)
+    with pytest.raises(PlacementError, match=r"fixed_brightness must be in \(0, 1\]"):
+        place_lights(world, desired, desired, 1, FreeSpaceMaps(world), mode="improved",
+                     rng=np.random.default_rng(0), fixed_brightness=bad)

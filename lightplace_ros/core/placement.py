@@ -2,7 +2,10 @@
 
 ``place_lights`` minimises ``sum over free cells |L^d - (mean L^u + L^s(s))|`` with
 ``L^s(s) = brightness @ unit_maps(positions)``, lights inside the workspace and outside the
-obstacles (keeping ``margin`` metres clearance), brightness in [0, 1]. Two modes:
+obstacles (keeping ``margin`` metres clearance), brightness in [0, 1], or fixed for lights that
+cannot be dimmed (``fixed_brightness``: the field's lights; paper, Experiments: "the brightness of
+light sources are fixed and the robot is able to control the positions of light sources only").
+Two modes:
 - ``"nelder-mead"``: the paper's optimiser, adaptive, with a budget that lets it converge;
 - ``"improved"``: exact brightnesses (LP / weighted median) inside a local search over
   candidate positions with restarts (algorithm: ``placement_search``).
@@ -86,12 +89,19 @@ class PlacementResult:
 def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_lights: int,
                  unit_maps: UnitMapProvider, *, mode: str, rng: np.random.Generator,
                  initial: LightConfiguration | None = None,
-                 params: PlacementParams | None = None) -> PlacementResult:
+                 params: PlacementParams | None = None,
+                 fixed_brightness: float | None = None) -> PlacementResult:
     """Optimise a configuration of ``n_lights`` lights for eq. (1).
 
     ``desired`` and ``unknown_mean`` are maps in free-cell order. ``initial`` (the active
     configuration, if any) is the Nelder-Mead start and one of the improved search's starts;
     without it Nelder-Mead starts from a random valid configuration drawn from ``rng``.
+    ``fixed_brightness`` b in (0, 1] is for lights that cannot be dimmed: only positions are
+    optimised and every returned light has brightness b exactly (``initial``'s brightnesses
+    are ignored). All ``n_lights`` are placed, none is left off: the paper's robot "always
+    configures all available light sources", and an operator told to place N lights at b
+    places N. It is an argument, not a ``PlacementParams`` field, because it describes the
+    lights (like ``n_lights``), not the tuning of the optimisers. ``None``: dimmable lights.
     """
     start = time.perf_counter()
     params = params or PlacementParams()
@@ -110,7 +120,8 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
     if initial is not None and len(initial.brightness) != n_lights:
         raise PlacementError(f"initial configuration has {len(initial.brightness)} lights, "
                              f"expected {n_lights}")
-    problem = PlacementProblem(world, desired - unknown_mean, unit_maps, params.margin)
+    problem = PlacementProblem(world, desired - unknown_mean, unit_maps, params.margin,
+                               fixed_brightness)
 
     if mode == "nelder-mead":
         if initial is not None:

@@ -5,7 +5,8 @@ light at every free cell from light i at full brightness), the objective is
 
     J(p, b) = sum_x | r_x - (b @ M(p))_x |,
 
-subject to every light inside the workspace and outside every obstacle, and b in [0, 1]. Here a
+subject to every light inside the workspace and outside every obstacle, and b in [0, 1], or, for
+lights that cannot be dimmed (``fixed_brightness``), every b equal to that brightness. Here a
 position is *valid* when it keeps ``margin`` metres from every obstacle and from the workspace
 edge, so a valid position stays valid under the float round-off of messages and YAML.
 
@@ -16,6 +17,7 @@ Two exact sub-problems make the improved placer work:
   candidate position with map m is ``argmin_b sum_x m_x |e_x / m_x - b|`` (e = what the other
   lights leave unexplained): the weighted median of e/m with weights m, clipped to [0, 1]
   (the function is convex and piecewise linear in b). Vectorised over all candidates.
+At a fixed brightness both are trivial: b is given, only the error at each candidate remains.
 """
 from __future__ import annotations
 
@@ -68,12 +70,18 @@ class ObstacleClearance:
 
 
 class PlacementProblem:
-    """One instance of eq. (1): world, target residual, unit-map provider and margin."""
+    """One instance of eq. (1): world, target residual, unit-map provider, margin and the
+    brightness of lights that cannot be dimmed (``None``: dimmable, b in [0, 1])."""
 
     #: spacing (m) of the fine lattice that invalid positions are projected onto
     PROJECTION_SPACING = 0.025
 
-    def __init__(self, world: World, target: np.ndarray, maps: UnitMapProvider, margin: float):
+    def __init__(self, world: World, target: np.ndarray, maps: UnitMapProvider, margin: float,
+                 fixed_brightness: float | None = None):
+        if fixed_brightness is not None and not 0.0 < fixed_brightness <= 1.0:
+            raise PlacementError(f"fixed_brightness must be in (0, 1] (None = dimmable lights), "
+                                 f"got {fixed_brightness}")
+        self.fixed_brightness = None if fixed_brightness is None else float(fixed_brightness)
         self.world = world
         self.target = target
         self.maps = maps
@@ -155,19 +163,25 @@ def optimal_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray
     return b, float(np.sum(np.abs(target - b @ maps)))
 
 
-def best_single_light(maps: np.ndarray, unexplained: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
+                      fixed_brightness: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """For each candidate map (C, n): the best brightness in [0, 1] and the resulting error.
 
     The error ``sum_x |e_x - b m_x|`` is convex piecewise linear in b with kinks at e_x / m_x
     and slopes summing weights m_x, so its minimiser is the weighted median of e/m (clipped).
+    With ``fixed_brightness`` b is that value and only the errors are computed.
     """
-    lit = maps > 0.0
-    weights = np.where(lit, maps, 0.0)
-    ratios = np.where(lit, unexplained / np.where(lit, maps, 1.0), 0.0)
-    flat = (np.argsort(ratios, axis=1) + maps.shape[1] * np.arange(len(maps))[:, None]).ravel()
-    sorted_ratios = ratios.ravel()[flat].reshape(maps.shape)
-    cumulative = np.cumsum(weights.ravel()[flat].reshape(maps.shape), axis=1)
-    median = np.argmax(cumulative >= 0.5 * cumulative[:, -1:], axis=1)
-    brightness = np.clip(sorted_ratios[np.arange(len(maps)), median], 0.0, 1.0)
+    if fixed_brightness is not None:
+        brightness = np.full(len(maps), float(fixed_brightness))
+    else:
+        lit = maps > 0.0
+        weights = np.where(lit, maps, 0.0)
+        ratios = np.where(lit, unexplained / np.where(lit, maps, 1.0), 0.0)
+        flat = (np.argsort(ratios, axis=1)
+                + maps.shape[1] * np.arange(len(maps))[:, None]).ravel()
+        sorted_ratios = ratios.ravel()[flat].reshape(maps.shape)
+        cumulative = np.cumsum(weights.ravel()[flat].reshape(maps.shape), axis=1)
+        median = np.argmax(cumulative >= 0.5 * cumulative[:, -1:], axis=1)
+        brightness = np.clip(sorted_ratios[np.arange(len(maps)), median], 0.0, 1.0)
     errors = np.sum(np.abs(unexplained - brightness[:, None] * maps), axis=1)
     return brightness, errors

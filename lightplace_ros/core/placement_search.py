@@ -7,6 +7,7 @@ intruding light shines from the nearest valid point meanwhile), and any light st
 at the end is projected onto the nearest valid point of a fine lattice.
 ``adaptive=True`` (Gao & Han) and an explicit initial simplex make it usable in 60 dimensions;
 the evaluation budget is large enough for it to meet its tolerances on typical cases.
+At a fixed brightness it runs over the 2N positions only.
 
 The improved search exploits that L^s is linear in brightness:
 1. Candidate positions: the valid points of a lattice (default: the grid-cell centres); their
@@ -25,6 +26,9 @@ The improved search exploits that L^s is linear in brightness:
    lights moved to random candidates with random brightness); the best layout is refined (4).
 Every accepted move strictly lowers the objective, so the search terminates; it is a local
 search over positions, exact in the brightnesses.
+At a fixed brightness every light always shines at it: the greedy start inserts each light at
+its best candidate even where that raises the objective (no light may stay off), kicks keep the
+brightness, and the joint LP of 3 is skipped (nothing is left to fit).
 """
 from __future__ import annotations
 
@@ -93,22 +97,28 @@ class _MarginTable:
 def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray, *,
                 max_evaluations: int, xatol: float, fatol_relative: float, initial_step: float,
                 obstacle_penalty: float) -> SearchOutcome:
-    """Minimise eq. (1) from the given start with scipy's adaptive Nelder-Mead."""
+    """Minimise eq. (1) from the given start with scipy's adaptive Nelder-Mead.
+
+    The variables are the positions and, for dimmable lights, the brightnesses (``brightness``
+    is their start; at a fixed brightness it is ignored).
+    """
     n = len(positions)
+    fixed = problem.fixed_brightness
+    n_vars = 3 * n if fixed is None else 2 * n
     lo, span = problem.lower, problem.upper - problem.lower
     # an intrusion of one grid spacing costs ``obstacle_penalty`` times the all-lights-off error
     weight = obstacle_penalty * max(problem.scale, 1e-12) / problem.world.spacing
 
     def decode(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u = (np.sin(z) + 1.0) / 2.0
-        return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:]
+        return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:] if fixed is None else b_buf
 
     table = _MarginTable(problem)
     objective = problem.objective_function(n)
     # ``decode`` + ``table.lookup`` into preallocated buffers (same arithmetic, bit for bit)
-    u_buf = np.empty(3 * n)
+    u_buf = np.empty(n_vars)
     p_buf = u_buf[:2 * n].reshape(n, 2)
-    b_buf = u_buf[2 * n:]
+    b_buf = u_buf[2 * n:] if fixed is None else np.full(n, fixed)
     positions_buf = np.empty((n, 2))
     q_buf = np.empty((n, 2))
     iq_buf = np.empty((n, 2), dtype=int)
@@ -135,9 +145,9 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
         p = np.where(depth_buf[:, None] > 0, stand_in_flat[cell_buf], positions_buf)
         return objective(p, b_buf) + weight * float(depth_buf.sum())
 
-    u0 = np.concatenate([((positions - lo) / span).ravel(), brightness])
+    u0 = np.concatenate([((positions - lo) / span).ravel(), brightness if fixed is None else []])
     z0 = np.arcsin(np.clip(2.0 * u0 - 1.0, -1.0, 1.0))
-    simplex = np.vstack([z0, z0 + initial_step * np.eye(3 * n)])
+    simplex = np.vstack([z0, z0 + initial_step * np.eye(n_vars)])
     result = minimize(cost, z0, method="Nelder-Mead",
                       options={"maxfev": max_evaluations, "maxiter": max_evaluations,
                                "xatol": xatol, "fatol": fatol_relative * problem.scale,
@@ -177,7 +187,7 @@ class _Layout:
     def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float) -> bool:
         """Move light i to the best of the candidate positions (exact brightness) if it helps."""
         unexplained = self.problem.target - (self.total - self.brightness[i] * self.maps[i])
-        brightness, errors = best_single_light(maps, unexplained)
+        brightness, errors = best_single_light(maps, unexplained, self.problem.fixed_brightness)
         k = int(np.argmin(errors))
         if errors[k] >= self.error - tol:
             return False
@@ -208,12 +218,15 @@ class ImprovedSearch:
         self.max_sweeps = max_sweeps
         self.refine_steps = refine_steps
         self.tol = min_improvement * max(problem.scale, 1e-12)
+        self.fixed = problem.fixed_brightness
         self.evaluations = 0
 
     def run(self, n: int, rng: np.random.Generator, initial: np.ndarray | None = None,
             initial_brightness: np.ndarray | None = None) -> SearchOutcome:
-        starts = [_Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n))]
+        starts = [self._greedy_start(n)]
         if initial is not None:
+            if self.fixed is not None:
+                initial_brightness = np.full(n, self.fixed)
             starts.append(_Layout(self.problem, self.problem.project(initial), initial_brightness))
         best, converged = None, False
         for layout in starts:
@@ -225,7 +238,8 @@ class ImprovedSearch:
             layout = best.copy()
             for i in rng.choice(n, size=min(n_kick, n), replace=False):
                 k = int(rng.integers(len(self.candidates)))
-                layout.set_light(i, self.candidates[k], self.candidate_maps[k], rng.uniform())
+                brightness = rng.uniform() if self.fixed is None else self.fixed
+                layout.set_light(i, self.candidates[k], self.candidate_maps[k], brightness)
             done = self._settle(layout, self._lattice_pass)
             if layout.error < best.error - self.tol:
                 best, converged = layout, done
@@ -233,11 +247,25 @@ class ImprovedSearch:
             self._settle(best, lambda lay: self._compass_pass(lay, step))
         return SearchOutcome(best.positions, best.brightness, self.evaluations, converged)
 
+    def _greedy_start(self, n: int) -> _Layout:
+        """All lights off on the first candidate: for dimmable lights the first sweep is then a
+        greedy insertion; at a fixed brightness, where a light cannot stay off, each light is
+        inserted here at its best candidate given the ones before, whether that helps or not."""
+        layout = _Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n))
+        if self.fixed is not None:
+            for i in range(n):
+                layout.try_move(i, self.candidates, self.candidate_maps, tol=-np.inf)
+                self.evaluations += len(self.candidates)
+        return layout
+
     def _settle(self, layout: _Layout, one_pass) -> bool:
-        """Repeat passes until none moves a light and the joint LP does not help either."""
+        """Repeat passes until none moves a light and the joint LP (dimmable lights only) does
+        not help either."""
         for _ in range(self.max_sweeps):
             if one_pass(layout):
                 continue
+            if self.fixed is not None:
+                return True
             self.evaluations += 1
             if not layout.fit_brightness(self.tol):
                 return True
