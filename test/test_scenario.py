@@ -1,8 +1,15 @@
-"""Task levels and seeded scenarios."""
+"""Task levels, seeded scenarios and explicit (measured) layouts."""
+import dataclasses
+import hashlib
+import re
+
 import numpy as np
 import pytest
+import yaml
 
-from lightplace_ros.core.scenario import LEVEL_DIR, LEVELS, ScenarioError, load_level, make_scenario
+from lightplace_ros.core.scenario import (CLIP_DISTANCE, INTENSITY_CONSTANT, LEVEL_DIR, LEVELS,
+                                          ScenarioError, load_level, make_scenario)
+from lightplace_ros.core.world import Box, Circle
 
 
 def test_same_seeds_same_scenario_bit_for_bit():
@@ -56,3 +63,133 @@ def test_bad_level_files(tmp_path, text, message):
 def test_unknown_level_name():
     with pytest.raises(ScenarioError, match="no level named"):
         load_level("Z")
+
+
+# --- explicit layouts (measured obstacles and lights in the level file) ---------------------
+
+#: sha256 prefixes of the seeded draws (obstacles, unknown lights, target lights, start cell)
+#: at env 2, run 1, recorded before level files could list them: these must never change.
+PINNED_DRAWS = {"A": "a6e5e40af34799f5", "B": "a7f379ba91d131ba", "C": "d065a93e68a4a4af",
+                "field": "5c841760ad726947"}
+BASE = {"n_configured_lights": 2, "n_unknown_lights": 3, "n_target_lights": 2, "n_obstacles": 2}
+
+
+def _draws_digest(s) -> str:
+    obstacles = np.array([(o.cx, o.cy, o.half_w, o.half_h) for o in s.world.obstacles])
+    parts = (obstacles, s.unknown_lights.positions, s.unknown_lights.brightness,
+             s.target_lights.positions, np.array([s.start_cell], float))
+    return hashlib.sha256(b"".join(np.ascontiguousarray(p, "<f8").tobytes() for p in parts)).hexdigest()[:16]
+
+
+def _write(tmp_path, fields, name="measured.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(fields))
+    return path
+
+
+@pytest.mark.parametrize("name", sorted(PINNED_DRAWS))
+def test_builtin_levels_draw_as_before(name):
+    assert _draws_digest(make_scenario(name, 2, 1)) == PINNED_DRAWS[name]
+
+
+def test_explicit_obstacles_appear_exactly_as_given(tmp_path):
+    fields = {**BASE, "reflectivity": 0.6, "obstacles": [
+        {"box": [1.0, 1.5, 0.5, 0.3]}, {"box": [3.0, 3.2, 0.4, 0.6], "reflectivity": 0.2},
+        {"circle": [2.5, 1.0, 0.25]}]}
+    del fields["n_obstacles"]                      # the count follows from the list
+    level = load_level(_write(tmp_path, fields))
+    assert level.n_obstacles == 3 and dataclasses.replace(level) == level
+    s = make_scenario(level, 4, 0)
+    assert s.world.obstacles == (Box(1.0, 1.5, 0.25, 0.15, 0.6), Box(3.0, 3.2, 0.2, 0.3, 0.2),
+                                 Circle(2.5, 1.0, 0.25, 0.6))
+    for lights in (s.unknown_lights, s.target_lights):   # seeded, outside the listed obstacles
+        lights.validate(s.world)
+    assert make_scenario(level, 5, 0).world == s.world
+
+
+def test_explicit_target_lights_give_the_free_space_inverse_square_map(tmp_path):
+    targets = [[0.5, 0.5], [2.2, 3.9], [4.0, 1.0]]
+    level = load_level(_write(tmp_path, {**BASE, "n_target_lights": 3, "target_lights": targets}))
+    s = make_scenario(level, 0, 0)
+    assert s.target_lights.positions.tolist() == targets and np.all(s.target_lights.brightness == 1.0)
+    points = s.world.cell_centres[s.world.free_cells]
+    d = np.linalg.norm(points[:, None, :] - np.array(targets)[None], axis=-1)
+    expected = (INTENSITY_CONSTANT / np.maximum(d, CLIP_DISTANCE) ** 2).sum(axis=1)
+    np.testing.assert_allclose(s.desired, expected, rtol=1e-12)
+
+
+def test_explicit_unknown_lights_keep_the_other_seeded_parts(tmp_path):
+    plain = load_level(_write(tmp_path, {**BASE, "unknown_brightness": 0.3}, "plain.yaml"))
+    seeded = make_scenario(plain, 3, 0)
+    listed = [[0.2, 0.2], [4.3, 4.3, 0.8], [2.0, 4.4]]
+    s = make_scenario(load_level(_write(tmp_path, {**BASE, "unknown_brightness": 0.3,
+                                                   "unknown_lights": listed})), 3, 0)
+    assert s.unknown_lights.positions.tolist() == [p[:2] for p in listed]
+    assert s.unknown_lights.brightness.tolist() == [0.3, 0.8, 0.3]
+    assert s.world == seeded.world and s.start_cell == seeded.start_cell
+    assert np.array_equal(s.target_lights.positions, seeded.target_lights.positions)
+    assert np.array_equal(s.desired, seeded.desired)
+
+
+def test_listing_the_seeded_layout_reproduces_the_scenario_bit_for_bit(tmp_path):
+    seeded = make_scenario("field", 1, 0)
+    fields = yaml.safe_load((LEVEL_DIR / "field.yaml").read_text())
+    fields.update(
+        obstacles=[{"box": [o.cx, o.cy, 2 * o.half_w, 2 * o.half_h]} for o in seeded.world.obstacles],
+        target_lights=seeded.target_lights.positions.tolist(),
+        unknown_lights=seeded.unknown_lights.positions.tolist())
+    s = make_scenario(load_level(_write(tmp_path, fields)), 1, 0)
+    assert s.world == seeded.world and s.start_cell == seeded.start_cell
+    for part in ("desired", "unknown"):
+        assert np.array_equal(getattr(s, part), getattr(seeded, part))
+    assert np.array_equal(s.unknown_lights.brightness, seeded.unknown_lights.brightness)
+
+
+BOX = {"box": [3, 3, 0.5, 0.5]}
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.0]}, BOX]},
+     r"obstacles entry 1 .*width and height must be positive"),
+    ({"obstacles": [BOX, {"circle": [3, 3, -0.1]}]}, r"obstacles entry 2 .*radius must be positive"),
+    ({"obstacles": [{"box": [4.4, 1, 0.5, 0.5]}, BOX]},
+     r"obstacles entry 1 .*not inside the workspace \[0, 4.55\] x \[0, 4.55\]"),
+    ({"obstacles": [[1, 1, 0.5, 0.5], BOX]}, r"obstacles entry 1 .*expected \{box:"),
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.5], "circle": [3, 3, 1]}, BOX]},
+     r"obstacles entry 1 .*expected \{box:"),
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.5], "colour": "red"}, BOX]},
+     r"obstacles entry 1 .*optionally with reflectivity"),
+    ({"obstacles": [{"box": [1, 1, "wide", 0.5]}, BOX]}, r"obstacles entry 1 .*numbers"),
+    ({"obstacles": [{"box": [1, 1, 0.5]}, BOX]}, r"obstacles entry 1 .*cx, cy, width, height"),
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.5], "reflectivity": "shiny"}, BOX]},
+     r"obstacles entry 1 .*reflectivity must be a number"),
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.5], "reflectivity": 1.5}, BOX]},
+     r"obstacles entry 1 .*reflectivity must be a number in \[0, 1\], got 1.5"),
+    ({"obstacles": [{"box": [1, 1, 0.5, 0.5]}]}, r"n_obstacles is 2 but obstacles has 1"),
+    ({"obstacles": {"box": [1, 1, 0.5, 0.5]}}, r"obstacles must be a list of"),
+    ({"obstacles": None}, r"obstacles must be a list of"),
+    ({"target_lights": [[1, 1], [5, 1]]}, r"target_lights entry 2 \[5, 1\]: outside the workspace"),
+    ({"target_lights": [[1, 1], [1, True]]}, r"target_lights entry 2 .*expected \[x, y\]"),
+    ({"target_lights": [[1, 1], [1, 1, 1]]}, r"target_lights entry 2 .*expected \[x, y\]"),
+    ({"target_lights": [[1, 1]], "obstacles": [{"box": [1, 1, 0.5, 0.5]}, BOX],
+      "n_target_lights": 1}, r"target_lights entry 1 \[1.0, 1.0\]: inside obstacles entry 1"),
+    ({"target_lights": [], "n_target_lights": 0}, r"at least one target"),
+    ({"unknown_lights": [[1, 1], [2, 2, 1.5], [3, 3]]},
+     r"unknown_lights entry 2 .*brightness must be in \[0, 1\]"),
+    ({"unknown_lights": [[1, 1], [2, 2], [3, 3]],
+      "obstacles": [{"circle": [2, 2, 0.3]}, BOX]},
+     r"unknown_lights entry 2 \[2.0, 2.0\]: inside obstacles entry 1"),
+    ({"unknown_lights": "none"}, r"unknown_lights must be a list of \[x, y\] or \[x, y, brightness\]"),
+])
+def test_bad_explicit_layouts_name_the_file_and_entry(tmp_path, fields, message):
+    path = _write(tmp_path, {**BASE, **fields}, "bad.yaml")
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: .*{message}"):
+        load_level(path)
+
+
+def test_listed_light_inside_a_seeded_obstacle_names_the_seed(tmp_path):
+    path = _write(tmp_path, {**BASE, "n_obstacles": 16, "obstacle_side_range": [0.7, 0.7],
+                             "target_lights": [[1.0, 1.0], [2.0, 2.0]]})
+    with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: level 'measured', env 0: "
+                                            r"target_lights entry 2 \[2.0, 2.0\]: inside seeded obstacle"):
+        make_scenario(str(path), 0, 0)

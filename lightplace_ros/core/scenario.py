@@ -1,7 +1,8 @@
 """Task levels (paper Table: A, B, C or a YAML file) and seeded scenarios.
 
 A scenario is one environment of a level: obstacles, unknown lights, target lights (fixed by
-the environment seed) and the robot's start cell (fixed by the run seed).
+the environment seed, or listed in the level file: core/level_layout.py) and the robot's start
+cell (fixed by the run seed).
 
 * Desired map: the target lights at full brightness in the same workspace *without* obstacles
   (paper V), evaluated at the free cells of the real world.
@@ -17,12 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from lightplace_ros.core.level_layout import (LISTS, LayoutError, check_is_list, check_lights_clear,
+                                              explicit_layout)
 from lightplace_ros.core.lighting import LightConfiguration, LightModel
 from lightplace_ros.core.params import params_file
 from lightplace_ros.core.world import Box, World
@@ -52,7 +55,12 @@ def prediction_model(world: World) -> LightModel:
 
 @dataclass(frozen=True)
 class TaskLevel:
-    """Counts and geometry of one task level. Lengths in metres."""
+    """Counts and geometry of one task level. Lengths in metres.
+
+    ``obstacles``, ``target_lights``, ``unknown_lights``: explicit lists (level_layout) that
+    replace the seeded draw of that part; None = seeded. ``source``: the level file, for
+    messages (not a level file field, not compared).
+    """
 
     name: str
     n_obstacles: int
@@ -64,6 +72,10 @@ class TaskLevel:
     reflectivity: float = 0.35
     grid: tuple[int, int] = (13, 13)
     spacing: float = 0.35
+    obstacles: tuple | None = None
+    target_lights: tuple | None = None
+    unknown_lights: tuple | None = None
+    source: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacle_side_range", tuple(float(v) for v in self.obstacle_side_range))
@@ -90,6 +102,11 @@ class TaskLevel:
         if hi >= min(self.grid) * self.spacing:
             raise ScenarioError(f"level {self.name!r}: obstacles up to {hi} m do not fit the "
                                 f"{min(self.grid) * self.spacing:g} m workspace")
+        try:
+            for name, value in explicit_layout(self).items():
+                object.__setattr__(self, name, value)
+        except LayoutError as exc:
+            raise ScenarioError(f"level {self.name!r}: {exc}") from None
 
 
 LEVELS: dict[str, TaskLevel] = {
@@ -118,11 +135,19 @@ def load_level(path_or_name: str | Path) -> TaskLevel:
         raise ScenarioError(f"{path}: the level file is empty")
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: a level file must be a mapping of field: value")
-    fields = {f.name for f in dataclasses.fields(TaskLevel)}
+    fields = {f.name for f in dataclasses.fields(TaskLevel)} - {"source"}
     unknown = sorted(set(data) - fields)
     if unknown:
         raise ScenarioError(f"{path}: unknown field(s) {unknown}; allowed: {sorted(fields)}")
     data.setdefault("name", path.stem)
+    data["source"] = str(path)
+    for name, (count, _) in LISTS.items():
+        if name in data:
+            try:
+                check_is_list(name, data[name])
+            except LayoutError as exc:
+                raise ScenarioError(f"{path}: {exc}") from None
+            data.setdefault(count, len(data[name]))
     required = {f.name for f in dataclasses.fields(TaskLevel) if f.default is dataclasses.MISSING}
     missing = sorted(required - set(data))
     if missing:
@@ -188,8 +213,13 @@ def _largest_component(world: World) -> np.ndarray:
 
 
 def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scenario:
-    """The scenario of ``level`` for the seeds (same seeds, same scenario, bit for bit)."""
+    """The scenario of ``level`` for the seeds (same seeds, same scenario, bit for bit).
+
+    A part the level lists explicitly replaces its seeded draw, but the draw is still made:
+    the other parts then come out exactly as for the same level without the list.
+    """
     level = load_level(level)
+    where = f"{level.source + ': ' if level.source else ''}level {level.name!r}, env {env_seed}"
     rng = _rng("lightplace.scenario.environment", env_seed)
     nx, ny = level.grid
     bounds = World(nx=nx, ny=ny, spacing=level.spacing)
@@ -198,13 +228,27 @@ def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scena
         half = rng.uniform(*level.obstacle_side_range) / 2.0
         cx, cy = rng.uniform((half, half), (bounds.width - half, bounds.height - half))
         obstacles.append(Box(float(cx), float(cy), half, half, level.reflectivity))
+    if level.obstacles is not None:
+        obstacles = level.obstacles
     world = World(nx=nx, ny=ny, spacing=level.spacing, obstacles=tuple(obstacles))
     if world.free_cells.size == 0:
-        raise ScenarioError(f"level {level.name!r}, env {env_seed}: the obstacles cover every cell")
+        raise ScenarioError(f"{where}: the obstacles cover every cell")
     unknown_lights = LightConfiguration(_free_positions(rng, world, level.n_unknown_lights),
                                         np.full(level.n_unknown_lights, level.unknown_brightness))
     target_lights = LightConfiguration(_free_positions(rng, world, level.n_target_lights),
                                        np.ones(level.n_target_lights))
+    if level.unknown_lights is not None:
+        listed = np.array(level.unknown_lights).reshape(-1, 3)
+        unknown_lights = LightConfiguration(listed[:, :2], listed[:, 2])
+    if level.target_lights is not None:
+        target_lights = LightConfiguration(level.target_lights, np.ones(level.n_target_lights))
+    if level.obstacles is None:
+        try:
+            for name in ("target_lights", "unknown_lights"):
+                check_lights_clear(name, getattr(level, name) or (), world.obstacles, "seeded obstacle")
+        except LayoutError as exc:
+            raise ScenarioError(f"{where}: {exc}; list the measured obstacles too or use another "
+                                "env_seed") from None
     points = world.cell_centres[world.free_cells]
     desired = truth_model(bounds).intensity(target_lights, points)
     unknown = truth_model(world).intensity(unknown_lights, points)

@@ -2,9 +2,9 @@
 # 0.35 m, five 0.5 x 0.5 m cardboard boxes, a desired map from three lights, four configured
 # 1440-lumen lights (the environment with two purposely placed unknown lights; use 5 configured
 # and 0 unknown for the other one). Obstacles and target lights are drawn from env_seed like the
-# simulated levels (measure the real boxes' positions and pick the env_seed whose layout you
-# rebuild, or edit the layout in the scenario); the unknown lights only feed the simulated truth
-# (a real run measures the real ones). reflectivity: the authors' field fit (0.61-0.65); rerun
+# simulated levels unless listed (the measured layout, commented out at the end; see
+# params/levels/README.md); the unknown lights only feed the simulated truth (a real run
+# measures the real ones). reflectivity: the authors' field fit (0.61-0.65); rerun
 # `lightplace calibrate ... --level-file params/levels/field.yaml` to replace it.
 name: field
 n_obstacles: 5
@@ -16,3 +16,17 @@ n_configured_lights: 4
 reflectivity: 0.63
 grid: [13, 13]
 spacing: 0.35
+
+# The measured layout, in metres from the grid's corner (cell (0, 0) spans [0, 0.35]^2; the
+# workspace is [0, 4.55] x [0, 4.55]). Uncomment and enter your measurements: each list
+# replaces the seeded draw of that part (the counts above must match, or leave them out).
+# obstacles:                          # box: [centre x, centre y, width, height]
+#   - {box: [1.20, 1.00, 0.5, 0.5]}
+#   - {box: [3.30, 1.40, 0.5, 0.5]}
+#   - {box: [2.30, 2.30, 0.5, 0.5]}
+#   - {box: [1.00, 3.40, 0.5, 0.5]}
+#   - {box: [3.50, 3.60, 0.5, 0.5], reflectivity: 0.4}   # another material than the others
+# target_lights:                      # [x, y], full brightness: they define the desired map
+#   - [0.6, 2.2]
+#   - [2.3, 3.9]
+#   - [3.9, 2.5]
