@@ -24,10 +24,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from lightplace_ros.core.scenario import ScenarioError, make_scenario
     from lightplace_ros.graph import run_graph
 
     settings = settings_from_args(args, "graph")
     if settings is None:
+        return 2
+    try:  # a level file mistake as one line here rather than a traceback from every node
+        make_scenario(settings.level, settings.env_seed, settings.seed)
+    except ScenarioError as exc:
+        print(f"lightplace graph: {exc}", file=sys.stderr)
         return 2
     if not args.json:
         print(f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
