@@ -1,13 +1,16 @@
 """Mission monitor node: watches a simulated mission through the graph and writes its result.
 
 Listens to ``step_report``, ``robot_pose`` and ``light_configuration`` (all with history, so it
-may join late), evaluates each step's light with the simulated truth (noise-free, the same
-``SimulatedEnvironment`` the in-process mission uses) and, after the report of the last step,
-writes the same JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
+may join late), evaluates each configuration's light with the simulated truth (noise-free, the
+same ``SimulatedEnvironment`` the in-process mission uses) as it arrives - while the placer and
+the belief work, not after the last step - and, once it has every step's report, pose and
+configuration (in whatever order the topics deliver them), writes the same JSON object
+``lightplace mission --json`` prints to ``result_file`` and exits 0.
 """
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict
 
@@ -23,6 +26,9 @@ from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
+#: added to this process's nice value: the monitor only evaluates, it should run in the gaps
+EVALUATION_NICENESS = 10
+
 
 class MissionMonitorNode(Node):
     def __init__(self):
@@ -36,7 +42,11 @@ class MissionMonitorNode(Node):
         self.start_cell = scenario.start_cell
         self.reports: dict[int, StepReport] = {}
         self.configurations: dict[int, LightConfiguration] = {}
+        self.rmse: dict[int, float] = {}    # config id -> RMSE of its true light vs the desired map
         self.cells: dict[int, int] = {}
+        # Evaluating a configuration (~5 ms) must not take a core from the mission nodes: on 2
+        # cores it arrives together with the belief update and the planner's wake-up it delays.
+        os.nice(EVALUATION_NICENESS)
         self.started = time.perf_counter()
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
@@ -46,9 +56,15 @@ class MissionMonitorNode(Node):
     def on_pose(self, msg: CellPose) -> None:
         if msg.step > 0:
             self.cells[msg.step] = msg.cell
+            self._finish_if_complete()
 
     def on_configuration(self, msg: LightConfiguration) -> None:
+        if msg.config_id in self.configurations:
+            return
         self.configurations[msg.config_id] = msg
+        self.env.apply_configuration(conversions.configuration_from_msg(msg))
+        self.rmse[msg.config_id] = self.env.rmse()
+        self._finish_if_complete()   # the topics are not ordered: the last report may be here first
 
     def on_report(self, msg: StepReport) -> None:
         self.reports[msg.step] = msg
@@ -62,17 +78,15 @@ class MissionMonitorNode(Node):
                for r in self.reports.values()):
             return
         rmses, lls, placements, objectives = [], [], [], []
-        final = None
         for step in range(steps + 1):
             report = self.reports[step]
             if report.reconfigured:
                 placements.append(step)
                 objectives.append(report.placement_objective)
-                final = conversions.configuration_from_msg(self.configurations[report.config_id])
-                self.env.apply_configuration(final)
             if step > 0:
-                rmses.append(self.env.rmse())
+                rmses.append(self.rmse[report.config_id])
                 lls.append(report.log_likelihood)
+        final = conversions.configuration_from_msg(self.configurations[self.reports[steps].config_id])
         result = MissionResult(
             settings=asdict(self.settings), final_rmse=rmses[-1], rmse_per_step=rmses,
             placement_steps=placements, path=[self.start_cell] + [self.cells[s] for s in range(1, steps + 1)],

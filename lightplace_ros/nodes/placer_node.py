@@ -6,9 +6,12 @@ Protocol, one step at a time (the lockstep that makes a graph run equal the in-p
    ``light_configuration`` (history kept, transient local) as configuration 0 of step 0;
 2. for every belief of (step t, active configuration): ask the trigger; if it fires, place with
    the belief's unknown-light mean, apply, publish configuration c+1 decided at step t, and wait
-   for the belief of (t, c+1);
+   for the belief of (t, c+1) before deciding again (it restarts the trigger's history);
 3. publish ``step_report`` (step, configuration, reconfigured, log-likelihood, objective): the
-   planner moves on only when it has the report of the step.
+   planner moves on only when it has the report of the step and the belief it names. A
+   re-configuration at step t > 0 is reported as soon as it is applied (everything in the report
+   is known then), so the planner gets the belief of (t, c+1) straight from the belief node
+   instead of one hop later through this node; step 0 reports the first belief's log-likelihood.
 The decisions are ``core.mission.Reconfigurer``'s, the same object the in-process mission uses.
 """
 from __future__ import annotations
@@ -72,6 +75,8 @@ class PlacerNode(Node):
         self.config_pub.publish(applied)
         self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration))
         self.awaiting = (step, self.reconfigurer.config_id)
+        if step:
+            self._report(step, True, self.pending_log_likelihood)
 
     def on_belief(self, msg: BeliefState) -> None:
         conversions.check_belief_grid(self.world, msg)
@@ -80,8 +85,8 @@ class PlacerNode(Node):
             if key == self.awaiting:
                 self.awaiting = None
                 self.reconfigurer.placed(msg.step, msg.log_likelihood_desired)
-                self._report(msg.step, True, self.pending_log_likelihood if msg.step else
-                             msg.log_likelihood_desired)
+                if not msg.step:
+                    self._report(0, True, msg.log_likelihood_desired)
             return
         if msg.step != self.decided_step + 1 or msg.config_id != self.reconfigurer.config_id:
             return  # a repeat, or a belief of a step already decided
