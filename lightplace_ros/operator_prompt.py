@@ -173,9 +173,7 @@ def _make_node():
             self.world = make_scenario(settings.level, settings.env_seed, settings.seed).world
             self.timeout = declare_double(self, "response_timeout", 600.0,
                                           "abort a request not confirmed within this long (s)", 0.0)
-            self.fixed_brightness = declare_double(
-                self, "fixed_brightness", 0.0,
-                "brightness of lights that cannot be dimmed (0 = dimmable)", 0.0, 1.0)
+            self.fixed_brightness = settings.fixed_brightness   # the placer plans with it too
             self.robot_cell: int | None = None
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
             self.create_service(ApplyConfiguration, "apply_configuration", self.on_apply)

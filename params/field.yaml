@@ -13,6 +13,7 @@
     placer: "improved"
     planner: "pomcpow"
     planner_depth: 7           # the authors' field planner depth (simulation: 15)
+    fixed_brightness: 1.0      # the 1440-lumen lights cannot be dimmed: placed and shown at full
     sensor_noise_std: 1.0      # unused on the robot (no simulated sensor)
     grid_nx: 13
     grid_ny: 13
@@ -47,4 +48,3 @@ light_sensor:
 operator:
   ros__parameters:
     response_timeout: 600.0    # s for a person to place the lights and confirm
-    fixed_brightness: 1.0      # the 1440-lumen lights cannot be dimmed: always full brightness

@@ -7,7 +7,7 @@ operator reported, not the requested ones."""
 from __future__ import annotations
 
 import threading
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -19,7 +19,8 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement, StepReport  # noqa: E402
 
 from lightplace_ros import conversions  # noqa: E402
-from lightplace_ros.core.mission import MissionSettings, SimulatedEnvironment  # noqa: E402
+from lightplace_ros.core.mission import (MissionSettings, Reconfigurer,  # noqa: E402
+                                         SimulatedEnvironment, transport_basis)
 from lightplace_ros.core.scenario import INTENSITY_CONSTANT, make_scenario, prediction_model  # noqa: E402
 from lightplace_ros.core.lighting import LightConfiguration as Config  # noqa: E402
 from lightplace_ros.launcher import NodeSpec  # noqa: E402
@@ -56,7 +57,8 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
                                    ("placer", "placer_node"))]
     operator = PtyOperator(NodeSpec(name="operator", module="lightplace_ros.operator_prompt",
                                     params_file=params), ros_isolation.env, ros_isolation.run_dir)
-    requested: dict[int, np.ndarray] = {}
+    requested: dict[int, np.ndarray] = {}       # light 1 as the prompt showed it
+    requested_all: dict[int, np.ndarray] = {}   # every light as the prompt showed it
     stop = threading.Event()
 
     def script() -> None:
@@ -66,10 +68,11 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
             if operator.count("confirm?") > 2 * answered:
                 text = operator.output.split("=== configuration ")[-1]
                 config_id = int(text.split()[0])
-                line = next(l for l in text.splitlines() if l.strip().startswith("light 1:"))
-                x = float(line.split("x = ")[1].split()[0])
-                y = float(line.split("y = ")[1].split()[0])
-                requested[config_id] = np.array([x, y])
+                lines = [l for l in text.splitlines() if l.strip().startswith("light ")]
+                shown = np.array([[float(l.split(f"{axis} = ")[1].split()[0]) for axis in "xy"]
+                                  for l in lines])
+                requested_all[config_id] = shown
+                x, y = requested[config_id] = shown[0]
                 operator.send(f"m 1 {x + 0.1:.2f} {y:.2f}")
                 while operator.count("confirm?") < 2 * answered + 2 and not stop.wait(0.05):
                     pass
@@ -141,6 +144,14 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
         applied = conversions.configuration_from_msg(msg)
         assert applied.positions[0] == pytest.approx(requested[cid] + [0.1, 0.0], abs=0.006)
         np.testing.assert_array_equal(applied.brightness, 1.0)      # fixed-brightness lights
+    # params/field.yaml's fixed_brightness reaches the placer: it plans for undimmable lights
+    initial = {}
+    for fixed in (1.0, 0.0):
+        planner = Reconfigurer(scenario, replace(settings, fixed_brightness=fixed),
+                               transport_basis(world), settings.rng("placer"))
+        initial[fixed] = planner.place(np.zeros(world.free_cells.size)).positions
+    np.testing.assert_allclose(requested_all[0], initial[1.0], atol=0.006)
+    assert np.abs(initial[0.0] - initial[1.0]).max() > 0.02
     first = next(b for b in beliefs if (b.step, b.config_id) == (0, 0))
     applied0 = conversions.configuration_from_msg(configs[0])
     asked_positions = applied0.positions.copy()

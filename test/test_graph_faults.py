@@ -220,6 +220,7 @@ def test_sim_refuses_light_inside_obstacle(ros_isolation):
     ("sim", "sim_node", {"grid_nx": 12}, "grid_nx"),
     ("placer", "placer_node", {"steps": -3}, "steps"),
     ("belief", "belief_node", {"env_seed": -1}, "env_seed"),
+    ("placer", "placer_node", {"fixed_brightness": 1.5}, "fixed_brightness"),
     ("light_sensor", "light_sensor_node", {"pose_timeout": -1.0}, "pose_timeout"),
 ])
 def test_invalid_parameter_stops_node_with_exit_code_2(ros_isolation, node, module, override, name):

@@ -23,6 +23,8 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Logprob alpha or Every-n period (default: the system's)")
     parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default improved; nelder-mead is the paper's)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
+    parser.add_argument("--fixed-brightness", type=float, default=0.0,
+                        help="lights that cannot be dimmed shine at this brightness (default 0 = dimmable)")
     parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
 
 
@@ -32,7 +34,8 @@ def settings_from_args(args: argparse.Namespace, command: str) -> MissionSetting
         settings = MissionSettings.for_system(
             args.system, level=args.level, env_seed=args.env_seed, seed=args.seed,
             steps=args.steps, model=args.model, trigger=args.trigger,
-            trigger_param=args.trigger_param, placer=args.placer, planner=args.planner)
+            trigger_param=args.trigger_param, placer=args.placer, planner=args.planner,
+            fixed_brightness=args.fixed_brightness)
         settings.validate()
     except ValueError as exc:
         print(f"lightplace {command}: {exc}", file=sys.stderr)

@@ -58,6 +58,7 @@ class MissionSettings:
     planner: str = "pomcpow"
     sensor_noise_std: float = 1.0
     planner_depth: int = 0            # planning horizon in moves; 0 = params/planner.yaml's (15)
+    fixed_brightness: float = 0.0     # lights that cannot be dimmed always shine at this; 0 = dimmable
 
     @classmethod
     def for_system(cls, system: str, **overrides) -> "MissionSettings":
@@ -79,6 +80,9 @@ class MissionSettings:
             raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
         if not self.sensor_noise_std >= 0:
             raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+        if not 0.0 <= self.fixed_brightness <= 1.0:
+            raise MissionError("fixed_brightness must be in [0, 1] (0 = dimmable lights), got "
+                               f"{self.fixed_brightness}")
 
     def rng(self, component: str) -> np.random.Generator:
         """The random stream of one component of this mission."""
@@ -145,7 +149,8 @@ class Reconfigurer:
         result = place_lights(self.scenario.world, self.scenario.desired, unknown_mean,
                               self.scenario.level.n_configured_lights, self._basis,
                               mode=self.settings.placer, rng=self._rng,
-                              initial=self.configuration, params=self._params)
+                              initial=self.configuration, params=self._params,
+                              fixed_brightness=self.settings.fixed_brightness or None)
         self.configuration = result.configuration
         self.last_objective = float(result.objective)
         self.last_evaluations = int(result.evaluations)

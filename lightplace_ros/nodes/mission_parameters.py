@@ -13,7 +13,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 
 from lightplace_ros.core.mission import MissionError, MissionSettings
-from lightplace_ros.core.scenario import load_level
+from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import ParameterError
 
 _DESCRIPTIONS = {
@@ -28,8 +28,10 @@ _DESCRIPTIONS = {
     "planner": "path planner: pomcpow, greedy or random",
     "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
     "planner_depth": "planning horizon in moves; 0 = params/planner.yaml's (field: 7)",
+    "fixed_brightness": "brightness of lights that cannot be dimmed, in (0, 1]; 0 = dimmable",
 }
 _INTEGER_MIN = {"env_seed": 0, "seed": 0, "steps": 1}
+_DOUBLE_RANGE = {"fixed_brightness": (0.0, 1.0)}
 _GRID = (("grid_nx", "cells along x"), ("grid_ny", "cells along y"))
 
 
@@ -49,13 +51,19 @@ def declare_mission_parameters(node) -> MissionSettings:
                                                      to_value=2**31 - 1, step=1)]
         elif isinstance(default, float):
             descriptor.type = ParameterType.PARAMETER_DOUBLE
+            if f.name in _DOUBLE_RANGE:
+                low, high = _DOUBLE_RANGE[f.name]
+                descriptor.floating_point_range = [FloatingPointRange(from_value=low,
+                                                                      to_value=high)]
         else:
             descriptor.type = ParameterType.PARAMETER_STRING
         values[f.name] = _checked(node, f.name, default, descriptor)
     settings = MissionSettings(**values)
     try:
         settings.validate()
-        level = load_level(settings.level)
+        # the whole scenario, not only the level file: a listed light inside a seeded
+        # obstacle is found only when the seeded layout is drawn
+        level = make_scenario(settings.level, settings.env_seed, settings.seed).level
     except (MissionError, ValueError) as exc:
         raise ParameterError(str(exc)) from None
     for name, description in _GRID:
