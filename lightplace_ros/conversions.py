@@ -56,7 +56,12 @@ def cell_pose_to_msg(world: World, cell: int, step: int, stamp=None) -> CellPose
 
 def path_to_msg(world: World, cells, stamp=None) -> Path:
     """A nav_msgs/Path through the centres of ``cells`` (for RViz / Foxglove)."""
-    msg = Path(header=header(stamp))
+    return extend_path(world, Path(header=header(stamp)), cells, stamp)
+
+
+def extend_path(world: World, msg: Path, cells, stamp=None) -> Path:
+    """``msg`` with the centres of ``cells`` appended: a growing route costs one pose per step
+    instead of a rebuild of every pose."""
     for cell in cells:
         pose = PoseStamped(header=header(stamp))
         pose.pose.position.x, pose.pose.position.y = map(float, world.cell_centres[cell])

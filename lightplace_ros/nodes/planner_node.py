@@ -33,7 +33,7 @@ class PlannerNode(Node):
         self.steps = settings.steps
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))
         self.cell = scenario.start_cell
-        self.route = [self.cell]
+        self.route = conversions.path_to_msg(self.world, [self.cell])   # poses of steps 0, 1, ...
         self.beliefs: dict[tuple[int, int], BeliefState] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
@@ -57,9 +57,8 @@ class PlannerNode(Node):
             self._advance()
 
     def on_pose(self, msg: CellPose) -> None:
-        if msg.step == len(self.route):
-            self.route.append(msg.cell)
-            self.route_pub.publish(conversions.path_to_msg(self.world, self.route))
+        if msg.step == len(self.route.poses):
+            self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell]))
 
     def _advance(self) -> None:
         report = self.reports.get(self.next_step)
@@ -73,17 +72,17 @@ class PlannerNode(Node):
         self.beliefs = {k: v for k, v in self.beliefs.items() if k[0] >= self.next_step}
         self.reports.pop(step)
         if step >= self.steps:
-            self.get_logger().info(f"mission complete: route of {len(self.route)} cells")
+            self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")
             return
         replanned = report.reconfigured or not self.navigator.queue
         self.navigator.update(self.cell, conversions.snapshot_from_msg(belief), report.reconfigured)
+        start, plan = self.cell, list(self.navigator.queue)
+        self.cell = self.navigator.next_cell()
+        self._send_goal(step + 1, self.cell)   # first: the plan messages are for viewers only
         if replanned:
             stamp = self.get_clock().now().to_msg()
-            self.plan_pub.publish(conversions.plan_to_msg(step, self.navigator.queue, stamp))
-            self.planned_path_pub.publish(conversions.path_to_msg(
-                self.world, [self.cell, *self.navigator.queue], stamp))
-        self.cell = self.navigator.next_cell()
-        self._send_goal(step + 1, self.cell)
+            self.plan_pub.publish(conversions.plan_to_msg(step, plan, stamp))
+            self.planned_path_pub.publish(conversions.path_to_msg(self.world, [start, *plan], stamp))
 
     def _send_goal(self, step: int, cell: int) -> None:
         if not self.goal_client.wait_for_server(timeout_sec=10.0):
