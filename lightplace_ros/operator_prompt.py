@@ -162,15 +162,14 @@ def _make_node():
     from lightplace_msgs.srv import ApplyConfiguration
 
     from lightplace_ros import conversions
-    from lightplace_ros.core.scenario import make_scenario
     from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
     from lightplace_ros.nodes.qos import LATCHED
 
     class OperatorPromptNode(Node):
         def __init__(self):
             super().__init__("operator")
-            settings = declare_mission_parameters(self)
-            self.world = make_scenario(settings.level, settings.env_seed, settings.seed).world
+            settings, scenario = declare_mission_parameters(self)
+            self.world = scenario.world
             self.timeout = declare_double(self, "response_timeout", 600.0,
                                           "abort a request not confirmed within this long (s)", 0.0)
             self.fixed_brightness = settings.fixed_brightness   # the placer plans with it too

@@ -21,7 +21,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief
-from lightplace_ros.core.scenario import make_scenario, prediction_model
+from lightplace_ros.core.scenario import prediction_model
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -30,8 +30,7 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 class BeliefNode(Node):
     def __init__(self):
         super().__init__("lightplace_belief")
-        settings = declare_mission_parameters(self)
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.desired = scenario.desired
         self.belief = make_belief(settings.model, self.world)

@@ -21,7 +21,6 @@ from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import HISTORY
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
-from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -33,11 +32,10 @@ EVALUATION_NICENESS = 10
 class MissionMonitorNode(Node):
     def __init__(self):
         super().__init__("lightplace_mission_monitor")
-        self.settings = declare_mission_parameters(self)
+        self.settings, scenario = declare_mission_parameters(self)
         self.result_file = self.declare_parameter("result_file", "").value
         if not self.result_file:
             raise ParameterError("parameter 'result_file' must name the file to write the result to")
-        scenario = make_scenario(self.settings.level, self.settings.env_seed, self.settings.seed)
         self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng("unused"))
         self.start_cell = scenario.start_cell
         self.reports: dict[int, StepReport] = {}

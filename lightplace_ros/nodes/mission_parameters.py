@@ -13,7 +13,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 
 from lightplace_ros.core.mission import MissionError, MissionSettings
-from lightplace_ros.core.scenario import make_scenario
+from lightplace_ros.core.scenario import Scenario, make_scenario
 from lightplace_ros.nodes._spin import ParameterError
 
 _DESCRIPTIONS = {
@@ -35,8 +35,9 @@ _DOUBLE_RANGE = {"fixed_brightness": (0.0, 1.0)}
 _GRID = (("grid_nx", "cells along x"), ("grid_ny", "cells along y"))
 
 
-def declare_mission_parameters(node) -> MissionSettings:
-    """Declare the mission parameters on ``node`` and return validated settings.
+def declare_mission_parameters(node) -> tuple[MissionSettings, Scenario]:
+    """Declare the mission parameters on ``node``; return the validated settings and their
+    scenario (built here: a listed light inside a seeded obstacle is found only then).
 
     Raises ParameterError naming the parameter when a value is out of range or inconsistent.
     """
@@ -61,20 +62,18 @@ def declare_mission_parameters(node) -> MissionSettings:
     settings = MissionSettings(**values)
     try:
         settings.validate()
-        # the whole scenario, not only the level file: a listed light inside a seeded
-        # obstacle is found only when the seeded layout is drawn
-        level = make_scenario(settings.level, settings.env_seed, settings.seed).level
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
     except (MissionError, ValueError) as exc:
         raise ParameterError(str(exc)) from None
     for name, description in _GRID:
-        expected = level.grid[0] if name == "grid_nx" else level.grid[1]
+        expected = scenario.level.grid[0] if name == "grid_nx" else scenario.level.grid[1]
         value = _checked(node, name, expected, ParameterDescriptor(
             description=f"{description}; must match the level", read_only=True,
             type=ParameterType.PARAMETER_INTEGER))
         if value != expected:
             raise ParameterError(f"parameter '{name}' = {value} does not match level "
-                                 f"{level.name}'s grid ({expected})")
-    return settings
+                                 f"{scenario.level.name}'s grid ({expected})")
+    return settings, scenario
 
 
 def declare_double(node, name: str, default: float, description: str, low: float = 0.0,

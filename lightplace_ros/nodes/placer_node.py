@@ -26,7 +26,6 @@ from lightplace_msgs.srv import ApplyConfiguration
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
-from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -35,8 +34,7 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 class PlacerNode(Node):
     def __init__(self):
         super().__init__("lightplace_placer")
-        settings = declare_mission_parameters(self)
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.steps = settings.steps
         self.reconfigurer = Reconfigurer(scenario, settings, transport_basis(self.world),

@@ -18,7 +18,6 @@ from lightplace_msgs.msg import BeliefState, CellPose, Plan, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.mission import Navigator
-from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -27,8 +26,7 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 class PlannerNode(Node):
     def __init__(self):
         super().__init__("lightplace_planner")
-        settings = declare_mission_parameters(self)
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.steps = settings.steps
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))

@@ -66,7 +66,7 @@ class RecorderNode(Node):
         self.writer = BagWriter(output, chunk_size=chunk_size, flush_period=flush_period)
         if self.declare_parameter("mission_metadata", False).value:
             from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
-            settings = declare_mission_parameters(self)
+            settings, _ = declare_mission_parameters(self)
             self.writer.add_metadata(MISSION_METADATA, asdict(settings))
         self.received = 0
         self.last_received = time.monotonic()

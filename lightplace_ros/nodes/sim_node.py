@@ -23,7 +23,6 @@ from nav_msgs.msg import OccupancyGrid
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.core.mission import SimulatedEnvironment
-from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -32,8 +31,7 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 class SimNode(Node):
     def __init__(self):
         super().__init__("lightplace_sim")
-        settings = declare_mission_parameters(self)
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell

@@ -29,7 +29,6 @@ from lightplace_msgs.msg import CellPose
 
 from lightplace_ros import conversions
 from lightplace_ros.core.go_to_cell import ControllerParams, GoToPointController, Outcome
-from lightplace_ros.core.scenario import make_scenario
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
 from lightplace_ros.nodes.qos import HISTORY
@@ -38,8 +37,7 @@ from lightplace_ros.nodes.qos import HISTORY
 class TurtlebotBridgeNode(Node):
     def __init__(self):
         super().__init__("lightplace_turtlebot_bridge")
-        settings = declare_mission_parameters(self)
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.start_cell = scenario.start_cell
         self.origin = (float(declare(self, "grid_origin_x", 0.0)),
