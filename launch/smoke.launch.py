@@ -1,8 +1,8 @@
 """Two-node smoke graph for ``ros2 launch lightplace_ros smoke.launch.py`` (full ROS install).
 
 Same graph as launch/smoke.yaml, which ``lightplace smoke`` runs on pip installs: the
-talker publishes a lightplace_msgs/Measurement and serves ApplyConfiguration; the listener
-calls the service and exits, which shuts the launch down.
+talker publishes a lightplace_msgs/Measurement and serves the ApplyConfiguration action; the
+listener sends a goal, takes its result and exits, which shuts the launch down.
 """
 from launch import LaunchDescription
 from launch.actions import EmitEvent, RegisterEventHandler

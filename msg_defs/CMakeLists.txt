@@ -18,7 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CellPose.msg"
   "msg/StepReport.msg"
   "msg/Plan.msg"
-  "srv/ApplyConfiguration.srv"
+  "action/ApplyConfiguration.action"
   "action/GoToCell.action"
   DEPENDENCIES std_msgs geometry_msgs action_msgs
 )

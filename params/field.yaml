@@ -48,3 +48,4 @@ light_sensor:
 operator:
   ros__parameters:
     response_timeout: 600.0    # s for a person to place the lights and confirm
+    feedback_period: 1.0       # s between action feedback messages while the operator works

@@ -11,13 +11,15 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from action_msgs.msg import GoalStatus  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import Illuminance  # noqa: E402
 
-from lightplace_msgs.action import GoToCell  # noqa: E402
+from lightplace_msgs.action import ApplyConfiguration, GoToCell  # noqa: E402
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement  # noqa: E402
-from lightplace_msgs.srv import ApplyConfiguration  # noqa: E402
 
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.lighting import LightConfiguration as Config  # noqa: E402
@@ -48,13 +50,25 @@ def _bridge(iso, **params) -> NodeSpec:
                             "max_angular": 2.0, **params}}))
 
 
-def _goal(p: RosProbe, client, step: int, cell: int, watch):
-    p.spin_until(lambda: client.server_is_ready(), START_TIMEOUT, "go_to_cell server", watch)
-    future = client.send_goal_async(GoToCell.Goal(step=step, cell=cell))
+def _send(p: RosProbe, client, goal, watch=(), feedback=None):
+    """Send an action goal, wait until the server accepted it; the goal handle."""
+    p.spin_until(client.server_is_ready, START_TIMEOUT, "action server", watch)
+    future = client.send_goal_async(goal, feedback_callback=feedback)
     p.spin_until(future.done, 10.0, "goal accepted", watch)
-    result = future.result().get_result_async()
-    p.spin_until(result.done, 40.0, f"result of step {step}", watch)
-    return result.result().result
+    assert future.result().accepted
+    return future.result()
+
+
+def _outcome(p: RosProbe, handle, timeout: float, what: str, watch=()):
+    """Wait for a goal's end; its status and result."""
+    future = handle.get_result_async()
+    p.spin_until(future.done, timeout, what, watch)
+    return future.result().status, future.result().result
+
+
+def _goal(p: RosProbe, client, step: int, cell: int, watch):
+    handle = _send(p, client, GoToCell.Goal(step=step, cell=cell), watch)
+    return _outcome(p, handle, 40.0, f"result of step {step}", watch)[1]
 
 
 def test_bridge_drives_the_standin_to_cells_and_publishes_poses(ros_isolation):
@@ -99,6 +113,51 @@ def test_goal_timeout_is_a_clear_failure_and_the_mission_does_not_advance(ros_is
             assert all(m.step == 0 for m in poses)           # no arrival pose for step 1
             p.spin_until(lambda: "failed: timeout" in run.stderr("turtlebot_bridge"), 10.0,
                          "timeout logged", [run])
+        finally:
+            p.close()
+
+
+def _moving(odom: Odometry) -> bool:
+    return odom.twist.twist.linear.x != 0.0 or odom.twist.twist.angular.z != 0.0
+
+
+def test_cancelling_a_bridge_goal_stops_the_robot_and_ends_canceled(ros_isolation):
+    """The stand-in keeps its last command for a minute (command_timeout), so only the
+    bridge's own zero Twist can stop it."""
+    poses: list[CellPose] = []
+    odoms: list[Odometry] = []
+    commands: list[Twist] = []
+    feedback = []
+    start = SCENARIO.start_cell
+    specs = [_standin(speed_scale=0.1, command_timeout=60.0),
+             _bridge(ros_isolation, stall_timeout=20.0)]
+    with launcher(ros_isolation, specs, "cancel") as run:
+        p = RosProbe("probe_cancel")
+        try:
+            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
+            p.node.create_subscription(Odometry, "odom", odoms.append, 10)
+            p.node.create_subscription(Twist, "commands/velocity", commands.append, 10)
+            client = ActionClient(p.node, GoToCell, "go_to_cell")
+            p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose", [run])
+            handle = _send(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]),
+                           [run], feedback.append)
+            p.spin_until(lambda: feedback and odoms and _moving(odoms[-1]), 20.0,
+                         "robot moving towards the goal", [run])
+            cancel = handle.cancel_goal_async()
+            p.spin_until(cancel.done, 10.0, "cancel response", [run])
+            assert len(cancel.result().goals_canceling) == 1
+            status, result = _outcome(p, handle, 10.0, "canceled result", [run])
+            assert status == GoalStatus.STATUS_CANCELED
+            assert not result.success and result.message == "canceled: robot stopped"
+            p.spin_until(lambda: commands[-1] == Twist(), 5.0, "zero Twist from the bridge", [run])
+            p.spin_until(lambda: not _moving(odoms[-1]), 5.0, "stand-in stopped", [run])
+            seen = len(odoms)
+            stopped_at = (odoms[-1].pose.pose.position.x, odoms[-1].pose.pose.position.y)
+            p.spin_until(lambda: len(odoms) >= seen + 10, 10.0, "odometry after the stop", [run])
+            assert not any(_moving(m) for m in odoms[seen:])
+            assert (odoms[-1].pose.pose.position.x, odoms[-1].pose.pose.position.y) == stopped_at
+            assert all(m.step == 0 for m in poses)            # no arrival pose for step 1
+            assert "canceled: robot stopped" in run.stderr("turtlebot_bridge")
         finally:
             p.close()
 
@@ -225,19 +284,19 @@ def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
                              in run.stderr("placer"), 20.0, "placer paused", [run])
                 assert configs == []
                 # the probe asks directly: move light 2, confirm
-                client = p.node.create_client(ApplyConfiguration, "apply_configuration")
+                client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
                 requested = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
                 msg = conversions.configuration_to_msg(
                     Config(positions=requested, brightness=np.full(4, 0.4)), 7, 3)
-                future = client.call_async(ApplyConfiguration.Request(configuration=msg))
+                handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg), [run])
                 p.spin_until(lambda: op.count("confirm?") >= 2, 20.0, "second prompt", [run])
                 op.send("m 2 0.9 9.0")                              # outside the workspace
                 p.spin_until(lambda: op.count("not accepted") >= 1, 10.0, "refusal", [run])
                 op.send("m 2 1.25 2.95")
                 p.spin_until(lambda: op.count("confirm?") >= 4, 10.0, "redrawn", [run])
                 op.send("y")
-                p.spin_until(future.done, 10.0, "response", [run])
-                response = future.result()
+                status, response = _outcome(p, handle, 10.0, "result", [run])
+                assert status == GoalStatus.STATUS_SUCCEEDED
                 assert response.accepted and "light 2 moved to (1.25, 2.95)" in response.message
                 applied = conversions.configuration_from_msg(response.applied)
                 expected = requested.copy()
@@ -257,13 +316,59 @@ def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
     try:
         p = RosProbe("probe_operator_timeout")
         try:
-            client = p.node.create_client(ApplyConfiguration, "apply_configuration")
-            p.spin_until(client.service_is_ready, START_TIMEOUT, "operator service")
-            future = client.call_async(ApplyConfiguration.Request(configuration=msg))
-            p.spin_until(future.done, 20.0, "timeout response")
-            assert not future.result().accepted
-            assert future.result().message == "operator did not confirm within 1.5 s"
+            client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
+            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg))
+            status, result = _outcome(p, handle, 20.0, "timeout result")
+            assert status == GoalStatus.STATUS_ABORTED and not result.accepted
+            assert result.message == "operator did not confirm within 1.5 s"
             assert "timeout: no confirmation" in op.output
+        finally:
+            p.close()
+    finally:
+        op.close()
+
+
+def test_operator_feedback_while_waiting_and_cancel_withdraws_the_prompt(ros_isolation):
+    """Feedback arrives while the prompt waits; a cancelled goal withdraws the prompt (a clear
+    line for the operator), ends canceled, and the next goal is prompted as usual."""
+    params = field_params(ros_isolation.run_dir.parent, **{
+        "/**": MISSION, "operator": {"feedback_period": 0.2}})
+    op = PtyOperator(NodeSpec(name="operator", module="lightplace_ros.operator_prompt",
+                              params_file=params), ros_isolation.env, ros_isolation.run_dir)
+    feedback = []
+    msg = conversions.configuration_to_msg(
+        Config(positions=np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]]),
+               brightness=np.ones(4)), 5, 2)
+    try:
+        p = RosProbe("probe_operator_cancel")
+        try:
+            client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
+            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg),
+                           feedback=lambda m: feedback.append(m.feedback))
+            p.spin_until(lambda: len(feedback) >= 3, 20.0, "feedback while waiting")
+            assert op.count("confirm?") == 1                 # still waiting, unanswered
+            assert {f.state for f in feedback} == {"waiting for the operator"}
+            waited = [f.waited for f in feedback]
+            assert waited == sorted(waited) and 0.0 < waited[0] < waited[-1]
+            result_future = handle.get_result_async()
+            assert not result_future.done()
+            cancel = handle.cancel_goal_async()
+            p.spin_until(cancel.done, 10.0, "cancel response")
+            assert len(cancel.result().goals_canceling) == 1
+            p.spin_until(result_future.done, 10.0, "canceled result")
+            assert result_future.result().status == GoalStatus.STATUS_CANCELED
+            result = result_future.result().result
+            assert not result.accepted
+            assert result.message == "withdrawn: the placer cancelled this request"
+            p.spin_until(lambda: op.count("withdrawn:") >= 1, 10.0, "withdrawal shown")
+            assert "do NOT place these lights" in op.output
+            # the withdrawn prompt takes no answer; the next goal gets a fresh prompt
+            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg))
+            p.spin_until(lambda: op.count("confirm?") >= 2, 20.0, "next prompt")
+            op.send("y")
+            status, result = _outcome(p, handle, 10.0, "confirmed result")
+            assert status == GoalStatus.STATUS_SUCCEEDED and result.accepted
+            assert "Traceback" not in op.stderr()
         finally:
             p.close()
     finally:

@@ -21,13 +21,15 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point  # noqa: E402
+from action_msgs.msg import GoalStatus  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from sensor_msgs.msg import Illuminance  # noqa: E402
 
+from lightplace_msgs.action import ApplyConfiguration  # noqa: E402
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepReport  # noqa: E402
-from lightplace_msgs.srv import ApplyConfiguration  # noqa: E402
 
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
@@ -181,17 +183,25 @@ def test_sim_refuses_light_inside_obstacle(ros_isolation):
     free = world.cell_centres[world.free_cells[0]]
     spec = NodeSpec(name="sim", module="lightplace_ros.nodes.sim_node", parameters=MISSION_PARAMS)
     with _launcher(ros_isolation, [spec]) as launcher, probe("fault_probe_sim") as p:
-        client = p.node.create_client(ApplyConfiguration, "apply_configuration")
-        p.spin_until(client.service_is_ready, START_TIMEOUT, launcher, "apply_configuration")
+        client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
+        p.spin_until(client.server_is_ready, START_TIMEOUT, launcher, "apply_configuration")
 
         def call(positions, brightness, config_id):
-            request = ApplyConfiguration.Request(configuration=LightConfiguration(
+            """The goal's result; a refusal must also end the goal aborted."""
+            goal = ApplyConfiguration.Goal(configuration=LightConfiguration(
                 header=conversions.header(), config_id=config_id, step=0,
                 positions=[Point(x=float(x), y=float(y)) for x, y in positions],
                 brightness=[float(b) for b in brightness]))
-            future = client.call_async(request)
-            p.spin_until(future.done, 30.0, launcher, f"response to configuration {config_id}")
-            return future.result()
+            sent = client.send_goal_async(goal)
+            p.spin_until(sent.done, 30.0, launcher, f"goal of configuration {config_id} accepted")
+            assert sent.result().accepted
+            future = sent.result().get_result_async()
+            p.spin_until(future.done, 30.0, launcher, f"result of configuration {config_id}")
+            outcome = future.result()
+            expected = GoalStatus.STATUS_SUCCEEDED if outcome.result.accepted else \
+                GoalStatus.STATUS_ABORTED
+            assert outcome.status == expected, outcome.status
+            return outcome.result
 
         refused = call([free, (obstacle.cx, obstacle.cy)], [0.5, 0.5], 7)
         assert refused.accepted is False

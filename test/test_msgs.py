@@ -10,7 +10,6 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 import lightplace_msgs.action as act
 import lightplace_msgs.msg as msg
-import lightplace_msgs.srv as srv
 
 MESSAGES = ["LightConfiguration", "Measurement", "BeliefState", "CellPose", "StepReport",
             "Plan"]
@@ -31,8 +30,9 @@ SAMPLES = [
     msg.StepReport(step=9, config_id=2, reconfigured=True, log_likelihood=-3.0,
                    placement_objective=41.5, placement_evaluations=800),
     msg.Plan(step=3, cells=[1, 2, 15]),
-    srv.ApplyConfiguration.Request(configuration=_config()),
-    srv.ApplyConfiguration.Response(accepted=True, message="ok", applied=_config()),
+    act.ApplyConfiguration.Goal(configuration=_config()),
+    act.ApplyConfiguration.Result(accepted=True, message="ok", applied=_config()),
+    act.ApplyConfiguration.Feedback(state="waiting for the operator", waited=12.5),
     act.GoToCell.Goal(step=5, cell=12),
     act.GoToCell.Result(success=True, cell=12, message="arrived"),
     act.GoToCell.Feedback(distance_remaining=0.35),
@@ -50,5 +50,5 @@ def test_interface_definitions_are_installed_for_bag_writers():
     for name in MESSAGES:
         assert (share / "msg" / f"{name}.msg").is_file()
         assert (share / "msg" / f"{name}.json").is_file()  # carries the type hash
-    assert (share / "srv" / "ApplyConfiguration.srv").is_file()
+    assert (share / "action" / "ApplyConfiguration.action").is_file()
     assert (share / "action" / "GoToCell.action").is_file()

@@ -8,7 +8,7 @@ from pathlib import Path
 LIGHTPLACE = str(Path(sys.executable).parent / "lightplace")  # the venv's console script
 
 
-def test_smoke_command_exchanges_message_and_service(ros_isolation):
+def test_smoke_command_exchanges_message_and_action(ros_isolation):
     proc = subprocess.run([LIGHTPLACE, "smoke",
                            "--domain-id", str(ros_isolation.domain_id),
                            "--run-dir", str(ros_isolation.run_dir), "--quiet"],

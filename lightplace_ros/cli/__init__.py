@@ -16,7 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "scenario": ("scenario", "draw a task-level scenario like the paper's Fig. 1"),
     "mission": ("mission", "run one simulated mission in-process and print its result"),
     "launch": ("launch", "start a node graph, each node its own process, isolated"),
-    "smoke": ("smoke", "run the two-node smoke graph (message + service) and report"),
+    "smoke": ("smoke", "run the two-node smoke graph (message + action) and report"),
     "graph": ("graph", "run a simulated mission through the ROS 2 node graph"),
     "record": ("record", "record topics of a live graph to a rosbag2-compatible MCAP file"),
     "replay": ("replay", "republish a recorded MCAP bag, or rebuild its beliefs offline"),

@@ -1,7 +1,7 @@
 """``lightplace smoke``: run the two-node smoke graph (launch/smoke.yaml) and report.
 
-The talker publishes a lightplace_msgs/Measurement and serves ApplyConfiguration; the
-listener takes the measurement, calls the service and exits. Checks the whole chain: the
+The talker publishes a lightplace_msgs/Measurement and serves the ApplyConfiguration action;
+the listener takes the measurement, sends a goal, waits for its result and exits. Checks the whole chain: the
 interface package, rclpy, Fast DDS discovery, and the launcher's isolation.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from lightplace_ros import ros_env
 from lightplace_ros.cli.launch import add_run_arguments, execute, report, start_launcher
 from lightplace_ros.launcher import NodeFailed, load_graph
 
-HELP = "run the two-node smoke graph (message + service) and report"
+HELP = "run the two-node smoke graph (message + action) and report"
 GRAPH = "launch/smoke.yaml"
 
 

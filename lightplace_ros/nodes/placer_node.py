@@ -1,8 +1,9 @@
 """Trigger / placer node: decides when to re-configure the lights and where they go.
 
 Protocol, one step at a time (the lockstep that makes a graph run equal the in-process one):
-1. at start: place with the analytical model alone, call ``apply_configuration`` (the simulator,
-   or the operator prompt in the field), publish the applied configuration on
+1. at start: place with the analytical model alone, send it as an ``apply_configuration``
+   action goal (served by the simulator, or by the operator prompt in the field, whose feedback
+   is logged while the operator works), publish the applied configuration (the goal's result) on
    ``light_configuration`` (history kept, transient local) as configuration 0 of step 0;
 2. for every belief of (step t, active configuration): ask the trigger; if it fires, place with
    the belief's unknown-light mean, apply, publish configuration c+1 decided at step t, and wait
@@ -17,11 +18,13 @@ The decisions are ``core.mission.Reconfigurer``'s, the same object the in-proces
 from __future__ import annotations
 
 import numpy as np
+from action_msgs.msg import GoalStatus
+from rclpy.action import ActionClient
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
+from lightplace_msgs.action import ApplyConfiguration
 from lightplace_msgs.msg import BeliefState, LightConfiguration, StepReport
-from lightplace_msgs.srv import ApplyConfiguration
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
@@ -42,7 +45,7 @@ class PlacerNode(Node):
         self.config_pub = self.create_publisher(LightConfiguration, "light_configuration", HISTORY)
         self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
         self.marker_pub = self.create_publisher(MarkerArray, "lights", LATCHED)
-        self.apply_client = self.create_client(ApplyConfiguration, "apply_configuration")
+        self.apply_client = ActionClient(self, ApplyConfiguration, "apply_configuration")
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.decided_step = -1      # the last step whose report went out
         self.awaiting: tuple[int, int] | None = None   # belief (step, config) to report on
@@ -50,8 +53,8 @@ class PlacerNode(Node):
         self._start_timer = self.create_timer(0.1, self._start)
 
     def _start(self) -> None:
-        """Initial placement, once the configuration service is there."""
-        if not self.apply_client.service_is_ready():
+        """Initial placement, once the configuration action server is there."""
+        if not self.apply_client.server_is_ready():
             return
         self._start_timer.cancel()
         self._configure(0, np.zeros(self.world.free_cells.size))
@@ -60,15 +63,31 @@ class PlacerNode(Node):
         configuration = self.reconfigurer.place(unknown_mean)
         msg = conversions.configuration_to_msg(configuration, self.reconfigurer.config_id, step,
                                                self.get_clock().now().to_msg())
-        future = self.apply_client.call_async(ApplyConfiguration.Request(configuration=msg))
-        future.add_done_callback(lambda f: self._on_applied(f, step))
+        future = self.apply_client.send_goal_async(ApplyConfiguration.Goal(configuration=msg),
+                                                   feedback_callback=self._on_feedback)
+        future.add_done_callback(lambda f: self._on_goal_response(f, step))
+
+    def _on_feedback(self, message) -> None:
+        feedback = message.feedback
+        self.get_logger().info(f"configuration {self.reconfigurer.config_id}: {feedback.state} "
+                               f"({feedback.waited:.0f} s)", throttle_duration_sec=30.0)
+
+    def _on_goal_response(self, future, step: int) -> None:
+        handle = future.result()
+        if not handle.accepted:
+            self.get_logger().error(f"configuration {self.reconfigurer.config_id} rejected by "
+                                    f"the apply_configuration server, mission paused")
+            return
+        handle.get_result_async().add_done_callback(lambda f: self._on_applied(f, step))
 
     def _on_applied(self, future, step: int) -> None:
-        response = future.result()
-        if not response.accepted:
-            self.get_logger().error(f"configuration not applied, mission paused: {response.message}")
+        outcome = future.result()
+        result = outcome.result
+        if outcome.status != GoalStatus.STATUS_SUCCEEDED or not result.accepted:
+            self.get_logger().error(f"configuration not applied, mission paused: "
+                                    f"{result.message or 'goal ended without a result'}")
             return
-        applied = response.applied
+        applied = result.applied
         self.reconfigurer.configuration = conversions.configuration_from_msg(applied)
         self.config_pub.publish(applied)
         self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration))

@@ -3,21 +3,21 @@
 Serves the same interfaces a real robot does:
 - action ``go_to_cell`` (lightplace_msgs/GoToCell): the robot "drives" to a neighbouring cell
   instantly, then publishes its pose (``robot_pose``, latched) and one raw reading
-  (``light_sensor/raw``, sensor_msgs/Illuminance) stamped like the pose;
-- service ``apply_configuration`` (lightplace_msgs/ApplyConfiguration): lights move instantly;
-  a configuration with a light inside an obstacle (or otherwise invalid) is refused with a
-  clear message.
+  (``light_sensor/raw``, sensor_msgs/Illuminance) stamped like the pose; a cancel is accepted
+  only for a goal that has not run yet (it is instant) and ends it canceled;
+- action ``apply_configuration`` (lightplace_msgs/ApplyConfiguration): lights move instantly;
+  a configuration with a light inside an obstacle (or otherwise invalid) is refused: the goal
+  is aborted with a clear message in its result.
 The physics is ``core.mission.SimulatedEnvironment``: the same code the in-process mission runs.
 """
 from __future__ import annotations
 
-from rclpy.action import ActionServer
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.node import Node
 from sensor_msgs.msg import Illuminance
 
-from lightplace_msgs.action import GoToCell
+from lightplace_msgs.action import ApplyConfiguration, GoToCell
 from lightplace_msgs.msg import CellPose
-from lightplace_msgs.srv import ApplyConfiguration
 from nav_msgs.msg import OccupancyGrid
 
 from lightplace_ros import conversions
@@ -39,8 +39,10 @@ class SimNode(Node):
         self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
         self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
-        self.create_service(ApplyConfiguration, "apply_configuration", self.on_apply)
-        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal)
+        self._apply_action = ActionServer(self, ApplyConfiguration, "apply_configuration",
+                                          self.on_apply)
+        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
+                                    cancel_callback=self.on_cancel)
         self._scale = float(scenario.desired.max()) * 1.5
         self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale))
         self.pose_pub.publish(conversions.cell_pose_to_msg(self.world, self.cell, 0,
@@ -48,24 +50,36 @@ class SimNode(Node):
         self.get_logger().info(f"simulating level {scenario.level.name}, env {settings.env_seed}, "
                                f"seed {settings.seed}; robot at cell {self.cell}")
 
-    def on_apply(self, request, response):
+    def on_apply(self, goal_handle):
+        requested = goal_handle.request.configuration
+        result = ApplyConfiguration.Result()
         try:  # building the configuration validates it too (NaN, length mismatch)
-            configuration = conversions.configuration_from_msg(request.configuration)
+            configuration = conversions.configuration_from_msg(requested)
             self.env.apply_configuration(configuration)
         except ValueError as exc:
-            response.accepted = False
-            response.message = f"configuration {request.configuration.config_id} refused: {exc}"
-            self.get_logger().warning(response.message)
-            return response
-        response.accepted = True
-        response.message = "applied"
-        response.applied = request.configuration
+            result.message = f"configuration {requested.config_id} refused: {exc}"
+            self.get_logger().warning(result.message)
+            goal_handle.abort()
+            return result
+        result.accepted, result.message, result.applied = True, "applied", requested
         self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale))
-        return response
+        goal_handle.succeed()
+        return result
+
+    @staticmethod
+    def on_cancel(_goal_handle) -> CancelResponse:
+        """rclpy offers only goals that have not finished; a goal runs in one callback, so an
+        offered goal has not started yet: accept, and ``on_goal`` ends it canceled."""
+        return CancelResponse.ACCEPT
 
     def on_goal(self, goal_handle):
         goal = goal_handle.request
         result = GoToCell.Result(cell=self.cell)
+        if goal_handle.is_cancel_requested:
+            result.message = "canceled before it ran"
+            self.get_logger().info(f"goal for step {goal.step} {result.message}")
+            goal_handle.canceled()
+            return result
         if self.env.true_total is None:
             result.message = "no light configuration applied yet"
         elif goal.cell not in self.world.move_graph[self.cell]:

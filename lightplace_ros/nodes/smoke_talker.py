@@ -1,17 +1,19 @@
 """Smoke-graph node 1: publishes a lightplace_msgs/Measurement and serves ApplyConfiguration.
 
-Proves that custom messages and services work across processes. The measurement is
-republished at ``rate_hz`` so a late subscriber still gets one; the service accepts a
-configuration whose brightnesses are in [0, 1] and one per position, and echoes it back.
+Proves that custom messages and actions work across processes. The measurement is
+republished at ``rate_hz`` so a late subscriber still gets one; the action server accepts a
+configuration whose brightnesses are in [0, 1] and one per position, and echoes it back as
+the result (anything else is aborted with the reason).
 """
 from __future__ import annotations
 
 import sys
 
+from rclpy.action import ActionServer
 from rclpy.node import Node
 
+from lightplace_msgs.action import ApplyConfiguration
 from lightplace_msgs.msg import Measurement
-from lightplace_msgs.srv import ApplyConfiguration
 from lightplace_ros.nodes._spin import declare, run_node
 
 
@@ -23,11 +25,10 @@ class SmokeTalker(Node):
         self.value = declare(self, "value", 120.0)
         self.step = 0
         self.publisher = self.create_publisher(Measurement, "measurement", 10)
-        self.service = self.create_service(ApplyConfiguration, "apply_configuration",
-                                           self.on_apply)
+        self.action = ActionServer(self, ApplyConfiguration, "apply_configuration", self.on_apply)
         self.create_timer(1.0 / self.rate_hz, self.publish)
         print(f"publishing Measurement on {self.publisher.topic_name} at {self.rate_hz:g} Hz, "
-              f"serving {self.service.srv_name}", flush=True)
+              f"serving action {self.resolve_topic_name('apply_configuration')}", flush=True)
 
     def publish(self) -> None:
         self.step += 1
@@ -37,24 +38,26 @@ class SmokeTalker(Node):
         msg.header.frame_id = "map"
         self.publisher.publish(msg)
 
-    def on_apply(self, request: ApplyConfiguration.Request,
-                 response: ApplyConfiguration.Response) -> ApplyConfiguration.Response:
-        config = request.configuration
+    def on_apply(self, goal_handle) -> ApplyConfiguration.Result:
+        config = goal_handle.request.configuration
         brightness = list(config.brightness)
+        result = ApplyConfiguration.Result()
         if len(brightness) != len(config.positions):
-            response.accepted = False
-            response.message = (f"{len(config.positions)} positions but {len(brightness)} "
-                                f"brightnesses")
+            result.message = (f"{len(config.positions)} positions but {len(brightness)} "
+                              f"brightnesses")
         elif not all(0.0 <= b <= 1.0 for b in brightness):
-            response.accepted = False
-            response.message = "brightness must be in [0, 1]"
+            result.message = "brightness must be in [0, 1]"
         else:
-            response.accepted = True
-            response.message = f"applied {len(brightness)} lights"
-            response.applied = config
+            result.accepted = True
+            result.message = f"applied {len(brightness)} lights"
+            result.applied = config
         print(f"served ApplyConfiguration config_id={config.config_id}: "
-              f"accepted={response.accepted} ({response.message})", flush=True)
-        return response
+              f"accepted={result.accepted} ({result.message})", flush=True)
+        if result.accepted:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
 
 
 def main(args: list[str] | None = None) -> int:

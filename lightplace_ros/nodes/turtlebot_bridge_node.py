@@ -13,6 +13,8 @@ Failure outcomes (the goal is aborted, the robot stopped, the message says which
 (not there within ``goal_timeout``), ``blocked`` (no progress for ``stall_timeout``: a box, a
 wall, stuck wheels), ``no odometry`` (none for ``odom_timeout``), a goal cell that is not free,
 or a goal while another one runs. The planner then pauses the mission with that message.
+Cancel: a cancelled goal stops the robot (a zero Twist on the next control tick) and ends
+canceled, its result naming the cell the robot stopped nearest to.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ import math
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.action import ActionServer
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -77,7 +79,8 @@ class TurtlebotBridgeNode(Node):
         self.cmd_pub = self.create_publisher(Twist, "commands/velocity", 10)
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
         self.create_subscription(Odometry, "odom", self.on_odom, 10)
-        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal)
+        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
+                                    cancel_callback=self.on_cancel)
         self.create_timer(1.0 / rate, self.on_control)
         self.get_logger().info(f"bridge for level {scenario.level.name}: grid origin {self.origin} "
                                f"yaw {self.grid_yaw} in '{self.odom_frame}'; mission starts at "
@@ -124,6 +127,10 @@ class TurtlebotBridgeNode(Node):
         return self.odom is None or self._now() - self.odom_time > self.odom_timeout
 
     # --- goals ----------------------------------------------------------------------------
+    @staticmethod
+    def on_cancel(_goal_handle) -> CancelResponse:
+        return CancelResponse.ACCEPT     # on_control stops the robot and ends the goal
+
     async def on_goal(self, goal_handle):
         goal = goal_handle.request
         result = GoToCell.Result(cell=-1 if self.cell is None else self.cell)
@@ -154,6 +161,10 @@ class TurtlebotBridgeNode(Node):
             return result
         self.cell = self.world.nearest_cell(self.to_world(x, y))
         result.cell, result.message = self.cell, message
+        if goal_handle.is_cancel_requested:
+            self.get_logger().info(f"goal of step {goal.step} (cell {goal.cell}) {message}")
+            goal_handle.canceled()
+            return result
         self.get_logger().error(f"goal of step {goal.step} (cell {goal.cell}) failed: {message}")
         goal_handle.abort()
         return result
@@ -161,6 +172,10 @@ class TurtlebotBridgeNode(Node):
     def on_control(self) -> None:
         controller = self.controller
         if controller is None or self.done is None or self.done.done():
+            return
+        if self.goal_handle.is_cancel_requested:
+            self.cmd_pub.publish(Twist())
+            self.done.set_result("canceled: robot stopped")
             return
         if self._odom_stale():
             self.cmd_pub.publish(Twist())
