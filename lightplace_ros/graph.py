@@ -26,11 +26,15 @@ SIM_GRAPH = (
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
                     record: str | Path | None = None) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run;
-    with ``record``, first a recorder writing every topic (and the settings) to that bag."""
+    with ``record``, first a recorder writing every topic (and the settings) to that bag.
+    The planner saves its decisions next to ``result_file`` (``planner_checkpoint.json``)."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
     params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
               for k, v in asdict(settings).items()}
-    specs = [NodeSpec(name=name, module=module, parameters=params) for name, module in SIM_GRAPH]
+    # next to the result: a planner restarted in this run resumes from it
+    own = {"planner": {"checkpoint_file": str(result_file.with_name("planner_checkpoint.json"))}}
+    specs = [NodeSpec(name=name, module=module, parameters={**params, **own.get(name, {})})
+             for name, module in SIM_GRAPH]
     if record:
         # first, so it sees every message; on the run's end it drains and closes the bag on SIGINT
         specs.insert(0, NodeSpec(name="recorder", module="lightplace_ros.nodes.recorder_node",

@@ -247,20 +247,25 @@ def test_invalid_parameter_stops_node_with_exit_code_2(ros_isolation, node, modu
     assert "Traceback" not in stderr
 
 
-# --- 4. the belief node killed mid-mission and restarted ------------------------------------------
-def test_belief_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation):
+# --- 4. a node killed mid-mission and restarted ---------------------------------------------------
+@pytest.mark.parametrize("victim", ["belief", "planner"])
+def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation, victim):
+    """The belief node rebuilds its belief from the replayed event history; the planner resumes
+    from its latched checkpoint. Either way the mission ends exactly as in-process."""
     import numpy as np
     from lightplace_msgs.msg import BeliefState
 
-    # re-configurations at steps 0, 4, 8, 12: the kill (after step 3) precedes two of them
-    settings = MissionSettings(level="A", env_seed=1, seed=0, steps=12, trigger="every",
+    # re-configurations at steps 0, 4, 8, 12, 16; the kill comes after step 12, when the
+    # beliefs of the first steps have left the belief topic's history (depth 10), so the
+    # restarted planner cannot re-make its early decisions and must use its checkpoint
+    settings = MissionSettings(level="A", env_seed=1, seed=0, steps=16, trigger="every",
                                trigger_param=4.0)  # float: the nodes declare it DOUBLE
     oracle = run_mission(settings).to_json_dict(timings=False)
     assert len(oracle["placement_steps"]) >= 3
     result_file = ros_isolation.run_dir / "result.json"
     specs = sim_graph_specs(settings, result_file)
-    belief_spec = next(s for s in specs if s.name == "belief")
-    rest = [s for s in specs if s.name != "belief"]
+    victim_spec = next(s for s in specs if s.name == victim)
+    rest = [s for s in specs if s.name != victim]
 
     reports: dict[int, StepReport] = {}
     beliefs: list[dict] = [{}, {}]   # (step, config_id) -> BeliefState, before / after the kill
@@ -270,7 +275,7 @@ def test_belief_node_killed_and_restarted_mission_completes_with_same_result(ros
         beliefs[generation[0]].setdefault((msg.step, msg.config_id), msg)
 
     graph = _launcher(ros_isolation, rest, "graph")
-    first = _launcher(ros_isolation, [belief_spec], "belief_1")
+    first = _launcher(ros_isolation, [victim_spec], f"{victim}_1")
     second = None
     with graph, first, probe("fault_probe_mission") as p:
         p.node.create_subscription(StepReport, "step_report",
@@ -278,37 +283,38 @@ def test_belief_node_killed_and_restarted_mission_completes_with_same_result(ros
         p.node.create_subscription(BeliefState, "belief", on_belief, QoSProfile(
             depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         # wait on the belief itself: its step report may arrive before it does (two topics)
-        p.spin_until(lambda: any(step >= 3 for step, _ in beliefs[0]), 120.0, graph,
-                     "a belief of step >= 3", watch=(first,))
+        p.spin_until(lambda: any(step >= 12 for step, _ in beliefs[0]), 120.0, graph,
+                     "a belief of step >= 12", watch=(first,))
         killed_after = max(step for step, _ in beliefs[0])
         assert killed_after < settings.steps, "the mission ended before the kill"
-        os.kill(first.pid("belief"), signal.SIGKILL)
+        os.kill(first.pid(victim), signal.SIGKILL)
         first.stop()
-        assert first.result.returncodes["belief"] == -signal.SIGKILL
+        assert first.result.returncodes[victim] == -signal.SIGKILL
         generation[0] = 1
 
-        second = _launcher(ros_isolation, [belief_spec], "belief_2")
+        second = _launcher(ros_isolation, [victim_spec], f"{victim}_2")
         with second:
             p.spin_until(lambda: graph.poll() is not None, 180.0, None,
                          "the mission to complete after the restart", watch=(second,))
             assert graph.result.ok, graph.result.message + "\n" + graph.result.stderr_tail
-            assert second.running() == {"belief": True}
-        assert "Traceback" not in second.stderr("belief")
+            assert second.running() == {victim: True}
+        assert "Traceback" not in second.stderr(victim)
 
     assert max(reports) == settings.steps and killed_after < settings.steps
-    # the restarted node rebuilt the same belief, bit for bit, for the events it had seen
-    common = sorted(set(beliefs[0]) & set(beliefs[1]))
-    print(f"killed after step {killed_after}; beliefs before {sorted(beliefs[0])}, "
-          f"after {sorted(beliefs[1])}")
-    assert common, (sorted(beliefs[0]), sorted(beliefs[1]))
-    assert max(common) >= (killed_after, 0), "the restarted node did not rebuild the state " \
-        "it had reached before the kill"
-    for key in common:
-        a, b = beliefs[0][key], beliefs[1][key]
-        for field in ("mean", "std", "mean_unknown", "covariance"):
-            assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field))), \
-                (key, field)
-        assert a.log_likelihood_desired == b.log_likelihood_desired
+    if victim == "belief":
+        # the restarted node rebuilt the same belief, bit for bit, for the events it had seen
+        common = sorted(set(beliefs[0]) & set(beliefs[1]))
+        assert common, (sorted(beliefs[0]), sorted(beliefs[1]))
+        assert max(common) >= (killed_after, 0), "the restarted node did not rebuild the " \
+            "state it had reached before the kill"
+        for key in common:
+            a, b = beliefs[0][key], beliefs[1][key]
+            for field in ("mean", "std", "mean_unknown", "covariance"):
+                assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field))), \
+                    (key, field)
+            assert a.log_likelihood_desired == b.log_likelihood_desired
+    else:
+        assert "resuming after the decision of step" in second.stderr(victim)
     result = json.loads(result_file.read_text(encoding="utf-8"))
     assert result["path"] == oracle["path"]
     assert result["placement_steps"] == oracle["placement_steps"]

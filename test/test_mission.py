@@ -38,3 +38,33 @@ def test_cli_reports_bad_flags_without_traceback():
     assert proc.returncode == 2
     assert "steps must be a positive integer" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_navigator_restored_from_its_state_decides_the_same():
+    """A planner restarted from ``Navigator.state()`` (JSON round trip) continues exactly as the
+    original would have: same plans, same queue, same random stream."""
+    import numpy as np
+
+    from lightplace_ros.core.mission import Navigator, make_belief, snapshot_of
+    from lightplace_ros.core.scenario import make_scenario
+
+    settings = MissionSettings(level="A", env_seed=1, seed=0, planner_depth=4)
+    scenario = make_scenario("A", 1, 0)
+    belief = make_belief("factor-graph", scenario.world)
+    belief.set_configuration(0, np.zeros(scenario.world.free_cells.size))
+    original = Navigator(scenario, settings, settings.rng("planner"))
+    cell = scenario.start_cell
+    for step in range(6):   # move and measure a few cells so the belief changes
+        original.update(cell, snapshot_of(belief), replan=step % 2 == 0)
+        cell = original.next_cell()
+        belief.add_measurement(cell, 50.0 + step)
+    saved = json.loads(json.dumps(original.state()))
+    restarted = Navigator(scenario, settings, np.random.default_rng(12345))
+    restarted.restore(saved)
+    for step in range(4):
+        for nav in (original, restarted):
+            nav.update(cell, snapshot_of(belief), replan=True)
+        assert restarted.queue == original.queue and restarted.last_plan.cells == original.last_plan.cells
+        cell = original.next_cell()
+        assert restarted.next_cell() == cell
+        belief.add_measurement(cell, 40.0)

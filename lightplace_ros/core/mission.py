@@ -204,6 +204,16 @@ class Navigator:
     def next_cell(self) -> int:
         return self.queue.pop(0)
 
+    def state(self) -> dict:
+        """What the next decisions depend on, as plain JSON data: the queue and the random
+        stream's position (the planners keep nothing else between plans)."""
+        return {"queue": [int(c) for c in self.queue], "rng": self._rng.bit_generator.state}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a ``state()``: the same decisions follow, bit for bit."""
+        self.queue = [int(c) for c in state["queue"]]
+        self._rng.bit_generator.state = state["rng"]
+
 
 def make_belief(model: str, world):
     """The belief for a model name ("factor-graph" or "gp") with its params from params/."""

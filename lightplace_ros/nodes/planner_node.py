@@ -5,8 +5,17 @@ again when the queue of planned cells is empty or the lights were re-configured 
 ``core.mission.Navigator`` rule, shared with the in-process mission), and sends the next cell
 as a ``go_to_cell`` action goal for step t+1. Publishes the plan (``plan``, and ``planned_path``
 as nav_msgs/Path) and the route so far (``path``).
+
+Restart: with ``checkpoint_file`` set, each decision is saved there (step, goal cell,
+``Navigator.state()``, the mission settings) before its goal goes out. A restarted planner with
+the same file and settings adopts the saved decision once the history shows the mission reached
+that step, and re-sends its goal (the motion servers answer a repeated step without moving): the
+mission continues with the same decisions, bit for bit. Earlier steps it can re-decide from the
+replayed history come out the same too, as they start from the same seed.
 """
 from __future__ import annotations
+
+from dataclasses import asdict
 
 from nav_msgs.msg import Path
 from rclpy.action import ActionClient
@@ -17,8 +26,9 @@ from lightplace_msgs.msg import BeliefState, CellPose, Plan, StepReport
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
+from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from lightplace_ros.core.mission import Navigator
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -35,13 +45,16 @@ class PlannerNode(Node):
         self.beliefs: dict[tuple[int, int], BeliefState] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
+        self.checkpoint_file = declare(self, "checkpoint_file", "")
+        self.mission = asdict(settings)
+        self.resume = self._saved_decision()
         self.plan_pub = self.create_publisher(Plan, "plan", LATCHED)
         self.planned_path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         self.route_pub = self.create_publisher(Path, "path", LATCHED)
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
-        self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
 
     def on_belief(self, msg: BeliefState) -> None:
         conversions.check_belief_grid(self.world, msg)
@@ -54,21 +67,34 @@ class PlannerNode(Node):
             self.reports[msg.step] = msg
             self._advance()
 
+    def _saved_decision(self) -> dict | None:
+        """The decision a previous process of this mission saved, if any (see module doc)."""
+        if not self.checkpoint_file:
+            return None
+        try:
+            saved = load_checkpoint(self.checkpoint_file)
+        except CheckpointError as exc:
+            raise ParameterError(f"parameter 'checkpoint_file': {exc}") from None
+        if saved is not None and saved.get("mission") != self.mission:
+            self.get_logger().warning(f"{self.checkpoint_file} belongs to another mission; "
+                                      "starting afresh")
+            return None
+        return saved
+
     def on_pose(self, msg: CellPose) -> None:
         if msg.step == len(self.route.poses):
             self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell]))
 
     def _advance(self) -> None:
+        if self.resume is not None and self.resume["step"] in self.reports:
+            self._resume()
         report = self.reports.get(self.next_step)
         if report is None:
             return
         belief = self.beliefs.get((report.step, report.config_id))
         if belief is None:
             return
-        step = self.next_step
-        self.next_step += 1
-        self.beliefs = {k: v for k, v in self.beliefs.items() if k[0] >= self.next_step}
-        self.reports.pop(step)
+        step = self._pass(self.next_step)
         if step >= self.steps:
             self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")
             return
@@ -76,11 +102,33 @@ class PlannerNode(Node):
         self.navigator.update(self.cell, conversions.snapshot_from_msg(belief), report.reconfigured)
         start, plan = self.cell, list(self.navigator.queue)
         self.cell = self.navigator.next_cell()
+        if self.checkpoint_file:
+            save_checkpoint(self.checkpoint_file, {"mission": self.mission, "step": step,
+                                                   "cell": int(self.cell),
+                                                   "navigator": self.navigator.state()})
         self._send_goal(step + 1, self.cell)   # first: the plan messages are for viewers only
         if replanned:
             stamp = self.get_clock().now().to_msg()
             self.plan_pub.publish(conversions.plan_to_msg(step, plan, stamp))
             self.planned_path_pub.publish(conversions.path_to_msg(self.world, [start, *plan], stamp))
+
+    def _pass(self, step: int) -> int:
+        """Done with ``step``: forget what was kept for it; return it."""
+        self.next_step = step + 1
+        self.beliefs = {k: v for k, v in self.beliefs.items() if k[0] >= self.next_step}
+        self.reports = {k: v for k, v in self.reports.items() if k >= self.next_step}
+        return step
+
+    def _resume(self) -> None:
+        """Adopt the saved decision (its step's report proves this mission reached it)."""
+        saved, self.resume = self.resume, None
+        step = int(saved["step"])
+        if step < self.next_step:
+            return   # already decided here: the same decision
+        self.get_logger().info(f"resuming after the decision of step {step}")
+        self.navigator.restore(saved["navigator"])
+        self.cell = int(saved["cell"])
+        self._send_goal(self._pass(step) + 1, self.cell)
 
     def _send_goal(self, step: int, cell: int) -> None:
         if not self.goal_client.wait_for_server(timeout_sec=10.0):

@@ -4,7 +4,8 @@ Serves the same interfaces a real robot does:
 - action ``go_to_cell`` (lightplace_msgs/GoToCell): the robot "drives" to a neighbouring cell
   instantly, then publishes its pose (``robot_pose``, latched) and one raw reading
   (``light_sensor/raw``, sensor_msgs/Illuminance) stamped like the pose; a cancel is accepted
-  only for a goal that has not run yet (it is instant) and ends it canceled;
+  only for a goal that has not run yet (it is instant) and ends it canceled; a goal repeating
+  a step already done (a restarted planner re-sends its last goal) succeeds without moving;
 - action ``apply_configuration`` (lightplace_msgs/ApplyConfiguration): lights move instantly;
   a configuration with a light inside an obstacle (or otherwise invalid) is refused: the goal
   is aborted with a clear message in its result.
@@ -35,6 +36,7 @@ class SimNode(Node):
         self.world = scenario.world
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell
+        self.visited = {0: self.cell}   # step -> the cell its goal reached
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
         self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
@@ -80,12 +82,20 @@ class SimNode(Node):
             self.get_logger().info(f"goal for step {goal.step} {result.message}")
             goal_handle.canceled()
             return result
+        if goal.step in self.visited and self.visited[goal.step] == goal.cell:
+            # a restarted planner repeating a goal it sent before dying: no second move or reading
+            result.success, result.cell = True, goal.cell
+            result.message = f"step {goal.step} already done"
+            goal_handle.succeed()
+            return result
         if self.env.true_total is None:
             result.message = "no light configuration applied yet"
+        elif goal.step in self.visited:
+            result.message = f"step {goal.step} already went to cell {self.visited[goal.step]}"
         elif goal.cell not in self.world.move_graph[self.cell]:
             result.message = f"cell {goal.cell} is not one move from cell {self.cell}"
         else:
-            self.cell = int(goal.cell)
+            self.cell = self.visited[goal.step] = int(goal.cell)
             stamp = self.get_clock().now().to_msg()
             self.pose_pub.publish(conversions.cell_pose_to_msg(self.world, self.cell, goal.step, stamp))
             reading = Illuminance(header=conversions.header(stamp),

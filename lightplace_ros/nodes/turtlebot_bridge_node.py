@@ -13,8 +13,9 @@ Failure outcomes (the goal is aborted, the robot stopped, the message says which
 (not there within ``goal_timeout``), ``blocked`` (no progress for ``stall_timeout``: a box, a
 wall, stuck wheels), ``no odometry`` (none for ``odom_timeout``), a goal cell that is not free,
 or a goal while another one runs. The planner then pauses the mission with that message.
-Cancel: a cancelled goal stops the robot (a zero Twist on the next control tick) and ends
-canceled, its result naming the cell the robot stopped nearest to.
+A goal repeating a step already arrived at (a restarted planner re-sends its last goal)
+succeeds at once. Cancel: a cancelled goal stops the robot (a zero Twist on the next control
+tick) and ends canceled, its result naming the cell the robot stopped nearest to.
 """
 from __future__ import annotations
 
@@ -73,6 +74,7 @@ class TurtlebotBridgeNode(Node):
         self.odom: Odometry | None = None
         self.odom_time = None
         self.cell: int | None = None
+        self.arrived: dict[int, int] = {}     # step -> the cell its goal arrived at
         self.controller: GoToPointController | None = None
         self.goal_handle = None
         self.done: Future | None = None
@@ -135,6 +137,12 @@ class TurtlebotBridgeNode(Node):
         goal = goal_handle.request
         result = GoToCell.Result(cell=-1 if self.cell is None else self.cell)
         reason = None
+        if self.arrived.get(goal.step) == goal.cell:
+            # a restarted planner repeating a goal it sent before dying: already there
+            result.success, result.cell = True, goal.cell
+            result.message = f"step {goal.step} already done"
+            goal_handle.succeed()
+            return result
         if self._odom_stale():
             reason = f"no odometry on '{self.resolve_topic_name('odom')}'"
         elif not 0 <= goal.cell < self.world.n_cells or not self.world.free_mask[goal.cell]:
@@ -153,7 +161,7 @@ class TurtlebotBridgeNode(Node):
         controller, self.controller, self.goal_handle = self.controller, None, None
         x, y, _ = self._pose()
         if controller.outcome is Outcome.ARRIVED:
-            self.cell = int(goal.cell)
+            self.cell = self.arrived[goal.step] = int(goal.cell)
             self.pose_pub.publish(conversions.cell_pose_to_msg(
                 self.world, self.cell, goal.step, self.get_clock().now().to_msg()))
             result.success, result.cell, result.message = True, self.cell, message
