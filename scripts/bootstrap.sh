@@ -49,7 +49,10 @@ step requirements "$REQ_HASH" "${PIP[@]}" install -r requirements/all.txt
 MSG_FILES=(msg_defs/CMakeLists.txt msg_defs/package.xml msg_defs/pyproject.toml
            msg_defs/cmake/*.cmake msg_defs/msg/* msg_defs/action/*)
 MSG_HASH="$(hash_of "${MSG_FILES[@]}" requirements/ros*.txt <(echo "$VENV_ID"))"
-step lightplace_msgs "$MSG_HASH" "${PIP[@]}" install --no-build-isolation --no-deps ./msg_defs
+# A fresh CMake build each time: a kept build directory would still hold (and install) the
+# generated code of an interface file that has since been removed.
+build_msgs() { rm -rf msg_defs/build && "${PIP[@]}" install --no-build-isolation --no-deps ./msg_defs; }
+step lightplace_msgs "$MSG_HASH" build_msgs
 
 # An editable install only needs redoing when the packaging metadata changes.
 PKG_HASH="$(hash_of setup.py setup.cfg package.xml <(echo "$VENV_ID"))"
