@@ -115,3 +115,36 @@ def test_improvement_is_median_over_environments_of_seed_medians():
     med, per_env = improvement(prop, base, panel, rows)
     assert per_env == pytest.approx({1: 10.0, 2: -10.0})
     assert med == pytest.approx(0.0)
+
+
+def test_results_from_before_a_setting_existed_still_load_and_resume(tmp_path):
+    """docs/results/runs.csv has no fixed_brightness column: its rows keep their keys (the
+    default stays out of the key), read as the default, and take new default-setting rows; a
+    run with the new setting changed cannot go into that file."""
+    from dataclasses import asdict, replace
+
+    from lightplace_ros.core.mission import MissionResult, MissionSettings
+    from lightplace_ros.experiments.results import result_row
+
+    committed = Path(__file__).resolve().parents[1] / "docs" / "results" / "runs.csv"
+    old = tmp_path / "runs.csv"
+    with open(committed, newline="") as src, open(old, "w", newline="") as dst:
+        dst.write(src.readline())
+        dst.write(src.readline())   # the header and one row
+    assert "fixed_brightness" not in old.read_text().splitlines()[0]
+    (key, row), = ResultsFile(old).load().items()
+    assert row["settings"].fixed_brightness == 0.0 and run_key(row["settings"]) == key
+    assert "fixed_brightness" not in key
+    assert "fixed_brightness=1.0" in run_key(replace(row["settings"], fixed_brightness=1.0))
+
+    settings = MissionSettings(level="A", steps=1)
+    done = MissionResult(settings=asdict(settings), final_rmse=1.0, rmse_per_step=[1.0],
+                         placement_steps=[0], path=[0, 1], final_configuration={},
+                         log_likelihood_per_step=[0.0], placement_objectives=[0.0],
+                         wall_seconds=1.0, component_seconds={"placement": 0.5})
+    ResultsFile(old).append(result_row(done))
+    assert set(ResultsFile(old).load()) == {key, run_key(settings)}
+    fixed = replace(settings, fixed_brightness=1.0)
+    done.settings = asdict(fixed)
+    with pytest.raises(ValueError, match="no column for fixed_brightness"):
+        ResultsFile(old).append(result_row(done))

@@ -3,6 +3,9 @@
 A row holds every setting (so a run is identified by its settings alone: ``run_key``), the final
 RMSE, the per-step RMSE and placement steps (JSON in a cell), and timings. Loading tolerates a
 file cut off mid-row by a kill: an unterminated last line is dropped (that run runs again).
+Settings added after results were first recorded (``ADDED_SETTINGS``) enter the key only when
+they differ from their default, and a file without their column reads as the default: older
+files (e.g. docs/results/runs.csv) keep their keys and can still be reported and resumed.
 """
 from __future__ import annotations
 
@@ -17,6 +20,8 @@ from pathlib import Path
 from lightplace_ros.core.mission import MissionResult, MissionSettings
 
 SETTING_FIELDS = tuple(f.name for f in fields(MissionSettings))
+ADDED_SETTINGS = ("fixed_brightness",)
+_DEFAULTS = asdict(MissionSettings())
 COLUMNS = ("key",) + SETTING_FIELDS + (
     "final_rmse", "n_placements", "placement_steps", "rmse_per_step", "wall_seconds",
     "placement_seconds", "component_seconds", "finished_at", "host", "pid")
@@ -26,7 +31,8 @@ JSON_COLUMNS = ("placement_steps", "rmse_per_step", "component_seconds")
 def run_key(settings: MissionSettings) -> str:
     """A stable text key of a mission's settings (floats in repr, so 10 and 10.0 agree)."""
     d = asdict(settings)
-    return "|".join(f"{name}={_canonical(d[name])}" for name in SETTING_FIELDS)
+    return "|".join(f"{name}={_canonical(d[name])}" for name in SETTING_FIELDS
+                    if name not in ADDED_SETTINGS or d[name] != _DEFAULTS[name])
 
 
 def _canonical(value) -> str:
@@ -38,7 +44,9 @@ def _canonical(value) -> str:
 def settings_from_row(row: dict) -> MissionSettings:
     kwargs = {}
     for f in fields(MissionSettings):
-        raw = row[f.name]
+        raw = row.get(f.name) if f.name in ADDED_SETTINGS else row[f.name]
+        if raw is None:
+            continue   # a file from before this setting existed: the default
         kwargs[f.name] = type(f.default)(float(raw)) if isinstance(f.default, int) else (
             float(raw) if isinstance(f.default, float) else raw)
     return MissionSettings(**kwargs)
@@ -106,13 +114,22 @@ class ResultsFile:
                     rows[row["key"]] = row
         return rows
 
+    def _header(self) -> list[str]:
+        with open(self.path, newline="") as fh:
+            return next(csv.reader(fh), [])
+
     def append(self, row: dict) -> None:
         """Write one row and flush it to disk before returning."""
         self._repair()
         self.path.parent.mkdir(parents=True, exist_ok=True)
         new = not self.path.exists() or self.path.stat().st_size == 0
+        columns = COLUMNS if new else self._header()
+        lost = [c for c in COLUMNS if c not in columns]
+        if any(c not in ADDED_SETTINGS or row[c] != _DEFAULTS[c] for c in lost):
+            raise ValueError(f"{self.path} has no column for {', '.join(lost)}; write these "
+                             "runs to a new --out directory")
         with open(self.path, "a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+            writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
             if new:
                 writer.writeheader()
             writer.writerow(_encode(row))
