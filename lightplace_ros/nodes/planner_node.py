@@ -7,11 +7,12 @@ as a ``go_to_cell`` action goal for step t+1. Publishes the plan (``plan``, and 
 as nav_msgs/Path) and the route so far (``path``).
 
 Restart: with ``checkpoint_file`` set, each decision is saved there (step, goal cell,
-``Navigator.state()``, the mission settings) before its goal goes out. A restarted planner with
-the same file and settings adopts the saved decision once the history shows the mission reached
-that step, and re-sends its goal (the motion servers answer a repeated step without moving): the
-mission continues with the same decisions, bit for bit. Earlier steps it can re-decide from the
-replayed history come out the same too, as they start from the same seed.
+``Navigator.state()``, the mission settings and the stamp of step 0's report, which tells one
+run from another) before its goal goes out. A restarted planner with the same file adopts the
+saved decision once the replayed history shows the same run reached that step, and re-sends its
+goal (the motion servers answer a repeated step without moving): the mission continues with the
+same decisions, bit for bit. Earlier steps it can re-decide from the replayed history come out
+the same too, as they start from the same seed. A file of another run is ignored.
 """
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ class PlannerNode(Node):
         self.checkpoint_file = declare(self, "checkpoint_file", "")
         self.mission = asdict(settings)
         self.resume = self._saved_decision()
+        self.run_start: list[int] | None = None   # stamp of step 0's report: which run this is
         self.plan_pub = self.create_publisher(Plan, "plan", LATCHED)
         self.planned_path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         self.route_pub = self.create_publisher(Path, "path", LATCHED)
@@ -63,6 +65,8 @@ class PlannerNode(Node):
             self._advance()
 
     def on_report(self, msg: StepReport) -> None:
+        if msg.step == 0:
+            self.run_start = [msg.header.stamp.sec, msg.header.stamp.nanosec]
         if msg.step >= self.next_step:
             self.reports[msg.step] = msg
             self._advance()
@@ -86,8 +90,12 @@ class PlannerNode(Node):
             self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell]))
 
     def _advance(self) -> None:
-        if self.resume is not None and self.resume["step"] in self.reports:
-            self._resume()
+        if self.resume is not None and self.run_start is not None:
+            if self.resume.get("run_start") != self.run_start:
+                self.get_logger().warning(f"{self.checkpoint_file} is from another run; ignored")
+                self.resume = None
+            elif self.resume["step"] in self.reports:
+                self._resume()
         report = self.reports.get(self.next_step)
         if report is None:
             return
@@ -103,9 +111,9 @@ class PlannerNode(Node):
         start, plan = self.cell, list(self.navigator.queue)
         self.cell = self.navigator.next_cell()
         if self.checkpoint_file:
-            save_checkpoint(self.checkpoint_file, {"mission": self.mission, "step": step,
-                                                   "cell": int(self.cell),
-                                                   "navigator": self.navigator.state()})
+            save_checkpoint(self.checkpoint_file, {
+                "mission": self.mission, "run_start": self.run_start, "step": step,
+                "cell": int(self.cell), "navigator": self.navigator.state()})
         self._send_goal(step + 1, self.cell)   # first: the plan messages are for viewers only
         if replanned:
             stamp = self.get_clock().now().to_msg()
