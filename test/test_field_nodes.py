@@ -4,6 +4,8 @@ a condition."""
 from __future__ import annotations
 
 import math
+import os
+import signal
 import time
 
 import numpy as np
@@ -158,6 +160,30 @@ def test_cancelling_a_bridge_goal_stops_the_robot_and_ends_canceled(ros_isolatio
             assert (odoms[-1].pose.pose.position.x, odoms[-1].pose.pose.position.y) == stopped_at
             assert all(m.step == 0 for m in poses)            # no arrival pose for step 1
             assert "canceled: robot stopped" in run.stderr("turtlebot_bridge")
+        finally:
+            p.close()
+
+
+def test_stopping_the_bridge_mid_goal_stops_the_robot(ros_isolation):
+    """SIGINT to the bridge while the robot drives: its last word is a zero Twist (the
+    stand-in would otherwise keep the last command for a minute) and it exits 0."""
+    odoms: list[Odometry] = []
+    commands: list[Twist] = []
+    start = SCENARIO.start_cell
+    with launcher(ros_isolation, [_standin(speed_scale=0.1, command_timeout=60.0)], "base") as base, \
+            launcher(ros_isolation, [_bridge(ros_isolation, stall_timeout=20.0)], "bridge") as bridge:
+        p = RosProbe("probe_stop")
+        try:
+            p.node.create_subscription(Odometry, "odom", odoms.append, 10)
+            p.node.create_subscription(Twist, "commands/velocity", commands.append, 10)
+            client = ActionClient(p.node, GoToCell, "go_to_cell")
+            _send(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]), [base, bridge])
+            p.spin_until(lambda: odoms and _moving(odoms[-1]), 20.0, "robot moving", [base, bridge])
+            os.kill(bridge.pid("turtlebot_bridge"), signal.SIGINT)
+            p.spin_until(lambda: bridge.poll() is not None, 10.0, "the bridge to exit", [base])
+            assert bridge.result.returncodes["turtlebot_bridge"] == 0
+            p.spin_until(lambda: commands[-1] == Twist(), 5.0, "zero Twist from the bridge", [base])
+            p.spin_until(lambda: not _moving(odoms[-1]), 5.0, "stand-in stopped", [base])
         finally:
             p.close()
 

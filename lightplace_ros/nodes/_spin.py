@@ -4,19 +4,27 @@
 ``spin_once`` while ``rclpy.ok()`` does not. Nodes end their process by raising
 :class:`NodeFinished` from a callback, and reject bad parameters by raising
 :class:`ParameterError` (exit code 2 and one clear line on stderr, no traceback).
+
+SIGINT and SIGTERM are handled here, not by rclpy, so that the node can still talk when asked
+to stop: a node's optional ``on_shutdown()`` runs first (stop the motors, cancel an open action
+goal) and the futures it returns get up to ``SHUTDOWN_GRACE_S`` of spinning to complete.
 """
 from __future__ import annotations
 
+import signal
 import sys
+import time
 from typing import Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, Executor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 EXIT_PARAMETER_ERROR = 2
 SPIN_PERIOD_S = 0.1
+SHUTDOWN_GRACE_S = 1.0
 
 
 class ParameterError(ValueError):
@@ -38,14 +46,20 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
     (SIGINT, SIGTERM, external shutdown, NodeFinished(0)), NodeFinished's code, or 2 with a
     one-line message for a ParameterError (raised while constructing or in a callback).
     Other exceptions propagate after the node and context are cleaned up."""
-    rclpy.init(args=list(args) if args is not None else None)
+    rclpy.init(args=list(args) if args is not None else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop_requested: list[int] = []
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda number, _frame: stop_requested.append(number))
     node = None
     executor = executor_factory()
     try:
         node = node_factory()
         executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and not stop_requested:
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+        if stop_requested and rclpy.ok():
+            _finish(executor, node)
         return 0
     except NodeFinished as finished:
         return finished.code
@@ -60,6 +74,15 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _finish(executor: Executor, node: Node) -> None:
+    """Let a node asked to stop act while ROS still works (see module doc)."""
+    pending = list(getattr(node, "on_shutdown", lambda: [])() or [])
+    deadline = time.monotonic() + SHUTDOWN_GRACE_S
+    while pending and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        pending = [f for f in pending if not f.done()]
 
 
 def _node_name(args: Sequence[str] | None) -> str:

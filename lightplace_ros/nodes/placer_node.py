@@ -46,6 +46,7 @@ class PlacerNode(Node):
         self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
         self.marker_pub = self.create_publisher(MarkerArray, "lights", LATCHED)
         self.apply_client = ActionClient(self, ApplyConfiguration, "apply_configuration")
+        self.open_goal = None       # handle of the accepted request not finished yet
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.decided_step = -1      # the last step whose report went out
         self.awaiting: tuple[int, int] | None = None   # belief (step, config) to report on
@@ -78,9 +79,15 @@ class PlacerNode(Node):
             self.get_logger().error(f"configuration {self.reconfigurer.config_id} rejected by "
                                     f"the apply_configuration server, mission paused")
             return
+        self.open_goal = handle
         handle.get_result_async().add_done_callback(lambda f: self._on_applied(f, step))
 
+    def on_shutdown(self) -> list:
+        """Asked to stop (run_node): withdraw an open request, e.g. an operator's prompt."""
+        return [self.open_goal.cancel_goal_async()] if self.open_goal is not None else []
+
     def _on_applied(self, future, step: int) -> None:
+        self.open_goal = None
         outcome = future.result()
         result = outcome.result
         if outcome.status != GoalStatus.STATUS_SUCCEEDED or not result.accepted:

@@ -54,6 +54,7 @@ class PlannerNode(Node):
         self.planned_path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         self.route_pub = self.create_publisher(Path, "path", LATCHED)
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
+        self.open_goal = None       # handle of the accepted goal not finished yet
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
@@ -150,9 +151,15 @@ class PlannerNode(Node):
         if not handle.accepted:
             self.get_logger().error(f"goal of step {step} rejected; mission paused")
             return
+        self.open_goal = handle
         handle.get_result_async().add_done_callback(lambda f: self._on_goal_done(f, step))
 
+    def on_shutdown(self) -> list:
+        """Asked to stop (run_node): cancel a move under way, so the robot stops with us."""
+        return [self.open_goal.cancel_goal_async()] if self.open_goal is not None else []
+
     def _on_goal_done(self, future, step: int) -> None:
+        self.open_goal = None
         result = future.result().result
         if not result.success:
             self.get_logger().error(f"goal of step {step} failed: {result.message}; mission paused")

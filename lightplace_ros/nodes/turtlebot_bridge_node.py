@@ -15,7 +15,8 @@ wall, stuck wheels), ``no odometry`` (none for ``odom_timeout``), a goal cell th
 or a goal while another one runs. The planner then pauses the mission with that message.
 A goal repeating a step already arrived at (a restarted planner re-sends its last goal)
 succeeds at once. Cancel: a cancelled goal stops the robot (a zero Twist on the next control
-tick) and ends canceled, its result naming the cell the robot stopped nearest to.
+tick) and ends canceled, its result naming the cell the robot stopped nearest to. Stopping the
+node (SIGINT/SIGTERM) sends a zero Twist first.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ import math
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -176,6 +178,13 @@ class TurtlebotBridgeNode(Node):
         self.get_logger().error(f"goal of step {goal.step} (cell {goal.cell}) failed: {message}")
         goal_handle.abort()
         return result
+
+    def on_shutdown(self) -> list:
+        """Asked to stop (run_node): a zero Twist, so the base does not keep the last command;
+        it is waited for (up to 0.5 s) because the process ends right after."""
+        self.cmd_pub.publish(Twist())
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        return []
 
     def on_control(self) -> None:
         controller = self.controller
