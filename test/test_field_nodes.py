@@ -55,6 +55,10 @@ def _bridge(iso, **params) -> NodeSpec:
 def _send(p: RosProbe, client, goal, watch=(), feedback=None):
     """Send an action goal, wait until the server accepted it; the goal handle."""
     p.spin_until(client.server_is_ready, START_TIMEOUT, "action server", watch)
+    # Not a result wait: "ready" means this client has matched the server, not yet the server
+    # this client; a goal sent in that gap had its acceptance lost once on CI (2 loaded cores).
+    settle = time.monotonic() + 0.5
+    p.spin_until(lambda: time.monotonic() >= settle, 1.0, "discovery to settle", watch)
     future = client.send_goal_async(goal, feedback_callback=feedback)
     p.spin_until(future.done, 10.0, "goal accepted", watch)
     assert future.result().accepted
