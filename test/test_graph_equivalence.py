@@ -1,6 +1,4 @@
 """The node graph (real processes, headless) reproduces the in-process mission exactly."""
-from dataclasses import asdict
-
 import pytest
 
 from lightplace_ros.core.checkpoint import save_checkpoint
@@ -14,8 +12,7 @@ def test_graph_equals_in_process_mission(ros_isolation):
     settings = MissionSettings(level="A", env_seed=1, seed=0, steps=15)
     oracle = run_mission(settings).to_json_dict(timings=False)
     # a planner checkpoint left by another run of the same mission must not be adopted
-    stale = {"mission": asdict(settings), "run_start": [1, 2], "step": 3, "cell": 0,
-             "navigator": {"queue": [], "rng": None}}
+    stale = {"run_start": [1, 2], "step": 3, "cell": 0, "navigator": {"queue": [], "rng": None}}
     save_checkpoint(ros_isolation.run_dir / "planner_checkpoint.json", stale)
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
                       domain_id=ros_isolation.domain_id)

@@ -155,7 +155,8 @@ class LightModel:
     def _segment_lengths(self, origin: np.ndarray, direction: np.ndarray, t_hit: np.ndarray,
                          normal: np.ndarray, refl: np.ndarray, need_lengths: bool):
         """Where each ray ends - the first obstacle or the workspace wall - as (length, normal,
-        reflectivity) of that surface; ``length`` is None unless ``need_lengths``.
+        reflectivity) of that surface. Without ``need_lengths`` the lengths are right only for
+        the rays that go on (reflectivity > 0), which is all a non-final bounce uses.
 
         With open walls and every obstacle clear of them, a ray that hits an obstacle reaches
         it before any wall, and a ray that hits none leaves the workspace and is lost: the wall
@@ -164,7 +165,7 @@ class LightModel:
         hit = np.isfinite(t_hit)
         if not self.world.reflective_walls and self.world.obstacles_clear_of_walls:
             if not need_lengths:
-                return None, normal, refl
+                return t_hit, normal, refl
             length = t_hit.copy()
             lost = np.flatnonzero(~hit)
             length[lost] = self._wall_exit(origin[lost], direction[lost])[0]
@@ -206,8 +207,6 @@ class LightModel:
             if last:
                 break
             keep = np.flatnonzero(refl > 0.0)
-            if length is None:  # the kept rays all hit an obstacle
-                length = t_hit
             light, normal, length = light[keep], normal[keep], length[keep]
             d = direction[keep]
             origin = origin[keep] + length[:, None] * d + _PUSH * normal

@@ -7,16 +7,14 @@ as a ``go_to_cell`` action goal for step t+1. Publishes the plan (``plan``, and 
 as nav_msgs/Path) and the route so far (``path``).
 
 Restart: with ``checkpoint_file`` set, each decision is saved there (step, goal cell,
-``Navigator.state()``, the mission settings and the stamp of step 0's report, which tells one
-run from another) before its goal goes out. A restarted planner with the same file adopts the
+``Navigator.state()`` and the stamp of step 0's report, which tells one run from another)
+before its goal goes out. A restarted planner with the same file adopts the
 saved decision once the replayed history shows the same run reached that step, and re-sends its
 goal (the motion servers answer a repeated step without moving): the mission continues with the
 same decisions, bit for bit. Earlier steps it can re-decide from the replayed history come out
 the same too, as they start from the same seed. A file of another run is ignored.
 """
 from __future__ import annotations
-
-from dataclasses import asdict
 
 from nav_msgs.msg import Path
 from rclpy.action import ActionClient
@@ -47,7 +45,6 @@ class PlannerNode(Node):
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
         self.checkpoint_file = declare(self, "checkpoint_file", "")
-        self.mission = asdict(settings)
         self.resume = self._saved_decision()
         self.run_start: list[int] | None = None   # stamp of step 0's report: which run this is
         self.plan_pub = self.create_publisher(Plan, "plan", LATCHED)
@@ -73,18 +70,13 @@ class PlannerNode(Node):
             self._advance()
 
     def _saved_decision(self) -> dict | None:
-        """The decision a previous process of this mission saved, if any (see module doc)."""
+        """The decision a previous process saved, if any (its run is checked in _advance)."""
         if not self.checkpoint_file:
             return None
         try:
-            saved = load_checkpoint(self.checkpoint_file)
+            return load_checkpoint(self.checkpoint_file)
         except CheckpointError as exc:
             raise ParameterError(f"parameter 'checkpoint_file': {exc}") from None
-        if saved is not None and saved.get("mission") != self.mission:
-            self.get_logger().warning(f"{self.checkpoint_file} belongs to another mission; "
-                                      "starting afresh")
-            return None
-        return saved
 
     def on_pose(self, msg: CellPose) -> None:
         if msg.step == len(self.route.poses):
@@ -103,7 +95,8 @@ class PlannerNode(Node):
         belief = self.beliefs.get((report.step, report.config_id))
         if belief is None:
             return
-        step = self._pass(self.next_step)
+        step = self.next_step
+        self._pass(step)
         if step >= self.steps:
             self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")
             return
@@ -113,20 +106,19 @@ class PlannerNode(Node):
         self.cell = self.navigator.next_cell()
         if self.checkpoint_file:
             save_checkpoint(self.checkpoint_file, {
-                "mission": self.mission, "run_start": self.run_start, "step": step,
-                "cell": int(self.cell), "navigator": self.navigator.state()})
+                "run_start": self.run_start, "step": step, "cell": int(self.cell),
+                "navigator": self.navigator.state()})
         self._send_goal(step + 1, self.cell)   # first: the plan messages are for viewers only
         if replanned:
             stamp = self.get_clock().now().to_msg()
             self.plan_pub.publish(conversions.plan_to_msg(step, plan, stamp))
             self.planned_path_pub.publish(conversions.path_to_msg(self.world, [start, *plan], stamp))
 
-    def _pass(self, step: int) -> int:
-        """Done with ``step``: forget what was kept for it; return it."""
+    def _pass(self, step: int) -> None:
+        """Done with ``step``: forget what was kept for it."""
         self.next_step = step + 1
         self.beliefs = {k: v for k, v in self.beliefs.items() if k[0] >= self.next_step}
         self.reports = {k: v for k, v in self.reports.items() if k >= self.next_step}
-        return step
 
     def _resume(self) -> None:
         """Adopt the saved decision (its step's report proves this mission reached it)."""
@@ -137,7 +129,8 @@ class PlannerNode(Node):
         self.get_logger().info(f"resuming after the decision of step {step}")
         self.navigator.restore(saved["navigator"])
         self.cell = int(saved["cell"])
-        self._send_goal(self._pass(step) + 1, self.cell)
+        self._pass(step)
+        self._send_goal(step + 1, self.cell)
 
     def _send_goal(self, step: int, cell: int) -> None:
         if not self.goal_client.wait_for_server(timeout_sec=10.0):
