@@ -16,9 +16,9 @@ from nav_msgs.msg import OccupancyGrid, Path
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from lightplace_ros.core.lighting import LightConfiguration
-from lightplace_ros.core.planner import BeliefSnapshot
-from lightplace_ros.core.world import World
+from lightplace_ros.core.light.lighting import LightConfiguration
+from lightplace_ros.core.decision.planner import BeliefSnapshot
+from lightplace_ros.core.light.world import World
 
 #: the fixed frame every message is expressed in
 FRAME_ID = "map"

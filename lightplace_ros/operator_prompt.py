@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lightplace_ros.core.lighting import LightConfiguration, LightingError
-from lightplace_ros.core.world import World
+from lightplace_ros.core.light.lighting import LightConfiguration, LightingError
+from lightplace_ros.core.light.world import World
 
 _LABELS = "123456789abcdefghijklmnopqrstuvwxyz"
 HELP = ("y = every light stands as shown | m N X Y = light N really stands at X Y (metres) | "

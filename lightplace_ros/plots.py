@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle, Circle as CirclePatch  # noqa: E402
 
-from lightplace_ros.core.world import Box, World  # noqa: E402
+from lightplace_ros.core.light.world import Box, World  # noqa: E402
 
 
 def _grid_image(world: World, values: np.ndarray) -> np.ndarray:
@@ -67,9 +67,9 @@ def mission_figure(result: dict, path) -> None:
     ``result`` is the JSON object of ``lightplace mission`` / ``lightplace graph``; the final
     light is recomputed with the simulated truth from the scenario and the final configuration.
     """
-    from lightplace_ros.core.lighting import LightConfiguration
+    from lightplace_ros.core.light.lighting import LightConfiguration
     from lightplace_ros.core.mission import SimulatedEnvironment
-    from lightplace_ros.core.scenario import make_scenario
+    from lightplace_ros.core.light.scenario import make_scenario
 
     settings = result["settings"]
     scenario = make_scenario(settings["level"], settings["env_seed"], settings["seed"])

@@ -1,4 +1,4 @@
-# Belief parameters (lightplace_ros/core/belief_params.py). Units: sensor units (the light
+# Belief parameters (lightplace_ros/core/belief/params.py). Units: sensor units (the light
 # model's P = 100 at 1 m; cells typically read 10-300, up to ~1000 at the 0.316 m clip), metres.
 factor_graph:
   # Std of one sensor reading; the simulator adds N(0, 1.0).

@@ -1,4 +1,4 @@
-# Light placement (lightplace_ros/core/placement.py, placement_search.py).
+# Light placement (lightplace_ros/core/decision/placement.py, placement_search.py).
 # Objective: paper eq. (1), sum over free cells |L^d - (mean L^u + L^s)|. Lengths in metres.
 # The defaults of PlacementParams equal these values (test/test_placement.py checks it).
 

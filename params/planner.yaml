@@ -1,4 +1,4 @@
-# Planner constants (lightplace_ros.core.planner.PlannerParams.from_yaml).
+# Planner constants (lightplace_ros.core.decision.planner.PlannerParams.from_yaml).
 # Defaults are the authors' POMCPOW settings (paper: 50 rollouts; their code: the rest).
 rollouts: 50              # tree queries (simulations) per plan
 depth: 15                 # horizon in moves (the authors used 7 in the field)

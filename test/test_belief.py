@@ -9,9 +9,9 @@ import json
 import numpy as np
 import pytest
 
-from lightplace_ros.core.belief import BeliefError, FactorGraphBelief, condition_on_measurement
-from lightplace_ros.core.belief_params import FactorGraphParams
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.belief.factor_graph import BeliefError, FactorGraphBelief, condition_on_measurement
+from lightplace_ros.core.belief.params import FactorGraphParams
+from lightplace_ros.core.light.world import Box, World
 
 P = FactorGraphParams()
 

@@ -1,7 +1,7 @@
 """EventSequencer puts shuffled, repeated mission events back in mission order."""
 import numpy as np
 
-from lightplace_ros.core.event_order import EventSequencer
+from lightplace_ros.core.belief.event_order import EventSequencer
 
 
 def mission_events():

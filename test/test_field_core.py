@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from lightplace_ros.core import calibration
-from lightplace_ros.core.go_to_cell import (Command, ControllerError, ControllerParams,
+from lightplace_ros.core.field import calibration
+from lightplace_ros.core.field.go_to_cell import (Command, ControllerError, ControllerParams,
                                             GoToPointController, Outcome, integrate_unicycle,
                                             wrap_angle)
 from lightplace_ros.core.mission import MissionError, MissionSettings, Navigator
-from lightplace_ros.core.scenario import make_scenario
-from lightplace_ros.core.sensor_buffer import StopBuffer
+from lightplace_ros.core.light.scenario import make_scenario
+from lightplace_ros.core.field.sensor_buffer import StopBuffer
 
 FIELD_A = 3070.811   # the authors' field calibration (DESIGN.md)
 

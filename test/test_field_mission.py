@@ -21,8 +21,8 @@ from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement, St
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.mission import (MissionSettings, Reconfigurer,  # noqa: E402
                                          SimulatedEnvironment, transport_basis)
-from lightplace_ros.core.scenario import INTENSITY_CONSTANT, make_scenario, prediction_model  # noqa: E402
-from lightplace_ros.core.lighting import LightConfiguration as Config  # noqa: E402
+from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT, make_scenario, prediction_model  # noqa: E402
+from lightplace_ros.core.light.lighting import LightConfiguration as Config  # noqa: E402
 from lightplace_ros.launcher import NodeSpec  # noqa: E402
 from lightplace_ros.nodes.qos import BELIEF, HISTORY  # noqa: E402
 

@@ -24,8 +24,8 @@ from lightplace_msgs.action import ApplyConfiguration, GoToCell  # noqa: E402
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement  # noqa: E402
 
 from lightplace_ros import conversions  # noqa: E402
-from lightplace_ros.core.lighting import LightConfiguration as Config  # noqa: E402
-from lightplace_ros.core.scenario import make_scenario  # noqa: E402
+from lightplace_ros.core.light.lighting import LightConfiguration as Config  # noqa: E402
+from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
 from lightplace_ros.launcher import NodeSpec  # noqa: E402
 from lightplace_ros.nodes.qos import HISTORY, LATCHED  # noqa: E402
 

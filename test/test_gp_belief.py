@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from lightplace_ros.core.belief import BeliefError, condition_on_measurement
-from lightplace_ros.core.belief_params import GPParams
-from lightplace_ros.core.gp_belief import ResidualGPBelief, log_marginal_likelihood
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.belief.factor_graph import BeliefError, condition_on_measurement
+from lightplace_ros.core.belief.params import GPParams
+from lightplace_ros.core.belief.residual_gp import ResidualGPBelief, log_marginal_likelihood
+from lightplace_ros.core.light.world import Box, World
 
 WORLD = World(nx=5, ny=4, spacing=0.35, obstacles=(Box(0.875, 0.525, 0.1, 0.1),))
 PARAMS = GPParams(lengthscale=0.6, signal_sigma=15.0, noise_sigma=1.3)

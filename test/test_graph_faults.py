@@ -33,7 +33,7 @@ from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepR
 
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
-from lightplace_ros.core.scenario import make_scenario  # noqa: E402
+from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
 from lightplace_ros.graph import sim_graph_specs  # noqa: E402
 from lightplace_ros.launcher import Launcher, NodeSpec  # noqa: E402
 
@@ -172,7 +172,7 @@ def test_light_sensor_drops_bad_readings_counts_them_and_keeps_running(ros_isola
 
 def _free_configuration(world):
     """A valid configuration: one half-bright light at a free cell centre."""
-    from lightplace_ros.core.lighting import LightConfiguration as Config
+    from lightplace_ros.core.light.lighting import LightConfiguration as Config
     return Config(positions=world.cell_centres[world.free_cells[:1]], brightness=[0.5])
 
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from lightplace_ros.core.lighting import LightConfiguration, LightingError, LightModel
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.light.lighting import LightConfiguration, LightingError, LightModel
+from lightplace_ros.core.light.world import Box, World
 
 P = 100.0
 CLIP = 0.316
@@ -134,7 +134,7 @@ def test_malformed_configurations_raise():
 def test_ray_cast_fans_equals_ray_cast():
     """The angular culling of shared-origin rays changes nothing: same distances, normals,
     reflectivities bit for bit, also for sources on a box edge and inside a box."""
-    from lightplace_ros.core.scenario import make_scenario
+    from lightplace_ros.core.light.scenario import make_scenario
     world = make_scenario("C", 2, 0).world
     rng = np.random.default_rng(1)
     box = world.obstacles[0]

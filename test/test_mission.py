@@ -46,7 +46,7 @@ def test_navigator_restored_from_its_state_decides_the_same():
     import numpy as np
 
     from lightplace_ros.core.mission import Navigator, make_belief, snapshot_of
-    from lightplace_ros.core.scenario import make_scenario
+    from lightplace_ros.core.light.scenario import make_scenario
 
     settings = MissionSettings(level="A", env_seed=1, seed=0, planner_depth=4)
     scenario = make_scenario("A", 1, 0)

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from lightplace_ros.core.lighting import LightConfiguration
-from lightplace_ros.core.placement import (PlacementError, PlacementParams, load_placement_params,
+from lightplace_ros.core.light.lighting import LightConfiguration
+from lightplace_ros.core.decision.placement import (PlacementError, PlacementParams, load_placement_params,
                                            place_lights)
-from lightplace_ros.core.placement_problem import (ObstacleClearance, best_single_light,
+from lightplace_ros.core.decision.placement_problem import (ObstacleClearance, best_single_light,
                                                    optimal_brightness)
-from lightplace_ros.core.world import Box, Circle, World
+from lightplace_ros.core.light.world import Box, Circle, World
 
 P = 3070.811
 

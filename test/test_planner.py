@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from lightplace_ros.core.planner import (BeliefSnapshot, PlannerError, PlannerParams, _Search,
+from lightplace_ros.core.decision.planner import (BeliefSnapshot, PlannerError, PlannerParams, _Search,
                                          entropy, free_neighbours, make_planner)
-from lightplace_ros.core.world import Box, World, WorldError
+from lightplace_ros.core.light.world import Box, World, WorldError
 
 CORRIDOR = World(nx=5, ny=1, spacing=1.0)
 

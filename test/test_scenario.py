@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import yaml
 
-from lightplace_ros.core.scenario import (CLIP_DISTANCE, INTENSITY_CONSTANT, LEVEL_DIR, LEVELS,
+from lightplace_ros.core.light.scenario import (CLIP_DISTANCE, INTENSITY_CONSTANT, LEVEL_DIR, LEVELS,
                                           ScenarioError, load_level, make_scenario)
-from lightplace_ros.core.world import Box, Circle
+from lightplace_ros.core.light.world import Box, Circle
 
 
 def test_same_seeds_same_scenario_bit_for_bit():

@@ -1,9 +1,9 @@
 """Transport basis: interpolation against the exact model."""
 import numpy as np
 
-from lightplace_ros.core.lighting import LightConfiguration, LightModel
-from lightplace_ros.core.transport import TransportBasis
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.light.transport import TransportBasis
+from lightplace_ros.core.light.world import Box, World
 
 
 def test_basis_matches_model_at_nodes_and_nearby():
@@ -44,7 +44,7 @@ def test_position_with_only_invalid_nodes_falls_back_to_exact():
 def test_l1_objective_kernel_is_bit_identical_to_objective():
     """The preallocated Nelder-Mead kernel gives PlacementProblem.objective to the last bit,
     also for lights on lattice nodes, next to / inside obstacles (orphan fallback)."""
-    from lightplace_ros.core.placement_problem import PlacementProblem
+    from lightplace_ros.core.decision.placement_problem import PlacementProblem
     world = World(nx=6, ny=6, spacing=0.4, obstacles=(Box(1.2, 1.2, 0.3, 0.2),))
     free = world.cell_centres[world.free_cells]
     basis = TransportBasis.build(LightModel(world), free, lattice_spacing=0.2)
@@ -63,7 +63,7 @@ def test_l1_objective_kernel_is_bit_identical_to_objective():
 
 
 def test_in_obstacle_matches_sdf():
-    from lightplace_ros.core.world import Circle
+    from lightplace_ros.core.light.world import Circle
     world = World(obstacles=(Box(1.0, 1.0, 0.3, 0.2), Circle(3.0, 3.0, 0.4), Box(2.0, 3.5, 0.1, 0.5)))
     rng = np.random.default_rng(0)
     corners = np.array([[0.7, 0.8], [1.3, 1.2], [2.1, 3.0], [3.4, 3.0], [1.0, 1.2 + 1e-15]])

@@ -1,7 +1,7 @@
 """Re-configuration triggers on synthetic log-likelihood sequences (values chosen by hand)."""
 import pytest
 
-from lightplace_ros.core.trigger import (EveryN, FirstStep, LastStep, Logprob, TriggerError,
+from lightplace_ros.core.decision.trigger import (EveryN, FirstStep, LastStep, Logprob, TriggerError,
                                          make_trigger)
 
 

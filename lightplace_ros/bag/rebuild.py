@@ -33,10 +33,10 @@ def mission_settings(metadata: dict[str, dict[str, str]], overrides: dict | None
 def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bool = False) -> dict:
     """Replay the recorded events through a fresh belief; return max |mean|/|std| differences
     against the recorded beliefs of the same (step, config_id), and how many were compared."""
-    from lightplace_ros.core.event_order import EventSequencer
-    from lightplace_ros.core.lighting import LightConfiguration
+    from lightplace_ros.core.belief.event_order import EventSequencer
+    from lightplace_ros.core.light.lighting import LightConfiguration
     from lightplace_ros.core.mission import make_belief
-    from lightplace_ros.core.scenario import make_scenario, prediction_model
+    from lightplace_ros.core.light.scenario import make_scenario, prediction_model
 
     contents = BagContents()
     wanted = ("/light_configuration", "/measurement", "/belief")

@@ -7,10 +7,10 @@ import time
 import numpy as np
 
 from lightplace_ros.bench import BenchRow, median_time
-from lightplace_ros.core.belief import FactorGraphBelief, condition_on_measurement
-from lightplace_ros.core.belief_params import FactorGraphParams
-from lightplace_ros.core.gp_belief import ResidualGPBelief
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.belief.factor_graph import FactorGraphBelief, condition_on_measurement
+from lightplace_ros.core.belief.params import FactorGraphParams
+from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
+from lightplace_ros.core.light.world import Box, World
 
 
 def _world(size: int) -> World:

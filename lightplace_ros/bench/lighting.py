@@ -6,9 +6,9 @@ import time
 import numpy as np
 
 from lightplace_ros.bench import BenchRow, median_time
-from lightplace_ros.core.lighting import LightConfiguration
-from lightplace_ros.core.scenario import make_scenario, prediction_model, truth_model
-from lightplace_ros.core.transport import TransportBasis
+from lightplace_ros.core.light.lighting import LightConfiguration
+from lightplace_ros.core.light.scenario import make_scenario, prediction_model, truth_model
+from lightplace_ros.core.light.transport import TransportBasis
 
 
 def _random_configuration(rng: np.random.Generator, world, n: int) -> LightConfiguration:

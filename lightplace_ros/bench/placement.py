@@ -12,9 +12,9 @@ import time
 import numpy as np
 
 from lightplace_ros.bench import BenchRow, median_time
-from lightplace_ros.core.placement import load_placement_params, place_lights
-from lightplace_ros.core.scenario import make_scenario, prediction_model
-from lightplace_ros.core.transport import TransportBasis
+from lightplace_ros.core.decision.placement import load_placement_params, place_lights
+from lightplace_ros.core.light.scenario import make_scenario, prediction_model
+from lightplace_ros.core.light.transport import TransportBasis
 
 BUDGETS = {"nelder-mead": 2.0, "improved": 1.0}
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from lightplace_ros.bench import BenchRow, median_time
-from lightplace_ros.core.planner import BeliefSnapshot, PlannerParams, make_planner
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.decision.planner import BeliefSnapshot, PlannerParams, make_planner
+from lightplace_ros.core.light.world import Box, World
 
 
 def _case() -> tuple[World, BeliefSnapshot, int]:

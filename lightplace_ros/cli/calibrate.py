@@ -2,7 +2,7 @@
 
 Take readings with the robot's sensor at measured distances from one configured light at full
 brightness (and, for the reflectivity, with a measured mirror path off a box or wall; see
-lightplace_ros/core/calibration.py for the CSV columns), then
+lightplace_ros/core/field/calibration.py for the CSV columns), then
 
     lightplace calibrate readings.csv --params params/field.yaml --level-file params/levels/field.yaml
 
@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from lightplace_ros.core.calibration import CalibrationError, fit, load_readings, update_params_text
+    from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings, update_params_text
     try:
         result = fit(load_readings(args.readings), fit_background=not args.no_background)
         print(result.summary())

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from lightplace_ros.core.scenario import ScenarioError, make_scenario
+    from lightplace_ros.core.light.scenario import ScenarioError, make_scenario
     from lightplace_ros.graph import run_graph
 
     settings = settings_from_args(args, "graph")

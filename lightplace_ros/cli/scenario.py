@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lightplace_ros.core.scenario import ScenarioError, make_scenario
+    from lightplace_ros.core.light.scenario import ScenarioError, make_scenario
     from lightplace_ros.plots import scenario_figure
 
     try:

@@ -16,17 +16,17 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from lightplace_ros.core.belief import FactorGraphBelief
-from lightplace_ros.core.belief_params import load_belief_params
-from lightplace_ros.core.gp_belief import ResidualGPBelief
-from lightplace_ros.core.lighting import LightConfiguration
+from lightplace_ros.core.belief.factor_graph import FactorGraphBelief
+from lightplace_ros.core.belief.params import load_belief_params
+from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
+from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
-from lightplace_ros.core.planner import BeliefSnapshot, Plan, PlannerParams, make_planner
-from lightplace_ros.core.placement import load_placement_params, place_lights
-from lightplace_ros.core.scenario import Scenario, make_scenario, prediction_model, truth_model
+from lightplace_ros.core.decision.planner import BeliefSnapshot, Plan, PlannerParams, make_planner
+from lightplace_ros.core.decision.placement import load_placement_params, place_lights
+from lightplace_ros.core.light.scenario import Scenario, make_scenario, prediction_model, truth_model
 from lightplace_ros.core.seeding import component_rng
-from lightplace_ros.core.transport import TransportBasis
-from lightplace_ros.core.trigger import make_trigger
+from lightplace_ros.core.light.transport import TransportBasis
+from lightplace_ros.core.decision.trigger import make_trigger
 
 #: named systems: (model, trigger, trigger parameter)
 SYSTEMS = {

@@ -19,9 +19,9 @@ from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
-from lightplace_ros.core.event_order import EventSequencer
+from lightplace_ros.core.belief.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief
-from lightplace_ros.core.scenario import prediction_model
+from lightplace_ros.core.light.scenario import prediction_model
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 

@@ -14,7 +14,7 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from lightplace_ros.core.go_to_cell import Command, integrate_unicycle
+from lightplace_ros.core.field.go_to_cell import Command, integrate_unicycle
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double
 

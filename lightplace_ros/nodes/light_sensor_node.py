@@ -34,8 +34,8 @@ from sensor_msgs.msg import Illuminance
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
-from lightplace_ros.core.scenario import INTENSITY_CONSTANT
-from lightplace_ros.core.sensor_buffer import StopBuffer
+from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
+from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double

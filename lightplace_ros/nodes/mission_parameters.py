@@ -13,7 +13,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 
 from lightplace_ros.core.mission import MissionError, MissionSettings
-from lightplace_ros.core.scenario import Scenario, make_scenario
+from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.nodes._spin import ParameterError
 
 _DESCRIPTIONS = {

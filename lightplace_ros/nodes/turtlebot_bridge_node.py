@@ -33,7 +33,7 @@ from lightplace_msgs.action import GoToCell
 from lightplace_msgs.msg import CellPose
 
 from lightplace_ros import conversions
-from lightplace_ros.core.go_to_cell import ControllerParams, GoToPointController, Outcome
+from lightplace_ros.core.field.go_to_cell import ControllerParams, GoToPointController, Outcome
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
 from lightplace_ros.nodes.qos import HISTORY

@@ -1,4 +1,4 @@
-# Task level A (paper Table). Same values as lightplace_ros.core.scenario.LEVELS["A"].
+# Task level A (paper Table). Same values as lightplace_ros.core.light.scenario.LEVELS["A"].
 name: A
 n_obstacles: 8
 n_unknown_lights: 40

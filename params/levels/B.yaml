@@ -1,4 +1,4 @@
-# Task level B (paper Table). Same values as lightplace_ros.core.scenario.LEVELS["B"].
+# Task level B (paper Table). Same values as lightplace_ros.core.light.scenario.LEVELS["B"].
 name: B
 n_obstacles: 12
 n_unknown_lights: 60

@@ -1,4 +1,4 @@
-# Task level C (paper Table). Same values as lightplace_ros.core.scenario.LEVELS["C"].
+# Task level C (paper Table). Same values as lightplace_ros.core.light.scenario.LEVELS["C"].
 name: C
 n_obstacles: 16
 n_unknown_lights: 70

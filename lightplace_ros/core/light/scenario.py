@@ -1,7 +1,7 @@
 """Task levels (paper Table: A, B, C or a YAML file) and seeded scenarios.
 
 A scenario is one environment of a level: obstacles, unknown lights, target lights (fixed by
-the environment seed, or listed in the level file: core/level_layout.py) and the robot's start
+the environment seed, or listed in the level file: core/light/level_layout.py) and the robot's start
 cell (fixed by the run seed).
 
 * Desired map: the target lights at full brightness in the same workspace *without* obstacles
@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lightplace_ros.core.level_layout import (LISTS, LayoutError, check_is_list, check_lights_clear,
+from lightplace_ros.core.light.level_layout import (LISTS, LayoutError, check_is_list, check_lights_clear,
                                               explicit_layout)
-from lightplace_ros.core.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 from lightplace_ros.core.params import params_file
-from lightplace_ros.core.world import Box, World
+from lightplace_ros.core.light.world import Box, World
 
 #: simulation defaults (paper V): sensor units at 1 m, clip radius (m)
 INTENSITY_CONSTANT = 100.0

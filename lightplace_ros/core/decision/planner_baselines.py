@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightplace_ros.core.planner import (BeliefSnapshot, Plan, PlannerParams, entropy,
+from lightplace_ros.core.decision.planner import (BeliefSnapshot, Plan, PlannerParams, entropy,
                                          free_neighbours, start_position)
-from lightplace_ros.core.world import World
+from lightplace_ros.core.light.world import World
 
 
 class GreedyPlanner:

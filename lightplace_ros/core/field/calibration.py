@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lightplace_ros.core.scenario import CLIP_DISTANCE
+from lightplace_ros.core.light.scenario import CLIP_DISTANCE
 
 
 class CalibrationError(ValueError):

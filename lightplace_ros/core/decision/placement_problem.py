@@ -27,7 +27,7 @@ from typing import Protocol
 import numpy as np
 from scipy.optimize import linprog
 
-from lightplace_ros.core.world import Box, Circle, World
+from lightplace_ros.core.light.world import Box, Circle, World
 
 
 class UnitMapProvider(Protocol):

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
-from lightplace_ros.core.placement_problem import (PlacementProblem, best_single_light,
+from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_single_light,
                                                    optimal_brightness)
 
 #: the 8 compass directions of the refinement moves

@@ -20,9 +20,9 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import minimize
 
-from lightplace_ros.core.belief import HistoryBelief
-from lightplace_ros.core.belief_params import GPParams
-from lightplace_ros.core.world import World
+from lightplace_ros.core.belief.factor_graph import HistoryBelief
+from lightplace_ros.core.belief.params import GPParams
+from lightplace_ros.core.light.world import World
 
 _LOG_BOUNDS = np.log([(0.1, 10.0), (0.1, 1.0e3), (0.1, 100.0)])   # lengthscale, signal, noise
 

@@ -34,8 +34,8 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
-from lightplace_ros.core.belief_params import BeliefError, FactorGraphParams
-from lightplace_ros.core.world import World
+from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
+from lightplace_ros.core.light.world import World
 
 __all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "condition_on_measurement",
            "link_edges"]

@@ -12,7 +12,7 @@ from numbers import Real
 
 import numpy as np
 
-from lightplace_ros.core.world import Box, Circle, Obstacle, World
+from lightplace_ros.core.light.world import Box, Circle, Obstacle, World
 
 #: each explicit list: its count field and the shape of one entry (for messages)
 LISTS = {

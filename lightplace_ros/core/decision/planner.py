@@ -42,7 +42,7 @@ import numpy as np
 import yaml
 from scipy.stats import ttest_ind
 
-from lightplace_ros.core.world import World
+from lightplace_ros.core.light.world import World
 
 _LOG_2PI_E = math.log(2.0 * math.pi * math.e)
 
@@ -309,7 +309,7 @@ class PomcpowPlanner:
 
 def make_planner(name: str, world: World, params: PlannerParams = PlannerParams()) -> Planner:
     """'pomcpow' (the paper's), 'greedy' (max one-step entropy) or 'random' (random walk)."""
-    from lightplace_ros.core.baselines import GreedyPlanner, RandomPlanner
+    from lightplace_ros.core.decision.planner_baselines import GreedyPlanner, RandomPlanner
     planners = {"pomcpow": PomcpowPlanner, "greedy": GreedyPlanner, "random": RandomPlanner}
     if name not in planners:
         raise PlannerError(f"unknown planner {name!r}; choose one of {sorted(planners)}")

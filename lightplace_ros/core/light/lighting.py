@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lightplace_ros.core.world import World
+from lightplace_ros.core.light.world import World
 
 _PUSH = 1e-9        # move a reflected ray's origin off the surface it left (metres)
 _V_RESOLUTION = 1e-7  # virtual sources closer than this are one source (metres)

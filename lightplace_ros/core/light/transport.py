@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lightplace_ros.core.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 
 
 _WX = np.array([0, 2, 0, 2])   # columns of [ux, uy, tx, ty] giving the x weight of each corner

@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from lightplace_ros.core.lighting import LightConfiguration
+from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
-from lightplace_ros.core.placement_problem import PlacementError, PlacementProblem, UnitMapProvider
-from lightplace_ros.core.placement_search import ImprovedSearch, nelder_mead
-from lightplace_ros.core.world import World
+from lightplace_ros.core.decision.placement_problem import PlacementError, PlacementProblem, UnitMapProvider
+from lightplace_ros.core.decision.placement_search import ImprovedSearch, nelder_mead
+from lightplace_ros.core.light.world import World
 
 __all__ = ["MODES", "PlacementError", "PlacementParams", "PlacementResult", "UnitMapProvider",
            "load_placement_params", "place_lights"]

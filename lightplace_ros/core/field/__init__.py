@@ -1,0 +1,2 @@
+"""Pure helpers of the real robot: sensor calibration, grid-cell motion control and the
+sensor buffer."""
