@@ -18,6 +18,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.decision.planner import BeliefSnapshot
+from lightplace_ros.core.decision.trigger_statistic import BeliefMaps
 from lightplace_ros.core.light.world import World
 
 #: the fixed frame every message is expressed in
@@ -100,6 +101,14 @@ def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihoo
         covariance=float64_field(belief.covariance().ravel()),
         measurement_variance=float(belief.measurement_variance),
         log_likelihood_desired=float(log_likelihood))
+
+
+def belief_maps_from_msg(msg: BeliefState) -> BeliefMaps:
+    """The per-cell maps a trigger statistic needs, as the belief node computed them."""
+    def field(values):
+        return np.frombuffer(values, dtype=np.float64).copy()
+    return BeliefMaps(mean=field(msg.mean), std=field(msg.std), std_unknown=field(msg.std_unknown),
+                      std_configured=field(msg.std_configured))
 
 
 def snapshot_from_msg(msg: BeliefState) -> BeliefSnapshot:

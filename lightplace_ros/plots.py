@@ -72,7 +72,8 @@ def mission_figure(result: dict, path) -> None:
     from lightplace_ros.core.light.scenario import make_scenario
 
     settings = result["settings"]
-    scenario = make_scenario(settings["level"], settings["env_seed"], settings["seed"])
+    scenario = make_scenario(settings["level"], settings["env_seed"], settings["seed"],
+                             settings.get("regime", "default"))
     world = scenario.world
     final = LightConfiguration(np.asarray(result["final_configuration"]["positions"], float),
                                np.asarray(result["final_configuration"]["brightness"], float))

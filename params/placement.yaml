@@ -1,5 +1,6 @@
 # Light placement (lightplace_ros/core/decision/placement.py, placement_search.py).
-# Objective: paper eq. (1), sum over free cells |L^d - (mean L^u + L^s)|. Lengths in metres.
+# Objective: the level's placement_objective over free cells, l1 = sum |L^d - (mean L^u + L^s)|
+# (paper eq. 1) or l2 = the sum of squares (the RMSE the studies score). Lengths in metres.
 # The defaults of PlacementParams equal these values (test/test_placement.py checks it).
 
 # Minimum clearance of every light from obstacles and from the workspace edge (m).
@@ -22,6 +23,10 @@ nm_initial_step: 0.6
 # costs this many times the all-lights-off objective. Lights still too close at the end are
 # projected onto the nearest valid point of a 2.5 cm lattice.
 nm_obstacle_penalty: 1.0
+# Without an active configuration to start from (a mission's step 0), Nelder-Mead runs from
+# this many random configurations and keeps the best: from one, First Step scored 276 against
+# 234 for the improved placer (level A), a local optimum kept for the whole mission.
+nm_cold_starts: 4
 
 # --- "improved" mode (exact brightnesses inside a position search) ---
 # Spacing of the candidate-position lattice (offset half a step from the edge; 0.35 = cell centres).

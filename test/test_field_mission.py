@@ -148,7 +148,7 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
     initial = {}
     for fixed in (1.0, 0.0):
         planner = Reconfigurer(scenario, replace(settings, fixed_brightness=fixed),
-                               transport_basis(world), settings.rng("placer"))
+                               transport_basis(scenario), settings.rng("placer"))
         initial[fixed] = planner.place(np.zeros(world.free_cells.size)).positions
     np.testing.assert_allclose(requested_all[0], initial[1.0], atol=0.006)
     assert np.abs(initial[0.0] - initial[1.0]).max() > 0.02

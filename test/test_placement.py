@@ -94,6 +94,57 @@ def test_lp_brightness_matches_independent_solutions():
     assert b1[0] == pytest.approx(bm[0], abs=1e-6)
 
 
+def test_least_squares_brightness_matches_independent_solutions():
+    """The L2 sub-problems: bounded least squares vs a fine grid, and the one-light projection
+    vs an exact 1-D minimisation, including a target that pushes a brightness to a bound."""
+    rng = np.random.default_rng(5)
+    world = World(nx=5, ny=5)
+    maps = FreeSpaceMaps(world).unit_maps(rng.uniform(0, 1.75, (3, 2)))
+    for truth in ([0.7, 0.2, 1.3], [0.4, -0.5, 0.9]):
+        target = np.array(truth) @ maps + rng.normal(0, 300, maps.shape[1])
+        b, error = optimal_brightness(maps, target, "l2")
+        assert np.all((b >= 0) & (b <= 1))
+        grid = np.linspace(0, 1, 41)
+        bb = np.stack(np.meshgrid(grid, grid, grid, indexing="ij"), -1).reshape(-1, 3)
+        brute = np.min(np.sum((target - bb @ maps) ** 2, axis=1))
+        assert error <= brute * (1 + 1e-9)
+        for k in range(3):
+            one = maps[k:k + 1]
+            f = lambda x: float(np.sum((target - x * one[0]) ** 2))  # noqa: E731
+            ref = minimize_scalar(f, bounds=(0, 1), method="bounded", options={"xatol": 1e-12})
+            bm, em = best_single_light(one, target, norm="l2")
+            assert em[0] <= ref.fun * (1 + 1e-12)      # exact, so never worse
+            assert em[0] == pytest.approx(ref.fun, rel=1e-7)
+            assert bm[0] == pytest.approx(ref.x, abs=1e-4)
+
+
+def test_l2_placement_recovers_known_lights_and_scores_in_squares():
+    """Desired = two known lights: the L2 placer finds a configuration with (near) zero squared
+    error, and its reported objective is the sum of squares of what it placed."""
+    world = World(nx=8, ny=8)
+    maps = FreeSpaceMaps(world)
+    desired = np.array([0.8, 0.5]) @ maps.unit_maps(np.array([[0.9, 1.6], [2.1, 0.7]]))
+    r = place_lights(world, desired, np.zeros_like(desired), 2, maps, mode="improved",
+                     rng=np.random.default_rng(0), objective="l2")
+    light = r.configuration.brightness @ maps.unit_maps(r.configuration.positions)
+    assert r.objective == pytest.approx(np.sum((desired - light) ** 2), rel=1e-9)
+    assert np.sqrt(np.mean((desired - light) ** 2)) < 0.01 * np.sqrt(np.mean(desired ** 2))
+
+
+def test_nelder_mead_cold_start_keeps_the_best_of_its_starts():
+    """From several random starts Nelder-Mead is never worse than from the first alone (the
+    first start is the same draw), and it counts the evaluations of every start."""
+    world = OBSTACLE_WORLD
+    maps = FreeSpaceMaps(world)
+    desired = np.ones(3) @ maps.unit_maps(np.array([[1.2, 1.2], [3.3, 1.0], [2.3, 3.2]]))
+    one, four = (place_lights(world, desired, np.zeros_like(desired), 3, maps, mode="nelder-mead",
+                              rng=np.random.default_rng(2),
+                              params=PlacementParams(nm_max_evaluations=3000, nm_cold_starts=k))
+                 for k in (1, 4))
+    assert four.objective <= one.objective
+    assert four.evaluations > one.evaluations
+
+
 def test_brightness_bounds_are_active_when_needed():
     world = World(nx=4, ny=4)
     maps = FreeSpaceMaps(world).unit_maps(np.array([[0.7, 0.7]]))
@@ -271,7 +322,7 @@ def test_default_is_dimmable_and_unchanged():
     world = OBSTACLE_WORLD
     maps = FreeSpaceMaps(world)
     desired = np.ones(3) @ maps.unit_maps(np.array([[1.2, 1.2], [3.3, 1.0], [2.3, 3.2]]))
-    params = PlacementParams(nm_max_evaluations=4000)
+    params = PlacementParams(nm_max_evaluations=4000, nm_cold_starts=1)   # as recorded
     recorded = {"improved": (268166.73556618724, 14446,
                              [0.9152395794823045, 0.5544161164898089, 0.7950691602577669,
                               0.49320948603934345]),

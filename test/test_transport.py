@@ -1,5 +1,6 @@
 """Transport basis: interpolation against the exact model."""
 import numpy as np
+import pytest
 
 from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 from lightplace_ros.core.light.transport import TransportBasis
@@ -41,7 +42,8 @@ def test_position_with_only_invalid_nodes_falls_back_to_exact():
     np.testing.assert_allclose(basis.unit_maps(gap), model.unit_maps(gap, points))
 
 
-def test_l1_objective_kernel_is_bit_identical_to_objective():
+@pytest.mark.parametrize("norm", ["l1", "l2"])
+def test_objective_kernel_is_bit_identical_to_objective(norm):
     """The preallocated Nelder-Mead kernel gives PlacementProblem.objective to the last bit,
     also for lights on lattice nodes, next to / inside obstacles (orphan fallback)."""
     from lightplace_ros.core.decision.placement_problem import PlacementProblem
@@ -49,7 +51,7 @@ def test_l1_objective_kernel_is_bit_identical_to_objective():
     free = world.cell_centres[world.free_cells]
     basis = TransportBasis.build(LightModel(world), free, lattice_spacing=0.2)
     rng = np.random.default_rng(3)
-    problem = PlacementProblem(world, rng.uniform(0, 50, free.shape[0]), basis, 0.02)
+    problem = PlacementProblem(world, rng.uniform(0, 50, free.shape[0]), basis, 0.02, norm=norm)
     kernel = problem.objective_function(4)
     assert basis._blend(np.array([[1.2, 1.2]]))[2].all()
     for trial in range(300):

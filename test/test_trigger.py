@@ -52,13 +52,6 @@ def test_logprob_first_step_after_reset_never_fires_and_history_restarts():
     assert t.should_reconfigure(5, -2.2e6)
 
 
-def test_logprob_reset_can_seed_with_the_new_configuration_value():
-    t = Logprob(1.07)
-    t.reset(5, -50.0)                       # threshold -53.5 immediately
-    assert not t.should_reconfigure(6, -53.0)
-    assert t.should_reconfigure(7, -54.0)
-
-
 def test_logprob_alpha_one_fires_on_any_decrease():
     t = Logprob(1.0)
     t.reset(0)
@@ -89,3 +82,44 @@ def test_make_trigger_and_errors():
         EveryN(0)
     with pytest.raises(TriggerError):
         LastStep(0)
+
+
+# --- the statistic Logprob watches -------------------------------------------------------------
+
+def _maps(rng, n=12):
+    from lightplace_ros.core.decision.trigger_statistic import BeliefMaps
+    return BeliefMaps(mean=rng.uniform(0, 200, n), std=rng.uniform(1, 60, n),
+                      std_unknown=rng.uniform(1, 60, n), std_configured=rng.uniform(1, 40, n))
+
+
+def test_statistics_are_gaussian_log_densities_with_their_scale():
+    """Each statistic is sum log N(desired | mean, s) with its own s, checked against scipy."""
+    import numpy as np
+    from scipy.stats import norm
+
+    from lightplace_ros.core.decision.trigger_statistic import DesiredMapLikelihood
+    rng = np.random.default_rng(4)
+    desired = rng.uniform(0, 200, 12)
+    at_placement, later = _maps(rng), _maps(rng)
+    expected = {"exact": (later.std, later.std),
+                "authors": (later.std_unknown + later.std_configured,) * 2,
+                "placement": (at_placement.std, later.std)}   # frozen at the placement
+    for name, (scale_later, scale_placed) in expected.items():
+        statistic = DesiredMapLikelihood(desired, name)
+        placed_value = statistic.placed(at_placement)
+        placed_scale = {"exact": at_placement.std, "placement": at_placement.std,
+                        "authors": at_placement.std_unknown + at_placement.std_configured}[name]
+        assert placed_value == pytest.approx(norm.logpdf(desired, at_placement.mean, placed_scale).sum(),
+                                             rel=1e-12)
+        assert statistic(later) == pytest.approx(norm.logpdf(desired, later.mean, scale_later).sum(),
+                                                 rel=1e-12)
+
+
+def test_unknown_statistic_and_wrong_size_are_errors():
+    import numpy as np
+
+    from lightplace_ros.core.decision.trigger_statistic import DesiredMapLikelihood, StatisticError
+    with pytest.raises(StatisticError, match="one of exact, authors, placement"):
+        DesiredMapLikelihood(np.ones(3), "sigma")
+    with pytest.raises(StatisticError, match="12 cells"):
+        DesiredMapLikelihood(np.ones(3), "exact")(_maps(np.random.default_rng(0)))

@@ -36,7 +36,7 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
     from lightplace_ros.core.belief.event_order import EventSequencer
     from lightplace_ros.core.light.lighting import LightConfiguration
     from lightplace_ros.core.mission import make_belief
-    from lightplace_ros.core.light.scenario import make_scenario, prediction_model
+    from lightplace_ros.core.light.scenario import make_scenario
 
     contents = BagContents()
     wanted = ("/light_configuration", "/measurement", "/belief")
@@ -44,10 +44,11 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
                                     contents=contents), key=lambda m: m.log_time_ns)
     settings = mission_settings(contents.metadata, overrides)
     decoder = Decoder(contents.schemas)
-    scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+    scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
+                             settings.regime)
     world = scenario.world
     belief = make_belief(settings.model, world)
-    prediction = prediction_model(world)
+    prediction = scenario.prediction_model()
     points = world.cell_centres[world.free_cells]
     sequencer = EventSequencer()
     recorded = {}

@@ -1,8 +1,10 @@
 """``lightplace experiment model|trigger|system|all --out DIR``: paper section VI studies.
 
-Runs the missions of the chosen studies in parallel worker processes, appending one CSV row per
-finished run to DIR/runs.csv (a re-run skips the runs already there), then writes the figures
-and DIR/summary.md from every finished run of the panel.
+Runs the missions of the chosen studies, in every study regime (params/regimes.yaml; --regime
+to choose), in parallel worker processes, appending one CSV row per finished run to
+DIR/runs.csv (a re-run skips the runs already there), then writes the figures and
+DIR/summary.md (reference points, per-run metrics, paired bootstrap intervals, the paper's
+claims) from every finished run of the panel.
 """
 from __future__ import annotations
 
@@ -12,9 +14,10 @@ import sys
 import time
 from pathlib import Path
 
+from lightplace_ros.experiments.studies import REGIMES
+
 QUICK = {"envs": 1, "seeds": 1, "steps": 20}
-#: the full preset: the paper's 5 environments x 5 seeds. Measured on this 2-core machine: 180
-#: distinct missions (5 x 2) in ~31 min of 2-worker wall time, so 5 x 5 (450) takes ~1.3 h.
+#: the full preset: the paper's 5 environments x 5 seeds (timing: RESULTS.md)
 FULL = {"envs": 5, "seeds": 5, "steps": 100}
 
 
@@ -24,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--envs", type=int, help=f"environments, env seeds 1..N (default {FULL['envs']}; quick {QUICK['envs']})")
     parser.add_argument("--seeds", type=int, help=f"run seeds 0..N-1 per environment (default {FULL['seeds']}; quick {QUICK['seeds']})")
     parser.add_argument("--steps", type=int, help=f"steps per mission (default {FULL['steps']}; quick {QUICK['steps']})")
+    parser.add_argument("--regime", action="append", choices=REGIMES,
+                        help=f"run only this regime (repeatable; default all: {', '.join(REGIMES)})")
     parser.add_argument("--workers", type=int, help="worker processes (default: cpu count)")
     parser.add_argument("--quick", action="store_true", help="a tiny panel (1 env x 1 seed, 20 steps)")
     parser.add_argument("--report-only", action="store_true", help="run nothing; figures and summary from runs.csv")
@@ -47,12 +52,13 @@ def run(args: argparse.Namespace) -> int:
     if min(panel.envs, panel.seeds, panel.steps) < 1:
         print("lightplace experiment: --envs, --seeds and --steps must be >= 1", file=sys.stderr)
         return 2
-    arms = study_arms([args.study])
+    arms = study_arms([args.study], args.regime or REGIMES)
     runs = all_runs(arms, panel)
     args.out.mkdir(parents=True, exist_ok=True)
     results = ResultsFile(args.out / "runs.csv")
     workers = args.workers or default_workers()
-    print(f"lightplace experiment {args.study}: {len(arms)} arms x {panel.envs} envs x "
+    print(f"lightplace experiment {args.study}: {len(arms)} arms (over "
+          f"{len(args.regime or REGIMES)} regimes) x {panel.envs} envs x "
           f"{panel.seeds} seeds, {panel.steps} steps -> {len(runs)} distinct missions; "
           f"{workers} workers; results in {results.path}", file=sys.stderr, flush=True)
     start = time.perf_counter()

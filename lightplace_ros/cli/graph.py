@@ -8,7 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lightplace_ros.cli.mission import add_mission_arguments, print_summary, settings_from_args
+from lightplace_ros.cli.mission import (add_mission_arguments, print_summary, settings_from_args,
+                                        with_evaluation)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     if settings is None:
         return 2
     try:  # a level file mistake as one line here rather than a traceback from every node
-        make_scenario(settings.level, settings.env_seed, settings.seed)
+        make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
     except ScenarioError as exc:
         print(f"lightplace graph: {exc}", file=sys.stderr)
         return 2
@@ -44,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     except (RuntimeError, TimeoutError) as exc:
         print(f"lightplace graph: {exc}", file=sys.stderr)
         return 1
+    result = with_evaluation(result)
     if args.json:
         print(json.dumps(result))
         return 0

@@ -5,8 +5,11 @@ import argparse
 import json
 import sys
 
+from lightplace_ros.core.decision.trigger_statistic import STATISTICS
+from lightplace_ros.core.evaluation import reference_points, run_metrics
+from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.mission import (MODELS, PLACERS, PLANNERS, SYSTEMS, TRIGGERS,
-                                         MissionSettings, run_mission)
+                                         MissionSettings, run_mission, transport_basis)
 
 
 def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,6 +24,10 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trigger", choices=TRIGGERS, help="override the system's trigger")
     parser.add_argument("--trigger-param", type=float,
                         help="Logprob alpha or Every-n period (default: the system's)")
+    parser.add_argument("--regime", default="default",
+                        help="study regime from params/regimes.yaml (default, dim-unknown)")
+    parser.add_argument("--trigger-statistic", choices=STATISTICS,
+                        help="what Logprob watches (default authors; README, Trigger)")
     parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default improved; nelder-mead is the paper's)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
     parser.add_argument("--fixed-brightness", type=float, default=0.0,
@@ -34,7 +41,8 @@ def settings_from_args(args: argparse.Namespace, command: str) -> MissionSetting
         settings = MissionSettings.for_system(
             args.system, level=args.level, env_seed=args.env_seed, seed=args.seed,
             steps=args.steps, model=args.model, trigger=args.trigger,
-            trigger_param=args.trigger_param, placer=args.placer, planner=args.planner,
+            trigger_param=args.trigger_param, trigger_statistic=args.trigger_statistic,
+            placer=args.placer, planner=args.planner, regime=args.regime,
             fixed_brightness=args.fixed_brightness)
         settings.validate()
     except ValueError as exc:
@@ -43,10 +51,26 @@ def settings_from_args(args: argparse.Namespace, command: str) -> MissionSetting
     return settings
 
 
+def with_evaluation(result: dict) -> dict:
+    """``result`` (a ``MissionResult.to_json_dict()`` object) with the reference points of its
+    scenario (all lights off, hard floor, oracle) and the per-run metrics against them."""
+    settings = MissionSettings(**result["settings"])
+    scenario = make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
+    refs = reference_points(scenario, transport_basis(scenario))
+    return {**result, "references": refs.to_dict(),
+            "metrics": run_metrics(result["rmse_per_step"], result["placement_steps"], refs)}
+
+
 def print_summary(result: dict) -> None:
-    """The human-readable end of a mission (a ``MissionResult.to_json_dict()`` object)."""
-    print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps; "
-          f"placements at steps {result['placement_steps']}; wall {result['wall_seconds']:.1f} s")
+    """The human-readable end of a mission (a ``with_evaluation`` object)."""
+    metrics, refs = result["metrics"], result["references"]
+    print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps "
+          f"(mean over steps {metrics['mean_rmse']:.3f}); wall {result['wall_seconds']:.1f} s")
+    print(f"reference points: all lights off {refs['all_off']:.1f}, floor {refs['floor']:.1f}, "
+          f"oracle {refs['oracle']:.1f}; gap closed {100 * metrics['gap_closed']:.1f} %, "
+          f"regret {100 * metrics['regret']:.1f} %")
+    print(f"{metrics['reconfigurations']} re-configurations, at steps "
+          f"{metrics['reconfiguration_steps']}")
     for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
@@ -73,8 +97,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    result = with_evaluation(result.to_json_dict())
     if args.json:
-        print(json.dumps(result.to_json_dict()))
+        print(json.dumps(result))
     else:
-        print_summary(result.to_json_dict())
+        print_summary(result)
     return 0

@@ -23,10 +23,11 @@ from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
 from lightplace_ros.core.decision.planner import BeliefSnapshot, Plan, PlannerParams, make_planner
 from lightplace_ros.core.decision.placement import load_placement_params, place_lights
-from lightplace_ros.core.light.scenario import Scenario, make_scenario, prediction_model, truth_model
+from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.core.seeding import component_rng
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.decision.trigger import make_trigger
+from lightplace_ros.core.decision.trigger_statistic import STATISTICS, BeliefMaps, DesiredMapLikelihood
 
 #: named systems: (model, trigger, trigger parameter)
 SYSTEMS = {
@@ -59,6 +60,8 @@ class MissionSettings:
     sensor_noise_std: float = 1.0
     planner_depth: int = 0            # planning horizon in moves; 0 = params/planner.yaml's (15)
     fixed_brightness: float = 0.0     # lights that cannot be dimmed always shine at this; 0 = dimmable
+    trigger_statistic: str = "authors"  # what Logprob watches: core/decision/trigger_statistic.py
+    regime: str = "default"           # overrides of the level: params/regimes.yaml
 
     @classmethod
     def for_system(cls, system: str, **overrides) -> "MissionSettings":
@@ -71,6 +74,7 @@ class MissionSettings:
     def validate(self) -> None:
         for name, value, choices in (("model", self.model, MODELS), ("trigger", self.trigger, TRIGGERS),
                                      ("placer", self.placer, PLACERS),
+                                     ("trigger_statistic", self.trigger_statistic, STATISTICS),
                                      ("planner", self.planner, PLANNERS)):
             if value not in choices:
                 raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
@@ -106,7 +110,7 @@ class SimulatedEnvironment:
     def __init__(self, scenario: Scenario, noise_std: float, rng: np.random.Generator):
         self.scenario = scenario
         self.world = scenario.world
-        self._truth = truth_model(scenario.world)
+        self._truth = scenario.truth_model()
         self._points = scenario.world.cell_centres[scenario.world.free_cells]
         self._noise_std = float(noise_std)
         self._rng = rng
@@ -136,9 +140,10 @@ class Reconfigurer:
         self._basis = basis
         self._rng = rng
         self._params = load_placement_params()
-        self._prediction = prediction_model(scenario.world)
+        self._prediction = scenario.prediction_model()
         self._points = scenario.world.cell_centres[scenario.world.free_cells]
         self.trigger = build_trigger(settings)
+        self.likelihood = DesiredMapLikelihood(scenario.desired, settings.trigger_statistic)
         self.configuration: LightConfiguration | None = None
         self.config_id = 0
         self.last_objective = float("nan")
@@ -150,7 +155,8 @@ class Reconfigurer:
                               self.scenario.level.n_configured_lights, self._basis,
                               mode=self.settings.placer, rng=self._rng,
                               initial=self.configuration, params=self._params,
-                              fixed_brightness=self.settings.fixed_brightness or None)
+                              fixed_brightness=self.settings.fixed_brightness or None,
+                              objective=self.scenario.level.placement_objective)
         self.configuration = result.configuration
         self.last_objective = float(result.objective)
         self.last_evaluations = int(result.evaluations)
@@ -160,13 +166,28 @@ class Reconfigurer:
         """The 1-reflection prediction of L^s for the active configuration (free-cell order)."""
         return self._prediction.intensity(self.configuration, self._points)
 
-    def decide(self, step: int, log_likelihood: float) -> bool:
-        """True when the trigger fires at this step (the caller then calls ``place``)."""
-        return self.trigger.should_reconfigure(step, log_likelihood)
+    def statistic(self, maps: BeliefMaps) -> float:
+        """The trigger's statistic (log L of the desired map) of a belief of this configuration."""
+        return self.likelihood(maps)
 
-    def placed(self, step: int, log_likelihood_after: float) -> None:
-        """Restart the trigger's history from the belief under the new configuration."""
-        self.trigger.reset(step, log_likelihood_after)
+    def decide(self, step: int, statistic: float) -> bool:
+        """True when the trigger fires at this step (the caller then calls ``place``)."""
+        return self.trigger.should_reconfigure(step, statistic)
+
+    def placed(self, step: int, maps: BeliefMaps) -> float:
+        """A new configuration is active with belief ``maps``: restart the trigger's history
+        and return the statistic under the new configuration.
+
+        The history restarts empty, not from this value: the belief of a configuration before
+        any measurement under it is a prediction whose variance the previous-configuration
+        factors inflate, so its log L sits above what the first measurement gives and, as the
+        history's max, made that measurement look like a drop (back-to-back re-configurations
+        in a pilot). Logprob's max therefore runs over beliefs with evidence of the active
+        configuration (README, Trigger).
+        """
+        statistic = self.likelihood.placed(maps)
+        self.trigger.reset(step)
+        return statistic
 
 
 def build_trigger(settings: MissionSettings):
@@ -232,12 +253,15 @@ def snapshot_of(belief) -> BeliefSnapshot:
 _BASIS_CACHE: dict = {}
 
 
-def transport_basis(world) -> TransportBasis:
-    """The transport basis of a world's 1-reflection model, built once per world per process."""
-    if world not in _BASIS_CACHE:
-        _BASIS_CACHE[world] = TransportBasis.build(prediction_model(world),
-                                                   world.cell_centres[world.free_cells])
-    return _BASIS_CACHE[world]
+def transport_basis(scenario: Scenario) -> TransportBasis:
+    """The transport basis of a scenario's 1-reflection model, built once per world and clip
+    distance per process."""
+    world = scenario.world
+    key = (world, scenario.level.clip_distance)
+    if key not in _BASIS_CACHE:
+        _BASIS_CACHE[key] = TransportBasis.build(scenario.prediction_model(),
+                                                 world.cell_centres[world.free_cells])
+    return _BASIS_CACHE[key]
 
 
 @dataclass
@@ -273,9 +297,10 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         seconds[component] += time.perf_counter() - t0
         return out
 
-    scenario = timed("scenario", make_scenario, settings.level, settings.env_seed, settings.seed)
+    scenario = timed("scenario", make_scenario, settings.level, settings.env_seed, settings.seed,
+                     settings.regime)
     world = scenario.world
-    basis = timed("transport basis", transport_basis, world)
+    basis = timed("transport basis", transport_basis, scenario)
     env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
     belief = make_belief(settings.model, world)
     reconfigurer = Reconfigurer(scenario, settings, basis, settings.rng("placer"))
@@ -286,7 +311,7 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         timed("simulated truth", env.apply_configuration, configuration)
         timed("belief", belief.set_configuration, reconfigurer.config_id,
               timed("prediction", reconfigurer.predicted_configured))
-        reconfigurer.placed(step, timed("belief", belief.log_likelihood, scenario.desired))
+        reconfigurer.placed(step, timed("belief", BeliefMaps.of, belief))
 
     configure(0, np.zeros(world.free_cells.size))
     placement_steps = [0]
@@ -298,7 +323,7 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         cell = navigator.next_cell()
         value = env.measure(cell)
         timed("belief", belief.add_measurement, cell, value)
-        ll = timed("belief", belief.log_likelihood, scenario.desired)
+        ll = reconfigurer.statistic(timed("belief", BeliefMaps.of, belief))
         reconfigured = reconfigurer.decide(step, ll)
         if reconfigured:
             reconfigurer.config_id += 1

@@ -1,7 +1,8 @@
 """The results CSV: one row per finished mission, appended and flushed as each run finishes.
 
 A row holds every setting (so a run is identified by its settings alone: ``run_key``), the final
-RMSE, the per-step RMSE and placement steps (JSON in a cell), and timings. Loading tolerates a
+RMSE, the per-step RMSE and placement steps (JSON in a cell), the reference points of its
+scenario and the metrics against them (``core/evaluation.py``), and timings. Loading tolerates a
 file cut off mid-row by a kill: an unterminated last line is dropped (that run runs again).
 Settings added after results were first recorded (``ADDED_SETTINGS``) enter the key only when
 they differ from their default, and a file without their column reads as the default: older
@@ -17,14 +18,20 @@ import time
 from dataclasses import asdict, fields
 from pathlib import Path
 
+from lightplace_ros.core.evaluation import CHECKPOINT_STEPS, ReferencePoints, run_metrics
 from lightplace_ros.core.mission import MissionResult, MissionSettings
 
 SETTING_FIELDS = tuple(f.name for f in fields(MissionSettings))
 ADDED_SETTINGS = ("fixed_brightness",)
 _DEFAULTS = asdict(MissionSettings())
+#: reference points of the run's scenario, and the scalar metrics against them
+REFERENCE_COLUMNS = ("all_off", "floor", "oracle", "unknown_above_desired")
+METRIC_COLUMNS = tuple(f"rmse_step_{s}" for s in CHECKPOINT_STEPS) + (
+    "mean_rmse", "gap_closed", "regret", "mean_gap_closed", "mean_regret")
 COLUMNS = ("key",) + SETTING_FIELDS + (
-    "final_rmse", "n_placements", "placement_steps", "rmse_per_step", "wall_seconds",
-    "placement_seconds", "component_seconds", "finished_at", "host", "pid")
+    "final_rmse", "n_placements", "placement_steps", "rmse_per_step") + REFERENCE_COLUMNS + (
+    METRIC_COLUMNS) + ("wall_seconds", "placement_seconds", "component_seconds", "finished_at",
+                       "host", "pid")
 JSON_COLUMNS = ("placement_steps", "rmse_per_step", "component_seconds")
 
 
@@ -52,10 +59,13 @@ def settings_from_row(row: dict) -> MissionSettings:
     return MissionSettings(**kwargs)
 
 
-def result_row(result: MissionResult) -> dict:
-    """The CSV row of a finished mission."""
+def result_row(result: MissionResult, refs: ReferencePoints) -> dict:
+    """The CSV row of a finished mission, with its scenario's reference points ``refs``."""
     settings = MissionSettings(**result.settings)
     row = {"key": run_key(settings), **{k: result.settings[k] for k in SETTING_FIELDS}}
+    metrics = run_metrics(result.rmse_per_step, result.placement_steps, refs)
+    row.update({k: metrics.get(k, float("nan")) for k in METRIC_COLUMNS})
+    row.update(refs.to_dict())
     row.update(final_rmse=result.final_rmse, n_placements=len(result.placement_steps),
                placement_steps=result.placement_steps, rmse_per_step=result.rmse_per_step,
                wall_seconds=round(result.wall_seconds, 3),
@@ -74,7 +84,8 @@ def _decode(row: dict) -> dict:
     out = dict(row)
     for k in JSON_COLUMNS:
         out[k] = json.loads(row[k])
-    out["final_rmse"] = float(row["final_rmse"])
+    for k in ("final_rmse",) + REFERENCE_COLUMNS + METRIC_COLUMNS:
+        out[k] = float(row[k])
     out["n_placements"] = int(row["n_placements"])
     out["wall_seconds"] = float(row["wall_seconds"])
     out["placement_seconds"] = float(row["placement_seconds"])

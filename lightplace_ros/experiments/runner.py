@@ -17,7 +17,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 
-from lightplace_ros.core.mission import MissionSettings, run_mission
+from lightplace_ros.core.evaluation import ReferencePoints, reference_points
+from lightplace_ros.core.light.scenario import make_scenario
+from lightplace_ros.core.mission import MissionSettings, run_mission, transport_basis
 from lightplace_ros.experiments.results import ResultsFile, result_row, run_key
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -31,9 +33,23 @@ class RunReport:
     wall_seconds: float = 0.0
 
 
+_REFERENCES: dict[tuple, ReferencePoints] = {}
+
+
+def scenario_references(settings: MissionSettings) -> ReferencePoints:
+    """The reference points of a run's scenario, computed once per worker process (they depend
+    on the level, environment and regime only; runs of one world are adjacent in the queue)."""
+    key = (settings.level, settings.env_seed, settings.regime)
+    if key not in _REFERENCES:
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
+                                 settings.regime)
+        _REFERENCES[key] = reference_points(scenario, transport_basis(scenario))
+    return _REFERENCES[key]
+
+
 def run_one(settings: MissionSettings) -> dict:
     """One mission -> its CSV row (module level so worker processes can unpickle it)."""
-    return result_row(run_mission(settings))
+    return result_row(run_mission(settings), scenario_references(settings))
 
 
 def _worker_init() -> None:

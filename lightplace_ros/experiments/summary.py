@@ -1,25 +1,51 @@
 """Numbers of the studies from the results CSV, and the markdown summary beside the paper's.
 
-Improvement of system P over system B at one level, as the paper reports it (Fig. 7): per
-environment, the medians over seeds of the final RMSE give ``100 (med_B - med_P) / med_B``; the
-level's number is the median of these over environments.
+Every comparison "arm P over arm B" is reported two ways on one statistic:
+- the paper's aggregation (Fig. 7): per environment, the medians over seeds give
+  ``100 (med_B - med_P) / med_B``; the number is the median of these over environments;
+- a paired 95 % bootstrap interval of that same statistic: (env, seed) pairs, each carrying
+  both arms' values, are resampled with replacement ``BOOTSTRAP_SAMPLES`` times (seeded).
+It is computed for the final RMSE (the paper's metric) and for the RMSE averaged over all steps
+(the anytime view: how good the light was while the robot worked).
 """
 from __future__ import annotations
 
 import os
 import platform
+from dataclasses import dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 
+from lightplace_ros.core.light.scenario import regimes
 from lightplace_ros.experiments.results import run_key
 from lightplace_ros.experiments.studies import LEVELS, Arm, Panel
 
 #: paper section VI-B: median improvement of proposed over baseline in final RMSE
 PAPER_IMPROVEMENT = {"A": 7.9, "B": 7.5, "C": 9.8}
-#: pairs (better, reference) reported per level
+#: pairs (better, reference) reported per level of the system study
 COMPARISONS = (("proposed", "baseline"), ("improved", "baseline"), ("improved", "proposed"))
+#: the metrics every comparison is made on: column -> label
+METRICS = {"final_rmse": "final RMSE", "mean_rmse": "mean RMSE over steps"}
+BOOTSTRAP_SAMPLES = 2000
+EARLY_STEPS = 50
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """``better`` over ``reference`` on one metric: the paper's statistic, its CI, per env."""
+
+    estimate: float
+    low: float
+    high: float
+    per_env: dict
+    pairs: int
+
+    def text(self) -> str:
+        if not np.isfinite(self.estimate):
+            return "no data"
+        return f"{self.estimate:+.1f} % [{self.low:+.1f}, {self.high:+.1f}]"
 
 
 def arm_rows(arm: Arm, panel: Panel, rows: dict) -> list[dict]:
@@ -27,19 +53,49 @@ def arm_rows(arm: Arm, panel: Panel, rows: dict) -> list[dict]:
     return [rows[k] for k in (run_key(s) for s in arm.runs(panel)) if k in rows]
 
 
-def by_env(arm: Arm, panel: Panel, rows: dict) -> dict[int, list[float]]:
-    out: dict[int, list[float]] = {}
-    for row in arm_rows(arm, panel, rows):
-        out.setdefault(row["settings"].env_seed, []).append(row["final_rmse"])
-    return out
+def _paper_statistic(envs: np.ndarray, better: np.ndarray, reference: np.ndarray) -> float:
+    per_env = [100.0 * (np.median(reference[envs == e]) - np.median(better[envs == e]))
+               / np.median(reference[envs == e]) for e in np.unique(envs)]
+    return float(np.median(per_env))
 
 
-def improvement(better: Arm, reference: Arm, panel: Panel, rows: dict) -> tuple[float, dict]:
-    """(median over environments, {env: improvement %}) of ``better`` over ``reference``."""
-    b, r = by_env(better, panel, rows), by_env(reference, panel, rows)
-    per_env = {e: 100.0 * (np.median(r[e]) - np.median(b[e])) / np.median(r[e])
-               for e in sorted(set(b) & set(r))}
-    return (float(np.median(list(per_env.values()))) if per_env else float("nan")), per_env
+def compare(better: Arm, reference: Arm, panel: Panel, rows: dict,
+            column: str = "final_rmse") -> Comparison:
+    """The improvement of ``better`` over ``reference`` on ``column`` (see module docstring)."""
+    b = {(r["settings"].env_seed, r["settings"].seed): r[column] for r in arm_rows(better, panel, rows)}
+    r = {(x["settings"].env_seed, x["settings"].seed): x[column]
+         for x in arm_rows(reference, panel, rows)}
+    keys = sorted(set(b) & set(r))
+    if not keys:
+        return Comparison(float("nan"), float("nan"), float("nan"), {}, 0)
+    envs = np.array([k[0] for k in keys])
+    vb, vr = np.array([b[k] for k in keys]), np.array([r[k] for k in keys])
+    per_env = {int(e): 100.0 * (np.median(vr[envs == e]) - np.median(vb[envs == e]))
+               / np.median(vr[envs == e]) for e in np.unique(envs)}
+    rng = np.random.default_rng(20261215)
+    samples = []
+    for _ in range(BOOTSTRAP_SAMPLES):
+        idx = rng.integers(0, len(keys), size=len(keys))
+        samples.append(_paper_statistic(envs[idx], vb[idx], vr[idx]))
+    low, high = np.percentile(samples, [2.5, 97.5])
+    return Comparison(_paper_statistic(envs, vb, vr), float(low), float(high), per_env, len(keys))
+
+
+def early_share(got: list[dict]) -> tuple[float, float, float]:
+    """Share of all re-configurations of these runs made in steps 1..EARLY_STEPS, with a 95 %
+    bootstrap interval over runs (nan when none re-configured)."""
+    counts = np.array([[sum(1 for s in r["placement_steps"][1:] if s <= EARLY_STEPS),
+                        len(r["placement_steps"]) - 1] for r in got]).reshape(-1, 2)
+    if counts[:, 1].sum() == 0:
+        return float("nan"), float("nan"), float("nan")
+    rng = np.random.default_rng(20261215)
+    samples = []
+    for _ in range(BOOTSTRAP_SAMPLES):
+        pick = counts[rng.integers(0, len(counts), size=len(counts))]
+        if pick[:, 1].sum():
+            samples.append(pick[:, 0].sum() / pick[:, 1].sum())
+    low, high = np.percentile(samples, [2.5, 97.5])
+    return float(counts[:, 0].sum() / counts[:, 1].sum()), float(low), float(high)
 
 
 def cumulative_placements(rows: list[dict], steps: int) -> np.ndarray:
@@ -54,93 +110,123 @@ def cumulative_placements(rows: list[dict], steps: int) -> np.ndarray:
     return np.cumsum(counts, axis=1).mean(axis=0)
 
 
-def _num(value, spec: str = ".1f") -> str:
-    return "-" if not np.isfinite(value) else format(value, spec)
-
-
-def _stats(values) -> str:
-    if not len(values):
-        return "| - | - | - |"
-    q1, med, q3 = np.percentile(values, [25, 50, 75])
-    return f"| {med:.3f} | {q1:.3f} - {q3:.3f} | {np.mean(values):.3f} |"
-
-
-def _count(arm_list, panel, rows) -> tuple[int, int]:
-    done = sum(len(arm_rows(a, panel, rows)) for a in arm_list)
-    return done, len(arm_list) * panel.envs * panel.seeds
-
-
-def system_arm(arms: list[Arm], level: str, name: str) -> Arm | None:
+def find_arm(arms: list[Arm], study: str, label: str, regime: str) -> Arm | None:
     for arm in arms:
-        if arm.study == "system" and arm.label == f"{level}/{name}":
+        if arm.study == study and arm.label == label and arm.regime == regime:
             return arm
     return None
 
 
+def _num(value, spec: str = ".1f") -> str:
+    return "-" if value is None or not np.isfinite(value) else format(value, spec)
+
+
+def _median(got, column) -> float:
+    return float(np.median([r[column] for r in got])) if got else float("nan")
+
+
+# --- tables ------------------------------------------------------------------------------------
+
+ARM_HEADER = ("| arm | median final RMSE (IQR) | median mean-over-steps RMSE | median gap closed | "
+              "median regret | re-configurations (median, mean) | share in steps 1-50 | "
+              "mean wall (s) |\n|---|---|---|---|---|---|---|---|")
+
+
+def arm_line(arm: Arm, panel: Panel, rows: dict) -> str:
+    got = arm_rows(arm, panel, rows)
+    if not got:
+        return f"| {arm.label} | - | - | - | - | - | - | - |"
+    final = [r["final_rmse"] for r in got]
+    q1, q3 = np.percentile(final, [25, 75])
+    recon = [r["n_placements"] - 1 for r in got]
+    share = early_share(got)[0]
+    return (f"| {arm.label} | {np.median(final):.1f} ({q1:.1f} - {q3:.1f}) | "
+            f"{_median(got, 'mean_rmse'):.1f} | {100 * _median(got, 'gap_closed'):.1f} % | "
+            f"{100 * _median(got, 'regret'):.1f} % | {np.median(recon):g}, {np.mean(recon):.1f} | "
+            f"{_num(100 * share, '.0f')} % | {np.mean([r['wall_seconds'] for r in got]):.1f} |")
+
+
+def reference_table(arms: list[Arm], panel: Panel, rows: dict, regime: str) -> list[str]:
+    """Per level and environment: all off, floor, oracle and the share of cells L^u > L^d."""
+    seen = {}
+    for arm in arms:
+        if arm.regime == regime:
+            for r in arm_rows(arm, panel, rows):
+                seen.setdefault((r["settings"].level, r["settings"].env_seed), r)
+    lines = ["| level | env | all lights off | floor | oracle | oracle gap to floor | "
+             "cells with L^u > L^d |", "|---|---|---|---|---|---|---|"]
+    for (level, env), r in sorted(seen.items()):
+        lines.append(f"| {level} | {env} | {r['all_off']:.1f} | {r['floor']:.1f} | "
+                     f"{r['oracle']:.1f} | {r['oracle'] - r['floor']:.1f} | "
+                     f"{100 * r['unknown_above_desired']:.1f} % |")
+    return lines
+
+
+def comparison_table(pairs: list[tuple[str, Arm, Arm]], panel: Panel, rows: dict) -> list[str]:
+    lines = ["| comparison | " + " | ".join(f"{label}: paper statistic [95 % CI]"
+                                           for label in METRICS.values()) + " |",
+             "|---|" + "---|" * len(METRICS)]
+    for title, better, reference in pairs:
+        cells = [compare(better, reference, panel, rows, column).text() for column in METRICS]
+        lines.append(f"| {title} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def study_comparisons(arms: list[Arm], study: str, regime: str) -> list[tuple[str, Arm, Arm]]:
+    """The comparisons reported under a study's table."""
+    mine = [a for a in arms if a.study == study and a.regime == regime]
+    if study == "model":
+        fg, gp = (find_arm(arms, "model", label, regime) for label in ("factor graph", "residual GP"))
+        return [("factor graph over residual GP", fg, gp)] if fg and gp else []
+    if study == "trigger":
+        every10 = find_arm(arms, "trigger", "Every 10", regime)
+        return [(f"{a.label} over Every 10", a, every10) for a in mine if a is not every10]
+    out = []
+    for level in LEVELS:
+        for better, reference in COMPARISONS:
+            b = find_arm(arms, "system", f"{level}/{better}", regime)
+            r = find_arm(arms, "system", f"{level}/{reference}", regime)
+            if b and r:
+                out.append((f"{level}: {better} over {reference}", b, r))
+    return out
+
+
+STUDY_TITLES = {"model": "Model study (level A, Every 10, improved placer)",
+                "trigger": "Trigger study (level A, factor graph, improved placer)",
+                "system": "System study (levels A, B, C)"}
+
+
 def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str]) -> str:
-    """The summary: per study a table of our numbers (and the paper's where it gives them)."""
+    """The summary: per regime the reference points and every study, then the paper's claims."""
+    from lightplace_ros.experiments.claims import claims_table
     lines = ["# lightplace experiments (paper section VI)", "",
              f"Panel: env seeds 1..{panel.envs} x run seeds 0..{panel.seeds - 1}, "
-             f"{panel.steps} steps per mission. RMSE is the final RMSE of the true light against "
-             "the desired map over free cells. Paper systems use the paper's Nelder-Mead placer.", ""]
-    lines += [_timing_line(arms, panel, rows), "", f"Machine: {machine()}.", ""]
-    studies = [s for s in ("model", "trigger", "system") if any(a.study == s for a in arms)]
-    for study in studies:
-        study_arms = [a for a in arms if a.study == study]
-        done, total = _count(study_arms, panel, rows)
-        title = {"model": "Model study (level A, re-configure every 10 steps)",
-                 "trigger": "Trigger study (level A, factor graph)",
-                 "system": "System study (levels A, B, C)"}[study]
-        lines += [f"## {title}", "", f"{done} of {total} runs finished.", ""]
-        reference = _reference_arm(study, study_arms)
-        ref_col = f" vs {reference.label.split('/')[-1]} (%) |" if reference else ""
-        lines += ["| arm | median RMSE | IQR | mean RMSE | mean re-configurations | mean wall (s) |"
-                  + ref_col, "|---|---|---|---|---|---|" + ("---|" if reference else "")]
-        for arm in study_arms:
-            got = arm_rows(arm, panel, rows)
-            values = [r["final_rmse"] for r in got]
-            placements = _num(np.mean([r["n_placements"] - 1 for r in got]) if got else np.nan)
-            wall = _num(np.mean([r["wall_seconds"] for r in got]) if got else np.nan)
-            line = f"| {arm.label} {_stats(values)} {placements} | {wall} |"
-            if reference:
-                ref = _reference_arm(study, study_arms, arm)
-                line += (f" {_num(improvement(arm, ref, panel, rows)[0], '+.1f')} |"
-                         if ref is not arm else " - |")
-            lines.append(line)
-        lines.append("")
-        if study == "model":
-            fg, gp = study_arms
-            med, per_env = improvement(fg, gp, panel, rows)
-            lines += [f"Factor graph over residual GP: median improvement {med:.1f} % "
-                      f"(per environment: {_fmt_env(per_env)}). The paper reports "
-                      "\"a large reduction in final RMSE\" without a number.", ""]
-        if study == "trigger":
-            lines += ["Paper: Logprob 1.07 lowest RMSE; Every 10 best of Every n; First Step and "
-                      "Last Step worst. Re-configurations exclude the initial placement; the last "
-                      "column is the improvement over Every 10 in final RMSE (per environment "
-                      "from medians over seeds, median over environments).", ""]
-        if study == "system":
-            lines += ["Improvement in final RMSE (per environment from medians over seeds, then "
-                      "the median over environments):", "",
-                      "| level | proposed vs baseline (ours) | paper | improved vs baseline | "
-                      "improved vs proposed |", "|---|---|---|---|---|"]
-            for level in LEVELS:
-                cells = []
-                for better, reference in COMPARISONS:
-                    b, r = system_arm(arms, level, better), system_arm(arms, level, reference)
-                    med, _ = improvement(b, r, panel, rows) if b and r else (float("nan"), {})
-                    cells.append(f"{med:.1f} %")
-                lines.append(f"| {level} | {cells[0]} | {PAPER_IMPROVEMENT[level]} % | "
-                             f"{cells[1]} | {cells[2]} |")
-            lines += ["", "Per environment (proposed vs baseline, %):", ""]
-            for level in LEVELS:
-                b, r = system_arm(arms, level, "proposed"), system_arm(arms, level, "baseline")
-                if b and r:
-                    lines.append(f"- {level}: {_fmt_env(improvement(b, r, panel, rows)[1])}")
-            lines.append("")
-        for name in (f"{study}_rmse", f"{study}_cumulative", f"{study}_improvement"):
-            if name in figures:
-                lines += [f"![{name}]({figures[name]})", ""]
+             f"{panel.steps} steps per mission. RMSE is the RMSE of the true light against the "
+             "desired map over free cells. Gap closed = (all off - x) / (all off - oracle); "
+             "regret = (x - oracle) / oracle. Comparisons: the paper's statistic (median over "
+             "environments of the per-environment improvement of the medians over seeds) with a "
+             f"paired 95 % bootstrap interval over (env, seed) pairs ({BOOTSTRAP_SAMPLES} "
+             "resamples). Paper systems use the paper's Nelder-Mead placer.", "",
+             _timing_line(arms, panel, rows), "", f"Machine: {machine()}.", ""]
+    known = regimes()
+    for regime in dict.fromkeys(a.regime for a in arms):
+        overrides = ", ".join(f"{k} {v}" for k, v in known.get(regime, {}).items()) or "the levels' values"
+        lines += [f"## Regime `{regime}` ({overrides})", "", "### Reference points", ""]
+        lines += reference_table(arms, panel, rows, regime) + [""]
+        for study in ("model", "trigger", "system"):
+            study_arms = [a for a in arms if a.study == study and a.regime == regime]
+            if not study_arms:
+                continue
+            done = sum(len(arm_rows(a, panel, rows)) for a in study_arms)
+            lines += [f"### {STUDY_TITLES[study]}", "",
+                      f"{done} of {len(study_arms) * panel.envs * panel.seeds} runs finished.", "",
+                      ARM_HEADER] + [arm_line(a, panel, rows) for a in study_arms] + [""]
+            lines += comparison_table(study_comparisons(arms, study, regime), panel, rows) + [""]
+            for name in (f"{regime}_{study}_rmse", f"{regime}_{study}_cumulative",
+                         f"{regime}_{study}_operator_cost", f"{regime}_{study}_improvement"):
+                if name in figures:
+                    lines += [f"![{name}]({figures[name]})", ""]
+    lines += ["## Paper claims", ""] + claims_table(arms, panel, rows) + [""]
     return "\n".join(lines)
 
 
@@ -156,18 +242,6 @@ def machine() -> str:
             f"Python {platform.python_version()}")
 
 
-def _reference_arm(study: str, arms: list[Arm], arm: Arm | None = None) -> Arm | None:
-    """The arm improvements are reported against: Every 10 (trigger study), the same level's
-    baseline (system study); none for the model study (its two arms are compared below)."""
-    for other in arms:
-        if study == "trigger" and other.label == "Every 10":
-            return other
-        if study == "system" and other.label.endswith("/baseline") and (
-                arm is None or other.settings.level == arm.settings.level):
-            return other
-    return None
-
-
 def _timing_line(arms, panel, rows) -> str:
     """Compute and elapsed time of the distinct finished runs of these arms."""
     got = {r["key"]: r for a in arms for r in arm_rows(a, panel, rows)}.values()
@@ -180,10 +254,6 @@ def _timing_line(arms, panel, rows) -> str:
     return (f"{len(got)} distinct missions finished; mission compute {compute / 3600:.2f} h "
             f"(sum of mission wall times, mean {compute / len(got):.0f} s); first start to last "
             f"finish {(stamps[-1] - first).total_seconds() / 3600:.2f} h.")
-
-
-def _fmt_env(per_env: dict) -> str:
-    return ", ".join(f"env {e}: {v:+.1f}" for e, v in per_env.items()) or "no data"
 
 
 def write_summary(path, arms, panel, rows, figures) -> Path:

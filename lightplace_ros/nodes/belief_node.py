@@ -21,7 +21,6 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.belief.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief
-from lightplace_ros.core.light.scenario import prediction_model
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -34,7 +33,7 @@ class BeliefNode(Node):
         self.world = scenario.world
         self.desired = scenario.desired
         self.belief = make_belief(settings.model, self.world)
-        self.prediction = prediction_model(self.world)
+        self.prediction = scenario.prediction_model()
         self.points = self.world.cell_centres[self.world.free_cells]
         self.sequencer = EventSequencer()
         self.step = 0

@@ -24,6 +24,8 @@ _DESCRIPTIONS = {
     "model": "belief model: factor-graph or gp",
     "trigger": "re-configuration trigger: logprob, every, first or last",
     "trigger_param": "Logprob alpha (>= 1) or Every-n period",
+    "regime": "study regime: overrides of the level from params/regimes.yaml (default, dim-unknown)",
+    "trigger_statistic": "what Logprob watches: exact, authors (sigma_s + sigma_u) or placement (std frozen at the last placement)",
     "placer": "placement optimiser: nelder-mead or improved",
     "planner": "path planner: pomcpow, greedy or random",
     "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
@@ -62,7 +64,8 @@ def declare_mission_parameters(node) -> tuple[MissionSettings, Scenario]:
     settings = MissionSettings(**values)
     try:
         settings.validate()
-        scenario = make_scenario(settings.level, settings.env_seed, settings.seed)
+        scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
+                                 settings.regime)
     except (MissionError, ValueError) as exc:
         raise ParameterError(str(exc)) from None
     for name, description in _GRID:

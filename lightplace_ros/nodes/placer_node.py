@@ -40,7 +40,7 @@ class PlacerNode(Node):
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.steps = settings.steps
-        self.reconfigurer = Reconfigurer(scenario, settings, transport_basis(self.world),
+        self.reconfigurer = Reconfigurer(scenario, settings, transport_basis(scenario),
                                          settings.rng("placer"))
         self.config_pub = self.create_publisher(LightConfiguration, "light_configuration", HISTORY)
         self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
@@ -108,18 +108,19 @@ class PlacerNode(Node):
         if self.awaiting is not None:
             if key == self.awaiting:
                 self.awaiting = None
-                self.reconfigurer.placed(msg.step, msg.log_likelihood_desired)
+                statistic = self.reconfigurer.placed(msg.step, conversions.belief_maps_from_msg(msg))
                 if not msg.step:
-                    self._report(0, True, msg.log_likelihood_desired)
+                    self._report(0, True, statistic)
             return
         if msg.step != self.decided_step + 1 or msg.config_id != self.reconfigurer.config_id:
             return  # a repeat, or a belief of a step already decided
-        if self.reconfigurer.decide(msg.step, msg.log_likelihood_desired):
-            self.pending_log_likelihood = msg.log_likelihood_desired
+        statistic = self.reconfigurer.statistic(conversions.belief_maps_from_msg(msg))
+        if self.reconfigurer.decide(msg.step, statistic):
+            self.pending_log_likelihood = statistic
             self.reconfigurer.config_id += 1
             self._configure(msg.step, np.array(msg.mean_unknown, dtype=float))
         else:
-            self._report(msg.step, False, msg.log_likelihood_desired)
+            self._report(msg.step, False, statistic)
 
     def _report(self, step: int, reconfigured: bool, log_likelihood: float) -> None:
         self.decided_step = step

@@ -58,6 +58,12 @@ def single_threaded_blas():
     return _BLAS.limit(limits=1, user_api="blas")
 
 
+def gaussian_log_likelihood(values: np.ndarray, mean: np.ndarray, std: np.ndarray) -> float:
+    """sum_x log N(values_x | mean_x, std_x): independent Gaussians per cell."""
+    var = std * std
+    return float(-0.5 * np.sum((values - mean) ** 2 / var + np.log(2.0 * np.pi * var)))
+
+
 def condition_on_measurement(cov: np.ndarray, pos: int, measurement_variance: float) -> np.ndarray:
     """Covariance of L after a (hypothetical) measurement at free position ``pos``.
 
@@ -185,8 +191,7 @@ class HistoryBelief:
         desired = np.asarray(desired, dtype=float).reshape(-1)
         if desired.size != self.n or not np.all(np.isfinite(desired)):
             raise BeliefError(f"desired map must be {self.n} finite values, got {desired.size}")
-        var = self._variances()[2]
-        return float(-0.5 * np.sum((desired - self.mean()) ** 2 / var + np.log(2 * np.pi * var)))
+        return gaussian_log_likelihood(desired, self.mean(), self.std())
 
 
 class FactorGraphBelief(HistoryBelief):

@@ -42,6 +42,7 @@ class PlacementParams:
     nm_fatol_relative: float = 1e-3
     nm_initial_step: float = 0.6
     nm_obstacle_penalty: float = 1.0
+    nm_cold_starts: int = 4
     candidate_spacing: float = 0.35
     restarts: int = 3
     kick_fraction: float = 0.25
@@ -57,6 +58,8 @@ class PlacementParams:
             if not getattr(self, name) > 0:
                 raise PlacementError(f"placement parameter {name} must be > 0, got "
                                      f"{getattr(self, name)}")
+        if int(self.nm_cold_starts) != self.nm_cold_starts or self.nm_cold_starts < 1:
+            raise PlacementError(f"nm_cold_starts must be an integer >= 1, got {self.nm_cold_starts}")
         if self.nm_obstacle_penalty < 0 or self.restarts < 0 or self.min_improvement < 0:
             raise PlacementError("nm_obstacle_penalty, restarts and min_improvement must be >= 0")
         if not 0.0 < self.kick_fraction <= 1.0:
@@ -90,12 +93,16 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
                  unit_maps: UnitMapProvider, *, mode: str, rng: np.random.Generator,
                  initial: LightConfiguration | None = None,
                  params: PlacementParams | None = None,
-                 fixed_brightness: float | None = None) -> PlacementResult:
+                 fixed_brightness: float | None = None,
+                 objective: str = "l1") -> PlacementResult:
     """Optimise a configuration of ``n_lights`` lights for eq. (1).
 
     ``desired`` and ``unknown_mean`` are maps in free-cell order. ``initial`` (the active
-    configuration, if any) is the Nelder-Mead start and one of the improved search's starts;
-    without it Nelder-Mead starts from a random valid configuration drawn from ``rng``.
+    configuration, if any) is the Nelder-Mead start (a warm start) and one of the improved
+    search's starts; without it Nelder-Mead runs from ``nm_cold_starts`` random valid
+    configurations drawn from ``rng`` and keeps the best (one cold start is a trap: the
+    configuration of step 0 stays for the whole mission under First Step).
+    ``objective``: "l1" (paper eq. 1) or "l2" (sum of squares, the RMSE the studies score).
     ``fixed_brightness`` b in (0, 1] is for lights that cannot be dimmed: only positions are
     optimised and every returned light has brightness b exactly (``initial``'s brightnesses
     are ignored). All ``n_lights`` are placed, none is left off: the paper's robot "always
@@ -121,18 +128,23 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
         raise PlacementError(f"initial configuration has {len(initial.brightness)} lights, "
                              f"expected {n_lights}")
     problem = PlacementProblem(world, desired - unknown_mean, unit_maps, params.margin,
-                               fixed_brightness)
+                               fixed_brightness, objective)
 
     if mode == "nelder-mead":
         if initial is not None:
-            positions, brightness = problem.project(initial.positions), initial.brightness
+            starts = [(problem.project(initial.positions), initial.brightness)]
         else:
-            positions, brightness = problem.random_positions(n_lights, rng), rng.uniform(size=n_lights)
-        outcome = nelder_mead(problem, positions, np.asarray(brightness, float),
-                              max_evaluations=params.nm_max_evaluations, xatol=params.nm_xatol,
-                              fatol_relative=params.nm_fatol_relative,
-                              initial_step=params.nm_initial_step,
-                              obstacle_penalty=params.nm_obstacle_penalty)
+            starts = [(problem.random_positions(n_lights, rng), rng.uniform(size=n_lights))
+                      for _ in range(params.nm_cold_starts)]
+        runs = [nelder_mead(problem, positions, np.asarray(brightness, float),
+                            max_evaluations=params.nm_max_evaluations, xatol=params.nm_xatol,
+                            fatol_relative=params.nm_fatol_relative,
+                            initial_step=params.nm_initial_step,
+                            obstacle_penalty=params.nm_obstacle_penalty)
+                for positions, brightness in starts]
+        scores = [problem.objective(run.positions, np.clip(run.brightness, 0.0, 1.0)) for run in runs]
+        outcome = runs[int(np.argmin(scores))]
+        outcome.evaluations = sum(run.evaluations for run in runs)
     else:
         search = ImprovedSearch(problem, candidate_spacing=params.candidate_spacing,
                                 restarts=params.restarts, kick_fraction=params.kick_fraction,

@@ -3,7 +3,9 @@
 With the target ``r = L^d - mean(L^u)`` (free-cell order) and the unit maps ``M`` (row i: the
 light at every free cell from light i at full brightness), the objective is
 
-    J(p, b) = sum_x | r_x - (b @ M(p))_x |,
+    J(p, b) = sum_x | r_x - (b @ M(p))_x |          ("l1", paper eq. 1), or
+    J(p, b) = sum_x ( r_x - (b @ M(p))_x )^2        ("l2": the RMSE the studies score, squared
+                                                    and times the number of cells),
 
 subject to every light inside the workspace and outside every obstacle, and b in [0, 1], or, for
 lights that cannot be dimmed (``fixed_brightness``), every b equal to that brightness. Here a
@@ -11,12 +13,14 @@ position is *valid* when it keeps ``margin`` metres from every obstacle and from
 edge, so a valid position stays valid under the float round-off of messages and YAML.
 
 Two exact sub-problems make the improved placer work:
-- ``optimal_brightness``: for fixed positions, the best brightnesses are the bounded L1 fit
-  ``min_b sum |r - M^T b|, 0 <= b <= 1``, a linear program that HiGHS solves exactly.
+- ``optimal_brightness``: for fixed positions, the best brightnesses are the bounded fit
+  ``min_b J, 0 <= b <= 1``: in L1 a linear program that HiGHS solves exactly, in L2 a bounded
+  least-squares problem (scipy's BVLS, exact).
 - ``best_single_light``: moving one light while the others stay put, the best brightness at a
-  candidate position with map m is ``argmin_b sum_x m_x |e_x / m_x - b|`` (e = what the other
-  lights leave unexplained): the weighted median of e/m with weights m, clipped to [0, 1]
-  (the function is convex and piecewise linear in b). Vectorised over all candidates.
+  candidate position with map m (e = what the other lights leave unexplained) is in L1
+  ``argmin_b sum_x m_x |e_x / m_x - b|``: the weighted median of e/m with weights m, clipped to
+  [0, 1] (convex, piecewise linear in b); in L2 the projection ``<e, m> / <m, m>`` clipped to
+  [0, 1] (convex quadratic in b). Vectorised over all candidates.
 At a fixed brightness both are trivial: b is given, only the error at each candidate remains.
 """
 from __future__ import annotations
@@ -25,7 +29,7 @@ from functools import cached_property
 from typing import Protocol
 
 import numpy as np
-from scipy.optimize import linprog
+from scipy.optimize import linprog, lsq_linear
 
 from lightplace_ros.core.light.world import Box, Circle, World
 
@@ -39,6 +43,14 @@ class UnitMapProvider(Protocol):
 
 class PlacementError(ValueError):
     """Placement inputs that cannot be optimised (the message says which and why)."""
+
+
+NORMS = ("l1", "l2")
+
+
+def residual_cost(residual: np.ndarray, norm: str, axis=None):
+    """J of a residual (or of rows of residuals with ``axis``): sum |r| or sum r^2."""
+    return np.sum(np.abs(residual) if norm == "l1" else residual * residual, axis=axis)
 
 
 class ObstacleClearance:
@@ -77,7 +89,10 @@ class PlacementProblem:
     PROJECTION_SPACING = 0.025
 
     def __init__(self, world: World, target: np.ndarray, maps: UnitMapProvider, margin: float,
-                 fixed_brightness: float | None = None):
+                 fixed_brightness: float | None = None, norm: str = "l1"):
+        if norm not in NORMS:
+            raise PlacementError(f"placement objective must be one of {NORMS}, got {norm!r}")
+        self.norm = norm
         if fixed_brightness is not None and not 0.0 < fixed_brightness <= 1.0:
             raise PlacementError(f"fixed_brightness must be in (0, 1] (None = dimmable lights), "
                                  f"got {fixed_brightness}")
@@ -92,20 +107,25 @@ class PlacementProblem:
         if np.any(self.lower >= self.upper):
             raise PlacementError(f"margin {margin} m leaves no room in the workspace")
         self.clearance = ObstacleClearance(world)
-        #: |r| summed: the objective with every light off, the scale for tolerances
-        self.scale = float(np.sum(np.abs(target)))
+        #: the objective with every light off, the scale for tolerances
+        self.scale = float(residual_cost(target, norm))
+
+    def cost(self, residual: np.ndarray, axis=None):
+        """This problem's J of a residual (rows of residuals with ``axis``)."""
+        return residual_cost(residual, self.norm, axis)
 
     def objective(self, positions: np.ndarray, brightness: np.ndarray) -> float:
         combined = getattr(self.maps, "combined", None)  # TransportBasis: one product, no (N, M) maps
         light = (combined(positions, brightness) if combined is not None
                  else brightness @ self.maps.unit_maps(positions))
-        return float(np.abs(self.target - light).sum())
+        return float(self.cost(self.target - light))
 
     def objective_function(self, n: int):
         """``objective`` for ``n`` lights as one callable; for a TransportBasis the
-        preallocated kernel ``l1_objective`` (same value to the last bit, much less overhead)."""
-        kernel = getattr(self.maps, "l1_objective", None)
-        return kernel(self.target, n) if kernel is not None else self.objective
+        preallocated kernel ``objective_kernel`` (same value to the last bit, much less
+        overhead)."""
+        kernel = getattr(self.maps, "objective_kernel", None)
+        return kernel(self.target, n, self.norm) if kernel is not None else self.objective
 
     def valid(self, positions: np.ndarray) -> np.ndarray:
         """(P,) True where a position keeps the margin from obstacles and the workspace edge."""
@@ -141,8 +161,10 @@ class PlacementProblem:
         return self.fine_lattice[rng.integers(0, len(self.fine_lattice), size=n)]
 
 
-def optimal_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
-    """Exact ``argmin_{0<=b<=1} sum |target - b @ maps|`` for (N, n) maps, by one HiGHS LP.
+def optimal_brightness(maps: np.ndarray, target: np.ndarray,
+                       norm: str = "l1") -> tuple[np.ndarray, float]:
+    """Exact ``argmin_{0<=b<=1} J(target - b @ maps)`` for (N, n) maps: L2 by bounded least
+    squares, L1 by one HiGHS LP.
 
     Solved in dual form, which has N rows instead of the primal's 2n (3x faster here):
     ``min_b max_{|y|<=1} y.(r - M^T b) = max_{|y|<=1, w>=0, w>=My} r.y - sum w``; the optimal
@@ -150,6 +172,9 @@ def optimal_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray
     common factor (b is unchanged) to keep HiGHS well conditioned for sensor units in the
     thousands.
     """
+    if norm == "l2":
+        b = np.clip(lsq_linear(maps.T, target, bounds=(0.0, 1.0), method="bvls").x, 0.0, 1.0)
+        return b, float(residual_cost(target - b @ maps, "l2"))
     n_lights, n_cells = maps.shape
     s = max(float(np.max(np.abs(maps), initial=0.0)), float(np.max(np.abs(target), initial=0.0)))
     s = s if s > 0 else 1.0
@@ -164,15 +189,21 @@ def optimal_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray
 
 
 def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
-                      fixed_brightness: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      fixed_brightness: float | None = None,
+                      norm: str = "l1") -> tuple[np.ndarray, np.ndarray]:
     """For each candidate map (C, n): the best brightness in [0, 1] and the resulting error.
 
-    The error ``sum_x |e_x - b m_x|`` is convex piecewise linear in b with kinks at e_x / m_x
-    and slopes summing weights m_x, so its minimiser is the weighted median of e/m (clipped).
-    With ``fixed_brightness`` b is that value and only the errors are computed.
+    L1: the error ``sum_x |e_x - b m_x|`` is convex piecewise linear in b with kinks at
+    e_x / m_x and slopes summing weights m_x, so its minimiser is the weighted median of e/m
+    (clipped). L2: ``sum_x (e_x - b m_x)^2`` is minimised by ``<e, m> / <m, m>`` (clipped; a
+    dark candidate gets 0). With ``fixed_brightness`` b is that value and only the errors are
+    computed.
     """
     if fixed_brightness is not None:
         brightness = np.full(len(maps), float(fixed_brightness))
+    elif norm == "l2":
+        power = np.einsum("cx,cx->c", maps, maps)
+        brightness = np.clip(maps @ unexplained / np.where(power > 0, power, 1.0), 0.0, 1.0)
     else:
         lit = maps > 0.0
         weights = np.where(lit, maps, 0.0)
@@ -183,5 +214,5 @@ def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
         cumulative = np.cumsum(weights.ravel()[flat].reshape(maps.shape), axis=1)
         median = np.argmax(cumulative >= 0.5 * cumulative[:, -1:], axis=1)
         brightness = np.clip(sorted_ratios[np.arange(len(maps)), median], 0.0, 1.0)
-    errors = np.sum(np.abs(unexplained - brightness[:, None] * maps), axis=1)
+    errors = residual_cost(unexplained - brightness[:, None] * maps, norm, axis=1)
     return brightness, errors

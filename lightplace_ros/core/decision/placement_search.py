@@ -170,7 +170,7 @@ class _Layout:
 
     def _update(self) -> None:
         self.total = self.brightness @ self.maps
-        self.error = float(np.sum(np.abs(self.problem.target - self.total)))
+        self.error = float(self.problem.cost(self.problem.target - self.total))
 
     def copy(self) -> "_Layout":
         twin = object.__new__(_Layout)
@@ -187,7 +187,8 @@ class _Layout:
     def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float) -> bool:
         """Move light i to the best of the candidate positions (exact brightness) if it helps."""
         unexplained = self.problem.target - (self.total - self.brightness[i] * self.maps[i])
-        brightness, errors = best_single_light(maps, unexplained, self.problem.fixed_brightness)
+        brightness, errors = best_single_light(maps, unexplained, self.problem.fixed_brightness,
+                                               self.problem.norm)
         k = int(np.argmin(errors))
         if errors[k] >= self.error - tol:
             return False
@@ -195,8 +196,8 @@ class _Layout:
         return True
 
     def fit_brightness(self, tol: float) -> bool:
-        """Re-fit all brightnesses jointly (exact LP); keep them if the error drops."""
-        brightness, error = optimal_brightness(self.maps, self.problem.target)
+        """Re-fit all brightnesses jointly (exact); keep them if the error drops."""
+        brightness, error = optimal_brightness(self.maps, self.problem.target, self.problem.norm)
         if error >= self.error - tol:
             return False
         self.brightness = brightness

@@ -2,8 +2,8 @@
 
 Protocol with the mission loop: steps are numbered 1..total_steps; step 0 is the initial
 placement, after which the loop calls ``reset(0)``. After each belief update at step t it calls
-``should_reconfigure(t, log_likelihood_t)``; when that returns True the placer runs and the loop
-calls ``reset(t)`` (optionally with the log-likelihood under the new configuration).
+``should_reconfigure(t, statistic_t)`` (the statistic: core/decision/trigger_statistic.py);
+when that returns True the placer runs and the loop calls ``reset(t)``.
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ class Trigger:
     def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
         return False
 
-    def reset(self, step: int, log_likelihood: float | None = None) -> None:
+    def reset(self, step: int) -> None:
         """Called after every placement (including the initial one at step 0)."""
 
 
@@ -31,9 +31,10 @@ class Logprob(Trigger):
     means "fallen below the max" for a negative max: for a positive max, alpha * max lies above
     it and would fire always. We use ``threshold = max - (alpha - 1) * |max|``, identical to the
     paper for max < 0 and a drop of (alpha - 1) * |max| below the max for any sign (for max = 0
-    any negative value fires). The max runs over the values seen since the last ``reset``;
-    ``reset(t_c, log_likelihood)`` may seed it with the value under the new configuration (the
-    paper's tau = t_c), otherwise the first call after a reset only records its value.
+    any negative value fires). The max runs over the values seen since the last ``reset``, so
+    the first call after a reset only records its value: the paper's tau ranges over
+    [t_c, t-1], and we take log L_{t_c} to be the first belief with a measurement under the
+    configuration placed at t_c (why: ``core.mission.Reconfigurer.placed``).
     """
 
     def __init__(self, alpha: float = 1.07) -> None:
@@ -53,8 +54,8 @@ class Logprob(Trigger):
         self.best = log_likelihood if self.best is None else max(self.best, log_likelihood)
         return fire
 
-    def reset(self, step: int, log_likelihood: float | None = None) -> None:
-        self.best = log_likelihood
+    def reset(self, step: int) -> None:
+        self.best = None
 
 
 class EveryN(Trigger):

@@ -30,27 +30,33 @@ from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 from lightplace_ros.core.params import params_file
 from lightplace_ros.core.light.world import Box, World
 
-#: simulation defaults (paper V): sensor units at 1 m, clip radius (m)
+#: simulation defaults (paper V): sensor units at 1 m, clip radius (m; README, Scenarios)
 INTENSITY_CONSTANT = 100.0
 CLIP_DISTANCE = 0.316
 TRUTH_REFLECTIONS = 5
 PREDICTION_REFLECTIONS = 1
+#: what the placer minimises over free cells: "l1" = sum |L^d - L| (paper eq. 1), "l2" = the
+#: sum of squares, i.e. the RMSE the studies score
+PLACEMENT_OBJECTIVES = ("l1", "l2")
 
 LEVEL_DIR = params_file("levels")
+#: the overrides a study regime may make (params/regimes.yaml)
+REGIME_FIELDS = ("unknown_brightness", "unknown_count_factor", "clip_distance",
+                 "placement_objective")
 
 
 class ScenarioError(ValueError):
     """A task level or level file that cannot be used (the message says why)."""
 
 
-def truth_model(world: World) -> LightModel:
+def truth_model(world: World, clip_distance: float = CLIP_DISTANCE) -> LightModel:
     """The simulated truth: 5 reflections (what the simulated sensor measures)."""
-    return LightModel(world, TRUTH_REFLECTIONS, INTENSITY_CONSTANT, CLIP_DISTANCE)
+    return LightModel(world, TRUTH_REFLECTIONS, INTENSITY_CONSTANT, clip_distance)
 
 
-def prediction_model(world: World) -> LightModel:
+def prediction_model(world: World, clip_distance: float = CLIP_DISTANCE) -> LightModel:
     """The robot's analytical prediction: 1 reflection."""
-    return LightModel(world, PREDICTION_REFLECTIONS, INTENSITY_CONSTANT, CLIP_DISTANCE)
+    return LightModel(world, PREDICTION_REFLECTIONS, INTENSITY_CONSTANT, clip_distance)
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,8 @@ class TaskLevel:
     reflectivity: float = 0.35
     grid: tuple[int, int] = (13, 13)
     spacing: float = 0.35
+    clip_distance: float = CLIP_DISTANCE
+    placement_objective: str = "l2"
     obstacles: tuple | None = None
     target_lights: tuple | None = None
     unknown_lights: tuple | None = None
@@ -99,6 +107,12 @@ class TaskLevel:
             raise ScenarioError(f"level {self.name!r}: grid must be two integers >= 2, got {self.grid}")
         if not self.spacing > 0:
             raise ScenarioError(f"level {self.name!r}: spacing must be positive, got {self.spacing}")
+        if not 0.0 < self.clip_distance < self.spacing:
+            raise ScenarioError(f"level {self.name!r}: clip_distance must be in (0, spacing = "
+                                f"{self.spacing}) m, got {self.clip_distance}")
+        if self.placement_objective not in PLACEMENT_OBJECTIVES:
+            raise ScenarioError(f"level {self.name!r}: placement_objective must be one of "
+                                f"{', '.join(PLACEMENT_OBJECTIVES)}, got {self.placement_objective!r}")
         if hi >= min(self.grid) * self.spacing:
             raise ScenarioError(f"level {self.name!r}: obstacles up to {hi} m do not fit the "
                                 f"{min(self.grid) * self.spacing:g} m workspace")
@@ -173,6 +187,44 @@ class Scenario:
     start_cell: int
     env_seed: int
     run_seed: int
+    regime: str = "default"
+
+    def truth_model(self) -> LightModel:
+        """The simulated truth of this scenario's world, with the level's clip distance."""
+        return truth_model(self.world, self.level.clip_distance)
+
+    def prediction_model(self) -> LightModel:
+        """The robot's 1-reflection prediction, with the level's clip distance."""
+        return prediction_model(self.world, self.level.clip_distance)
+
+
+def regimes() -> dict[str, dict]:
+    """The study regimes of ``params/regimes.yaml``: name -> overrides of the task level."""
+    path = params_file("regimes.yaml")
+    data = yaml.safe_load(path.read_text()) or {}
+    for name, overrides in data.items():
+        unknown = sorted(set(overrides or {}) - set(REGIME_FIELDS))
+        if unknown:
+            raise ScenarioError(f"{path}: regime {name!r} sets {unknown}; a regime may set "
+                                f"{', '.join(REGIME_FIELDS)}")
+    return {name: dict(overrides or {}) for name, overrides in data.items()}
+
+
+def apply_regime(level: TaskLevel, regime: str) -> TaskLevel:
+    """``level`` with the overrides of ``regime`` (``unknown_count_factor`` scales the number
+    of seeded unknown lights; listed unknown lights keep their count and brightness)."""
+    known = regimes()
+    if regime not in known:
+        raise ScenarioError(f"unknown regime {regime!r}; choose one of {', '.join(known)} "
+                            "(params/regimes.yaml)")
+    overrides = dict(known[regime])
+    factor = float(overrides.pop("unknown_count_factor", 1.0))
+    if factor != 1.0:
+        if level.unknown_lights is not None:
+            raise ScenarioError(f"regime {regime!r} scales the unknown-light count, but level "
+                                f"{level.name!r} lists its unknown lights")
+        overrides["n_unknown_lights"] = int(round(level.n_unknown_lights * factor))
+    return dataclasses.replace(level, **overrides) if overrides else level
 
 
 def _rng(tag: str, *seeds: int) -> np.random.Generator:
@@ -212,13 +264,17 @@ def _largest_component(world: World) -> np.ndarray:
     return np.sort(np.array(best, dtype=int))
 
 
-def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scenario:
-    """The scenario of ``level`` for the seeds (same seeds, same scenario, bit for bit).
+def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int,
+                  regime: str = "default") -> Scenario:
+    """The scenario of ``level`` under ``regime`` for the seeds (same seeds, same scenario,
+    bit for bit).
 
     A part the level lists explicitly replaces its seeded draw, but the draw is still made:
-    the other parts then come out exactly as for the same level without the list.
+    the other parts then come out exactly as for the same level without the list. The target
+    lights have a stream of their own, so a regime that changes the unknown lights leaves the
+    obstacles, the desired map and the start cell as they are.
     """
-    level = load_level(level)
+    level = apply_regime(load_level(level), regime)
     where = f"{level.source + ': ' if level.source else ''}level {level.name!r}, env {env_seed}"
     rng = _rng("lightplace.scenario.environment", env_seed)
     nx, ny = level.grid
@@ -235,7 +291,8 @@ def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scena
         raise ScenarioError(f"{where}: the obstacles cover every cell")
     unknown_lights = LightConfiguration(_free_positions(rng, world, level.n_unknown_lights),
                                         np.full(level.n_unknown_lights, level.unknown_brightness))
-    target_lights = LightConfiguration(_free_positions(rng, world, level.n_target_lights),
+    target_rng = _rng("lightplace.scenario.targets", env_seed)
+    target_lights = LightConfiguration(_free_positions(target_rng, world, level.n_target_lights),
                                        np.ones(level.n_target_lights))
     if level.unknown_lights is not None:
         listed = np.array(level.unknown_lights).reshape(-1, 3)
@@ -250,8 +307,8 @@ def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int) -> Scena
             raise ScenarioError(f"{where}: {exc}; list the measured obstacles too or use another "
                                 "env_seed") from None
     points = world.cell_centres[world.free_cells]
-    desired = truth_model(bounds).intensity(target_lights, points)
-    unknown = truth_model(world).intensity(unknown_lights, points)
+    desired = truth_model(bounds, level.clip_distance).intensity(target_lights, points)
+    unknown = truth_model(world, level.clip_distance).intensity(unknown_lights, points)
     start_cell = int(_rng("lightplace.scenario.start", env_seed, run_seed).choice(_largest_component(world)))
     return Scenario(level, world, unknown_lights, target_lights, desired, unknown, start_cell,
-                    int(env_seed), int(run_seed))
+                    int(env_seed), int(run_seed), regime)

@@ -110,15 +110,17 @@ class TransportBasis:
             out += brightness[orphans] @ self.model.unit_maps(positions[orphans], self.points)
         return out
 
-    def l1_objective(self, target: np.ndarray, n: int):
-        """``f(positions, brightness) -> sum |target - combined(positions, brightness)|`` for
-        ``n`` lights, with preallocated buffers (the Nelder-Mead objective runs ~20k times).
+    def objective_kernel(self, target: np.ndarray, n: int, norm: str = "l1"):
+        """``f(positions, brightness) -> J(target - combined(positions, brightness))`` for
+        ``n`` lights, J = sum |r| ("l1") or sum r^2 ("l2"), with preallocated buffers (the
+        Nelder-Mead objective runs ~20k times).
 
-        The same arithmetic as ``combined`` followed by ``np.abs(target - light).sum()``, in the
-        same order and with the same numpy kernels (so the value is bit-identical), only with
-        far fewer temporaries and numpy calls. A configuration with an orphan light (all four
-        nodes invalid) takes the ``combined`` path.
+        The same arithmetic as ``combined`` followed by ``residual_cost``, in the same order
+        and with the same numpy kernels (so the value is bit-identical), only with far fewer
+        temporaries and numpy calls. A configuration with an orphan light (all four nodes
+        invalid) takes the ``combined`` path.
         """
+        square = norm == "l2"
         self._blend(np.zeros((1, 2)))   # builds the cached lattice constants
         origin, scale, top, last, stride, offsets, valid = self._lattice
         maps, target = self.maps, np.array(target, dtype=float)
@@ -157,14 +159,17 @@ class TransportBasis:
             np.multiply(weights, on, out=weights)
             weights.sum(axis=1, keepdims=True, out=total)
             if not total.all():                        # an orphan light: exact-model fallback
-                light_ = self.combined(positions, brightness)
-                return float(np.abs(target - light_).sum())
+                residual_ = target - self.combined(positions, brightness)
+                return float(np.sum(residual_ * residual_ if square else np.abs(residual_)))
             np.divide(weights, total, out=weights)
             np.multiply(weights, brightness[:, None], out=wb)
             maps.take(nodes_flat, axis=0, out=gathered, mode="clip")
             np.matmul(wb_flat, gathered, out=light)
             np.subtract(target, light, out=residual)
-            np.abs(residual, out=residual)
+            if square:
+                np.multiply(residual, residual, out=residual)
+            else:
+                np.abs(residual, out=residual)
             return float(residual.sum())
 
         return objective

@@ -1,0 +1,98 @@
+"""How good a mission's light is, against reference points of its scenario.
+
+Final RMSE alone cannot tell systems apart when every system ends close to what any placement
+can reach, so a result is read against three reference points of the scenario (free cells,
+true 5-reflection light, true unknown light L^u):
+
+- ``all_off``: RMSE with every controllable light off, ``RMS(L^d - L^u)``;
+- ``floor``: ``RMS(max(L^u - L^d, 0))``, error no placement can remove (lights only add light);
+- ``oracle``: the best placement we can find knowing the truth: the improved placer with the
+  true L^u, minimising the sum of squares, from ``ORACLE_STARTS`` independent random streams
+  on each of two light models (a transport basis of the truth model, and the robot's
+  1-reflection basis, whose smoother landscape sometimes leads the local search to a better
+  layout: level A env 2 by 0.04 %), each brightness vector then re-fitted exactly on the truth
+  model's own unit maps; the lowest true RMSE wins. An upper bound on the true optimum.
+
+and per-run metrics: RMSE at fixed steps and averaged over steps (the anytime view), gap closed
+``(all_off - x) / (all_off - oracle)`` and regret ``(x - oracle) / oracle``.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from lightplace_ros.core.decision.placement import place_lights
+from lightplace_ros.core.decision.placement_problem import optimal_brightness
+from lightplace_ros.core.light.scenario import Scenario
+from lightplace_ros.core.light.transport import TransportBasis
+from lightplace_ros.core.seeding import component_rng
+
+ORACLE_STARTS = 8
+#: the steps whose RMSE a run reports beside the final one
+CHECKPOINT_STEPS = (10, 20, 30, 50)
+
+
+@dataclass(frozen=True)
+class ReferencePoints:
+    """RMSE reference points of one scenario (see the module docstring)."""
+
+    all_off: float
+    floor: float
+    oracle: float
+    unknown_above_desired: float   # fraction of free cells where L^u alone exceeds L^d
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> ReferencePoints:
+    """The reference points of a scenario (a few seconds: builds a truth-model basis);
+    ``prediction_basis``: the scenario's 1-reflection basis (``core.mission.transport_basis``)."""
+    desired, unknown = scenario.desired, scenario.unknown
+    target = desired - unknown
+    points = scenario.world.cell_centres[scenario.world.free_cells]
+    truth = scenario.truth_model()
+    bases = {"truth": TransportBasis.build(truth, points), "prediction": prediction_basis}
+    best = np.inf
+    for name, basis in bases.items():
+        for start in range(ORACLE_STARTS):
+            placed = place_lights(scenario.world, desired, unknown,
+                                  scenario.level.n_configured_lights, basis, mode="improved",
+                                  objective="l2",
+                                  rng=component_rng(f"oracle.{name}.{start}", scenario.env_seed, 0))
+            maps = truth.unit_maps(placed.configuration.positions, points)
+            brightness, _ = optimal_brightness(maps, target, "l2")
+            best = min(best, rms(target - brightness @ maps))
+    return ReferencePoints(all_off=rms(target), floor=rms(np.maximum(unknown - desired, 0.0)),
+                           oracle=float(best),
+                           unknown_above_desired=float(np.mean(unknown > desired)))
+
+
+def rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def gap_closed(rmse: float, refs: ReferencePoints) -> float:
+    """Share of the reducible gap (all off -> oracle) a result closes; 1 = as good as the oracle."""
+    return float((refs.all_off - rmse) / (refs.all_off - refs.oracle))
+
+
+def regret(rmse: float, refs: ReferencePoints) -> float:
+    """Relative excess RMSE over the oracle; 0 = as good as the oracle."""
+    return float((rmse - refs.oracle) / refs.oracle)
+
+
+def run_metrics(rmse_per_step: list[float], placement_steps: list[int],
+                refs: ReferencePoints | None = None) -> dict:
+    """The per-run metrics of a mission (steps 1..T; ``placement_steps`` includes step 0)."""
+    rmses = np.asarray(rmse_per_step, dtype=float)
+    mean = float(rmses.mean())
+    metrics = {f"rmse_step_{s}": float(rmses[s - 1]) for s in CHECKPOINT_STEPS if s <= rmses.size}
+    metrics.update(final_rmse=float(rmses[-1]), mean_rmse=mean,
+                   reconfigurations=len(placement_steps) - 1,
+                   reconfiguration_steps=[int(s) for s in placement_steps[1:]])
+    if refs is not None:
+        metrics.update(gap_closed=gap_closed(rmses[-1], refs), regret=regret(rmses[-1], refs),
+                       mean_gap_closed=gap_closed(mean, refs), mean_regret=regret(mean, refs))
+    return metrics

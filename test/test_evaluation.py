@@ -1,0 +1,63 @@
+"""Reference points and per-run metrics (core/evaluation.py) against direct computations."""
+import numpy as np
+import pytest
+
+from lightplace_ros.core.decision.placement import place_lights
+from lightplace_ros.core.evaluation import (ReferencePoints, gap_closed, reference_points, regret,
+                                            run_metrics)
+from lightplace_ros.core.light.scenario import make_scenario
+from lightplace_ros.core.mission import transport_basis
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return make_scenario("A", 2, 0)
+
+
+@pytest.fixture(scope="module")
+def refs(scenario):
+    return reference_points(scenario, transport_basis(scenario))
+
+
+def test_all_off_and_floor_in_closed_form(scenario, refs):
+    d, u = scenario.desired, scenario.unknown
+    assert refs.all_off == pytest.approx(np.sqrt(np.mean((d - u) ** 2)), rel=1e-12)
+    # lights only add light: where u > d the error is at least u - d
+    assert refs.floor == pytest.approx(np.sqrt(np.mean(np.where(u > d, u - d, 0.0) ** 2)), rel=1e-12)
+    assert refs.unknown_above_desired == pytest.approx(np.count_nonzero(u > d) / d.size)
+    assert refs.floor < refs.oracle < refs.all_off
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_oracle_beats_placements_that_do_not_know_the_truth(scenario, refs, seed):
+    """The oracle's RMSE (exact truth model) is below what the robot's own placer reaches with
+    the true unknown light on its 1-reflection model (other random streams than the oracle's),
+    and far below it with no knowledge of L^u or with the paper's L1 objective."""
+    truth = scenario.truth_model()
+    points = scenario.world.cell_centres[scenario.world.free_cells]
+    for unknown, objective in ((scenario.unknown, "l2"), (scenario.unknown, "l1"),
+                               (np.zeros_like(scenario.unknown), "l2")):
+        placed = place_lights(scenario.world, scenario.desired, unknown,
+                              scenario.level.n_configured_lights, transport_basis(scenario),
+                              mode="improved", rng=np.random.default_rng(seed),
+                              objective=objective)
+        light = scenario.unknown + truth.intensity(placed.configuration, points)
+        assert refs.oracle <= np.sqrt(np.mean((scenario.desired - light) ** 2))
+
+
+def test_reference_points_are_deterministic(scenario, refs):
+    assert reference_points(scenario, transport_basis(scenario)) == refs
+
+
+def test_run_metrics():
+    refs = ReferencePoints(all_off=100.0, floor=10.0, oracle=20.0, unknown_above_desired=0.3)
+    rmses = list(np.linspace(90.0, 30.0, 60))
+    m = run_metrics(rmses, [0, 5, 17], refs)
+    assert m["rmse_step_10"] == rmses[9] and m["rmse_step_50"] == rmses[49]
+    assert m["final_rmse"] == 30.0 and m["mean_rmse"] == pytest.approx(60.0)
+    assert m["gap_closed"] == pytest.approx((100 - 30) / (100 - 20)) == gap_closed(30.0, refs)
+    assert m["regret"] == pytest.approx((30 - 20) / 20) == regret(30.0, refs)
+    assert m["mean_gap_closed"] == pytest.approx(0.5)
+    assert m["reconfigurations"] == 2 and m["reconfiguration_steps"] == [5, 17]
+    short = run_metrics([5.0] * 15, [0])
+    assert "rmse_step_20" not in short and "gap_closed" not in short
