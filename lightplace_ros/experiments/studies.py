@@ -16,9 +16,11 @@ from dataclasses import dataclass, replace
 from lightplace_ros.core.mission import MissionSettings
 
 STUDY_NAMES = ("model", "trigger", "system")
-#: the order runs are executed in: the system study (the paper's headline numbers) first, the
-#: trigger study last
-RUN_ORDER = ("system", "model", "trigger")
+#: the order runs are executed in, within each regime (regimes in ``REGIMES`` order): the
+#: trigger study (the cheapest per run, and the question of how often an operator walks out)
+#: first, the system study (the Nelder-Mead systems, the costliest) last, so an interrupted
+#: sweep has whole studies of the first regime to report
+RUN_ORDER = ("trigger", "model", "system")
 LEVELS = ("A", "B", "C")
 #: the regimes every study runs in (README, Experiments; RESULTS.md says why these)
 REGIMES = ("default", "dim-unknown")
@@ -123,18 +125,19 @@ def study_arms(names, regimes=REGIMES) -> list[Arm]:
 
 
 def all_runs(arms: list[Arm], panel: Panel) -> list[MissionSettings]:
-    """Every mission of the arms on the panel, each once, study by study.
+    """Every mission of the arms on the panel, each once, regime by regime, study by study.
 
-    Studies run in ``RUN_ORDER``; within a study the runs of one world (regime, level, env
-    seed) are adjacent, so a worker mostly reuses its cached transport basis and reference
-    points of that world.
+    Regimes run in ``REGIMES`` order (others after them), studies in ``RUN_ORDER``; within a
+    study the runs of one world (level, env seed) are adjacent, so a worker mostly reuses its
+    cached transport basis and reference points of that world.
     """
     keyed = []
     for arm_index, arm in enumerate(arms):
+        regime_index = REGIMES.index(arm.regime) if arm.regime in REGIMES else len(REGIMES)
         study_index = RUN_ORDER.index(arm.study)
         for settings in arm.runs(panel):
-            keyed.append(((study_index, settings.regime, settings.level, settings.env_seed,
-                           arm_index, settings.seed), settings))
+            keyed.append(((regime_index, arm.regime, study_index, settings.level,
+                           settings.env_seed, arm_index, settings.seed), settings))
     seen, runs = set(), []
     for _, settings in sorted(keyed, key=lambda item: item[0]):
         if settings not in seen:
