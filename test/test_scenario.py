@@ -194,3 +194,39 @@ def test_listed_light_inside_a_seeded_obstacle_names_the_seed(tmp_path):
     with pytest.raises(ScenarioError, match=rf"^{re.escape(str(path))}: level 'measured', env 0: "
                                             r"target_lights entry 2 \[2.0, 2.0\]: inside seeded obstacle"):
         make_scenario(str(path), 0, 0)
+
+
+# --- study regimes (params/regimes.yaml) ----------------------------------------------------------
+
+@pytest.mark.parametrize("level", ["A", "B", "C"])
+def test_dim_unknown_regime_changes_only_the_unknown_light(level):
+    """The regime scales the unknown brightness 0.1 -> 0.02: light is linear in brightness, so
+    L^u is exactly 0.2 times the default's, while world, desired map and start stay the same;
+    and L^u < L^d holds in >= 95 % of free cells of every study environment."""
+    for env in range(1, 6):
+        base, dim = (make_scenario(level, env, 3, regime) for regime in ("default", "dim-unknown"))
+        assert dim.world == base.world and dim.start_cell == base.start_cell
+        np.testing.assert_array_equal(dim.desired, base.desired)
+        np.testing.assert_allclose(dim.unknown, 0.2 * base.unknown, rtol=1e-12)
+        assert np.mean(dim.unknown < dim.desired) >= 0.95
+
+
+def test_regime_errors_name_the_problem(tmp_path):
+    from lightplace_ros.core.light.scenario import apply_regime
+    with pytest.raises(ScenarioError, match="unknown regime 'bright'.*default, dim-unknown"):
+        make_scenario("A", 1, 0, "bright")
+    listed = load_level(_write(tmp_path, {**BASE, "unknown_lights": [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]}))
+    assert apply_regime(listed, "default") is listed
+    with pytest.raises(ScenarioError, match="clip_distance must be in"):
+        load_level(_write(tmp_path, {**BASE, "clip_distance": 0.5}))
+    with pytest.raises(ScenarioError, match="placement_objective must be one of l1, l2"):
+        load_level(_write(tmp_path, {**BASE, "placement_objective": "rmse"}))
+
+
+def test_clip_distance_reaches_both_models():
+    """A level's clip distance is the one its scenario's truth and prediction models use."""
+    import dataclasses
+    level = dataclasses.replace(LEVELS["A"], clip_distance=0.05)
+    s = make_scenario(level, 1, 0)
+    assert s.truth_model().clip_distance == s.prediction_model().clip_distance == 0.05
+    assert make_scenario("A", 1, 0).truth_model().clip_distance == CLIP_DISTANCE
