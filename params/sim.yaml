@@ -16,6 +16,8 @@
     planner: "pomcpow"         # pomcpow | greedy | random
     planner_depth: 0           # POMCPOW depth; 0 = params/planner.yaml's (15; the field uses 7)
     fixed_brightness: 0.0      # lights that cannot be dimmed shine at this (0, 1]; 0 = dimmable
+    trigger_statistic: "authors"   # what Logprob watches: authors (sigma_s + sigma_u) | exact | placement
+    regime: "default"          # study regime (params/regimes.yaml): default | dim-unknown
     sensor_noise_std: 1.0      # simulated sensor noise (sensor units)
     grid_nx: 13                # must match the level's grid (checked at start)
     grid_ny: 13
