@@ -8,7 +8,9 @@ true 5-reflection light, true unknown light L^u):
 - ``floor``: ``RMS(max(L^u - L^d, 0))``, error no placement can remove (lights only add light);
 - ``oracle``: the best placement we can find knowing the truth: the improved placer with the
   true L^u, minimising the sum of squares, from ``ORACLE_STARTS`` independent random streams
-  on each of two light models (a transport basis of the truth model, and the robot's
+  and then ``ORACLE_POLISH_ROUNDS`` rounds warm-started from the best layout so far (a
+  mission's successive warm-started placements otherwise beat a cold search), on each of two
+  light models (a transport basis of the truth model, and the robot's
   1-reflection basis, whose smoother landscape sometimes leads the local search to a better
   layout: level A env 2 by 0.04 %), each brightness vector then re-fitted exactly on the truth
   model's own unit maps; the lowest true RMSE wins. An upper bound on the true optimum.
@@ -24,11 +26,14 @@ import numpy as np
 
 from lightplace_ros.core.decision.placement import place_lights
 from lightplace_ros.core.decision.placement_problem import optimal_brightness
+from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.light.scenario import Scenario
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.seeding import component_rng
 
 ORACLE_STARTS = 8
+#: then warm-started rounds from the best layout so far (as a mission's successive placements)
+ORACLE_POLISH_ROUNDS = 6
 #: the steps whose RMSE a run reports beside the final one
 CHECKPOINT_STEPS = (10, 20, 30, 50)
 
@@ -47,8 +52,9 @@ class ReferencePoints:
 
 
 def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> ReferencePoints:
-    """The reference points of a scenario (a few seconds: builds a truth-model basis);
-    ``prediction_basis``: the scenario's 1-reflection basis (``core.mission.transport_basis``)."""
+    """The reference points of a scenario (seconds: builds a truth-model basis and runs the
+    oracle search); ``prediction_basis``: the scenario's 1-reflection basis
+    (``core.mission.transport_basis``)."""
     desired, unknown = scenario.desired, scenario.unknown
     target = desired - unknown
     points = scenario.world.cell_centres[scenario.world.free_cells]
@@ -56,14 +62,20 @@ def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> Re
     bases = {"truth": TransportBasis.build(truth, points), "prediction": prediction_basis}
     best = np.inf
     for name, basis in bases.items():
-        for start in range(ORACLE_STARTS):
+        best_here, layout = np.inf, None
+        for run in range(ORACLE_STARTS + ORACLE_POLISH_ROUNDS):
+            warm = layout if run >= ORACLE_STARTS else None
             placed = place_lights(scenario.world, desired, unknown,
                                   scenario.level.n_configured_lights, basis, mode="improved",
-                                  objective="l2",
-                                  rng=component_rng(f"oracle.{name}.{start}", scenario.env_seed, 0))
+                                  objective="l2", initial=warm,
+                                  rng=component_rng(f"oracle.{name}.{run}", scenario.env_seed, 0))
             maps = truth.unit_maps(placed.configuration.positions, points)
             brightness, _ = optimal_brightness(maps, target, "l2")
-            best = min(best, rms(target - brightness @ maps))
+            score = rms(target - brightness @ maps)
+            if score < best_here:
+                best_here = score
+                layout = LightConfiguration(placed.configuration.positions, brightness)
+        best = min(best, best_here)
     return ReferencePoints(all_off=rms(target), floor=rms(np.maximum(unknown - desired, 0.0)),
                            oracle=float(best),
                            unknown_above_desired=float(np.mean(unknown > desired)))
