@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 from typing import Mapping
 
-PACKAGE = "lightplace_ros"
+from lightplace_ros.core.params import share_file
+
 FAST_DISCOVERY_PROFILE = "params/fastdds_fast_discovery.xml"
 
 #: Domain ids whose DDS ports stay clear of Linux's ephemeral range (ROS 2 docs); 0 is left
@@ -26,25 +27,6 @@ _BOOTSTRAP_MARKER = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 #: Variables that would widen or redirect discovery against the isolation we set up.
 _DISCOVERY_OVERRIDES = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "FASTDDS_DEFAULT_PROFILES_FILE",
                         "ROS_DISCOVERY_SERVER")
-
-
-def share_file(relative: str) -> Path:
-    """Path of a data file of this package, in a source checkout / editable install or in
-    a colcon install (``share/lightplace_ros/<relative>``). Raises FileNotFoundError."""
-    source = Path(__file__).resolve().parent.parent / relative
-    if source.exists():
-        return source
-    share = Path(sys.prefix) / "share" / PACKAGE / relative
-    if share.exists():
-        return share
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = Path(get_package_share_directory(PACKAGE)) / relative
-    except (ImportError, LookupError):
-        installed = share
-    if installed.exists():
-        return installed
-    raise FileNotFoundError(f"{relative} not found in the source tree nor in share/{PACKAGE}")
 
 
 def _domain_looks_free(domain_id: int) -> bool:

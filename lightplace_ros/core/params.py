@@ -1,16 +1,51 @@
-"""Where the default parameter files live: ``params/`` of a source checkout or editable install,
-else ``<prefix>/share/lightplace_ros/params`` of a colcon or wheel install."""
+"""Where this package's data files (``params/``, ``launch/``) are, however it was installed.
+
+One lookup for every kind of install:
+- a source checkout, an editable pip install or a ``colcon build --symlink-install``: the file
+  next to the package (symlinks resolved);
+- a plain ``colcon build`` or a wheel install: ``<prefix>/share/lightplace_ros/<file>`` of the
+  first prefix that registers ``lightplace_ros`` in the ament index
+  (``<prefix>/share/ament_index/resource_index/packages/lightplace_ros``). The prefixes are the
+  one this code was installed into, then ``AMENT_PREFIX_PATH`` (what ``source
+  install/setup.bash`` sets), then the interpreter's prefix.
+Pure standard library: the ament index is a directory layout, no ROS import needed.
+"""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
+PACKAGE = "lightplace_ros"
+_AMENT_MARKER = Path("share", "ament_index", "resource_index", "packages", PACKAGE)
+
+
+def _install_prefixes() -> list[Path]:
+    """Candidate install prefixes, most specific first (see module doc)."""
+    here = Path(__file__).resolve()
+    # <prefix>/lib/pythonX.Y/site-packages/lightplace_ros/core/params.py
+    own = [here.parents[5]] if len(here.parents) > 5 else []
+    ament = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return own + ament + [Path(sys.prefix)]
+
+
+def share_file(relative: str) -> Path:
+    """Path of the data file ``relative`` (e.g. ``params/levels``) of this package.
+    Raises FileNotFoundError naming every place looked in."""
+    source = Path(__file__).resolve().parents[2] / relative
+    if source.exists():
+        return source
+    looked = [source.parent]
+    for prefix in _install_prefixes():
+        if (prefix / _AMENT_MARKER).is_file():
+            installed = prefix / "share" / PACKAGE / relative
+            if installed.exists():
+                return installed
+            looked.append(installed.parent)
+    raise FileNotFoundError(f"{relative} not found in {', '.join(map(str, looked))} nor in the "
+                            f"share/{PACKAGE} of any prefix on AMENT_PREFIX_PATH")
+
 
 def params_file(name: str) -> Path:
-    """Path of ``params/<name>``; FileNotFoundError naming both places looked in."""
-    candidates = (Path(__file__).resolve().parents[2] / "params" / name,
-                  Path(sys.prefix) / "share" / "lightplace_ros" / "params" / name)
-    for path in candidates:
-        if path.exists():
-            return path
-    raise FileNotFoundError(f"params/{name} not found in {candidates[0].parent} nor {candidates[1].parent}")
+    """Path of ``params/<name>``; FileNotFoundError naming the places looked in."""
+    return share_file(f"params/{name}")
