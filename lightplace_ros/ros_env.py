@@ -53,6 +53,27 @@ def pick_domain_id(rng: random.Random | None = None) -> int:
     return candidates[0]
 
 
+def requested_domain_id(explicit: int | None = None,
+                        environ: Mapping[str, str] | None = None) -> int:
+    """The domain a run was asked for: ``explicit`` (``--domain-id``) if given, else
+    ``ROS_DOMAIN_ID`` when set (the ROS convention), else a free-looking random one.
+    ValueError naming the value when it is not an integer in 0..232."""
+    environ = os.environ if environ is None else environ
+    if explicit is None and environ.get("ROS_DOMAIN_ID", "").strip():
+        text = environ["ROS_DOMAIN_ID"].strip()
+        try:
+            explicit = int(text)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID must be an integer in 0..232, not {text!r}") from None
+    return pick_domain_id() if explicit is None else _checked_domain(explicit)
+
+
+def _checked_domain(domain_id: int) -> int:
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, not {domain_id}")
+    return domain_id
+
+
 def strip_wheels_bootstrap(env: dict[str, str]) -> dict[str, str]:
     """Remove what the ros-wheels bootstrapper leaked into ``env``: its marker and the
     LD_LIBRARY_PATH entries of this interpreter's prefix. A child python (of this venv or
@@ -78,8 +99,7 @@ def isolated_env(run_dir: Path | str, domain_id: int, discovery_range: str = "LO
     if discovery_range not in ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF"):
         raise ValueError(f"discovery_range must be LOCALHOST, SUBNET, SYSTEM_DEFAULT or OFF, "
                          f"not {discovery_range!r}")
-    if not 0 <= domain_id <= 232:
-        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, not {domain_id}")
+    _checked_domain(domain_id)
     env = strip_wheels_bootstrap(dict(os.environ if base is None else base))
     for name in _DISCOVERY_OVERRIDES:
         env.pop(name, None)

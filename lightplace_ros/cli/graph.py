@@ -17,6 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=3600.0, help="give up after this many seconds")
     parser.add_argument("--figure", default="mission.png",
                         help="write the result picture here (not with --json); '' for none")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS_DOMAIN_ID of the nodes (default: $ROS_DOMAIN_ID when set, "
+                             "else a free-looking random one)")
     parser.add_argument("--verbose", action="store_true", help="echo the nodes' output")
     parser.add_argument("--record", metavar="BAG.mcap", default=None,
                         help="record the whole mission to this rosbag2-compatible MCAP bag")
@@ -27,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
 
     from lightplace_ros.core.light.scenario import ScenarioError, make_scenario
     from lightplace_ros.graph import run_graph
+    from lightplace_ros.ros_env import requested_domain_id
 
     settings = settings_from_args(args, "graph")
     if settings is None:
@@ -36,12 +40,20 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"lightplace graph: {exc}", file=sys.stderr)
         return 2
+    try:
+        domain_id = requested_domain_id(args.domain_id)
+    except ValueError as exc:
+        print(f"lightplace graph: {exc}", file=sys.stderr)
+        return 2
+    # how to watch the run from another terminal (on stderr with --json: stdout is the result)
+    print(f"ROS_DOMAIN_ID={domain_id}; to attach: ROS_DOMAIN_ID={domain_id} ros2 topic echo "
+          f"/step_report", file=sys.stderr if args.json else sys.stdout, flush=True)
     if not args.json:
         print(f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
               f"{settings.steps} steps through the node graph ...", flush=True)
     try:
         result = run_graph(settings, timeout=args.timeout, echo=print if args.verbose else None,
-                           record=args.record)
+                           record=args.record, domain_id=domain_id)
     except (RuntimeError, TimeoutError) as exc:
         print(f"lightplace graph: {exc}", file=sys.stderr)
         return 1

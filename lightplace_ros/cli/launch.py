@@ -8,7 +8,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lightplace_ros.launcher import GraphError, Launcher, NodeFailed, RunResult, load_graph
+from lightplace_ros import ros_env
+from lightplace_ros.launcher import Launcher, NodeFailed, RunResult, load_graph
 
 HELP = "start a node graph, each node its own process, isolated"
 
@@ -22,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The isolation and lifetime options every graph-running subcommand shares."""
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="ROS_DOMAIN_ID for the run (default: a free-looking random one)")
+                        help="ROS_DOMAIN_ID for the run (default: $ROS_DOMAIN_ID when set, else a "
+                             "free-looking random one)")
     parser.add_argument("--discovery", default="LOCALHOST",
                         choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
                         help="ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST; SUBNET to "
@@ -35,8 +37,10 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def start_launcher(graph, args: argparse.Namespace) -> Launcher:
-    """A Launcher for ``graph`` configured from the shared run arguments."""
-    return Launcher(graph, domain_id=args.domain_id, run_dir=args.run_dir,
+    """A Launcher for ``graph`` configured from the shared run arguments. ValueError for a
+    bad domain id."""
+    return Launcher(graph, domain_id=ros_env.requested_domain_id(args.domain_id),
+                    run_dir=args.run_dir,
                     discovery_range=args.discovery, echo=None if args.quiet else print)
 
 
@@ -63,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         launcher = start_launcher(load_graph(args.graph), args)
         return report(execute(launcher, args.timeout))
-    except GraphError as exc:
+    except ValueError as exc:  # a GraphError, or a bad domain id
         print(f"lightplace launch: {exc}", file=sys.stderr)
         return 2
     except NodeFailed as exc:
