@@ -12,6 +12,7 @@ import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration as LightConfigurationMsg
 from lightplace_msgs.msg import Measurement, Plan, StepReport
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Path
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -26,6 +27,8 @@ FRAME_ID = "map"
 
 
 def header(stamp=None) -> Header:
+    """A header in FRAME_ID. Nodes always pass the stamp (the functions only nodes call
+    require it); ``None`` (stamp 0) is for tests building inputs."""
     h = Header(frame_id=FRAME_ID)
     if stamp is not None:
         h.stamp = stamp
@@ -55,14 +58,15 @@ def cell_pose_to_msg(world: World, cell: int, step: int, stamp=None) -> CellPose
     return CellPose(header=header(stamp), step=int(step), cell=int(cell), pose=pose)
 
 
-def path_to_msg(world: World, cells, stamp=None) -> Path:
+def path_to_msg(world: World, cells, stamp) -> Path:
     """A nav_msgs/Path through the centres of ``cells`` (for RViz / Foxglove)."""
     return extend_path(world, Path(header=header(stamp)), cells, stamp)
 
 
-def extend_path(world: World, msg: Path, cells, stamp=None) -> Path:
-    """``msg`` with the centres of ``cells`` appended: a growing route costs one pose per step
-    instead of a rebuild of every pose."""
+def extend_path(world: World, msg: Path, cells, stamp) -> Path:
+    """``msg`` with the centres of ``cells`` appended, stamped ``stamp`` (the path's header too):
+    a growing route costs one pose per step instead of a rebuild of every pose."""
+    msg.header.stamp = stamp
     for cell in cells:
         pose = PoseStamped(header=header(stamp))
         pose.pose.position.x, pose.pose.position.y = map(float, world.cell_centres[cell])
@@ -73,7 +77,7 @@ def extend_path(world: World, msg: Path, cells, stamp=None) -> Path:
 
 # --- measurements ----------------------------------------------------------------------------
 def measurement_to_msg(step: int, config_id: int, cell: int, value: float, variance: float,
-                       stamp=None) -> Measurement:
+                       stamp) -> Measurement:
     return Measurement(header=header(stamp), step=int(step), config_id=int(config_id),
                        cell=int(cell), value=float(value), variance=float(variance))
 
@@ -86,7 +90,7 @@ def float64_field(values) -> array.array:
 
 
 def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihood: float,
-                  stamp=None, mean: np.ndarray | None = None,
+                  stamp, mean: np.ndarray | None = None,
                   std: np.ndarray | None = None) -> BeliefState:
     """``mean`` / ``std`` of L may be passed when the caller has them already."""
     return BeliefState(
@@ -126,19 +130,19 @@ def check_belief_grid(world: World, msg: BeliefState) -> None:
 
 
 # --- plans and step reports ------------------------------------------------------------------
-def plan_to_msg(step: int, cells, stamp=None) -> Plan:
+def plan_to_msg(step: int, cells, stamp) -> Plan:
     return Plan(header=header(stamp), step=int(step), cells=[int(c) for c in cells])
 
 
 def step_report_to_msg(step: int, config_id: int, reconfigured: bool, log_likelihood: float,
-                       objective: float, evaluations: int, stamp=None) -> StepReport:
+                       objective: float, evaluations: int, stamp) -> StepReport:
     return StepReport(header=header(stamp), step=int(step), config_id=int(config_id),
                       reconfigured=bool(reconfigured), log_likelihood=float(log_likelihood),
                       placement_objective=float(objective), placement_evaluations=int(evaluations))
 
 
 # --- visualisation ---------------------------------------------------------------------------
-def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp=None) -> OccupancyGrid:
+def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp) -> OccupancyGrid:
     """A free-cell map as an OccupancyGrid (0..100 = 0..scale_max; obstacles 100, unknown -1).
 
     OccupancyGrid is what every ROS viewer draws; the scale is in the message's frame-less
@@ -156,7 +160,7 @@ def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp=None) 
     return msg
 
 
-def lights_to_markers(configuration: LightConfiguration, stamp=None) -> MarkerArray:
+def lights_to_markers(configuration: LightConfiguration, stamp) -> MarkerArray:
     """One sphere per light, its shade the brightness (for RViz / Foxglove)."""
     markers = MarkerArray()
     markers.markers.append(Marker(header=header(stamp), ns="lights", action=Marker.DELETEALL))
@@ -168,3 +172,15 @@ def lights_to_markers(configuration: LightConfiguration, stamp=None) -> MarkerAr
         m.color = ColorRGBA(r=1.0, g=0.85, b=0.1, a=float(0.2 + 0.8 * b))
         markers.markers.append(m)
     return markers
+
+
+# --- diagnostics -----------------------------------------------------------------------------
+def status_to_msg(name: str, level: bytes, message: str, values: dict,
+                  hardware_id: str = "") -> DiagnosticStatus:
+    """One DiagnosticStatus; ``values`` become its key/value pairs (values as text)."""
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
+
+
+def diagnostics_to_msg(statuses, stamp) -> DiagnosticArray:
+    return DiagnosticArray(header=header(stamp), status=list(statuses))

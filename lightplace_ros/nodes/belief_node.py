@@ -22,6 +22,7 @@ from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.belief.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief
 from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -38,6 +39,9 @@ class BeliefNode(Node):
         self.sequencer = EventSequencer()
         self.step = 0
         self.config_id = -1
+        self.rejected = {"measurement": 0}
+        self.diagnostics = NodeDiagnostics(
+            self, lambda: {"step": self.step, "config_id": self.config_id}, self.rejected)
         self.pub = self.create_publisher(BeliefState, "belief", BELIEF)
         self.mean_pub = self.create_publisher(OccupancyGrid, "belief/mean_map", LATCHED)
         self.std_pub = self.create_publisher(OccupancyGrid, "belief/std_map", LATCHED)
@@ -67,6 +71,7 @@ class BeliefNode(Node):
                     self.belief.add_measurement(msg.cell, msg.value)
                 except ValueError as exc:
                     self.get_logger().error(f"measurement of step {msg.step} rejected: {exc}")
+                    self.rejected["measurement"] += 1
                     continue
                 self.step = msg.step
             self._publish()

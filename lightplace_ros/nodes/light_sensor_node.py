@@ -28,7 +28,6 @@ import math
 
 from rclpy.node import Node
 from rclpy.time import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import Illuminance
 
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
@@ -38,6 +37,7 @@ from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_double
 
 
@@ -70,7 +70,9 @@ class LightSensorNode(Node):
         self.last_step = 0
         self.config_id: int | None = None
         self.pub = self.create_publisher(Measurement, "measurement", HISTORY)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LATCHED)
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": self.last_step, "config_id": -1 if self.config_id is None else self.config_id},
+            self.dropped)
         self.create_subscription(Illuminance, "light_sensor/raw", self.on_reading, 10)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
         self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
@@ -92,6 +94,7 @@ class LightSensorNode(Node):
         self.last_step = pose.step
         if self.silent_reports:
             self.get_logger().info(f"light sensor readings resumed; step {pose.step} measured")
+            self.diagnostics.set(OK, f"readings resumed; step {pose.step} measured")
         self.pub.publish(conversions.measurement_to_msg(
             pose.step, self.config_id, pose.cell, buffer.median(), buffer.variance(),
             pose.header.stamp))
@@ -109,10 +112,8 @@ class LightSensorNode(Node):
                    f"in {waited:.1f} s at step {pose.step} (cell {pose.cell}); no measurement "
                    f"published, mission paused until readings resume")
         self.get_logger().error(message)
-        status = DiagnosticStatus(level=DiagnosticStatus.ERROR,
-                                  name=f"{self.get_name()}: sensor silent", message=message)
-        self.diagnostics_pub.publish(DiagnosticArray(header=conversions.header(
-            self.get_clock().now().to_msg()), status=[status]))
+        self.diagnostics.set(ERROR, message, conversions.status_to_msg(
+            f"{self.get_name()}: sensor silent", ERROR, message, {}))
 
     def on_pose(self, msg: CellPose) -> None:
         self.pose = msg
@@ -174,12 +175,9 @@ class LightSensorNode(Node):
 
     def _drop(self, reason: str, value: float) -> None:
         self.dropped[reason] += 1
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN, name=f"{self.get_name()}: dropped readings",
-            message=f"last dropped: {reason}",
-            values=[KeyValue(key=k, value=str(v)) for k, v in self.dropped.items()])
-        self.diagnostics_pub.publish(DiagnosticArray(header=conversions.header(
-            self.get_clock().now().to_msg()), status=[status]))
+        message = f"last dropped: {reason}"
+        self.diagnostics.set(WARN, message, conversions.status_to_msg(
+            f"{self.get_name()}: dropped readings", WARN, message, self.dropped))
         self.get_logger().warning(f"dropped reading {value!r}: {reason} "
                                   f"({self.dropped[reason]} so far)")
 

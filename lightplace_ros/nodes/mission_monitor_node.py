@@ -22,6 +22,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import HISTORY
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
 from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -46,6 +47,9 @@ class MissionMonitorNode(Node):
         # cores it arrives together with the belief update and the planner's wake-up it delays.
         os.nice(EVALUATION_NICENESS)
         self.started = time.perf_counter()
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": max(self.reports, default=-1),
+            "config_id": max(self.configurations, default=-1)})
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,

@@ -30,6 +30,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
 from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -52,6 +53,8 @@ class PlacerNode(Node):
         self.awaiting: tuple[int, int] | None = None   # belief (step, config) to report on
         self.pending_log_likelihood = float("nan")
         self._start_timer = self.create_timer(0.1, self._start)
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": self.decided_step, "config_id": self.reconfigurer.config_id})
 
     def _start(self) -> None:
         """Initial placement, once the configuration action server is there."""
@@ -97,7 +100,8 @@ class PlacerNode(Node):
         applied = result.applied
         self.reconfigurer.configuration = conversions.configuration_from_msg(applied)
         self.config_pub.publish(applied)
-        self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration))
+        self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration,
+                                                              self.get_clock().now().to_msg()))
         self.awaiting = (step, self.reconfigurer.config_id)
         if step:
             self._report(step, True, self.pending_log_likelihood)

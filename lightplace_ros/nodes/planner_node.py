@@ -28,6 +28,7 @@ from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from lightplace_ros.core.mission import Navigator
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -40,7 +41,8 @@ class PlannerNode(Node):
         self.steps = settings.steps
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))
         self.cell = scenario.start_cell
-        self.route = conversions.path_to_msg(self.world, [self.cell])   # poses of steps 0, 1, ...
+        self.route = conversions.path_to_msg(self.world, [self.cell],   # poses of steps 0, 1, ...
+                                             self.get_clock().now().to_msg())
         self.beliefs: dict[tuple[int, int], BeliefState] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
@@ -55,6 +57,9 @@ class PlannerNode(Node):
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
+        self.config_id = -1         # of the last step report planned on
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": self.next_step - 1, "config_id": self.config_id})
 
     def on_belief(self, msg: BeliefState) -> None:
         conversions.check_belief_grid(self.world, msg)
@@ -80,7 +85,8 @@ class PlannerNode(Node):
 
     def on_pose(self, msg: CellPose) -> None:
         if msg.step == len(self.route.poses):
-            self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell]))
+            self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell],
+                                                           msg.header.stamp))
 
     def _advance(self) -> None:
         if self.resume is not None and self.run_start is not None:
@@ -96,6 +102,7 @@ class PlannerNode(Node):
         if belief is None:
             return
         step = self.next_step
+        self.config_id = report.config_id
         self._pass(step)
         if step >= self.steps:
             self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")

@@ -20,14 +20,13 @@ import re
 import termios
 import tty
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from sensor_msgs.msg import Illuminance
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double
-from lightplace_ros.nodes.qos import LATCHED
+from lightplace_ros.nodes.diagnostics import ERROR, OK, NodeDiagnostics
 
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf)", re.I)
 _BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400)
@@ -57,10 +56,11 @@ class SerialLuxNode(Node):
         if self.silence_timeout <= 0 or self.reopen_period <= 0:
             raise ParameterError("silence_timeout and reopen_period must be > 0")
         self.pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", LATCHED)
         self.fd: int | None = None
         self.partial = b""
         self.count = 0
+        self.diagnostics = NodeDiagnostics(self, lambda: {"readings": self.count},
+                                           hardware_id=self.device)
         self.last_error = ""
         self.last_reading = self.get_clock().now()
         self.silent_reports = 0
@@ -89,7 +89,7 @@ class SerialLuxNode(Node):
         self.silent_reports = 0
         self.last_error = ""
         self.get_logger().info(f"reading lux sensor on {self.device} at {self.baud} baud")
-        self._status(DiagnosticStatus.OK, f"reading {self.device}")
+        self.diagnostics.set(OK, f"reading {self.device}")
 
     def _reopen(self) -> None:
         if self.fd is None:
@@ -143,7 +143,7 @@ class SerialLuxNode(Node):
             self.count += 1
             if self.silent_reports:
                 self.get_logger().info(f"light sensor on {self.device} reading again")
-                self._status(DiagnosticStatus.OK, f"reading {self.device}")
+                self.diagnostics.set(OK, f"reading {self.device}")
             self.silent_reports = 0
             self.last_reading = now
 
@@ -151,14 +151,8 @@ class SerialLuxNode(Node):
     def _error(self, message: str, force: bool = False) -> None:
         if message != self.last_error or force:  # a retry loop says it once, not every second
             self.get_logger().error(message)
-            self._status(DiagnosticStatus.ERROR, message)
+            self.diagnostics.set(ERROR, message)
         self.last_error = message
-
-    def _status(self, level, message: str) -> None:
-        self.diagnostics_pub.publish(DiagnosticArray(
-            header=conversions.header(self.get_clock().now().to_msg()),
-            status=[DiagnosticStatus(level=level, name=f"{self.get_name()}: lux sensor",
-                                     message=message, hardware_id=self.device)]))
 
 
 def main(args=None):

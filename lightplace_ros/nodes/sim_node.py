@@ -25,6 +25,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
@@ -37,6 +38,10 @@ class SimNode(Node):
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell
         self.visited = {0: self.cell}   # step -> the cell its goal reached
+        self.config_id = -1             # of the configuration applied last
+        self.refused = {"goal": 0, "configuration": 0}   # requests aborted
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": max(self.visited), "config_id": self.config_id}, self.refused)
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
         self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
@@ -46,7 +51,8 @@ class SimNode(Node):
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
                                     cancel_callback=self.on_cancel)
         self._scale = float(scenario.desired.max()) * 1.5
-        self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale))
+        self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale,
+                                                         self.get_clock().now().to_msg()))
         self.pose_pub.publish(conversions.cell_pose_to_msg(self.world, self.cell, 0,
                                                            self.get_clock().now().to_msg()))
         self.get_logger().info(f"simulating level {scenario.level.name}, env {settings.env_seed}, "
@@ -61,10 +67,13 @@ class SimNode(Node):
         except ValueError as exc:
             result.message = f"configuration {requested.config_id} refused: {exc}"
             self.get_logger().warning(result.message)
+            self.refused["configuration"] += 1
             goal_handle.abort()
             return result
         result.accepted, result.message, result.applied = True, "applied", requested
-        self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale))
+        self.config_id = requested.config_id
+        self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale,
+                                                          self.get_clock().now().to_msg()))
         goal_handle.succeed()
         return result
 
@@ -105,6 +114,7 @@ class SimNode(Node):
             goal_handle.succeed()
             return result
         self.get_logger().warning(f"goal for step {goal.step} aborted: {result.message}")
+        self.refused["goal"] += 1
         goal_handle.abort()
         return result
 

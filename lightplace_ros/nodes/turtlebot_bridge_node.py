@@ -35,6 +35,7 @@ from lightplace_msgs.msg import CellPose
 from lightplace_ros import conversions
 from lightplace_ros.core.field.go_to_cell import ControllerParams, GoToPointController, Outcome
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
 from lightplace_ros.nodes.qos import HISTORY
 
@@ -86,6 +87,9 @@ class TurtlebotBridgeNode(Node):
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
                                     cancel_callback=self.on_cancel)
         self.create_timer(1.0 / rate, self.on_control)
+        self.refused = {"goal": 0}    # goals aborted before the robot moved
+        self.diagnostics = NodeDiagnostics(self, lambda: {"step": max(self.arrived, default=0)},
+                                           self.refused)
         self.get_logger().info(f"bridge for level {scenario.level.name}: grid origin {self.origin} "
                                f"yaw {self.grid_yaw} in '{self.odom_frame}'; mission starts at "
                                f"cell {self.start_cell}")
@@ -154,6 +158,7 @@ class TurtlebotBridgeNode(Node):
         if reason is not None:
             result.message = reason
             self.get_logger().error(f"goal of step {goal.step} aborted: {reason}")
+            self.refused["goal"] += 1
             goal_handle.abort()
             return result
         gx, gy = self.to_odom(*self.world.cell_centres[goal.cell])
