@@ -4,8 +4,11 @@ Starts the mission nodes against the real robot: the Turtlebot bridge (``odom`` 
 ``commands/velocity`` out, the Kobuki driver's topics), the serial lux-sensor driver, ingestion,
 belief, planner and placer, all with one params file (default: the package's params/field.yaml).
 Not started here: the Kobuki driver itself (``ros2 launch kobuki_node kobuki_node-launch.py``)
-and the operator prompt, which needs a terminal: run ``lightplace operator --params-file
-params/field.yaml`` in a second terminal. ``device:=/dev/ttyUSB0`` picks the sensor's port.
+and the operator prompt, which needs a terminal: run ``ros2 run lightplace_ros lightplace
+operator --params-file params/field.yaml`` in a second terminal. ``device:=/dev/ttyUSB0`` picks the sensor's port.
+A node that exits while the mission runs ends the launch with exit status 1; Ctrl-C stops every
+node within a second or two (``lightplace_ros.launch_rules``). ``part:=robot`` starts only the
+robot laptop's nodes (bridge, serial_lux, light_sensor), ``part:=workstation`` the others.
 """
 import os
 
@@ -15,10 +18,13 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from lightplace_ros.launch_rules import PART_ARGUMENT, on_part, run_rules
+
 NODES = (("turtlebot_bridge", "lightplace_turtlebot_bridge"),
          ("light_sensor", "lightplace_light_sensor"),
          ("belief", "lightplace_belief"), ("planner", "lightplace_planner"),
          ("placer", "lightplace_placer"))
+ROBOT = ("turtlebot_bridge", "light_sensor")
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -26,15 +32,16 @@ def generate_launch_description() -> LaunchDescription:
                                   "field.yaml")
     params_file = LaunchConfiguration("params_file")
     nodes = [Node(package="lightplace_ros", executable=executable, name=name, output="screen",
-                  parameters=[params_file])
+                  parameters=[params_file], condition=on_part(name in ROBOT))
              for name, executable in NODES]
     lux = Node(package="lightplace_ros", executable="lightplace_serial_lux", name="serial_lux",
-               output="screen",
+               output="screen", condition=on_part(robot=True),
                parameters=[params_file, {"device": LaunchConfiguration("device")}])
     return LaunchDescription([
         DeclareLaunchArgument("params_file", default_value=default_params,
                               description="ROS params file with the field mission settings"),
         DeclareLaunchArgument("device", default_value="/dev/ttyACM0",
                               description="serial device of the lux sensor"),
-        lux, *nodes,
+        PART_ARGUMENT,
+        lux, *nodes, *run_rules([lux, *nodes]),
     ])

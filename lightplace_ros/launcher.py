@@ -224,9 +224,9 @@ class Launcher:
         program) stops the ones already running and raises NodeFailed."""
         self._started = time.monotonic()
         for spec in self.nodes:
+            env = ros_env.same_interpreter_env(self.env) if spec.module else self.env
             try:
-                self._procs[spec.name] = _Process(spec, self.env, self.run_dir, self.echo,
-                                                  self._wake)
+                self._procs[spec.name] = _Process(spec, env, self.run_dir, self.echo, self._wake)
             except OSError as exc:
                 raise NodeFailed(self._finish(False, f"node '{spec.name}' could not start: "
                                                      f"{exc}")) from None

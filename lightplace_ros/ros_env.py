@@ -91,6 +91,18 @@ def strip_wheels_bootstrap(env: dict[str, str]) -> dict[str, str]:
     return env
 
 
+def same_interpreter_env(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` for a child that runs this very interpreter (``sys.executable -m ...``): with
+    the bootstrapper's marker and this process's library path, so the child does not re-exec
+    and loads the same libraries in the same order. (The bootstrapper builds its path from a
+    set, in random order: a re-exec'ed child could load a message package's libraries from the
+    venv instead of from the colcon workspace sourced over it.)"""
+    if _BOOTSTRAP_MARKER not in os.environ:
+        return dict(env)
+    return {**env, _BOOTSTRAP_MARKER: os.environ[_BOOTSTRAP_MARKER],
+            "LD_LIBRARY_PATH": os.environ.get("LD_LIBRARY_PATH", "")}
+
+
 def isolated_env(run_dir: Path | str, domain_id: int, discovery_range: str = "LOCALHOST",
                  base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for the processes of one run: its own domain, localhost-only discovery

@@ -2,8 +2,9 @@
 ROS 2 Jazzy machine to, runs a mission from ``install/`` alone that equals ``lightplace mission``
 (issue 15, point 1).
 
-The underlay is ``/opt/ros/jazzy`` where it exists; elsewhere this venv stands in for it (rclpy,
-the message packages, ament and rosidl from the ros-jazzy wheels, colcon from PyPI). The
+The underlay is ``/opt/ros/jazzy`` where it exists; elsewhere this venv stands in for it
+(``scripts/ros_underlay.bash``: rclpy, the message packages, ament and rosidl from the ros-jazzy
+wheels, colcon from PyPI). The
 workspace is a temporary directory whose ``src/`` links to this repository, as in the README.
 """
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import shlex
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +26,9 @@ pytestmark = pytest.mark.timeout(600)
 
 REPO = Path(__file__).resolve().parents[1]
 ROS_UNDERLAY = Path("/opt/ros/jazzy/setup.bash")
-UNDERLAY = ROS_UNDERLAY if ROS_UNDERLAY.exists() else Path(sys.prefix) / "bin" / "activate"
+#: elsewhere the venv running this test stands in for it
+VENV_UNDERLAY = f"{shlex.quote(str(REPO / 'scripts' / 'ros_underlay.bash'))} {shlex.quote(sys.prefix)}"
+UNDERLAY = shlex.quote(str(ROS_UNDERLAY)) if ROS_UNDERLAY.exists() else VENV_UNDERLAY
 #: where ``ros2 run lightplace_ros lightplace`` finds the command in a colcon install
 COMMAND = Path("install", "lightplace_ros", "lib", "lightplace_ros", "lightplace")
 
@@ -45,7 +49,7 @@ print(json.dumps([lightplace_ros.__file__, lightplace_msgs.__file__, str(params_
 def _in_workspace(workspace: Path, command: str, cwd: Path, env: dict[str, str],
                   overlay: bool = True) -> subprocess.CompletedProcess:
     """``command`` in bash after sourcing the underlay (and the workspace's install/)."""
-    script = f"source {shlex.quote(str(UNDERLAY))}"
+    script = f"source {UNDERLAY}"
     if overlay:
         script += f" && source {shlex.quote(str(workspace / 'install' / 'setup.bash'))}"
     return subprocess.run(["bash", "-c", f"{script} && {command}"], cwd=cwd, env=env,
@@ -91,3 +95,90 @@ def test_plain_colcon_install_runs_the_mission_from_install(workspace, ros_isola
     assert graph["log_likelihood_per_step"] == pytest.approx(oracle["log_likelihood_per_step"],
                                                              abs=1e-9)
     assert graph["final_configuration"] == oracle["final_configuration"]
+
+
+# --- the launch files under the real ROS 2 launch ------------------------------------------------
+#: what ``ros2 launch FILE name:=value ...`` does (ros2launch's launch_a_launch_file), without
+#: needing ros2cli
+ROS2_LAUNCH = """
+import sys
+import launch
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import AnyLaunchDescriptionSource
+service = launch.LaunchService(argv=sys.argv[2:])
+service.include_launch_description(launch.LaunchDescription([IncludeLaunchDescription(
+    AnyLaunchDescriptionSource(sys.argv[1]),
+    launch_arguments=[tuple(a.split(":=", 1)) for a in sys.argv[2:]])]))
+sys.exit(service.run())
+"""
+
+
+@pytest.fixture
+def ros2_launch(workspace, ros_isolation, tmp_path):
+    """``run(launch_file, *arguments)``: a Popen of it in the workspace; skipped without the
+    jazzy launch packages (they are not on PyPI; a full ROS install has them)."""
+    env = strip_wheels_bootstrap(dict(os.environ))
+    probe = _in_workspace(workspace, "python -c 'import launch_ros'", tmp_path, env)
+    if probe.returncode != 0:
+        pytest.skip("the ROS 2 Jazzy launch / launch_ros packages are not installed "
+                    "(PyPI has no wheels of them; a full ROS install has)")
+    share = workspace / "install" / "lightplace_ros" / "share" / "lightplace_ros" / "launch"
+    script = tmp_path / "ros2_launch.py"
+    script.write_text(ROS2_LAUNCH)
+
+    def run(launch_file: str, *arguments: str) -> subprocess.Popen:
+        command = " ".join(shlex.quote(a) for a in ["exec", "python", str(script),
+                                                     str(share / launch_file), *arguments])
+        return subprocess.Popen(
+            ["bash", "-c", f"source {UNDERLAY} && source "
+                           f"{shlex.quote(str(workspace / 'install' / 'setup.bash'))} && {command}"],
+            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
+    return run
+
+
+def _params_file(path: Path, steps: int, sim_overrides: dict | None = None) -> Path:
+    """params/sim.yaml with ``steps`` (and parameters of the sim node alone)."""
+    import yaml
+    params = yaml.safe_load((REPO / "params" / "sim.yaml").read_text())
+    params["/**"]["ros__parameters"]["steps"] = steps
+    if sim_overrides:
+        params["/sim"] = {"ros__parameters": sim_overrides}
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def test_sim_launch_exit_status_is_the_mission_outcome(ros2_launch, tmp_path):
+    result_file = tmp_path / "result.json"
+    done = ros2_launch("sim.launch.py", f"params_file:={_params_file(tmp_path / 'p.yaml', 5)}",
+                       f"result_file:={result_file}")
+    out, _ = done.communicate(timeout=240)
+    assert done.returncode == 0, out
+    oracle = run_mission(MissionSettings(steps=5)).to_json_dict(timings=False)
+    assert json.loads(result_file.read_text())["path"] == oracle["path"]
+
+    # the sim refuses its parameters and exits 2 at start: the launch fails, naming it
+    bad = _params_file(tmp_path / "bad.yaml", 5, {"sensor_noise_std": -1.0})
+    failed = ros2_launch("sim.launch.py", f"params_file:={bad}", f"result_file:={result_file}.2")
+    out, _ = failed.communicate(timeout=240)
+    assert failed.returncode == 1, out
+    assert "exited with code 2 while the graph was running" in out and "lightplace_sim" in out
+    assert "process has died" not in out.split("while the graph was running")[1]
+
+
+def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
+    """A SIGINT to the launch process only (kill -INT, a supervisor): every node gets it at
+    once and ends cleanly; plain launch would wait 5 s and then log SIGTERM escalations."""
+    run = ros2_launch("sim.launch.py", f"params_file:={_params_file(tmp_path / 'p.yaml', 100)}",
+                      f"result_file:={tmp_path / 'result.json'}")
+    lines = []
+    for line in run.stdout:      # wait until the sim and the belief are up, then interrupt
+        lines.append(line)
+        if all(any(f"[{name}]:" in seen for seen in lines) for name in ("sim", "belief")):
+            break
+    run.send_signal(signal.SIGINT)
+    out, _ = run.communicate(timeout=60)
+    out = "".join(lines) + out
+    assert run.returncode == 0, out
+    assert "escalating to 'SIGTERM'" not in out and "process has died" not in out, out
+    assert out.count("process has finished cleanly") == 6, out
