@@ -19,8 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from lightplace_ros.core.mission import MissionSettings, run_mission
+from lightplace_ros.core.mission import MissionSettings
 from lightplace_ros.ros_env import strip_wheels_bootstrap
+
+from oracle import assert_equals_mission
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -87,14 +89,7 @@ def test_plain_colcon_install_runs_the_mission_from_install(workspace, ros_isola
                                        f"--domain-id {ros_isolation.domain_id}", cwd, env)
     assert mission.returncode == 0, mission.stderr[-3000:]
     graph = json.loads(mission.stdout)
-    oracle = run_mission(settings).to_json_dict(timings=False)
-    assert graph["settings"] == oracle["settings"]
-    assert graph["path"] == oracle["path"]
-    assert graph["placement_steps"] == oracle["placement_steps"]
-    assert graph["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
-    assert graph["log_likelihood_per_step"] == pytest.approx(oracle["log_likelihood_per_step"],
-                                                             abs=1e-9)
-    assert graph["final_configuration"] == oracle["final_configuration"]
+    assert_equals_mission(graph, settings)
 
 
 # --- the launch files under the real ROS 2 launch ------------------------------------------------
@@ -154,8 +149,7 @@ def test_sim_launch_exit_status_is_the_mission_outcome(ros2_launch, tmp_path):
                        f"result_file:={result_file}")
     out, _ = done.communicate(timeout=240)
     assert done.returncode == 0, out
-    oracle = run_mission(MissionSettings(steps=5)).to_json_dict(timings=False)
-    assert json.loads(result_file.read_text())["path"] == oracle["path"]
+    assert_equals_mission(json.loads(result_file.read_text()), MissionSettings(steps=5))
 
     # the sim refuses its parameters and exits 2 at start: the launch fails, naming it
     bad = _params_file(tmp_path / "bad.yaml", 5, {"sensor_noise_std": -1.0})

@@ -165,6 +165,33 @@ def test_pick_domain_id_is_safe():
     assert ros_env.pick_domain_id() in ros_env.SAFE_DOMAIN_IDS
 
 
+def test_requested_domain_id_flag_then_environment_then_a_free_one():
+    assert ros_env.requested_domain_id(7, {"ROS_DOMAIN_ID": "9"}) == 7
+    assert ros_env.requested_domain_id(None, {"ROS_DOMAIN_ID": " 9 "}) == 9
+    assert ros_env.requested_domain_id(None, {"ROS_DOMAIN_ID": "0"}) == 0
+    assert ros_env.requested_domain_id(None, {"ROS_DOMAIN_ID": ""}) in ros_env.SAFE_DOMAIN_IDS
+    assert ros_env.requested_domain_id(None, {}) in ros_env.SAFE_DOMAIN_IDS
+    with pytest.raises(ValueError, match="ROS_DOMAIN_ID must be an integer in 0..232, not 'x1'"):
+        ros_env.requested_domain_id(None, {"ROS_DOMAIN_ID": "x1"})
+    with pytest.raises(ValueError, match="ROS_DOMAIN_ID must be in 0..232, not 233"):
+        ros_env.requested_domain_id(233, {})
+
+
+def test_graph_with_a_bad_domain_id_says_so_in_one_line():
+    proc = subprocess.run([LIGHTPLACE, "graph", "--domain-id", "500"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "lightplace graph: ROS_DOMAIN_ID must be in 0..232, not 500"
+
+
+def test_same_interpreter_children_keep_the_library_order(monkeypatch):
+    monkeypatch.setenv("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "1")
+    monkeypatch.setenv("LD_LIBRARY_PATH", f"/ws/install/msgs/lib:{sys.prefix}/lib")
+    env = ros_env.same_interpreter_env({"ROS_DOMAIN_ID": "3"})
+    assert env == {"ROS_DOMAIN_ID": "3", "_ROS_WHEELS_BOOTSTRAP_COMPLETE": "1",
+                   "LD_LIBRARY_PATH": f"/ws/install/msgs/lib:{sys.prefix}/lib"}
+
+
 def test_graph_description_from_yaml_and_errors(tmp_path):
     path = tmp_path / "g.yaml"
     path.write_text("nodes:\n  - {name: a, command: 'prog --flag', params_file: p.yaml,"

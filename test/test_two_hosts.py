@@ -20,8 +20,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from lightplace_ros.core.mission import MissionSettings, run_mission
+from lightplace_ros.core.mission import MissionSettings
 from lightplace_ros.ros_env import strip_wheels_bootstrap
+
+from oracle import assert_equals_mission
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -114,11 +116,4 @@ def test_robot_and_workstation_halves_equal_the_mission(two_hosts, tmp_path, ros
     assert _packets(two_hosts["robot"]) > 100 and _packets(two_hosts["workstation"]) > 100
 
     graph = json.loads((tmp_path / "workstation" / "mission_result.json").read_text())
-    oracle = run_mission(settings).to_json_dict(timings=False)
-    assert graph["settings"] == oracle["settings"]
-    assert graph["path"] == oracle["path"]
-    assert graph["placement_steps"] == oracle["placement_steps"]
-    assert graph["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
-    assert graph["log_likelihood_per_step"] == pytest.approx(oracle["log_likelihood_per_step"],
-                                                             abs=1e-9)
-    assert graph["final_configuration"] == oracle["final_configuration"]
+    assert_equals_mission(graph, settings)
