@@ -18,10 +18,11 @@ from __future__ import annotations
 import signal
 
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
-from launch.conditions import LaunchConfigurationNotEquals
+from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.events import Shutdown
 from launch.events.process import SignalProcess
+from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution
 
 
 PART_ARGUMENT = DeclareLaunchArgument(
@@ -29,9 +30,10 @@ PART_ARGUMENT = DeclareLaunchArgument(
     description="which nodes to start: all, the robot's, or the workstation's")
 
 
-def on_part(robot: bool) -> LaunchConfigurationNotEquals:
+def on_part(robot: bool) -> IfCondition:
     """The condition for a node of the robot (``robot``) or of the workstation."""
-    return LaunchConfigurationNotEquals("part", "workstation" if robot else "robot")
+    return IfCondition(NotEqualsSubstitution(LaunchConfiguration("part"),
+                                             "workstation" if robot else "robot"))
 
 
 class NodeExited(RuntimeError):
