@@ -161,18 +161,27 @@ def test_sim_launch_exit_status_is_the_mission_outcome(ros2_launch, tmp_path):
 
 
 def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
-    """A SIGINT to the launch process only (kill -INT, a supervisor): every node gets it at
-    once and ends cleanly; plain launch would wait 5 s and then log SIGTERM escalations."""
+    """A SIGINT to the launch process only (kill -INT, a supervisor) during the mission: every
+    node gets it at once and ends cleanly; plain launch would wait 5 s and then log SIGTERM
+    escalations."""
+    pytest.importorskip("rclpy")
+    from lightplace_msgs.msg import StepReport
+    from lightplace_ros.nodes.qos import HISTORY
+    from field_helpers import RosProbe
+
     run = ros2_launch("sim.launch.py", f"params_file:={_params_file(tmp_path / 'p.yaml', 100)}",
                       f"result_file:={tmp_path / 'result.json'}")
-    lines = []
-    for line in run.stdout:      # wait until the sim and the belief are up, then interrupt
-        lines.append(line)
-        if all(any(f"[{name}]:" in seen for seen in lines) for name in ("sim", "belief")):
-            break
+    probe = RosProbe("launch_probe")     # on the test's domain, like the launched nodes
+    reports = []
+    try:
+        probe.node.create_subscription(StepReport, "step_report", reports.append, HISTORY)
+        probe.spin_until(lambda: len(reports) >= 3 or run.poll() is not None, 240.0,
+                         "the mission under way")
+    finally:
+        probe.close()
+    assert run.poll() is None, run.communicate()[0]
     run.send_signal(signal.SIGINT)
     out, _ = run.communicate(timeout=60)
-    out = "".join(lines) + out
     assert run.returncode == 0, out
     assert "escalating to 'SIGTERM'" not in out and "process has died" not in out, out
     assert out.count("process has finished cleanly") == 6, out
