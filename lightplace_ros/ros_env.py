@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 from typing import Mapping
 
-PACKAGE = "lightplace_ros"
+from lightplace_ros.core.params import share_file
+
 FAST_DISCOVERY_PROFILE = "params/fastdds_fast_discovery.xml"
 
 #: Domain ids whose DDS ports stay clear of Linux's ephemeral range (ROS 2 docs); 0 is left
@@ -26,25 +27,6 @@ _BOOTSTRAP_MARKER = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 #: Variables that would widen or redirect discovery against the isolation we set up.
 _DISCOVERY_OVERRIDES = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "FASTDDS_DEFAULT_PROFILES_FILE",
                         "ROS_DISCOVERY_SERVER")
-
-
-def share_file(relative: str) -> Path:
-    """Path of a data file of this package, in a source checkout / editable install or in
-    a colcon install (``share/lightplace_ros/<relative>``). Raises FileNotFoundError."""
-    source = Path(__file__).resolve().parent.parent / relative
-    if source.exists():
-        return source
-    share = Path(sys.prefix) / "share" / PACKAGE / relative
-    if share.exists():
-        return share
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = Path(get_package_share_directory(PACKAGE)) / relative
-    except (ImportError, LookupError):
-        installed = share
-    if installed.exists():
-        return installed
-    raise FileNotFoundError(f"{relative} not found in the source tree nor in share/{PACKAGE}")
 
 
 def _domain_looks_free(domain_id: int) -> bool:
@@ -71,6 +53,27 @@ def pick_domain_id(rng: random.Random | None = None) -> int:
     return candidates[0]
 
 
+def requested_domain_id(explicit: int | None = None,
+                        environ: Mapping[str, str] | None = None) -> int:
+    """The domain a run was asked for: ``explicit`` (``--domain-id``) if given, else
+    ``ROS_DOMAIN_ID`` when set (the ROS convention), else a free-looking random one.
+    ValueError naming the value when it is not an integer in 0..232."""
+    environ = os.environ if environ is None else environ
+    if explicit is None and environ.get("ROS_DOMAIN_ID", "").strip():
+        text = environ["ROS_DOMAIN_ID"].strip()
+        try:
+            explicit = int(text)
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID must be an integer in 0..232, not {text!r}") from None
+    return pick_domain_id() if explicit is None else _checked_domain(explicit)
+
+
+def _checked_domain(domain_id: int) -> int:
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, not {domain_id}")
+    return domain_id
+
+
 def strip_wheels_bootstrap(env: dict[str, str]) -> dict[str, str]:
     """Remove what the ros-wheels bootstrapper leaked into ``env``: its marker and the
     LD_LIBRARY_PATH entries of this interpreter's prefix. A child python (of this venv or
@@ -88,6 +91,18 @@ def strip_wheels_bootstrap(env: dict[str, str]) -> dict[str, str]:
     return env
 
 
+def same_interpreter_env(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` for a child that runs this very interpreter (``sys.executable -m ...``): with
+    the bootstrapper's marker and this process's library path, so the child does not re-exec
+    and loads the same libraries in the same order. (The bootstrapper builds its path from a
+    set, in random order: a re-exec'ed child could load a message package's libraries from the
+    venv instead of from the colcon workspace sourced over it.)"""
+    if _BOOTSTRAP_MARKER not in os.environ:
+        return dict(env)
+    return {**env, _BOOTSTRAP_MARKER: os.environ[_BOOTSTRAP_MARKER],
+            "LD_LIBRARY_PATH": os.environ.get("LD_LIBRARY_PATH", "")}
+
+
 def isolated_env(run_dir: Path | str, domain_id: int, discovery_range: str = "LOCALHOST",
                  base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for the processes of one run: its own domain, localhost-only discovery
@@ -96,8 +111,7 @@ def isolated_env(run_dir: Path | str, domain_id: int, discovery_range: str = "LO
     if discovery_range not in ("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT", "OFF"):
         raise ValueError(f"discovery_range must be LOCALHOST, SUBNET, SYSTEM_DEFAULT or OFF, "
                          f"not {discovery_range!r}")
-    if not 0 <= domain_id <= 232:
-        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, not {domain_id}")
+    _checked_domain(domain_id)
     env = strip_wheels_bootstrap(dict(os.environ if base is None else base))
     for name in _DISCOVERY_OVERRIDES:
         env.pop(name, None)

@@ -1,0 +1,187 @@
+"""A plain ``colcon build`` (no ``--symlink-install``) of both packages, as the README tells a
+ROS 2 Jazzy machine to, runs a mission from ``install/`` alone that equals ``lightplace mission``
+(issue 15, point 1).
+
+The underlay is ``/opt/ros/jazzy`` where it exists; elsewhere this venv stands in for it
+(``scripts/ros_underlay.bash``: rclpy, the message packages, ament and rosidl from the ros-jazzy
+wheels, colcon from PyPI). The
+workspace is a temporary directory whose ``src/`` links to this repository, as in the README.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lightplace_ros.core.mission import MissionSettings
+from lightplace_ros.ros_env import strip_wheels_bootstrap
+
+from oracle import assert_equals_mission
+
+pytestmark = pytest.mark.timeout(600)
+
+REPO = Path(__file__).resolve().parents[1]
+ROS_UNDERLAY = Path("/opt/ros/jazzy/setup.bash")
+#: elsewhere the venv running this test stands in for it
+VENV_UNDERLAY = f"{shlex.quote(str(REPO / 'scripts' / 'ros_underlay.bash'))} {shlex.quote(sys.prefix)}"
+UNDERLAY = shlex.quote(str(ROS_UNDERLAY)) if ROS_UNDERLAY.exists() else VENV_UNDERLAY
+#: where ``ros2 run lightplace_ros lightplace`` finds the command in a colcon install
+COMMAND = Path("install", "lightplace_ros", "lib", "lightplace_ros", "lightplace")
+
+#: run from install/ only: which copies of the packages, params and libraries are in use
+WHERE = """
+import json
+import lightplace_ros, lightplace_msgs
+from rclpy.serialization import serialize_message
+from lightplace_msgs.msg import StepReport
+from lightplace_ros.core.params import params_file
+serialize_message(StepReport())   # loads the message package's typesupport libraries
+libraries = sorted({line.split()[-1] for line in open("/proc/self/maps") if "lightplace_msgs" in line})
+print(json.dumps([lightplace_ros.__file__, lightplace_msgs.__file__, str(params_file("levels")),
+                  *libraries]))
+"""
+
+
+def _in_workspace(workspace: Path, command: str, cwd: Path, env: dict[str, str],
+                  overlay: bool = True) -> subprocess.CompletedProcess:
+    """``command`` in bash after sourcing the underlay (and the workspace's install/)."""
+    script = f"source {UNDERLAY}"
+    if overlay:
+        script += f" && source {shlex.quote(str(workspace / 'install' / 'setup.bash'))}"
+    return subprocess.run(["bash", "-c", f"{script} && {command}"], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=540)
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory) -> Path:
+    """Both packages built with a plain colcon install (about a minute, mostly rosidl)."""
+    ws = tmp_path_factory.mktemp("colcon_ws")
+    (ws / "src").mkdir()
+    (ws / "src" / "lightplace_ros").symlink_to(REPO)
+    (ws / "src" / "lightplace_msgs").symlink_to(REPO / "msg_defs")
+    env = strip_wheels_bootstrap(dict(os.environ))
+    env["COLCON_HOME"] = str(ws / "colcon_home")    # no user defaults.yaml
+    build = _in_workspace(ws, "colcon build --packages-select lightplace_msgs lightplace_ros "
+                              "--event-handlers console_direct-", ws, env, overlay=False)
+    assert build.returncode == 0, f"colcon build failed:\n{build.stdout[-3000:]}\n{build.stderr[-3000:]}"
+    installed = next((ws / "install" / "lightplace_ros").glob("lib/python3*/site-packages/lightplace_ros"))
+    assert not (installed / "core" / "params.py").is_symlink(), "a plain install copies the code"
+    return ws
+
+
+def test_plain_colcon_install_runs_the_mission_from_install(workspace, ros_isolation):
+    env = strip_wheels_bootstrap(dict(os.environ))
+    cwd = ros_isolation.run_dir.parent       # not the repository: nothing imported from there
+    where = _in_workspace(workspace, f"python -c {shlex.quote(WHERE)}", cwd, env)
+    assert where.returncode == 0, where.stderr
+    install = str(workspace / "install") + os.sep
+    outside = [path for path in json.loads(where.stdout) if not path.startswith(install)]
+    assert outside == [], f"used from outside install/: {outside}"
+
+    settings = MissionSettings(steps=5)
+    mission = _in_workspace(workspace, f"{workspace / COMMAND} graph --steps 5 --json "
+                                       f"--domain-id {ros_isolation.domain_id}", cwd, env)
+    assert mission.returncode == 0, mission.stderr[-3000:]
+    graph = json.loads(mission.stdout)
+    assert_equals_mission(graph, settings)
+
+
+# --- the launch files under the real ROS 2 launch ------------------------------------------------
+#: what ``ros2 launch FILE name:=value ...`` does (ros2launch's launch_a_launch_file), without
+#: needing ros2cli
+ROS2_LAUNCH = """
+import sys
+import launch
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import AnyLaunchDescriptionSource
+service = launch.LaunchService(argv=sys.argv[2:])
+service.include_launch_description(launch.LaunchDescription([IncludeLaunchDescription(
+    AnyLaunchDescriptionSource(sys.argv[1]),
+    launch_arguments=[tuple(a.split(":=", 1)) for a in sys.argv[2:]])]))
+sys.exit(service.run())
+"""
+
+
+@pytest.fixture
+def ros2_launch(workspace, ros_isolation, tmp_path):
+    """``run(launch_file, *arguments)``: a Popen of it in the workspace; skipped without the
+    jazzy launch packages (they are not on PyPI; a full ROS install has them)."""
+    env = strip_wheels_bootstrap(dict(os.environ))
+    probe = _in_workspace(workspace, "python -c 'import launch_ros'", tmp_path, env)
+    if probe.returncode != 0:
+        pytest.skip("the ROS 2 Jazzy launch / launch_ros packages are not installed "
+                    "(PyPI has no wheels of them; a full ROS install has)")
+    share = workspace / "install" / "lightplace_ros" / "share" / "lightplace_ros" / "launch"
+    script = tmp_path / "ros2_launch.py"
+    script.write_text(ROS2_LAUNCH)
+
+    def run(launch_file: str, *arguments: str) -> subprocess.Popen:
+        command = " ".join(shlex.quote(a) for a in ["exec", "python", str(script),
+                                                     str(share / launch_file), *arguments])
+        return subprocess.Popen(
+            ["bash", "-c", f"source {UNDERLAY} && source "
+                           f"{shlex.quote(str(workspace / 'install' / 'setup.bash'))} && {command}"],
+            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
+    return run
+
+
+def _params_file(path: Path, steps: int, sim_overrides: dict | None = None) -> Path:
+    """params/sim.yaml with ``steps`` (and parameters of the sim node alone)."""
+    import yaml
+    params = yaml.safe_load((REPO / "params" / "sim.yaml").read_text())
+    params["/**"]["ros__parameters"]["steps"] = steps
+    if sim_overrides:
+        params["/sim"] = {"ros__parameters": sim_overrides}
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def test_sim_launch_exit_status_is_the_mission_outcome(ros2_launch, tmp_path):
+    result_file = tmp_path / "result.json"
+    done = ros2_launch("sim.launch.py", f"params_file:={_params_file(tmp_path / 'p.yaml', 5)}",
+                       f"result_file:={result_file}")
+    out, _ = done.communicate(timeout=240)
+    assert done.returncode == 0, out
+    assert_equals_mission(json.loads(result_file.read_text()), MissionSettings(steps=5))
+
+    # the sim refuses its parameters and exits 2 at start: the launch fails, naming it
+    bad = _params_file(tmp_path / "bad.yaml", 5, {"sensor_noise_std": -1.0})
+    failed = ros2_launch("sim.launch.py", f"params_file:={bad}", f"result_file:={result_file}.2")
+    out, _ = failed.communicate(timeout=240)
+    assert failed.returncode == 1, out
+    assert "exited with code 2 while the graph was running" in out and "lightplace_sim" in out
+    assert "process has died" not in out.split("while the graph was running")[1]
+
+
+def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
+    """A SIGINT to the launch process only (kill -INT, a supervisor) during the mission: every
+    node gets it at once and ends cleanly; plain launch would wait 5 s and then log SIGTERM
+    escalations."""
+    pytest.importorskip("rclpy")
+    from lightplace_msgs.msg import StepReport
+    from lightplace_ros.nodes.qos import HISTORY
+    from field_helpers import RosProbe
+
+    run = ros2_launch("sim.launch.py", f"params_file:={_params_file(tmp_path / 'p.yaml', 100)}",
+                      f"result_file:={tmp_path / 'result.json'}")
+    probe = RosProbe("launch_probe")     # on the test's domain, like the launched nodes
+    reports = []
+    try:
+        probe.node.create_subscription(StepReport, "step_report", reports.append, HISTORY)
+        probe.spin_until(lambda: len(reports) >= 3 or run.poll() is not None, 240.0,
+                         "the mission under way")
+    finally:
+        probe.close()
+    assert run.poll() is None, run.communicate()[0]
+    run.send_signal(signal.SIGINT)
+    out, _ = run.communicate(timeout=60)
+    assert run.returncode == 0, out
+    assert "escalating to 'SIGTERM'" not in out and "process has died" not in out, out
+    assert out.count("process has finished cleanly") == 6, out
