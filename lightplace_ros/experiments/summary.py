@@ -159,6 +159,14 @@ def reference_table(arms: list[Arm], panel: Panel, rows: dict, regime: str) -> l
         lines.append(f"| {level} | {env} | {r['all_off']:.1f} | {r['floor']:.1f} | "
                      f"{r['oracle']:.1f} | {r['oracle'] - r['floor']:.1f} | "
                      f"{100 * r['unknown_above_desired']:.1f} % |")
+    runs = list({r["key"]: r for a in arms if a.regime == regime
+                 for r in arm_rows(a, panel, rows)}.values())
+    if runs:
+        below = [r for r in runs if r["final_rmse"] < r["oracle"]]
+        lines += ["", f"The oracle is the best placement our search found, not the optimum: "
+                  f"{len(below)} of {len(runs)} runs end below it (largest gap closed "
+                  f"{100 * max(r['gap_closed'] for r in runs):.1f} %, lowest regret "
+                  f"{100 * min(r['regret'] for r in runs):.1f} %)."]
     return lines
 
 
