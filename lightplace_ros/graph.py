@@ -6,12 +6,18 @@ top of ``lightplace_ros.launcher``; the nodes themselves live in ``lightplace_ro
 from __future__ import annotations
 
 import json
+import re
 import tempfile
 from dataclasses import asdict
 from pathlib import Path
+from typing import Callable
 
 from lightplace_ros.core.mission import MissionSettings
 from lightplace_ros.launcher import Launcher, NodeSpec
+
+#: what the sim node logs when it has moved and measured a step: ``<STEP_DONE> <step> ...``
+STEP_DONE = "measured step"
+_STEP_LINE = re.compile(rf"^\[sim\] .*{STEP_DONE} (\d+)")
 
 #: node name -> module, in start order
 SIM_GRAPH = (
@@ -48,17 +54,27 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
 
 def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
               run_dir: str | Path | None = None, domain_id: int | None = None,
-              record: str | Path | None = None) -> dict:
+              record: str | Path | None = None,
+              progress: Callable[[int], None] | None = None) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
+    ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
+    the sim has measured a step.
 
-    Raises launcher.NodeFailed (naming the node) if a node dies, TimeoutError on timeout.
+    Raises RuntimeError (naming the node) if a node dies or on timeout.
     """
     settings.validate()
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="lightplace_graph_"))
     result_file = run_dir / "result.json"
-    launcher = Launcher(sim_graph_specs(settings, result_file, record), run_dir=run_dir, echo=echo,
-                        domain_id=domain_id)
+
+    def watch(line: str) -> None:
+        if progress is not None and (step := _STEP_LINE.match(line)):
+            progress(int(step.group(1)))
+        if echo is not None:
+            echo(line)
+
+    launcher = Launcher(sim_graph_specs(settings, result_file, record), run_dir=run_dir,
+                        echo=watch if echo or progress else None, domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)
     if not result.ok:

@@ -67,6 +67,12 @@ class NodeSpec:
             raise GraphError(f"node name {self.name!r} must be letters, digits and '_'")
         if bool(self.command) == bool(self.module):
             raise GraphError(f"node {self.name!r}: give exactly one of 'command' or 'module'")
+        for key in ("parameters", "remaps", "env"):
+            if not isinstance(getattr(self, key), Mapping):
+                raise GraphError(f"node {self.name!r}: {key} must be a mapping of name: value, "
+                                 f"got {getattr(self, key)!r}")
+        if self.params_file is not None and not Path(self.params_file).is_file():
+            raise GraphError(f"node {self.name!r}: params_file {str(self.params_file)!r}: no such file")
         if self.on_exit not in ON_EXIT:
             raise GraphError(f"node {self.name!r}: on_exit must be one of {ON_EXIT}, "
                              f"not {self.on_exit!r}")
@@ -75,9 +81,14 @@ class NodeSpec:
     def from_dict(cls, data: Mapping[str, Any], base_dir: Path | None = None) -> "NodeSpec":
         """Build from a mapping with the field names above; ``command`` may be a string
         (split like a shell would); a relative ``params_file`` is taken from ``base_dir``."""
+        if not isinstance(data, Mapping):
+            raise GraphError(f"a node must be a mapping of name, module|command, ...; got {data!r}")
         unknown = set(data) - set(cls.__dataclass_fields__)
         if unknown:
-            raise GraphError(f"node {data.get('name')!r}: unknown keys {sorted(unknown)}")
+            raise GraphError(f"node {data.get('name')!r}: unknown keys {sorted(unknown)}; "
+                             f"allowed: {', '.join(cls.__dataclass_fields__)}")
+        if not isinstance(data.get("name"), str):
+            raise GraphError(f"node {dict(data)!r}: needs a 'name' (letters, digits and '_')")
         values = dict(data)
         if isinstance(values.get("command"), str):
             values["command"] = shlex.split(values["command"])
@@ -116,12 +127,12 @@ def load_graph(source: str | Path | Mapping[str, Any] | Sequence[Any]) -> list[N
     same structure already loaded, or from a list of NodeSpec/mappings."""
     base_dir = None
     if isinstance(source, (str, Path)):
-        import yaml
+        from lightplace_ros.core.params import read_yaml
         path = Path(source)
         try:
-            source = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise GraphError(f"cannot read graph file {path}: {exc.strerror}") from None
+            source = read_yaml(path)
+        except ValueError as exc:
+            raise GraphError(f"graph file {exc}") from None
         base_dir = path.resolve().parent
     if isinstance(source, Mapping):
         source = source.get("nodes")
@@ -216,6 +227,7 @@ class Launcher:
         self.result: RunResult | None = None
         self._procs: dict[str, _Process] = {}
         self._wake = threading.Event()
+        self._stopping = threading.Event()
         self._started = 0.0
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -226,7 +238,8 @@ class Launcher:
         for spec in self.nodes:
             env = ros_env.same_interpreter_env(self.env) if spec.module else self.env
             try:
-                self._procs[spec.name] = _Process(spec, env, self.run_dir, self.echo, self._wake)
+                self._procs[spec.name] = _Process(spec, env, self.run_dir,
+                                                  self._echo if self.echo else None, self._wake)
             except OSError as exc:
                 raise NodeFailed(self._finish(False, f"node '{spec.name}' could not start: "
                                                      f"{exc}")) from None
@@ -292,8 +305,16 @@ class Launcher:
             self.result = self._result(True, "graph stopped")
         return self.result
 
+    def _echo(self, line: str) -> None:
+        """Echo a node's line until the graph is being stopped: what nodes print while they
+        are stopped (a node interrupted while still importing prints a KeyboardInterrupt
+        traceback) is only in their output files."""
+        if not self._stopping.is_set():
+            self.echo(line)
+
     def _terminate(self) -> None:
         """Signal the live nodes with escalation and collect their output threads."""
+        self._stopping.set()
         for signum, timeout in ((signal.SIGINT, self.sigint_timeout),
                                 (signal.SIGTERM, self.sigterm_timeout),
                                 (signal.SIGKILL, None)):

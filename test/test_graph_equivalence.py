@@ -14,8 +14,10 @@ def test_graph_equals_in_process_mission(ros_isolation):
     # a planner checkpoint left by another run of the same mission must not be adopted
     stale = {"run_start": [1, 2], "step": 3, "cell": 0, "navigator": {"queue": [], "rng": None}}
     save_checkpoint(ros_isolation.run_dir / "planner_checkpoint.json", stale)
+    measured = []
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
-                      domain_id=ros_isolation.domain_id)
+                      domain_id=ros_isolation.domain_id, progress=measured.append)
+    assert measured == list(range(1, 16)), "progress: each step once, in order"
     assert len(oracle["placement_steps"]) >= 2, "the case must include a re-configuration"
     assert graph["path"] == oracle["path"]
     assert graph["placement_steps"] == oracle["placement_steps"]

@@ -194,6 +194,7 @@ def test_same_interpreter_children_keep_the_library_order(monkeypatch):
 
 def test_graph_description_from_yaml_and_errors(tmp_path):
     path = tmp_path / "g.yaml"
+    (tmp_path / "p.yaml").write_text("{}\n")
     path.write_text("nodes:\n  - {name: a, command: 'prog --flag', params_file: p.yaml,"
                     " parameters: {rate: 2.5, fast: true, xs: [1, 2]}, remaps: {x: /y}}\n")
     (spec,) = load_graph(path)
@@ -204,6 +205,11 @@ def test_graph_description_from_yaml_and_errors(tmp_path):
                        ({"nodes": [{"name": "a", "module": "m", "colour": 1}]}, "unknown keys"),
                        ({"nodes": [{"name": "a", "module": "m", "on_exit": "x"}]}, "on_exit"),
                        ({"nodes": [{"name": "a", "module": "m"}] * 2}, "unique"),
+                       ({"nodes": [{"module": "m"}]}, "needs a 'name'"),
+                       ({"nodes": ["talker"]}, "must be a mapping"),
+                       ({"nodes": [{"name": "a", "module": "m", "parameters": 3}]}, "parameters"),
+                       ({"nodes": [{"name": "a", "module": "m", "params_file": "/no/such.yaml"}]},
+                        "no such file"),
                        ({"nodes": []}, "non-empty")]:
         with pytest.raises(GraphError, match=match):
             load_graph(bad)

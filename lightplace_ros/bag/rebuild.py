@@ -27,7 +27,9 @@ def mission_settings(metadata: dict[str, dict[str, str]], overrides: dict | None
             default = getattr(MissionSettings, f.name)
             values[f.name] = type(default)(float(record[f.name])) if isinstance(default, (int, float)) \
                 and not isinstance(default, bool) else record[f.name]
-    return MissionSettings(**values)
+    settings = MissionSettings(**values)
+    settings.validate()
+    return settings
 
 
 def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bool = False) -> dict:
@@ -51,15 +53,17 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
     prediction = scenario.prediction_model()
     points = world.cell_centres[world.free_cells]
     sequencer = EventSequencer()
-    recorded = {}
+    recorded, measured_cells = {}, set()
     for m in messages:
         msg = decoder.decode(m.type_name, m.data)
         if m.topic == "/light_configuration":
             sequencer.add_configuration(msg.config_id, msg.step, msg)
         elif m.topic == "/measurement":
             sequencer.add_measurement(msg.step, msg.config_id, msg)
+            measured_cells.add(msg.cell)
         else:
             recorded[(msg.step, msg.config_id)] = msg
+    _check_world_matches(settings, world, recorded.values(), measured_cells)
     step, config_id = 0, -1
     diffs_mean, diffs_std, compared, missing = [], [], 0, 0
     for kind, msg in sequencer.ready():
@@ -83,3 +87,18 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
             "missing": missing, "max_mean_diff": max(diffs_mean, default=float("nan")),
             "max_std_diff": max(diffs_std, default=float("nan")), "final_step": step,
             "final_config_id": config_id}
+
+
+def _check_world_matches(settings, world, beliefs, cells) -> None:
+    """BagError unless the recorded beliefs and measurements fit the world of ``settings``
+    (an override such as ``--level B`` on a level-A bag would otherwise fail in numpy)."""
+    n_free = world.free_cells.size
+    sizes = {len(b.mean) for b in beliefs}
+    where = f"level {settings.level} (env {settings.env_seed})"
+    if sizes - {n_free}:
+        raise BagError(f"the recorded beliefs cover {sorted(sizes)[0]} cells but {where} has "
+                       f"{n_free} free cells: the mission settings do not match the bag")
+    outside = sorted(c for c in cells if not (0 <= c < world.n_cells and world.free_mask[c]))
+    if outside:
+        raise BagError(f"measured cell {outside[0]} is not a free cell of {where}: the mission "
+                       "settings do not match the bag")

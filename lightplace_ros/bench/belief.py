@@ -133,34 +133,41 @@ def compare_modes(seed: int = 0, configs: int = 4, per_config: int = 15) -> dict
     beliefs = {"paper": FactorGraphBelief(world, FactorGraphParams(mode="paper")),
                "exact": FactorGraphBelief(world, FactorGraphParams(mode="exact")),
                "residual GP": ResidualGPBelief(world)}
+    seconds = dict.fromkeys(beliefs, 0.0)
+
+    def timed(name, fn, *args):
+        start = time.perf_counter()
+        fn(*args)
+        seconds[name] += time.perf_counter() - start
+
     path = iter(_walk(world, rng, configs * per_config))
     for cid in range(configs):
         pred = _field(world, rng.uniform((0, 0), (x1, y1), (4, 2)), rng.uniform(0.2, 1.0, 4))
         truth = 1.15 * pred + unknown
-        for b in beliefs.values():
-            b.set_configuration(cid, pred)
+        for name, b in beliefs.items():
+            timed(name, b.set_configuration, cid, pred)
         for _ in range(per_config):
             cell = next(path)
             y = max(float(truth[world.free_index[cell]] + rng.normal(0, 1.0)), 0.0)
-            for b in beliefs.values():
-                b.add_measurement(cell, y)
+            for name, b in beliefs.items():
+                timed(name, lambda: (b.add_measurement(cell, y), b.mean(), b.std()))
     out = {}
     for name, b in beliefs.items():
         err = b.mean() - truth
         out[name] = {"rmse": float(np.sqrt(np.mean(err ** 2))), "mean_std": float(b.std().mean()),
-                     "within_2std": float(np.mean(np.abs(err) < 2 * b.std()))}
+                     "within_2std": float(np.mean(np.abs(err) < 2 * b.std())),
+                     "seconds": seconds[name]}
     return out
 
 
 def rows(quick: bool) -> list[BenchRow]:
     out = _timing_rows(quick) + _scaling_rows(quick)
-    start = time.perf_counter()
     seeds = range(2 if quick else 5)
     results = [compare_modes(seed) for seed in seeds]
-    elapsed = (time.perf_counter() - start) / len(results)
     for name in results[0]:
         avg = {k: np.mean([r[name][k] for r in results]) for k in results[0][name]}
-        out.append(BenchRow(f"belief accuracy, {name} (4 configs x 15 meas.)", elapsed, None,
+        # the time of one whole run (4 configurations, 60 updates with means and stds)
+        out.append(BenchRow(f"belief accuracy, {name} (4 configs x 15 meas.)", avg["seconds"], None,
                             f"RMSE {avg['rmse']:.1f}, mean std {avg['mean_std']:.1f}, "
                             f"{100 * avg['within_2std']:.0f}% within 2 std, {len(results)} seeds"))
     return out

@@ -1,14 +1,18 @@
 """The ``lightplace`` command: one subcommand per module in this package.
 
-Each subcommand module exposes ``HELP`` (one line), ``add_arguments(parser)`` and
-``run(args) -> int``. Modules are imported only when their subcommand runs, so
-``lightplace --help`` stays fast and a subcommand never pays for another's imports.
+Each subcommand module exposes ``add_arguments(parser)`` and ``run(args) -> int``. Modules
+are imported only when their subcommand runs, so ``lightplace --help`` stays fast and a
+subcommand never pays for another's imports. Every subcommand runs inside the error boundary
+(``boundary.py``: one line per error, exit 2 usage / 1 runtime / 130 Ctrl-C) and takes the
+common flags ``--debug``, ``-v/--verbose`` and ``-q/--quiet``.
 """
 from __future__ import annotations
 
-import argparse
 import importlib
+import importlib.metadata
 import sys
+
+from lightplace_ros.cli.boundary import Parser, run_guarded
 
 #: subcommand name -> (module under lightplace_ros.cli, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -27,17 +31,49 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="lightplace", description=__doc__.splitlines()[0])
+def version() -> str:
+    try:
+        return importlib.metadata.version("lightplace_ros")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def add_common_arguments(parser: Parser) -> None:
+    """``--debug``, ``-v`` and ``-q``: accepted by every subcommand (and before it)."""
+    parser.add_argument("--debug", action="store_true",
+                        help="show the traceback of an error (for bug reports)")
+    loudness = parser.add_mutually_exclusive_group()
+    loudness.add_argument("-v", "--verbose", action="count", default=0,
+                          help="say more (graph commands: echo the nodes' output)")
+    loudness.add_argument("-q", "--quiet", action="store_true",
+                          help="print only results and errors (no status lines, no progress bar)")
+
+
+def _parse_and_run(argv: list[str], prog: list[str]) -> int:
+    parser = Parser(prog="lightplace", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"lightplace {version()}")
+    add_common_arguments(parser)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
+    for name, (_, help_text) in SUBCOMMANDS.items():
         sub.add_parser(name, help=help_text, add_help=False)
-    args, rest = parser.parse_known_args(argv)
-    module_name, help_text = SUBCOMMANDS[args.command]
+    common, rest = parser.parse_known_args(argv)
+    prog[0] = f"lightplace {common.command}"
+    module_name, help_text = SUBCOMMANDS[common.command]
     module = importlib.import_module(f"lightplace_ros.cli.{module_name}")
-    command_parser = argparse.ArgumentParser(prog=f"lightplace {args.command}", description=help_text)
+    command_parser = Parser(prog=prog[0], description=module.__doc__ or help_text)
     module.add_arguments(command_parser)
-    return int(module.run(command_parser.parse_args(rest)) or 0)
+    add_common_arguments(command_parser)
+    args = command_parser.parse_args(rest)
+    args.debug = args.debug or common.debug
+    args.verbose = args.verbose + common.verbose
+    args.quiet = args.quiet or common.quiet
+    return module.run(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    prog = ["lightplace"]
+    return run_guarded(prog, lambda: _parse_and_run(argv, prog), debug="--debug" in argv)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
-"""``lightplace bag-info run.mcap``: topics, types, counts, duration, steps, configurations."""
+"""``lightplace bag-info run.mcap``: topics, types, counts, duration, steps, configurations
+(the first and last few configurations; ``-v`` lists them all)."""
 from __future__ import annotations
 
 import argparse
 import json
-import sys
+
+from lightplace_ros.cli.console import abbreviated
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -15,24 +17,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.bag.info import summarize
-    from lightplace_ros.bag.reader import BagError
-    try:
-        info = summarize(args.bag, allow_truncated=args.allow_truncated)
-    except BagError as exc:
-        print(f"lightplace bag-info: {exc}", file=sys.stderr)
-        return 1
+    info = summarize(args.bag, allow_truncated=args.allow_truncated)
     if args.json:
         print(json.dumps(info))
         return 0
     print(f"bag:       {info['path']} ({info['bytes'] / 1e6:.2f} MB"
           f"{'' if info['complete'] else ', TRUNCATED'})")
     print(f"messages:  {info['messages']} over {info['duration_s']:.2f} s")
-    print(f"steps:     {info['steps']}")
+    print(f"steps:     {'none recorded' if info['steps'] is None else info['steps']}")
     if info["mission"]:
         print("mission:   " + " ".join(f"{k}={v}" for k, v in info["mission"].items()))
-    configs = info["configurations"]
-    print(f"configurations: {len(configs)} ("
-          + ", ".join(f"#{c['config_id']}@step {c['step']}" for c in configs) + ")")
+    configs = [f"#{c['config_id']}@step {c['step']}" for c in info["configurations"]]
+    listed = ", ".join(configs) if args.verbose else abbreviated(configs)
+    print(f"configurations: {len(configs)}" + (f" ({listed})" if configs else ""))
     width = max([len(t) for t in info["topics"]] + [5])
     print(f"{'topic':<{width}}  {'count':>6}  type")
     for topic, t in info["topics"].items():

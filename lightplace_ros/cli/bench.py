@@ -1,14 +1,16 @@
-"""``lightplace bench``: a table (or JSON) of component costs."""
+"""``lightplace bench``: a table (or JSON) of component costs; rows over their budget are
+marked ``OVER``."""
 from __future__ import annotations
 
 import argparse
 import importlib
 import json
-import platform
 import os
+import platform
 from dataclasses import asdict
 
 from lightplace_ros.bench import BENCH_MODULES, BenchRow
+from lightplace_ros.cli.console import progress_bar, status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,24 +27,32 @@ def _format_seconds(seconds: float) -> str:
     return f"{seconds:8.2f} s "
 
 
+def over_budget(row: BenchRow) -> bool:
+    return row.budget_seconds is not None and row.seconds > row.budget_seconds
+
+
 def run(args: argparse.Namespace) -> int:
     rows: list[BenchRow] = []
-    for name in args.only or BENCH_MODULES:
-        try:
+    groups = args.only or BENCH_MODULES
+    with progress_bar(args, len(groups), "bench", "group") as bar:
+        for name in groups:
+            bar.set_postfix_str(name)
             module = importlib.import_module(f"lightplace_ros.bench.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"lightplace_ros.bench.{name}":
-                raise
-            continue
-        rows.extend(module.rows(quick=args.quick))
+            rows.extend(module.rows(quick=args.quick))
+            bar.update(1)
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     if args.json:
-        print(json.dumps({"machine": machine, "rows": [asdict(r) for r in rows]}, indent=2))
+        print(json.dumps({"machine": machine, "rows": [{**asdict(r), "over_budget": over_budget(r)}
+                                                       for r in rows]}, indent=2))
         return 0
     width = max([len(r.component) for r in rows] + [9])
     print(f"machine: {machine}")
-    print(f"{'component':<{width}}  {'median':>11}  {'budget':>11}  note")
+    print(f"{'component':<{width}}  {'median':>11}  {'budget':>11}  {'':4}  note")
     for r in rows:
         budget = _format_seconds(r.budget_seconds) if r.budget_seconds is not None else ""
-        print(f"{r.component:<{width}}  {_format_seconds(r.seconds)}  {budget:>11}  {r.note}")
+        mark = "OVER" if over_budget(r) else ""
+        print(f"{r.component:<{width}}  {_format_seconds(r.seconds)}  {budget:>11}  {mark:4}  {r.note}")
+    over = sum(map(over_budget, rows))
+    status(args, f"{over} of {sum(r.budget_seconds is not None for r in rows)} rows with a budget "
+                 "are over it" if over else "every row with a budget is within it")
     return 0

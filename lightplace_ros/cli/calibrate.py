@@ -12,10 +12,9 @@ prints the fit and writes ``sensor_intensity_constant`` into the params file and
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-HELP = "fit the light intensity constant (and reflectivity) from readings"
+from lightplace_ros.cli import checks
+
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,29 +27,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings, update_params_text
-    try:
-        result = fit(load_readings(args.readings), fit_background=not args.no_background)
-        print(result.summary())
-        writes = [(args.params, {"sensor_intensity_constant": result.intensity_constant})]
-        if result.reflectivity is not None:
-            if not 0.0 <= result.reflectivity <= 1.0:
-                raise CalibrationError(f"fitted reflectivity {result.reflectivity:.3f} is outside "
-                                       "[0, 1]: check the reflected path lengths")
-            writes.append((args.level_file, {"reflectivity": result.reflectivity}))
-        for path, values in writes:
-            if not path:
-                continue
-            path = Path(path)
-            try:
-                text = path.read_text(encoding="utf-8")
-            except OSError as exc:
-                raise CalibrationError(f"{path}: {exc.strerror}") from None
-            try:
-                path.write_text(update_params_text(text, values), encoding="utf-8")
-            except CalibrationError as exc:
-                raise CalibrationError(f"{path}: {exc}") from None
-            print(f"wrote {', '.join(values)} to {path}")
-    except CalibrationError as exc:
-        print(f"lightplace calibrate: {exc}", file=sys.stderr)
-        return 1
+    targets = {flag: checks.input_file(flag, path, writable=True)
+               for flag, path in (("--params", args.params), ("--level-file", args.level_file)) if path}
+    result = fit(load_readings(args.readings), fit_background=not args.no_background)
+    print(result.summary())
+    writes = [(targets.get("--params"), {"sensor_intensity_constant": result.intensity_constant})]
+    if result.reflectivity is not None:
+        if not 0.0 <= result.reflectivity <= 1.0:
+            raise CalibrationError(f"fitted reflectivity {result.reflectivity:.3f} is outside "
+                                   "[0, 1]: check the reflected path lengths")
+        writes.append((targets.get("--level-file"), {"reflectivity": result.reflectivity}))
+    for path, values in writes:
+        if path is None:
+            continue
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise CalibrationError(f"{path}: not a text file") from None
+        try:
+            path.write_text(update_params_text(text, values), encoding="utf-8")
+        except CalibrationError as exc:
+            raise CalibrationError(f"{path}: {exc}") from None
+        print(f"wrote {', '.join(values)} to {path}")
     return 0

@@ -9,10 +9,11 @@ claims) from every finished run of the panel.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
-from pathlib import Path
+
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.boundary import CommandFailed
 
 from lightplace_ros.experiments.studies import REGIMES
 
@@ -23,20 +24,16 @@ FULL = {"envs": 5, "seeds": 5, "steps": 100}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", choices=("model", "trigger", "system", "all"))
-    parser.add_argument("--out", required=True, type=Path, help="output folder (runs.csv, figures, summary.md)")
-    parser.add_argument("--envs", type=int, help=f"environments, env seeds 1..N (default {FULL['envs']}; quick {QUICK['envs']})")
-    parser.add_argument("--seeds", type=int, help=f"run seeds 0..N-1 per environment (default {FULL['seeds']}; quick {QUICK['seeds']})")
-    parser.add_argument("--steps", type=int, help=f"steps per mission (default {FULL['steps']}; quick {QUICK['steps']})")
+    parser.add_argument("--out", required=True, help="output folder (runs.csv, figures, summary.md)")
+    parser.add_argument("--envs", type=checks.positive_int, help=f"environments, env seeds 1..N (default: {FULL['envs']}; quick {QUICK['envs']})")
+    parser.add_argument("--seeds", type=checks.positive_int, help=f"run seeds 0..N-1 per environment (default: {FULL['seeds']}; quick {QUICK['seeds']})")
+    parser.add_argument("--steps", type=checks.positive_int, help=f"steps per mission (default: {FULL['steps']}; quick {QUICK['steps']})")
     parser.add_argument("--regime", action="append", choices=REGIMES,
                         help=f"run only this regime (repeatable; default all: {', '.join(REGIMES)})")
-    parser.add_argument("--workers", type=int, help="worker processes (default: cpu count)")
+    parser.add_argument("--workers", type=checks.positive_int, help="worker processes (default: the cpu count)")
     parser.add_argument("--quick", action="store_true", help="a tiny panel (1 env x 1 seed, 20 steps)")
     parser.add_argument("--report-only", action="store_true", help="run nothing; figures and summary from runs.csv")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def _sigterm(signum, frame):
-    raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,13 +46,10 @@ def run(args: argparse.Namespace) -> int:
     preset = QUICK if args.quick else FULL
     panel = Panel(**{k: getattr(args, k) if getattr(args, k) is not None else v
                      for k, v in preset.items()})
-    if min(panel.envs, panel.seeds, panel.steps) < 1:
-        print("lightplace experiment: --envs, --seeds and --steps must be >= 1", file=sys.stderr)
-        return 2
     arms = study_arms([args.study], args.regime or REGIMES)
     runs = all_runs(arms, panel)
-    args.out.mkdir(parents=True, exist_ok=True)
-    results = ResultsFile(args.out / "runs.csv")
+    out = checks.output_folder("--out", args.out)
+    results = ResultsFile(out / "runs.csv")
     workers = args.workers or default_workers()
     print(f"lightplace experiment {args.study}: {len(arms)} arms (over "
           f"{len(args.regime or REGIMES)} regimes) x {panel.envs} envs x "
@@ -64,25 +58,21 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     code = 0
     if not args.report_only:
-        previous = signal.signal(signal.SIGTERM, _sigterm)
         try:
             report = run_missions(runs, results, workers=workers,
-                                  progress=False if args.no_progress else None)
+                                  progress=False if args.no_progress or args.quiet else None)
         except RuntimeError as exc:
-            print(f"lightplace experiment: {exc}", file=sys.stderr)
-            return 1
+            raise CommandFailed(str(exc)) from None
         except KeyboardInterrupt:
-            print("lightplace experiment: interrupted; finished runs are in the CSV, re-run to "
-                  "resume", file=sys.stderr)
-            return 130
-        finally:
-            signal.signal(signal.SIGTERM, previous)
+            print("lightplace experiment: finished runs are in the CSV, re-run to resume",
+                  file=sys.stderr)
+            raise
         print(f"ran {report.executed}, skipped {report.skipped} already finished, "
               f"{len(report.failures)} failed; {report.wall_seconds:.0f} s", file=sys.stderr)
         code = 1 if report.failures else 0
     rows = results.load()
-    figures = make_figures(arms, panel, rows, args.out)
-    summary = write_summary(args.out / "summary.md", arms, panel, rows, figures)
+    figures = make_figures(arms, panel, rows, out)
+    summary = write_summary(out / "summary.md", arms, panel, rows, figures)
     print(f"wrote {summary} and {len(figures)} figures ({time.perf_counter() - start:.0f} s)",
           file=sys.stderr)
     return code

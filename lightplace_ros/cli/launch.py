@@ -1,17 +1,19 @@
 """``lightplace launch GRAPH.yaml``: start a node graph, each node its own isolated process.
 
 Runs until a node marked ``on_exit: shutdown`` finishes, a node dies (exit 1, naming it),
-``--timeout`` passes, or Ctrl-C (which stops the graph SIGINT -> SIGTERM -> SIGKILL).
+``--timeout`` passes (exit 1), or Ctrl-C (which stops the graph SIGINT -> SIGTERM -> SIGKILL
+and, being the normal way to end a graph that runs until stopped, exits 0). Node output is
+echoed on stderr unless ``-q``.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
-from lightplace_ros import ros_env
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.console import add_run_dir_arguments, run_folder, status
 from lightplace_ros.launcher import Launcher, NodeFailed, RunResult, load_graph
-
-HELP = "start a node graph, each node its own process, isolated"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,36 +24,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The isolation and lifetime options every graph-running subcommand shares."""
-    parser.add_argument("--domain-id", type=int, default=None,
+    parser.add_argument("--domain-id", type=checks.domain_id, default=None,
                         help="ROS_DOMAIN_ID for the run (default: $ROS_DOMAIN_ID when set, else a "
                              "free-looking random one)")
     parser.add_argument("--discovery", default="LOCALHOST",
                         choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
-                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (default LOCALHOST; SUBNET to "
-                             "reach a robot)")
-    parser.add_argument("--run-dir", default=None,
-                        help="directory for ROS logs and node outputs (default: a new temp dir)")
-    parser.add_argument("--timeout", type=float, default=None,
+                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET to reach a robot)")
+    add_run_dir_arguments(parser)
+    parser.add_argument("--timeout", type=checks.positive_float, default=None,
                         help="stop the graph and fail after this many seconds")
-    parser.add_argument("--quiet", action="store_true", help="do not echo node output")
 
 
-def start_launcher(graph, args: argparse.Namespace) -> Launcher:
-    """A Launcher for ``graph`` configured from the shared run arguments. ValueError for a
-    bad domain id."""
-    return Launcher(graph, domain_id=ros_env.requested_domain_id(args.domain_id),
-                    run_dir=args.run_dir,
-                    discovery_range=args.discovery, echo=None if args.quiet else print)
+def _echo(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def started_graph(graph, args: argparse.Namespace):
+    """A Launcher for ``graph`` configured from the shared run arguments, in its run folder."""
+    domain_id = checks.requested_domain_id(args.domain_id)
+    with run_folder(args, "lightplace_run_") as folder:
+        launcher = Launcher(graph, domain_id=domain_id, run_dir=folder.path,
+                            discovery_range=args.discovery, echo=None if args.quiet else _echo)
+        status(args, f"lightplace launch: {len(launcher.nodes)} nodes, ROS_DOMAIN_ID="
+                     f"{launcher.domain_id}")
+        try:
+            yield launcher
+        finally:
+            result = launcher.stop()
+            if not result.ok:
+                folder.failed()
 
 
 def execute(launcher: Launcher, timeout: float | None) -> RunResult:
     """Run to the end; Ctrl-C stops the graph cleanly and counts as a normal stop."""
-    print(f"lightplace launch: {len(launcher.nodes)} nodes, ROS_DOMAIN_ID="
-          f"{launcher.domain_id}, run dir {launcher.run_dir}", flush=True)
     try:
         return launcher.run(timeout=timeout)
     except KeyboardInterrupt:
         return launcher.stop()
+    except NodeFailed as exc:
+        return exc.result
 
 
 def report(result: RunResult) -> int:
@@ -64,11 +76,6 @@ def report(result: RunResult) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        launcher = start_launcher(load_graph(args.graph), args)
+    graph = load_graph(args.graph)
+    with started_graph(graph, args) as launcher:
         return report(execute(launcher, args.timeout))
-    except ValueError as exc:  # a GraphError, or a bad domain id
-        print(f"lightplace launch: {exc}", file=sys.stderr)
-        return 2
-    except NodeFailed as exc:
-        return report(exc.result)

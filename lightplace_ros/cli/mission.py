@@ -3,51 +3,69 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.boundary import UsageError
+from lightplace_ros.cli.console import abbreviated, progress_bar
 from lightplace_ros.core.decision.trigger_statistic import STATISTICS
 from lightplace_ros.core.evaluation import reference_points, run_metrics
 from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.mission import (MODELS, PLACERS, PLANNERS, SYSTEMS, TRIGGERS,
                                          MissionSettings, run_mission, transport_basis)
 
+#: triggers whose behaviour a --trigger-param sets
+PARAMETRISED_TRIGGERS = ("logprob", "every")
+
+
+def add_seed_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--level``, ``--env-seed`` and ``--seed``: what every command that builds a scenario
+    takes, with the same defaults, so ``lightplace scenario`` draws the default mission's world."""
+    defaults = MissionSettings()
+    parser.add_argument("--level", default=defaults.level, help="task level A, B, C or a level YAML file")
+    parser.add_argument("--env-seed", type=checks.non_negative_int, default=defaults.env_seed,
+                        help="obstacles, unknown and target lights")
+    parser.add_argument("--seed", type=checks.non_negative_int, default=defaults.seed,
+                        help="robot start cell and all run randomness")
+
 
 def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags shared by ``lightplace mission`` and ``lightplace graph``."""
-    parser.add_argument("--level", default="A", help="task level A, B, C or a level YAML file")
-    parser.add_argument("--env-seed", type=int, default=1, help="obstacles, unknown and target lights")
-    parser.add_argument("--seed", type=int, default=0, help="robot start cell and all run randomness")
-    parser.add_argument("--steps", type=int, default=100, help="mission steps (move + sense)")
+    add_seed_arguments(parser)
+    parser.add_argument("--steps", type=checks.positive_int, default=MissionSettings.steps,
+                        help="mission steps (move + sense)")
     parser.add_argument("--system", choices=sorted(SYSTEMS), default="proposed",
                         help="proposed = factor graph + Logprob 1.07; baseline = residual GP + Every 10")
     parser.add_argument("--model", choices=MODELS, help="override the system's belief model")
     parser.add_argument("--trigger", choices=TRIGGERS, help="override the system's trigger")
-    parser.add_argument("--trigger-param", type=float,
-                        help="Logprob alpha or Every-n period (default: the system's)")
+    parser.add_argument("--trigger-param", type=checks.finite_float,
+                        help="Logprob alpha (>= 1) or Every-n period (default: the system's)")
     parser.add_argument("--regime", default="default",
                         help="study regime from params/regimes.yaml (default, dim-unknown)")
     parser.add_argument("--trigger-statistic", choices=STATISTICS,
-                        help="what Logprob watches (default authors; README, Trigger)")
-    parser.add_argument("--placer", choices=PLACERS, help="placement optimiser (default improved; nelder-mead is the paper's)")
-    parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
-    parser.add_argument("--fixed-brightness", type=float, default=0.0,
-                        help="lights that cannot be dimmed shine at this brightness (default 0 = dimmable)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+                        help="what Logprob watches (default: authors; README, Trigger)")
+    parser.add_argument("--placer", choices=PLACERS,
+                        help="placement optimiser (default: improved; nelder-mead is the paper's)")
+    parser.add_argument("--planner", choices=PLANNERS, help="path planner (default: pomcpow)")
+    parser.add_argument("--fixed-brightness", type=checks.non_negative_float, default=0.0,
+                        help="lights that cannot be dimmed shine at this brightness (0 = dimmable)")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
 
 
-def settings_from_args(args: argparse.Namespace, command: str) -> MissionSettings | None:
-    """Validated settings from the shared flags, or None after printing why they are unusable."""
-    try:
-        settings = MissionSettings.for_system(
-            args.system, level=args.level, env_seed=args.env_seed, seed=args.seed,
-            steps=args.steps, model=args.model, trigger=args.trigger,
-            trigger_param=args.trigger_param, trigger_statistic=args.trigger_statistic,
-            placer=args.placer, planner=args.planner, regime=args.regime,
-            fixed_brightness=args.fixed_brightness)
-        settings.validate()
-    except ValueError as exc:
-        print(f"lightplace {command}: {exc}", file=sys.stderr)
-        return None
+def settings_from_args(args: argparse.Namespace) -> MissionSettings:
+    """Validated settings from the shared flags (MissionError / UsageError naming the flag),
+    after checking that a mission on the level's grid fits in memory."""
+    trigger = args.trigger or SYSTEMS[args.system][1]
+    if args.trigger_param is not None and trigger not in PARAMETRISED_TRIGGERS:
+        raise UsageError(f"--trigger-param {args.trigger_param:g}: the {trigger!r} trigger takes "
+                         f"no parameter (only {' and '.join(PARAMETRISED_TRIGGERS)} do)")
+    settings = MissionSettings.for_system(
+        args.system, level=args.level, env_seed=args.env_seed, seed=args.seed,
+        steps=args.steps, model=args.model, trigger=args.trigger,
+        trigger_param=args.trigger_param, trigger_statistic=args.trigger_statistic,
+        placer=args.placer, planner=args.planner, regime=args.regime,
+        fixed_brightness=args.fixed_brightness)
+    settings.validate()
+    checks.level_that_fits("--level", args.level)
     return settings
 
 
@@ -70,7 +88,7 @@ def print_summary(result: dict) -> None:
           f"oracle {refs['oracle']:.1f}; gap closed {100 * metrics['gap_closed']:.1f} %, "
           f"regret {100 * metrics['regret']:.1f} %")
     print(f"{metrics['reconfigurations']} re-configurations, at steps "
-          f"{metrics['reconfiguration_steps']}")
+          f"{abbreviated(metrics['reconfiguration_steps'])}")
     for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
@@ -80,23 +98,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = settings_from_args(args, "mission")
-    if settings is None:
-        return 2
-    progress = None
-    bar = None
-    if not args.json and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=settings.steps, desc="mission", unit="step")
-        progress = lambda step: bar.update(1)  # noqa: E731
-    try:
-        result = run_mission(settings, progress=progress)
-    except ValueError as exc:
-        print(f"lightplace mission: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if bar is not None:
-            bar.close()
+    settings = settings_from_args(args)
+    with progress_bar(args, settings.steps, "mission", "step") as bar:
+        result = run_mission(settings, progress=lambda step: bar.update(1))
     result = with_evaluation(result.to_json_dict())
     if args.json:
         print(json.dumps(result))

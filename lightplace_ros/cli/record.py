@@ -3,26 +3,25 @@ bag until Ctrl-C (runs the recorder node in this process; no topics = every topi
 from __future__ import annotations
 
 import argparse
-import sys
+
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.console import status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("topics", nargs="*", help="topics to record (default: all discovered)")
     parser.add_argument("-o", "--output", required=True, help="the .mcap file to write")
-    parser.add_argument("--flush-period", type=float, default=1.0,
+    parser.add_argument("--flush-period", type=checks.positive_float, default=1.0,
                         help="write the open chunk out after this many seconds (crash safety)")
     parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args",
                         help="extra ROS arguments for the recorder node")
 
 
 def run(args: argparse.Namespace) -> int:
+    output = checks.output_file("-o", args.output, checks.BAG_EXTENSIONS)
     from lightplace_ros.nodes import recorder_node
-    if args.flush_period <= 0:
-        print("lightplace record: --flush-period must be > 0", file=sys.stderr)
-        return 2
     topics = "[" + ", ".join(f"'{t}'" for t in args.topics) + "]" if args.topics else "['']"
-    ros_args = ["--ros-args", "-p", f"output:={args.output}", "-p", f"topics:={topics}",
+    ros_args = ["--ros-args", "-p", f"output:={output}", "-p", f"topics:={topics}",
                 "-p", f"flush_period:={float(args.flush_period)}", *args.ros_args]
-    print(f"recording {' '.join(args.topics) or 'all topics'} to {args.output}; Ctrl-C to stop",
-          file=sys.stderr, flush=True)
+    status(args, f"recording {' '.join(args.topics) or 'all topics'} to {output}; Ctrl-C to stop")
     return recorder_node.main(["lightplace_record", *ros_args])

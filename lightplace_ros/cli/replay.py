@@ -5,49 +5,67 @@ measurements and print the max difference to the recorded beliefs (no ROS needed
 from __future__ import annotations
 
 import argparse
-import sys
 import time
+
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.boundary import CommandFailed, UsageError
+
+
+#: the largest difference between rebuilt and recorded means and stds that counts as equal
+REBUILD_TOLERANCE = 1e-6
+#: mission settings --rebuild-belief may override: flag -> (settings field, argparse type)
+OVERRIDES = {"--level": ("level", str), "--env-seed": ("env_seed", checks.non_negative_int),
+             "--seed": ("seed", checks.non_negative_int), "--model": ("model", str)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from lightplace_ros.core.mission import MODELS
     parser.add_argument("bag", help="an .mcap bag")
     speed = parser.add_mutually_exclusive_group()
-    speed.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    speed.add_argument("--rate", type=checks.positive_float, default=None,
+                       help="playback speed factor (default: 1)")
     speed.add_argument("--fast", action="store_true", help="publish as fast as possible")
     parser.add_argument("--topics", nargs="+", default=None, help="only these topics")
-    parser.add_argument("--linger", type=float, default=1.0,
+    parser.add_argument("--linger", type=checks.non_negative_float, default=1.0,
                         help="seconds to stay up after the last message (late joiners)")
     parser.add_argument("--rebuild-belief", action="store_true",
-                        help="rebuild the belief offline and compare with the recorded one")
+                        help="rebuild the belief offline and compare with the recorded one; "
+                             f"exit 1 if they differ by more than {REBUILD_TOLERANCE:g}")
     parser.add_argument("--allow-truncated", action="store_true",
                         help="use a bag cut off by a crash up to its last complete chunk")
-    for flag, kind in (("--level", str), ("--env-seed", int), ("--seed", int), ("--model", str)):
-        parser.add_argument(flag, type=kind, default=None,
+    for flag, (name, kind) in OVERRIDES.items():
+        parser.add_argument(flag, type=kind, default=None, choices=MODELS if name == "model" else None,
                             help="override the mission setting recorded in the bag (--rebuild-belief)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from lightplace_ros.bag.reader import BagError
-    if not args.fast and not args.rate > 0:
-        print("lightplace replay: --rate must be > 0", file=sys.stderr)
-        return 2
-    try:
-        return _rebuild(args) if args.rebuild_belief else _replay(args)
-    except BagError as exc:
-        print(f"lightplace replay: {exc}", file=sys.stderr)
-        return 1
+    if args.rebuild_belief:
+        playback = [flag for flag, given in (("--rate", args.rate is not None), ("--fast", args.fast),
+                                             ("--topics", args.topics is not None)) if given]
+        if playback:
+            raise UsageError(f"{playback[0]} is for playback; --rebuild-belief publishes nothing")
+        return _rebuild(args)
+    overrides = [flag for flag, (name, _) in OVERRIDES.items() if getattr(args, name) is not None]
+    if overrides:
+        raise UsageError(f"{overrides[0]} overrides a setting for --rebuild-belief only")
+    return _replay(args)
 
 
 def _rebuild(args) -> int:
     from lightplace_ros.bag.rebuild import rebuild
-    overrides = {"level": args.level, "env_seed": args.env_seed, "seed": args.seed, "model": args.model}
+    overrides = {name: getattr(args, name) for name, _ in OVERRIDES.values()}
     r = rebuild(args.bag, overrides, allow_truncated=args.allow_truncated)
     s = r["settings"]
     print(f"rebuilt the {s.model} belief of level {s.level} (env {s.env_seed}, seed {s.seed}) "
           f"up to step {r['final_step']}, configuration {r['final_config_id']}")
     print(f"compared {r['compared']} of {r['recorded']} recorded beliefs: "
           f"max |mean diff| {r['max_mean_diff']:.3g}, max |std diff| {r['max_std_diff']:.3g}")
-    return 0 if r["compared"] else 1
+    if not r["compared"]:
+        raise CommandFailed("no recorded belief to compare with")
+    if not max(r["max_mean_diff"], r["max_std_diff"]) <= REBUILD_TOLERANCE:
+        raise CommandFailed(f"the rebuilt beliefs differ from the recorded ones by more than "
+                            f"{REBUILD_TOLERANCE:g}")
+    return 0
 
 
 def _replay(args) -> int:
@@ -56,8 +74,8 @@ def _replay(args) -> int:
     messages = sorted(read_messages(args.bag, topics=args.topics, allow_truncated=args.allow_truncated,
                                     contents=contents), key=lambda m: m.log_time_ns)
     if not messages:
-        print("lightplace replay: no messages to replay", file=sys.stderr)
-        return 1
+        raise CommandFailed("no messages to replay" + (f" on {' '.join(args.topics)}" if args.topics else ""))
+    rate = args.rate or 1.0
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     rclpy.init()
@@ -69,7 +87,7 @@ def _replay(args) -> int:
         start_wall, start_log = time.monotonic(), messages[0].log_time_ns
         for m in messages:
             if not args.fast:
-                due = start_wall + (m.log_time_ns - start_log) / 1e9 / args.rate
+                due = start_wall + (m.log_time_ns - start_log) / 1e9 / rate
                 while (wait := due - time.monotonic()) > 0:
                     executor.spin_once(timeout_sec=min(wait, 0.05))
             publishers[m.topic].publish(m.data)
@@ -77,8 +95,6 @@ def _replay(args) -> int:
         end = time.monotonic() + args.linger
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-    except KeyboardInterrupt:
-        return 130
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

@@ -9,10 +9,9 @@ from __future__ import annotations
 import argparse
 
 from lightplace_ros import ros_env
-from lightplace_ros.cli.launch import add_run_arguments, execute, report, start_launcher
-from lightplace_ros.launcher import NodeFailed, load_graph
+from lightplace_ros.cli.launch import add_run_arguments, execute, report, started_graph
+from lightplace_ros.launcher import load_graph
 
-HELP = "run the two-node smoke graph (message + action) and report"
 GRAPH = "launch/smoke.yaml"
 
 
@@ -22,14 +21,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    launcher = start_launcher(load_graph(ros_env.share_file(GRAPH)), args)
-    try:
+    with started_graph(load_graph(ros_env.share_file(GRAPH)), args) as launcher:
         result = execute(launcher, args.timeout)
-    except NodeFailed as exc:
-        return report(exc.result)
-    if result.ok:
-        print("smoke: talker -> listener Measurement and listener -> talker "
-              "ApplyConfiguration both worked:")
-        for line in launcher.stdout("listener").splitlines():
-            print(f"  {line}")
-    return report(result)
+        if result.ok:
+            print("smoke: talker -> listener Measurement and listener -> talker "
+                  "ApplyConfiguration both worked:")
+            for line in launcher.stdout("listener").splitlines():
+                print(f"  {line}")
+        return report(result)

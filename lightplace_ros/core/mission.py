@@ -78,8 +78,19 @@ class MissionSettings:
                                      ("planner", self.planner, PLANNERS)):
             if value not in choices:
                 raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        for name in ("env_seed", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or value < 0:
+                raise MissionError(f"{name} must be an integer >= 0, got {value}")
         if int(self.steps) != self.steps or self.steps < 1:
             raise MissionError(f"steps must be a positive integer, got {self.steps}")
+        if self.trigger == "every" and (int(self.trigger_param) != self.trigger_param
+                                        or self.trigger_param < 1):
+            raise MissionError(f"the Every-n period (trigger_param) must be a positive integer, "
+                               f"got {self.trigger_param}")
+        if self.trigger == "logprob" and not 1.0 <= self.trigger_param < float("inf"):
+            raise MissionError(f"the Logprob alpha (trigger_param) must be a finite number >= 1, "
+                               f"got {self.trigger_param}")
         if int(self.planner_depth) != self.planner_depth or self.planner_depth < 0:
             raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
         if not self.sensor_noise_std >= 0:
@@ -195,10 +206,7 @@ def build_trigger(settings: MissionSettings):
     if settings.trigger == "logprob":
         return make_trigger("logprob", alpha=float(settings.trigger_param))
     if settings.trigger == "every":
-        period = settings.trigger_param
-        if period != int(period) or period < 1:
-            raise MissionError(f"the Every-n period must be a positive integer, got {period}")
-        return make_trigger("every_n", n=int(period))
+        return make_trigger("every_n", n=int(settings.trigger_param))
     if settings.trigger == "first":
         return make_trigger("first_step")
     return make_trigger("last_step", total_steps=settings.steps)

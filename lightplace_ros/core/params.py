@@ -49,3 +49,20 @@ def share_file(relative: str) -> Path:
 def params_file(name: str) -> Path:
     """Path of ``params/<name>``; FileNotFoundError naming the places looked in."""
     return share_file(f"params/{name}")
+
+
+def read_yaml(path: str | Path):
+    """The YAML data of a text file. ValueError with one line saying what is wrong and where
+    (missing, unreadable, not text, not YAML: ``line 4, column 1: found character ...``)."""
+    import yaml
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise ValueError(f"{path}: not valid YAML ({where}{getattr(exc, 'problem', None) or exc})") from None

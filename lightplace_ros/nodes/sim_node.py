@@ -24,6 +24,7 @@ from nav_msgs.msg import OccupancyGrid
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.core.mission import SimulatedEnvironment
+from lightplace_ros.graph import STEP_DONE
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
@@ -111,6 +112,8 @@ class SimNode(Node):
                                   illuminance=self.env.measure(self.cell), variance=0.0)
             self.raw_pub.publish(reading)
             result.success, result.cell, result.message = True, self.cell, "arrived"
+            # one line per step: ``lightplace graph`` draws its progress bar from these
+            self.get_logger().info(f"{STEP_DONE} {goal.step} at cell {self.cell}")
             goal_handle.succeed()
             return result
         self.get_logger().warning(f"goal for step {goal.step} aborted: {result.message}")

@@ -79,6 +79,8 @@ def load_readings(path: str | Path) -> Readings:
             rows = list(csv.DictReader(f))
     except OSError as exc:
         raise CalibrationError(f"{path}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise CalibrationError(f"{path}: not a CSV text file ({exc})") from None
     if not rows:
         raise CalibrationError(f"{path}: no readings (a header row and one row per reading)")
     missing = {"distance_m", "reading"} - set(rows[0])

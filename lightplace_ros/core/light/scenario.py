@@ -27,7 +27,7 @@ import yaml
 from lightplace_ros.core.light.level_layout import (LISTS, LayoutError, check_is_list, check_lights_clear,
                                               explicit_layout)
 from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
-from lightplace_ros.core.params import params_file
+from lightplace_ros.core.params import params_file, read_yaml
 from lightplace_ros.core.light.world import Box, World
 
 #: simulation defaults (paper V): sensor units at 1 m, clip radius (m; README, Scenarios)
@@ -47,6 +47,11 @@ REGIME_FIELDS = ("unknown_brightness", "unknown_count_factor", "clip_distance",
 
 class ScenarioError(ValueError):
     """A task level or level file that cannot be used (the message says why)."""
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and bool(np.isfinite(value))
 
 
 def truth_model(world: World, clip_distance: float = CLIP_DISTANCE) -> LightModel:
@@ -86,6 +91,13 @@ class TaskLevel:
     source: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
+        for name in ("obstacle_side_range", "grid"):
+            value = getattr(self, name)
+            if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(map(_is_number, value))):
+                raise ScenarioError(f"level {self.name!r}: {name} must be a list of two numbers, got {value!r}")
+        for name in ("unknown_brightness", "reflectivity", "spacing"):
+            if not _is_number(getattr(self, name)):
+                raise ScenarioError(f"level {self.name!r}: {name} must be a number, got {getattr(self, name)!r}")
         object.__setattr__(self, "obstacle_side_range", tuple(float(v) for v in self.obstacle_side_range))
         object.__setattr__(self, "grid", tuple(self.grid))
         for name in ("n_obstacles", "n_unknown_lights", "n_target_lights", "n_configured_lights"):
@@ -113,7 +125,7 @@ class TaskLevel:
         if self.placement_objective not in PLACEMENT_OBJECTIVES:
             raise ScenarioError(f"level {self.name!r}: placement_objective must be one of "
                                 f"{', '.join(PLACEMENT_OBJECTIVES)}, got {self.placement_objective!r}")
-        if hi >= min(self.grid) * self.spacing:
+        if self.n_obstacles and self.obstacles is None and hi >= min(self.grid) * self.spacing:
             raise ScenarioError(f"level {self.name!r}: obstacles up to {hi} m do not fit the "
                                 f"{min(self.grid) * self.spacing:g} m workspace")
         try:
@@ -142,9 +154,9 @@ def load_level(path_or_name: str | Path) -> TaskLevel:
     if not path.is_file():
         raise ScenarioError(f"no level named {path_or_name!r} (built-in: {', '.join(LEVELS)}) and no such file")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML ({exc})") from exc
+        data = read_yaml(path)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if not data:
         raise ScenarioError(f"{path}: the level file is empty")
     if not isinstance(data, dict):

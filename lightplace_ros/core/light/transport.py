@@ -14,6 +14,9 @@ import numpy as np
 from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 
 
+#: default lattice node spacing (m) of the basis: 0.05 m = 1/7 of the 0.35 m cell
+LATTICE_SPACING = 0.05
+
 _WX = np.array([0, 2, 0, 2])   # columns of [ux, uy, tx, ty] giving the x weight of each corner
 _WY = np.array([1, 1, 3, 3])   # ... and the y weight
 
@@ -30,7 +33,7 @@ class TransportBasis:
         self.valid = valid      # (len(ys) * len(xs),) node outside every obstacle
 
     @classmethod
-    def build(cls, model: LightModel, points: np.ndarray, lattice_spacing: float = 0.05,
+    def build(cls, model: LightModel, points: np.ndarray, lattice_spacing: float = LATTICE_SPACING,
               chunk: int = 64) -> "TransportBasis":
         """Evaluate ``model`` for a unit light at each lattice node (spacing <= lattice_spacing)."""
         if not lattice_spacing > 0:

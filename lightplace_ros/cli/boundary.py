@@ -1,0 +1,149 @@
+"""The error boundary of the ``lightplace`` command: how every subcommand fails.
+
+An expected error is one line on stderr, ``lightplace <command>: <message>``, that names the
+bad value and what is allowed, and the exit code says whose fault it was: 2 for a usage error
+(a flag, a level file, a graph file: fix the input and run again), 1 for a runtime error (a
+node died, a bag is corrupt, a file could not be written). A traceback appears only with
+``--debug``. Ctrl-C (and SIGTERM) run the clean-up of whatever was running, then exit 130
+(143) with one line. A pipe closed early (``lightplace bag-info x | head -1``) ends quietly.
+
+The exception classes are named as strings so that this module imports nothing heavy: the
+boundary must not pay for numpy or rclpy before the command that needs them runs.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import traceback
+
+EXIT_RUNTIME = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+
+#: expected errors (``module.Class``, subclasses included) -> exit code
+EXPECTED_ERRORS = {
+    "lightplace_ros.cli.boundary.UsageError": EXIT_USAGE,
+    "lightplace_ros.core.mission.MissionError": EXIT_USAGE,
+    "lightplace_ros.core.light.scenario.ScenarioError": EXIT_USAGE,
+    "lightplace_ros.core.decision.trigger.TriggerError": EXIT_USAGE,
+    "lightplace_ros.launcher.GraphError": EXIT_USAGE,
+    "lightplace_ros.cli.boundary.CommandFailed": EXIT_RUNTIME,
+    "lightplace_ros.core.field.calibration.CalibrationError": EXIT_RUNTIME,
+    "lightplace_ros.bag.reader.BagError": EXIT_RUNTIME,
+    "lightplace_ros.launcher.NodeFailed": EXIT_RUNTIME,
+    "builtins.TimeoutError": EXIT_RUNTIME,
+}
+
+
+class UsageError(ValueError):
+    """The command line asks for something that cannot be done (exit 2)."""
+
+
+class CommandFailed(RuntimeError):
+    """The command started but could not finish (exit 1)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is so that clean-up runs as for Ctrl-C."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose mistakes are UsageErrors (one line via the boundary) instead of
+    a usage block and ``sys.exit(2)``, and whose help shows every default."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Appends ``(default: X)`` to an option's help unless it has no meaningful default (None,
+    empty, a flag without a value) or its help already says what the default is."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (default is None or default is argparse.SUPPRESS or default == [] or action.nargs == 0
+                or "default" in text):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+def _expected_exit_code(exc: BaseException) -> int | None:
+    for cls in type(exc).__mro__:
+        code = EXPECTED_ERRORS.get(f"{cls.__module__}.{cls.__qualname__}")
+        if code is not None:
+            return code
+    return None
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    return str(exc) or type(exc).__name__
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises Terminated (a KeyboardInterrupt) while the command runs."""
+    def handler(signum, frame):
+        raise Terminated
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:   # not the main thread (e.g. called from a test's worker thread)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe: point stdout at /dev/null so the interpreter's final flush of the
+    buffered rest does not fail again with an 'Exception ignored' message."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+def run_guarded(prog: list[str], body, debug: bool) -> int:
+    """Run ``body()`` (returns the exit code) inside the boundary. ``prog`` holds the name
+    for messages (``lightplace`` until the subcommand is known; ``body`` may update it)."""
+    def fail(message: str, code: int) -> int:
+        if debug:
+            traceback.print_exc()
+        print(f"{prog[0]}: {message}", file=sys.stderr, flush=True)
+        return code
+
+    try:
+        with _sigterm_as_interrupt():
+            return int(body() or 0)
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except Terminated:
+        return fail("terminated", EXIT_TERMINATED)
+    except KeyboardInterrupt:
+        return fail("interrupted", EXIT_INTERRUPTED)
+    except MemoryError:
+        return fail("out of memory (a smaller grid or fewer steps may fit)", EXIT_RUNTIME)
+    except Exception as exc:  # noqa: BLE001 - this is the boundary: every error ends here
+        code = _expected_exit_code(exc)
+        if code is not None:
+            return fail(_message(exc), code)
+        if isinstance(exc, OSError):
+            return fail(_message(exc), EXIT_RUNTIME)
+        first_line = (str(exc).splitlines() or [""])[0]
+        return fail(f"internal error: {type(exc).__name__}: {first_line}"
+                    + ("" if debug else " (--debug shows the traceback)"), EXIT_RUNTIME)

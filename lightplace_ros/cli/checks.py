@@ -1,0 +1,159 @@
+"""Checks made before any work starts: flag values, output paths, input files, grid size.
+
+The argparse types (``non_negative_int``, ``positive_float``, ...) make a bad value an error
+that names the flag (``argument --env-seed: must be an integer >= 0, got '-3'``); the other
+checks raise UsageError with the flag and the value. All of them are cheap, so a mistake costs
+a second, not a mission.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+from lightplace_ros.cli.boundary import UsageError
+
+FIGURE_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".tif", ".tiff", ".webp")
+BAG_EXTENSIONS = (".mcap",)
+#: the ROS_DOMAIN_ID range of ROS 2 (ros_env.isolated_env refuses anything else)
+DOMAIN_IDS = range(0, 233)
+
+
+def _number_type(convert, accept, allowed: str):
+    """An argparse type: ``convert(text)`` must succeed and satisfy ``accept``; the error
+    says what is ``allowed`` (argparse puts the flag in front)."""
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not accept(value):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return value
+    return parse
+
+
+def _finite(test):
+    return lambda value: math.isfinite(value) and test(value)
+
+
+non_negative_int = _number_type(int, lambda v: v >= 0, "an integer >= 0")
+positive_int = _number_type(int, lambda v: v >= 1, "an integer >= 1")
+domain_id = _number_type(int, lambda v: v in DOMAIN_IDS,
+                         f"an integer in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}")
+#: timeouts, rates, periods
+positive_float = _number_type(float, _finite(lambda v: v > 0), "a finite number > 0")
+non_negative_float = _number_type(float, _finite(lambda v: v >= 0), "a finite number >= 0")
+finite_float = _number_type(float, _finite(lambda v: True), "a finite number")
+
+
+def requested_domain_id(flag_value: int | None) -> int:
+    """The run's ROS_DOMAIN_ID: ``--domain-id``, else a valid ``$ROS_DOMAIN_ID``, else a
+    free-looking random one (``ros_env.requested_domain_id``); UsageError for a bad variable."""
+    from lightplace_ros.ros_env import requested_domain_id as requested
+    try:
+        return requested(flag_value)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def output_file(flag: str, path: str | Path, extensions: tuple[str, ...]) -> Path:
+    """``path`` as a file this run can write: a known extension, an existing folder, and
+    permission to create (or overwrite) it. Creating is tried for real (and undone), which also
+    catches read-only mounts and pseudo file systems that a permission check misses."""
+    path = Path(path)
+    if path.suffix.lower() not in extensions:
+        raise UsageError(f"{flag} {str(path)!r}: the file name must end in {', '.join(extensions)}")
+    if path.is_dir():
+        raise UsageError(f"{flag} {str(path)!r} is a folder; give a file name")
+    folder = path.parent
+    if not folder.is_dir():
+        raise UsageError(f"{flag} {str(path)!r}: the folder {str(folder)!r} does not exist")
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{flag} {str(path)!r} cannot be written: {exc.strerror}") from None
+    if not existed:
+        path.unlink()
+    return path
+
+
+def output_folder(flag: str, path: str | Path) -> Path:
+    """A folder this run can write into, created (with its parents) if missing."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {str(path)!r} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{flag} {str(path)!r} cannot be created: {exc.strerror}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {str(path)!r} is not writable")
+    return path
+
+
+def input_file(flag: str, path: str | Path, writable: bool = False) -> Path:
+    """An existing regular file (that this run may rewrite in place when ``writable``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UsageError(f"{flag} {str(path)!r}: " + ("is not a file" if path.exists() else "no such file"))
+    mode = os.R_OK | (os.W_OK if writable else 0)
+    if not os.access(path, mode):
+        raise UsageError(f"{flag} {str(path)!r} is not {'writable' if writable else 'readable'}")
+    return path
+
+
+def yaml_mapping_file(flag: str, path: str | Path) -> Path:
+    """An existing YAML file holding a mapping (a ROS parameters file, before rcl parses it)."""
+    from lightplace_ros.core.params import read_yaml
+    path = input_file(flag, path)
+    try:
+        data = read_yaml(path)
+    except ValueError as exc:
+        raise UsageError(f"{flag} {exc}") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"{flag} {str(path)!r}: expected a YAML mapping (node: ros__parameters: ...)")
+    return path
+
+
+def available_memory_bytes() -> int:
+    """Memory this machine can give a new job now (MemAvailable), else its physical memory."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def level_that_fits(level_flag: str, level):
+    """The task level ``level`` (name or file) loaded, after checking that a mission on its
+    grid fits in the memory available; UsageError saying which grids fit otherwise."""
+    from lightplace_ros.core.belief.params import load_belief_params
+    from lightplace_ros.core.footprint import largest_square_grid, mission_peak_bytes
+    from lightplace_ros.core.light.scenario import load_level
+    from lightplace_ros.core.params import params_file
+
+    task_level = load_level(level)
+    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
+    budget = available_memory_bytes()
+    parts = mission_peak_bytes(task_level.grid, task_level.spacing, dense_limit)
+    need = sum(parts.values())
+    if need > budget:
+        side = largest_square_grid(budget, task_level.spacing, dense_limit)
+        nx, ny = task_level.grid
+        biggest = max(parts, key=parts.get)
+        raise UsageError(
+            f"{level_flag} {level}: a mission on the {nx}x{ny} grid needs about {_gib(need)} "
+            f"({biggest} {_gib(parts[biggest])}) but {_gib(budget)} is available; grids up to "
+            f"{side}x{side} at {task_level.spacing:g} m spacing fit")
+    return task_level
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.1f} GiB"

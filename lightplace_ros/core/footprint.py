@@ -1,0 +1,53 @@
+"""Peak memory of a mission from its grid size, so that a grid too big is refused up front.
+
+The big arrays of a mission grow with the number n of free cells (at most nx * ny, the bound
+used here: a grid is refused before its obstacles are drawn). Float64 throughout:
+
+* transport basis (``core/light/transport.py``): the map of a unit light at every node of a
+  lattice over the workspace (``LATTICE_SPACING``), at every free cell: nodes x n;
+* factor-graph belief (``core/belief/factor_graph.py``): 2n variables; up to ``dense_limit``
+  the dense joint covariance (2n)^2, with the information matrix, its Cholesky factor, the
+  inverse and the symmetrised result alive at once while it is formed (about 6 copies);
+  beyond it, the covariance of L by sparse solves (n^2, about 2 copies with the solves);
+* residual-GP belief: kernel and posterior covariance over the cells (about 4 n^2);
+* planner: the belief snapshot's covariance of L and the one it is computed from (2 n^2).
+
+Calibrated against the peak RSS of 3-step missions (25x25 to 50x50 grids); the estimate is
+meant to be on the safe side. This is the one place to change when large grids get cheaper.
+"""
+from __future__ import annotations
+
+import math
+
+from lightplace_ros.core.light.transport import LATTICE_SPACING
+
+FLOAT_BYTES = 8
+#: the interpreter with numpy, scipy, gtsam and matplotlib loaded
+BASE_BYTES = 300 * 2**20
+#: copies of the (2n)^2 joint covariance alive while the dense factor-graph belief forms it
+DENSE_COPIES = 6
+#: n^2 copies of the covariance of L: sparse factor-graph path, residual GP, planner
+SPARSE_COPIES, GP_COPIES, PLANNER_COPIES = 2, 4, 2
+
+
+def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) -> dict[str, int]:
+    """Estimated peak bytes of a mission on a ``grid`` = (nx, ny) grid of ``spacing`` m whose
+    factor graph stays dense up to ``dense_limit`` variables (``FactorGraphParams``), by part (``base``, ``transport basis``, ``belief``, ``planner``); the sum is the peak."""
+    nx, ny = (int(v) for v in grid)
+    n = nx * ny
+    lattice_nodes = ((math.ceil(nx * spacing / LATTICE_SPACING) + 1)
+                     * (math.ceil(ny * spacing / LATTICE_SPACING) + 1))
+    factor_graph = (DENSE_COPIES * (2 * n) ** 2 if 2 * n <= dense_limit else SPARSE_COPIES * n * n)
+    return {"base": BASE_BYTES,
+            "transport basis": lattice_nodes * n * FLOAT_BYTES,
+            "belief": max(factor_graph, GP_COPIES * n * n) * FLOAT_BYTES,
+            "planner": PLANNER_COPIES * n * n * FLOAT_BYTES}
+
+
+def largest_square_grid(budget_bytes: float, spacing: float, dense_limit: int) -> int:
+    """The largest side s such that a mission on an s x s grid fits in ``budget_bytes``
+    (1 when not even a 2 x 2 grid fits)."""
+    side = 1
+    while sum(mission_peak_bytes((side + 1, side + 1), spacing, dense_limit).values()) <= budget_bytes:
+        side += 1
+    return side
