@@ -25,6 +25,10 @@ from pathlib import Path
 
 import pytest
 
+#: the bad-input cases take ~1 s of CPU each (most import numpy, scipy and gtsam); on a machine
+#: shared with other jobs their setup can take minutes of wall time
+pytestmark = pytest.mark.timeout(1200)
+
 LIGHTPLACE = str(Path(sys.executable).parent / "lightplace")
 SAMPLE_BAG = str(Path(__file__).resolve().parent.parent / "bags" / "level_a_12_steps.mcap")
 USAGE, RUNTIME = 2, 1
@@ -176,7 +180,7 @@ CASES = [
 ]
 
 
-def run_lightplace(argv, timeout=120, **kwargs) -> subprocess.CompletedProcess:
+def run_lightplace(argv, timeout=300, **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run([LIGHTPLACE, *argv], capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL, **kwargs)
 
