@@ -1,0 +1,27 @@
+"""The mission memory estimate against the arrays a mission really allocates."""
+import numpy as np
+
+from lightplace_ros.core.belief.factor_graph import FactorGraphBelief
+from lightplace_ros.core.belief.params import FactorGraphParams
+from lightplace_ros.core.footprint import DENSE_COPIES, largest_square_grid, mission_peak_bytes
+from lightplace_ros.core.light.scenario import prediction_model
+from lightplace_ros.core.light.transport import TransportBasis
+from lightplace_ros.core.light.world import World
+
+
+def test_estimate_matches_the_basis_and_covariance_of_an_obstacle_free_grid():
+    world = World(nx=6, ny=5, spacing=0.35)   # no obstacles: every cell free, the estimate's bound
+    basis = TransportBasis.build(prediction_model(world), world.cell_centres[world.free_cells])
+    belief = FactorGraphBelief(world, FactorGraphParams())
+    belief.set_configuration(0, np.zeros(world.free_cells.size))
+    parts = mission_peak_bytes((6, 5), 0.35, dense_limit=FactorGraphParams().dense_limit)
+    assert parts["transport basis"] == basis.maps.nbytes
+    assert parts["belief"] == DENSE_COPIES * belief.joint_covariance().nbytes
+
+
+def test_largest_square_grid_is_the_last_that_fits():
+    budget = 4 * 2**30
+    side = largest_square_grid(budget, 0.35, dense_limit=4000)
+    assert sum(mission_peak_bytes((side, side), 0.35, 4000).values()) <= budget
+    assert sum(mission_peak_bytes((side + 1, side + 1), 0.35, 4000).values()) > budget
+    assert 13 < side < 100
