@@ -18,11 +18,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    output = checks.output_file("-o", args.output, checks.FIGURE_EXTENSIONS)
+    checks.level_that_fits("--level", args.level)
     from lightplace_ros.core.light.scenario import make_scenario
     from lightplace_ros.plots import scenario_figure
 
-    output = checks.output_file("-o", args.output, checks.FIGURE_EXTENSIONS)
-    checks.level_that_fits("--level", args.level)
     scenario = make_scenario(args.level, args.env_seed, args.seed)
     scenario_figure(scenario, output)
     ratio = scenario.unknown.mean() / scenario.desired.mean()
