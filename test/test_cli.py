@@ -106,6 +106,7 @@ CASES = [
     ("graph-figure-no-extension", ["graph", "--figure", "{folder}/fig"], USAGE, "fig"),
     ("graph-figure-unwritable", ["graph", "--figure", "/proc/lightplace_mission.png"], USAGE, "/proc/lightplace_mission.png"),
     ("graph-record-extension", ["graph", "--record", "{folder}/run.bag"], USAGE, "run.bag"),
+    ("graph-domain-id-big", ["graph", "--domain-id", "999"], USAGE, "'999'"),
     ("graph-run-dir-is-file", ["graph", "--run-dir", "{folder}/plain.txt"], USAGE, "plain.txt"),
     # scenario
     ("scenario-output-extension", ["scenario", "-o", "{folder}/s.txt"], USAGE, "s.txt"),
