@@ -181,7 +181,8 @@ def test_graph_with_a_bad_domain_id_says_so_in_one_line():
     proc = subprocess.run([LIGHTPLACE, "graph", "--domain-id", "500"], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "lightplace graph: ROS_DOMAIN_ID must be in 0..232, not 500"
+    assert proc.stderr.splitlines() == ["lightplace graph: argument --domain-id: must be an integer "
+                                        "in 0..232, got '500' (see lightplace graph --help)"]
 
 
 def test_same_interpreter_children_keep_the_library_order(monkeypatch):
