@@ -1,9 +1,18 @@
 """Python package ``lightplace_ros``: pip-installable (editable) and colcon-buildable (ament_python)."""
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "lightplace_ros"
+HERE = Path(__file__).resolve().parent
+
+
+def requirements(name: str) -> list[str]:
+    """The pinned requirements of requirements/NAME.txt (comments and blank lines dropped)."""
+    lines = (HERE / "requirements" / f"{name}.txt").read_text().splitlines()
+    return [line.strip() for line in lines if line.strip() and not line.lstrip().startswith("#")]
+
 
 #: console script -> entry point. One per node (``ros2 run lightplace_ros <name>`` on a
 #: colcon install); add graph nodes here as they land.
@@ -27,6 +36,8 @@ setup(
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     python_requires=">=3.10",
+    # The base install (requirements/all.txt via scripts/bootstrap.sh) stays without Ray.
+    extras_require={"ray": requirements("ray")},
     # Where colcon/ament expect the package marker, manifest, launch and parameter files.
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

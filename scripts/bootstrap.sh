@@ -3,7 +3,9 @@
 #   1. create .venv if missing (python3 -m venv),
 #   2. pip install the pinned requirements/all.txt,
 #   3. build and install the interface package msg_defs/ (lightplace_msgs) into the venv,
-#   4. pip install this package editable (console scripts: lightplace, one per node).
+#   4. pip install this package editable (console scripts: lightplace, one per node),
+#   5. for each EXTRA named on the command line (scripts/bootstrap.sh [EXTRA...], e.g. ray),
+#      pip install requirements/EXTRA.txt: an optional extra of setup.py, not in all.txt.
 # Each step is skipped when the hash of its inputs matches the stamp it left in
 # .venv/.bootstrap/, so a run with nothing changed takes a second or two.
 # Needs only python3 (>= 3.10, with venv), gcc/g++, make and cmake >= 3.20.
@@ -57,3 +59,11 @@ step lightplace_msgs "$MSG_HASH" build_msgs
 # An editable install only needs redoing when the packaging metadata changes.
 PKG_HASH="$(hash_of setup.py setup.cfg package.xml <(echo "$VENV_ID"))"
 step lightplace_ros "$PKG_HASH" "${PIP[@]}" install --no-deps -e .
+
+for extra in "$@"; do
+    if [[ ! -f "requirements/$extra.txt" ]]; then
+        say "no optional extra '$extra' (no requirements/$extra.txt)"; exit 2
+    fi
+    step "extra-$extra" "$(hash_of "requirements/$extra.txt" <(echo "$VENV_ID"))" \
+        "${PIP[@]}" install -r "requirements/$extra.txt"
+done

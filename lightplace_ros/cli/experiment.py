@@ -1,7 +1,8 @@
 """``lightplace experiment model|trigger|system|all --out DIR``: paper section VI studies.
 
 Runs the missions of the chosen studies, in every study regime (params/regimes.yaml; --regime
-to choose), in parallel worker processes, appending one CSV row per finished run to
+to choose), in parallel worker processes (``--engine local``, the default) or as tasks on a Ray
+cluster (``--engine ray [--address HOST:PORT]``), appending one CSV row per finished run to
 DIR/runs.csv (a re-run skips the runs already there), then writes the figures and
 DIR/summary.md (reference points, per-run metrics, paired bootstrap intervals, the paper's
 claims) from every finished run of the panel.
@@ -13,7 +14,7 @@ import sys
 import time
 
 from lightplace_ros.cli import checks
-from lightplace_ros.cli.boundary import CommandFailed
+from lightplace_ros.cli.boundary import CommandFailed, UsageError
 
 from lightplace_ros.experiments.studies import REGIMES
 
@@ -30,7 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=checks.positive_int, help=f"steps per mission (default: {FULL['steps']}; quick {QUICK['steps']})")
     parser.add_argument("--regime", action="append", choices=REGIMES,
                         help=f"run only this regime (repeatable; default all: {', '.join(REGIMES)})")
-    parser.add_argument("--workers", type=checks.positive_int, help="worker processes (default: the cpu count)")
+    parser.add_argument("--workers", type=checks.positive_int, help="worker processes, or CPUs "
+                        "of the local Ray instance (default: the cpu count)")
+    parser.add_argument("--engine", choices=("local", "ray"), default="local",
+                        help="local worker processes (default) or Ray tasks (needs the ray extra)")
+    parser.add_argument("--address", metavar="HOST:PORT", help="with --engine ray: the cluster's "
+                        "head (`ray start --head` prints it); default: a local Ray instance")
     parser.add_argument("--quick", action="store_true", help="a tiny panel (1 env x 1 seed, 20 steps)")
     parser.add_argument("--report-only", action="store_true", help="run nothing; figures and summary from runs.csv")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -39,27 +45,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.experiments.figures import make_figures
     from lightplace_ros.experiments.results import ResultsFile
-    from lightplace_ros.experiments.runner import default_workers, run_missions
+    from lightplace_ros.experiments.runner import LocalEngine, run_missions
     from lightplace_ros.experiments.studies import Panel, all_runs, study_arms
     from lightplace_ros.experiments.summary import write_summary
 
     preset = QUICK if args.quick else FULL
     panel = Panel(**{k: getattr(args, k) if getattr(args, k) is not None else v
                      for k, v in preset.items()})
+    if args.address and args.engine != "ray":
+        raise UsageError("--address needs --engine ray")
+    if args.address and args.workers:
+        raise UsageError("--workers does not apply to a Ray cluster (--address): its size is the "
+                         "--num-cpus of its `ray start` commands")
+    if args.engine == "ray":
+        from lightplace_ros.experiments.ray_engine import RayEngine
+        try:
+            engine = RayEngine(args.address, args.workers)
+        except RuntimeError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        engine = LocalEngine(args.workers)
     arms = study_arms([args.study], args.regime or REGIMES)
     runs = all_runs(arms, panel)
     out = checks.output_folder("--out", args.out)
     results = ResultsFile(out / "runs.csv")
-    workers = args.workers or default_workers()
     print(f"lightplace experiment {args.study}: {len(arms)} arms (over "
           f"{len(args.regime or REGIMES)} regimes) x {panel.envs} envs x "
           f"{panel.seeds} seeds, {panel.steps} steps -> {len(runs)} distinct missions; "
-          f"{workers} workers; results in {results.path}", file=sys.stderr, flush=True)
+          f"{engine.describe()}; results in {results.path}", file=sys.stderr, flush=True)
     start = time.perf_counter()
     code = 0
     if not args.report_only:
         try:
-            report = run_missions(runs, results, workers=workers,
+            report = run_missions(runs, results, engine=engine,
                                   progress=False if args.no_progress or args.quiet else None)
         except RuntimeError as exc:
             raise CommandFailed(str(exc)) from None

@@ -1,10 +1,13 @@
-"""Run missions in parallel worker processes, resumably.
+"""Run missions on an engine, resumably, with one results CSV and one progress bar.
 
-Each finished mission is appended to the results CSV at once (by this, the parent process), so a
-killed experiment loses at most the runs in flight; on restart the keys already in the CSV are
-skipped. Workers are spawned (fresh interpreters; a script calling ``run_missions`` needs the
-``if __name__ == "__main__":`` guard) with single-threaded BLAS so that N workers
-use N cores and do not oversubscribe them.
+``run_missions`` is the one code path of every engine: it skips the runs already in the CSV,
+hands the rest to the engine, and appends each row as the engine reports the run finished (here,
+in the driver process, so a killed experiment loses at most the runs in flight; on restart the
+keys already in the CSV are skipped). An engine is anything with ``describe()`` and
+``run(todo, finished, log)`` (``Engine``): ``LocalEngine`` (the default: spawned worker
+processes on this machine) or ``ray_engine.RayEngine`` (a Ray cluster). Local workers are spawned
+(fresh interpreters; a script calling ``run_missions`` needs the ``if __name__ == "__main__":``
+guard) with single-threaded BLAS so that N workers use N cores and do not oversubscribe them.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from multiprocessing import get_context
+from typing import Callable, Protocol
 
 from lightplace_ros.core.evaluation import ReferencePoints, reference_points
 from lightplace_ros.core.light.scenario import make_scenario
@@ -52,7 +56,8 @@ def run_one(settings: MissionSettings) -> dict:
     return result_row(run_mission(settings), scenario_references(settings))
 
 
-def _worker_init() -> None:
+def worker_init() -> None:
+    """Single-threaded BLAS in a worker process (of the local pool or a Ray worker)."""
     for name in _THREAD_VARS:
         os.environ[name] = "1"
     try:  # numpy may already be loaded by the spawned interpreter's imports
@@ -66,11 +71,48 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+#: ``finished(settings, row)`` for a run that finished, ``finished(settings, error=text)`` for one
+#: that raised; engines call it from the calling thread, once per run.
+Finished = Callable[..., None]
+
+
+class Engine(Protocol):
+    """Where missions run. ``run`` returns when every run of ``todo`` has been reported to
+    ``finished``; on KeyboardInterrupt it stops the runs in flight and re-raises; RuntimeError
+    (one line) when it cannot run at all."""
+
+    def describe(self) -> str: ...
+
+    def run(self, todo: list[MissionSettings], finished: Finished, log) -> None: ...
+
+
+class LocalEngine:
+    """The default engine: ``workers`` spawned processes on this machine (in-process for one)."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, int(workers or default_workers()))
+
+    def describe(self) -> str:
+        return f"{self.workers} workers"
+
+    def run(self, todo: list[MissionSettings], finished: Finished, log) -> None:
+        if self.workers == 1 or len(todo) <= 1:
+            for settings in todo:
+                try:
+                    finished(settings, run_one(settings))
+                except Exception:  # noqa: BLE001 - a failed run is reported, the rest go on
+                    finished(settings, error=traceback.format_exc())
+        else:
+            _run_pool(todo, self.workers, finished)
+
+
 def run_missions(runs: list[MissionSettings], results: ResultsFile, workers: int | None = None,
-                 progress: bool | None = None, log=None) -> RunReport:
-    """Run every mission of ``runs`` not yet in ``results``; append each as it finishes."""
+                 progress: bool | None = None, log=None, engine: Engine | None = None) -> RunReport:
+    """Run every mission of ``runs`` not yet in ``results`` on ``engine`` (default: a
+    ``LocalEngine`` of ``workers``); append each as it finishes."""
     start = time.perf_counter()
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    engine = engine or LocalEngine(workers)
     done = results.load()
     todo, seen = [], set(done)
     for settings in runs:
@@ -79,7 +121,6 @@ def run_missions(runs: list[MissionSettings], results: ResultsFile, workers: int
             seen.add(key)
             todo.append(settings)
     report = RunReport(skipped=len(runs) - len(todo))
-    workers = max(1, int(workers or default_workers()))
     bar = _progress_bar(len(todo), progress)
 
     def finished(settings, row=None, error=None):
@@ -93,14 +134,7 @@ def run_missions(runs: list[MissionSettings], results: ResultsFile, workers: int
             bar.update(1)
 
     try:
-        if workers == 1 or len(todo) <= 1:
-            for settings in todo:
-                try:
-                    finished(settings, run_one(settings))
-                except Exception:  # noqa: BLE001 - a failed run is reported, the rest go on
-                    finished(settings, error=traceback.format_exc())
-        else:
-            _run_pool(todo, workers, finished)
+        engine.run(todo, finished, log)
     finally:
         if bar is not None:
             bar.close()
@@ -114,7 +148,7 @@ def _run_pool(todo, workers, finished) -> None:
         os.environ[name] = "1"
     try:
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
-                                   initializer=_worker_init)
+                                   initializer=worker_init)
         try:
             pending = {pool.submit(run_one, s): s for s in todo}
             while pending:

@@ -1,0 +1,99 @@
+"""The Ray engine of ``lightplace experiment --engine ray``: one Ray task per mission, on a running
+cluster (``--address HOST:PORT``) or on a local Ray instance started for the sweep.
+
+The driver (the ``lightplace experiment`` process) stays the only writer of the results CSV:
+each task returns its row and ``runner.run_missions`` appends it, as for the local pool. Faults:
+- a worker process or node that dies mid-mission: Ray runs the task again (``MAX_RETRIES``
+  times); the dead attempt returned nothing, so the run is written once, by the attempt that
+  finished;
+- a mission that raises is not retried (the same settings raise again): it is reported as a
+  failed run with the remote traceback, and the sweep goes on;
+- Ctrl-C (or SIGTERM): the outstanding tasks are cancelled (running ones by killing their
+  worker), every row already appended stays, and a re-run resumes.
+Missions draw every seed from their settings, never from the worker, so a row is the same
+whichever worker or host runs it. Needs the optional extra: ``scripts/bootstrap.sh ray``.
+"""
+from __future__ import annotations
+
+import logging
+import os
+
+from lightplace_ros.core.mission import MissionSettings
+from lightplace_ros.experiments import runner
+
+#: attempts after the first for a task whose worker process or node died
+MAX_RETRIES = 3
+#: seconds ray.wait blocks before the driver looks at Ctrl-C again
+WAIT_SECONDS = 1.0
+
+
+def _mission_task(settings: MissionSettings) -> dict:
+    """One mission in a Ray worker -> its CSV row (single-threaded BLAS, like a local worker)."""
+    runner.worker_init()
+    return runner.run_one(settings)
+
+
+class RayEngine:
+    """Missions as Ray tasks of one CPU each on the cluster at ``address``; without an address,
+    on a local Ray instance of ``workers`` CPUs (default: the cpu count) that lives as long as
+    the sweep."""
+
+    def __init__(self, address: str | None = None, workers: int | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError("--engine ray needs the optional Ray extra: scripts/bootstrap.sh "
+                               "ray (or pip install -e '.[ray]')") from None
+        self._ray = ray
+        self.address = address
+        self.workers = max(1, int(workers or runner.default_workers()))
+
+    def describe(self) -> str:
+        if self.address:
+            return f"Ray cluster at {self.address}"
+        return f"a local Ray instance of {self.workers} CPUs"
+
+    def run(self, todo: list[MissionSettings], finished: runner.Finished, log) -> None:
+        if not todo:
+            return
+        ray = self._ray
+        self._connect()
+        try:
+            cpus = int(ray.cluster_resources().get("CPU", 0))
+            log(f"lightplace experiment: {self.describe()}: {cpus} CPUs on "
+                f"{len(ray.nodes())} node(s)")
+            task = ray.remote(_mission_task).options(num_cpus=1, max_retries=MAX_RETRIES,
+                                                     retry_exceptions=False)
+            pending = {task.remote(settings): settings for settings in todo}
+            try:
+                while pending:
+                    ready, _ = ray.wait(list(pending), num_returns=1, timeout=WAIT_SECONDS)
+                    for ref in ready:
+                        settings = pending.pop(ref)
+                        try:
+                            row = ray.get(ref)
+                        except ray.exceptions.RayTaskError as exc:   # the mission raised
+                            finished(settings, error=str(exc))
+                        except ray.exceptions.RayError as exc:       # retries used up, node lost
+                            finished(settings, error=f"{type(exc).__name__}: {exc}")
+                        else:
+                            finished(settings, row)
+            except BaseException:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                raise
+        finally:
+            ray.shutdown()
+
+    def _connect(self) -> None:
+        # a research tool does not report usage to Ray's servers unless the user asks for it
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        try:
+            if self.address:
+                self._ray.init(address=self.address, logging_level=logging.WARNING)
+            else:
+                self._ray.init(address="local", num_cpus=self.workers, include_dashboard=False,
+                               logging_level=logging.WARNING)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            where = f"the Ray cluster at {self.address}" if self.address else "a local Ray instance"
+            raise RuntimeError(f"cannot connect to {where}: {str(exc).splitlines()[0]}") from None
