@@ -196,7 +196,7 @@ def test_a_killed_workers_run_is_retried_and_written_once(ray_head, tmp_path):
 def test_a_killed_sweep_rerun_skips_the_finished_runs(ray_head, tmp_path):
     address, _ = ray_head
     out = tmp_path / "exp"
-    cmd = sweep_cmd(address, out, seeds=4, steps=3)
+    cmd = sweep_cmd(address, out, seeds=3, steps=3)
     sweep = start(cmd)
     try:
         wait_for(lambda: len(data_rows(out / "runs.csv")) >= 2, "two finished runs", alive=sweep)
@@ -204,13 +204,13 @@ def test_a_killed_sweep_rerun_skips_the_finished_runs(ray_head, tmp_path):
         os.killpg(sweep.pid, signal.SIGKILL)
         sweep.wait()
     before = data_rows(out / "runs.csv")
-    assert 2 <= len(before) < 8, "finished before it could be killed"
+    assert 2 <= len(before) < 6, "finished before it could be killed"
     done = subprocess.run(cmd, capture_output=True, text=True, env=RAY_ENV, timeout=150)
     assert done.returncode == 0, done.stderr
     after = data_rows(out / "runs.csv")
     assert after[: len(before)] == before
-    assert len(after) == 8 == len({r["key"] for r in after})
-    assert f"ran {8 - len(before)}, skipped {len(before)}" in done.stderr
+    assert len(after) == 6 == len({r["key"] for r in after})
+    assert f"ran {6 - len(before)}, skipped {len(before)}" in done.stderr
 
 
 def test_a_raising_run_is_reported_failed_and_the_sweep_goes_on(ray_head, tmp_path):
@@ -254,6 +254,18 @@ def test_ctrl_c_stops_the_outstanding_tasks_and_keeps_the_csv_consistent(ray_hea
     wait_for(lambda: not running_missions(sid), "the cancelled missions to stop", timeout=30)
     lines = (out / "runs.csv").read_text().splitlines() if (out / "runs.csv").exists() else []
     assert len(ResultsFile(out / "runs.csv").load()) == max(len(lines) - 1, 0) < 6
+
+
+def test_an_address_nobody_answers_on_is_one_line(tmp_path, capsys):
+    pytest.importorskip("ray")
+    address = f"127.0.0.1:{free_port()}"   # closed again: nothing listens there
+    argv = ["experiment", "model", "--quick", "--engine", "ray", "--address", address,
+            "--out", str(tmp_path), "--no-progress"]
+    assert main(argv) == 1
+    assert capsys.readouterr().err.splitlines()[-1].startswith(
+        f"lightplace experiment: cannot reach the Ray cluster at {address}: ")
+    assert main(argv[:-4] + ["localhost", "--out", str(tmp_path)]) == 2
+    assert "--address must be HOST:PORT" in capsys.readouterr().err
 
 
 def _requirement_names(path: Path) -> set[str]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 
 from lightplace_ros.core.mission import MissionSettings
 from lightplace_ros.experiments import runner
@@ -25,6 +26,8 @@ from lightplace_ros.experiments import runner
 MAX_RETRIES = 3
 #: seconds ray.wait blocks before the driver looks at Ctrl-C again
 WAIT_SECONDS = 1.0
+#: seconds to wait for the head's port to answer (ray.init itself retries for minutes)
+REACH_SECONDS = 10.0
 
 
 def _mission_task(settings: MissionSettings) -> dict:
@@ -45,6 +48,12 @@ class RayEngine:
             raise RuntimeError("--engine ray needs the optional Ray extra: scripts/bootstrap.sh "
                                "ray (or pip install -e '.[ray]')") from None
         self._ray = ray
+        if address is not None:
+            host, _, port = address.rpartition(":")
+            if not host or not port.isdigit():
+                raise RuntimeError(f"--address must be HOST:PORT (the head's `ray start --head "
+                                   f"--port`), got {address!r}")
+            self._head = (host, int(port))
         self.address = address
         self.workers = max(1, int(workers or runner.default_workers()))
 
@@ -88,6 +97,12 @@ class RayEngine:
     def _connect(self) -> None:
         # a research tool does not report usage to Ray's servers unless the user asks for it
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        if self.address:
+            try:
+                socket.create_connection(self._head, timeout=REACH_SECONDS).close()
+            except OSError as exc:
+                raise RuntimeError(f"cannot reach the Ray cluster at {self.address}: {exc}; is "
+                                   "`ray start --head` running there?") from None
         try:
             if self.address:
                 self._ray.init(address=self.address, logging_level=logging.WARNING)
