@@ -69,8 +69,8 @@ class RayEngine:
         self._connect()
         try:
             cpus = int(ray.cluster_resources().get("CPU", 0))
-            log(f"lightplace experiment: {self.describe()}: {cpus} CPUs on "
-                f"{len(ray.nodes())} node(s)")
+            nodes = sum(node["Alive"] for node in ray.nodes())
+            log(f"lightplace experiment: {self.describe()}: {cpus} CPUs on {nodes} node(s)")
             task = ray.remote(_mission_task).options(num_cpus=1, max_retries=MAX_RETRIES,
                                                      retry_exceptions=False)
             pending = {task.remote(settings): settings for settings in todo}

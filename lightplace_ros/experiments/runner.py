@@ -1,13 +1,12 @@
-"""Run missions on an engine, resumably, with one results CSV and one progress bar.
+"""Run missions on an engine, resumably: one code path, one results CSV, one progress bar.
 
-``run_missions`` is the one code path of every engine: it skips the runs already in the CSV,
-hands the rest to the engine, and appends each row as the engine reports the run finished (here,
-in the driver process, so a killed experiment loses at most the runs in flight; on restart the
-keys already in the CSV are skipped). An engine is anything with ``describe()`` and
-``run(todo, finished, log)`` (``Engine``): ``LocalEngine`` (the default: spawned worker
-processes on this machine) or ``ray_engine.RayEngine`` (a Ray cluster). Local workers are spawned
-(fresh interpreters; a script calling ``run_missions`` needs the ``if __name__ == "__main__":``
-guard) with single-threaded BLAS so that N workers use N cores and do not oversubscribe them.
+``run_missions`` skips the runs already in the CSV, hands the rest to an ``Engine`` and appends
+each row, in this (the driver) process, as the engine reports the run finished: a killed
+experiment loses at most the runs in flight, and a restart skips the keys already there.
+Engines: ``LocalEngine``, the default, runs spawned worker processes on this machine (fresh
+interpreters; a script calling ``run_missions`` needs the ``if __name__ == "__main__":`` guard)
+with single-threaded BLAS so that N workers use N cores and do not oversubscribe them;
+``ray_engine.RayEngine`` runs Ray tasks on a cluster.
 """
 from __future__ import annotations
 
