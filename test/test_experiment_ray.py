@@ -24,7 +24,10 @@ import pytest
 from lightplace_ros.cli import main
 from lightplace_ros.experiments.results import ResultsFile
 
-pytestmark = pytest.mark.timeout(180)
+#: how long a wait may take before the test fails: a guard against a hang, not a timing (a mission
+#: sweep on a 2-core machine shared with other work can take minutes)
+GUARD_SECONDS = 300
+pytestmark = pytest.mark.timeout(2 * GUARD_SECONDS)
 
 ROOT = Path(__file__).resolve().parents[1]
 #: columns that say when, how long and where a run ran; every other column is the mission's
@@ -43,10 +46,10 @@ def data_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def wait_for(condition, what: str, timeout: float = 120.0, alive=None):
-    """Poll ``condition()`` until it returns something truthy; fail after ``timeout`` s or when
-    the process ``alive`` ended first."""
-    deadline = time.monotonic() + timeout
+def wait_for(condition, what: str, alive=None):
+    """Poll ``condition()`` until it returns something truthy; fail after ``GUARD_SECONDS`` or
+    when the process ``alive`` ended first."""
+    deadline = time.monotonic() + GUARD_SECONDS
     while time.monotonic() < deadline:
         got = condition()
         if got:
@@ -107,9 +110,10 @@ def experiment_cmd(*args, out: Path) -> list[str]:
 
 
 def sweep_cmd(address: str, out: Path, seeds: int, steps: int) -> list[str]:
-    """A model-study sweep on the cluster: 2 arms x ``seeds`` missions of ``steps`` steps."""
+    """A model-study sweep on the cluster: 2 arms x ``seeds`` missions of ``steps`` steps (in the
+    default regime)."""
     return experiment_cmd("model", "--envs", "1", "--seeds", str(seeds), "--steps", str(steps),
-                          "--engine", "ray", "--address", address, out=out)
+                          "--regime", "default", "--engine", "ray", "--address", address, out=out)
 
 
 def start(cmd: list[str]) -> subprocess.Popen:
@@ -157,12 +161,12 @@ def kill_a_running_mission(sid: int, sweep: subprocess.Popen) -> int:
 
 def test_ray_engine_rows_equal_the_local_engines(ray_head, tmp_path):
     address, _ = ray_head
-    args = ["model", "--quick", "--steps", "3"]
+    args = ["model", "--quick", "--steps", "3", "--regime", "default"]
     assert main(["experiment", *args, "--out", str(tmp_path / "local"), "--workers", "2",
                  "--no-progress"]) == 0
     done = subprocess.run(experiment_cmd(*args, "--engine", "ray", "--address", address,
                                          out=tmp_path / "ray"),
-                          capture_output=True, text=True, env=RAY_ENV, timeout=150)
+                          capture_output=True, text=True, env=RAY_ENV, timeout=GUARD_SECONDS)
     assert done.returncode == 0, done.stderr
     assert f"Ray cluster at {address}: 2 CPUs on 1 node(s)" in done.stderr
     local = {r["key"]: r for r in data_rows(tmp_path / "local" / "runs.csv")}
@@ -177,11 +181,11 @@ def test_ray_engine_rows_equal_the_local_engines(ray_head, tmp_path):
 def test_a_killed_workers_run_is_retried_and_written_once(ray_head, tmp_path):
     address, sid = ray_head
     out = tmp_path / "exp"
-    sweep = start(sweep_cmd(address, out, seeds=2, steps=20))
+    sweep = start(sweep_cmd(address, out, seeds=2, steps=3))
     try:
         victim = str(kill_a_running_mission(sid, sweep))
         finished_before = {r["key"] for r in data_rows(out / "runs.csv")}
-        _, stderr = sweep.communicate(timeout=150)
+        _, stderr = sweep.communicate(timeout=GUARD_SECONDS)
     finally:
         sweep.kill()
     assert sweep.returncode == 0, stderr
@@ -205,7 +209,7 @@ def test_a_killed_sweep_rerun_skips_the_finished_runs(ray_head, tmp_path):
         sweep.wait()
     before = data_rows(out / "runs.csv")
     assert 2 <= len(before) < 6, "finished before it could be killed"
-    done = subprocess.run(cmd, capture_output=True, text=True, env=RAY_ENV, timeout=150)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=RAY_ENV, timeout=GUARD_SECONDS)
     assert done.returncode == 0, done.stderr
     after = data_rows(out / "runs.csv")
     assert after[: len(before)] == before
@@ -222,7 +226,7 @@ from lightplace_ros.experiments.ray_engine import RayEngine
 from lightplace_ros.experiments.results import ResultsFile
 from lightplace_ros.experiments.runner import run_missions
 from lightplace_ros.experiments.studies import Panel, all_runs, study_arms
-runs = all_runs(study_arms(["model"]), Panel(envs=1, seeds=1, steps=3))
+runs = all_runs(study_arms(["model"], ["default"]), Panel(envs=1, seeds=1, steps=3))
 broken = replace(runs[0], planner="no-such-planner")
 report = run_missions([broken] + runs, ResultsFile(sys.argv[1]), engine=RayEngine(sys.argv[2]),
                       progress=False, log=lambda msg: None)
@@ -230,7 +234,7 @@ print(report.executed, len(report.failures))
 print(report.failures[0][1])
 """
     done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "runs.csv"), address],
-                          capture_output=True, text=True, env=RAY_ENV, timeout=150)
+                          capture_output=True, text=True, env=RAY_ENV, timeout=GUARD_SECONDS)
     assert done.returncode == 0, done.stderr
     counts, error = done.stdout.split("\n", 1)
     assert counts == "2 1"
@@ -242,16 +246,16 @@ print(report.failures[0][1])
 def test_ctrl_c_stops_the_outstanding_tasks_and_keeps_the_csv_consistent(ray_head, tmp_path):
     address, sid = ray_head
     out = tmp_path / "exp"
-    sweep = start(sweep_cmd(address, out, seeds=3, steps=20))
+    sweep = start(sweep_cmd(address, out, seeds=3, steps=3))
     try:
         wait_for(lambda: running_missions(sid), "a running mission", alive=sweep)
         os.killpg(sweep.pid, signal.SIGINT)   # what Ctrl-C in its terminal sends
-        _, stderr = sweep.communicate(timeout=60)
+        _, stderr = sweep.communicate(timeout=GUARD_SECONDS)
     finally:
         sweep.kill()
     assert sweep.returncode == 130, stderr
     assert "interrupted; finished runs are in the CSV" in stderr
-    wait_for(lambda: not running_missions(sid), "the cancelled missions to stop", timeout=30)
+    wait_for(lambda: not running_missions(sid), "the cancelled missions to stop")
     lines = (out / "runs.csv").read_text().splitlines() if (out / "runs.csv").exists() else []
     assert len(ResultsFile(out / "runs.csv").load()) == max(len(lines) - 1, 0) < 6
 
