@@ -165,7 +165,8 @@ def kill_a_running_mission(sid: int, sweep: subprocess.Popen) -> int:
 def test_ray_engine_rows_equal_the_local_engines(ray_head, tmp_path):
     address, _ = ray_head
     args = ["model", "--quick", "--steps", "3", "--regime", "default"]
-    assert main(["experiment", *args, "--out", str(tmp_path / "local"), "--workers", "2",
+    # the local engine in this process (its serial path: the same run_one as its pool)
+    assert main(["experiment", *args, "--out", str(tmp_path / "local"), "--workers", "1",
                  "--no-progress"]) == 0
     done = subprocess.run(experiment_cmd(*args, "--engine", "ray", "--address", address,
                                          out=tmp_path / "ray"),
