@@ -258,7 +258,7 @@ def test_ctrl_c_stops_the_outstanding_tasks_and_keeps_the_csv_consistent(ray_hea
     finally:
         sweep.kill()
     assert sweep.returncode == 130, stderr
-    assert "interrupted; finished runs are in the CSV" in stderr
+    assert "finished runs are in the CSV, re-run to resume" in stderr
     wait_for(lambda: not running_missions(sid), "the cancelled missions to stop")
     lines = (out / "runs.csv").read_text().splitlines() if (out / "runs.csv").exists() else []
     assert len(ResultsFile(out / "runs.csv").load()) == max(len(lines) - 1, 0) < 6
