@@ -7,6 +7,7 @@ the graph bit for bit, which the lockstep equality with the in-process mission r
 from __future__ import annotations
 
 import array
+import base64
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped
@@ -14,6 +15,7 @@ from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration as Lig
 from lightplace_msgs.msg import Measurement, Plan, StepReport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Path
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -135,10 +137,14 @@ def plan_to_msg(step: int, cells, stamp) -> Plan:
 
 
 def step_report_to_msg(step: int, config_id: int, reconfigured: bool, log_likelihood: float,
-                       objective: float, evaluations: int, stamp) -> StepReport:
+                       objective: float, evaluations: int, reconfigurations_left: int | None,
+                       stamp) -> StepReport:
+    """``reconfigurations_left``: None when the budget is unlimited (-1 in the message)."""
     return StepReport(header=header(stamp), step=int(step), config_id=int(config_id),
                       reconfigured=bool(reconfigured), log_likelihood=float(log_likelihood),
-                      placement_objective=float(objective), placement_evaluations=int(evaluations))
+                      placement_objective=float(objective), placement_evaluations=int(evaluations),
+                      reconfigurations_left=-1 if reconfigurations_left is None
+                      else int(reconfigurations_left))
 
 
 # --- visualisation ---------------------------------------------------------------------------
@@ -184,3 +190,15 @@ def status_to_msg(name: str, level: bytes, message: str, values: dict,
 
 def diagnostics_to_msg(statuses, stamp) -> DiagnosticArray:
     return DiagnosticArray(header=header(stamp), status=list(statuses))
+
+
+# --- checkpoints -----------------------------------------------------------------------------
+def message_to_text(msg) -> str:
+    """Any message as text (its CDR bytes in base64): a node's checkpoint keeps what it
+    published, to publish it again, unchanged, after a restart."""
+    return base64.b64encode(serialize_message(msg)).decode("ascii")
+
+
+def message_from_text(text: str, message_type):
+    """The message ``message_to_text`` wrote."""
+    return deserialize_message(base64.b64decode(text), message_type)

@@ -22,17 +22,22 @@ SIM_GRAPH = (
     ("placer", "lightplace_ros.nodes.placer_node"),
 )
 
+#: the nodes that checkpoint their state (the others rebuild theirs from topic history)
+CHECKPOINTED = ("sim", "planner", "placer")
+
 
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
                     record: str | Path | None = None) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run;
     with ``record``, first a recorder writing every topic (and the settings) to that bag.
-    The planner saves its decisions next to ``result_file`` (``planner_checkpoint.json``)."""
+    The nodes with state no topic can replay (sim, planner, placer) save it next to
+    ``result_file`` (``<node>_checkpoint.json``)."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
     params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
               for k, v in asdict(settings).items()}
-    # next to the result: a planner restarted in this run resumes from it
-    own = {"planner": {"checkpoint_file": str(result_file.with_name("planner_checkpoint.json"))}}
+    # next to the result: a node restarted in this run resumes from it
+    own = {name: {"checkpoint_file": str(result_file.with_name(f"{name}_checkpoint.json"))}
+           for name in CHECKPOINTED}
     specs = [NodeSpec(name=name, module=module, parameters={**params, **own.get(name, {})})
              for name, module in SIM_GRAPH]
     if record:

@@ -187,7 +187,7 @@ class Prompt:
 POLL_PERIOD_S = 0.1     # how often the node reads the terminal, checks cancel and the timeout
 
 
-def _make_node():
+def _make_node(**node_options):
     from rclpy.action import ActionServer, CancelResponse
     from rclpy.node import Node
     from rclpy.task import Future
@@ -200,8 +200,8 @@ def _make_node():
     from lightplace_ros.nodes.qos import LATCHED
 
     class OperatorPromptNode(Node):
-        def __init__(self):
-            super().__init__("operator")
+        def __init__(self, **node_options):
+            super().__init__("operator", **node_options)
             settings, scenario = declare_mission_parameters(self)
             self.world = scenario.world
             self.timeout = declare_double(self, "response_timeout", 600.0,
@@ -285,7 +285,7 @@ def _make_node():
                 self.goal_handle.publish_feedback(ApplyConfiguration.Feedback(
                     state="waiting for the operator", waited=now - prompt.started))
 
-    return OperatorPromptNode()
+    return OperatorPromptNode(**node_options)
 
 
 def main(args=None) -> int:

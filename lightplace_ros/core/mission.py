@@ -26,7 +26,7 @@ from lightplace_ros.core.decision.placement import load_placement_params, place_
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.core.seeding import component_rng
 from lightplace_ros.core.light.transport import TransportBasis
-from lightplace_ros.core.decision.trigger import make_trigger
+from lightplace_ros.core.decision.trigger import ReconfigurationBudget, make_trigger
 from lightplace_ros.core.decision.trigger_statistic import STATISTICS, BeliefMaps, DesiredMapLikelihood
 
 #: named systems: (model, trigger, trigger parameter)
@@ -62,6 +62,8 @@ class MissionSettings:
     fixed_brightness: float = 0.0     # lights that cannot be dimmed always shine at this; 0 = dimmable
     trigger_statistic: str = "authors"  # what Logprob watches: core/decision/trigger_statistic.py
     regime: str = "default"           # overrides of the level: params/regimes.yaml
+    max_reconfigurations: int = 0     # re-placements allowed after the initial one; 0 = unlimited
+    min_steps_between_reconfigurations: int = 0   # steps from one placement to the next; 0 = any
 
     @classmethod
     def for_system(cls, system: str, **overrides) -> "MissionSettings":
@@ -84,6 +86,10 @@ class MissionSettings:
             raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
         if not self.sensor_noise_std >= 0:
             raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+        for name in ("max_reconfigurations", "min_steps_between_reconfigurations"):
+            value = getattr(self, name)
+            if int(value) != value or value < 0:
+                raise MissionError(f"{name} must be an integer >= 0 (0 = unlimited), got {value}")
         if not 0.0 <= self.fixed_brightness <= 1.0:
             raise MissionError("fixed_brightness must be in [0, 1] (0 = dimmable lights), got "
                                f"{self.fixed_brightness}")
@@ -97,6 +103,12 @@ def configuration_dict(configuration: LightConfiguration) -> dict:
     """A configuration as plain JSON data."""
     return {"positions": configuration.positions.tolist(),
             "brightness": configuration.brightness.tolist()}
+
+
+def configuration_from_dict(data: dict) -> LightConfiguration:
+    """The configuration ``configuration_dict`` wrote."""
+    return LightConfiguration(positions=np.array(data["positions"], dtype=float),
+                              brightness=np.array(data["brightness"], dtype=float))
 
 
 def rmse(desired: np.ndarray, actual: np.ndarray) -> float:
@@ -114,12 +126,26 @@ class SimulatedEnvironment:
         self._points = scenario.world.cell_centres[scenario.world.free_cells]
         self._noise_std = float(noise_std)
         self._rng = rng
+        self.configuration: LightConfiguration | None = None
         self.true_total: np.ndarray | None = None
 
     def apply_configuration(self, configuration: LightConfiguration) -> None:
         """Validate and apply a configuration (raises LightingError for an invalid one)."""
         configuration.validate(self.world)
         self.true_total = self.scenario.unknown + self._truth.intensity(configuration, self._points)
+        self.configuration = configuration
+
+    def state(self) -> dict:
+        """The noise stream's position and the applied configuration, as plain JSON data."""
+        return {"rng": self._rng.bit_generator.state,
+                "configuration": (None if self.configuration is None
+                                  else configuration_dict(self.configuration))}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a ``state()``: the same readings follow, bit for bit."""
+        self._rng.bit_generator.state = state["rng"]
+        if state["configuration"] is not None:
+            self.apply_configuration(configuration_from_dict(state["configuration"]))
 
     def measure(self, cell: int) -> float:
         """One noisy reading of the total light at a free cell."""
@@ -189,8 +215,43 @@ class Reconfigurer:
         self.trigger.reset(step)
         return statistic
 
+    def reconfigurations_left(self) -> int | None:
+        """Re-placements the budget still allows after the active configuration (each one after
+        the initial placement raised ``config_id`` by one); None when unlimited."""
+        limit = self.settings.max_reconfigurations
+        return max(0, limit - self.config_id) if limit else None
 
-def build_trigger(settings: MissionSettings):
+    def state(self) -> dict:
+        """What the next decisions depend on, as plain JSON data: the trigger's history and its
+        statistic's, the random stream's position and the active configuration (the placer node
+        checkpoints it)."""
+        return {"trigger": self.trigger.state(), "statistic": self.likelihood.state(),
+                "rng": self._rng.bit_generator.state,
+                "configuration": (None if self.configuration is None
+                                  else configuration_dict(self.configuration)),
+                "config_id": self.config_id, "last_objective": self.last_objective,
+                "last_evaluations": self.last_evaluations}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a ``state()``: the same decisions follow, bit for bit."""
+        self.trigger.restore(state["trigger"])
+        self.likelihood.restore(state["statistic"])
+        self._rng.bit_generator.state = state["rng"]
+        saved = state["configuration"]
+        self.configuration = None if saved is None else configuration_from_dict(saved)
+        self.config_id = int(state["config_id"])
+        self.last_objective = float(state["last_objective"])
+        self.last_evaluations = int(state["last_evaluations"])
+
+
+def build_trigger(settings: MissionSettings) -> ReconfigurationBudget:
+    """The trigger a mission's settings name, with its parameter, held to the settings'
+    re-placement budget (which lets every firing through when both limits are 0)."""
+    return ReconfigurationBudget(named_trigger(settings), settings.max_reconfigurations,
+                                 settings.min_steps_between_reconfigurations)
+
+
+def named_trigger(settings: MissionSettings):
     """The trigger a mission's settings name, with its parameter."""
     if settings.trigger == "logprob":
         return make_trigger("logprob", alpha=float(settings.trigger_param))

@@ -22,7 +22,8 @@ from lightplace_ros.core.evaluation import CHECKPOINT_STEPS, ReferencePoints, ru
 from lightplace_ros.core.mission import MissionResult, MissionSettings
 
 SETTING_FIELDS = tuple(f.name for f in fields(MissionSettings))
-ADDED_SETTINGS = ("fixed_brightness",)
+ADDED_SETTINGS = ("fixed_brightness", "max_reconfigurations",
+                  "min_steps_between_reconfigurations")
 _DEFAULTS = asdict(MissionSettings())
 #: reference points of the run's scenario, and the scalar metrics against them
 REFERENCE_COLUMNS = ("all_off", "floor", "oracle", "unknown_above_desired")

@@ -5,6 +5,12 @@
 :class:`NodeFinished` from a callback, and reject bad parameters by raising
 :class:`ParameterError` (exit code 2 and one clear line on stderr, no traceback).
 
+Parameters: ``-p name:=value`` on the command line wins over ``--params-file`` for every node.
+rcl alone would let a params file's entry for the node (``operator: ros__parameters: ...``)
+beat ``-p`` (which rcl files under ``/**``), so a documented ``--params-file field.yaml -p
+response_timeout:=5.0`` silently kept the file's value. ``run_node`` hands the ``-p`` values
+to the node as rclpy parameter overrides, which rank above both.
+
 SIGINT and SIGTERM are handled here, not by rclpy, so that the node can still talk when asked
 to stop: a node's optional ``on_shutdown()`` runs first (stop the motors, cancel an open action
 goal) and the futures it returns get up to ``SHUTDOWN_GRACE_S`` of spinning to complete.
@@ -17,9 +23,11 @@ import time
 from typing import Callable, Sequence
 
 import rclpy
+import yaml
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, Executor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 EXIT_PARAMETER_ERROR = 2
@@ -40,21 +48,22 @@ class NodeFinished(Exception):
         self.code = code
 
 
-def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None,
+def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = None,
              executor_factory: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """Run one node in this process and return the process exit code: 0 on a normal stop
     (SIGINT, SIGTERM, external shutdown, NodeFinished(0)), NodeFinished's code, or 2 with a
     one-line message for a ParameterError (raised while constructing or in a callback).
-    Other exceptions propagate after the node and context are cleaned up."""
-    rclpy.init(args=list(args) if args is not None else None,
-               signal_handler_options=SignalHandlerOptions.NO)
+    Other exceptions propagate after the node and context are cleaned up.
+    ``node_factory`` takes rclpy Node keyword options (``parameter_overrides``)."""
+    argv = list(args) if args is not None else list(sys.argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop_requested: list[int] = []
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda number, _frame: stop_requested.append(number))
     node = None
     executor = executor_factory()
     try:
-        node = node_factory()
+        node = node_factory(parameter_overrides=command_line_parameters(argv))
         executor.add_node(node)
         while rclpy.ok() and not stop_requested:
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
@@ -74,6 +83,24 @@ def run_node(node_factory: Callable[[], Node], args: Sequence[str] | None = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def command_line_parameters(argv: Sequence[str]) -> list[Parameter]:
+    """The ``-p name:=value`` / ``--param name:=value`` of the ROS arguments, later ones winning,
+    values read as YAML like rcl does. ``-p node:name:=value`` (for one node) is left to rcl."""
+    values: dict[str, object] = {}
+    in_ros_args = False
+    words = iter(argv)
+    for word in words:
+        if word == "--ros-args":
+            in_ros_args = True
+        elif word == "--":
+            in_ros_args = False
+        elif in_ros_args and word in ("-p", "--param"):
+            name, sep, text = next(words, "").partition(":=")
+            if sep and ":" not in name:
+                values[name] = yaml.safe_load(text)
+    return [Parameter(name, value=value) for name, value in values.items()]
 
 
 def _finish(executor: Executor, node: Node) -> None:

@@ -28,8 +28,8 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
 class BeliefNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_belief")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_belief", **node_options)
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.desired = scenario.desired

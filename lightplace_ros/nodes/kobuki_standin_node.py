@@ -23,8 +23,8 @@ KOBUKI_MAX_ANGULAR = 3.14  # rad/s
 
 
 class KobukiStandinNode(Node):
-    def __init__(self):
-        super().__init__("kobuki_standin")
+    def __init__(self, **node_options):
+        super().__init__("kobuki_standin", **node_options)
         self.x = float(declare(self, "x", 0.0))
         self.y = float(declare(self, "y", 0.0))
         self.yaw = float(declare(self, "yaw", 0.0))

@@ -43,8 +43,8 @@ from lightplace_ros.nodes.mission_parameters import declare_double
 
 
 class LightSensorNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_light_sensor")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_light_sensor", **node_options)
         self.saturation = declare_double(self, "saturation", 1e6,
                                          "readings at or above this value are dropped (sensor units)", 0.0)
         self.variance = declare_double(self, "measurement_variance", 1.0,

@@ -31,8 +31,8 @@ EVALUATION_NICENESS = 10
 
 
 class MissionMonitorNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_mission_monitor")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_mission_monitor", **node_options)
         self.settings, scenario = declare_mission_parameters(self)
         self.result_file = self.declare_parameter("result_file", "").value
         if not self.result_file:

@@ -12,6 +12,7 @@ from dataclasses import fields
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 
+from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint
 from lightplace_ros.core.mission import MissionError, MissionSettings
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.nodes._spin import ParameterError
@@ -31,6 +32,9 @@ _DESCRIPTIONS = {
     "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
     "planner_depth": "planning horizon in moves; 0 = params/planner.yaml's (field: 7)",
     "fixed_brightness": "brightness of lights that cannot be dimmed, in (0, 1]; 0 = dimmable",
+    "max_reconfigurations": "re-placements allowed after the initial placement; 0 = unlimited",
+    "min_steps_between_reconfigurations": "steps from one placement to the next at least; "
+                                          "0 = any",
 }
 _INTEGER_MIN = {"env_seed": 0, "seed": 0, "steps": 1}
 _DOUBLE_RANGE = {"fixed_brightness": (0.0, 1.0)}
@@ -99,3 +103,18 @@ def _checked(node, name, default, descriptor):
         if value < low:
             raise ParameterError(f"parameter '{name}' must be >= {low}, got {value}")
     return value
+
+
+def declare_checkpoint(node) -> tuple[str, dict | None]:
+    """Declare ``checkpoint_file`` (where the node saves the state no topic can replay; "" =
+    none) and return it with what a previous process saved there, if anything (the caller
+    checks that it is of this run). ParameterError when the file exists but is unusable."""
+    path = _checked(node, "checkpoint_file", "", ParameterDescriptor(
+        description="file the node saves its state to and resumes from after a restart; "
+                    "'' = no checkpoint", read_only=True, type=ParameterType.PARAMETER_STRING))
+    if not path:
+        return path, None
+    try:
+        return path, load_checkpoint(path)
+    except CheckpointError as exc:
+        raise ParameterError(f"parameter 'checkpoint_file': {exc}") from None

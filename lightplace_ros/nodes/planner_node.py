@@ -13,6 +13,7 @@ saved decision once the replayed history shows the same run reached that step, a
 goal (the motion servers answer a repeated step without moving): the mission continues with the
 same decisions, bit for bit. Earlier steps it can re-decide from the replayed history come out
 the same too, as they start from the same seed. A file of another run is ignored.
+A goal not accepted within ``goal_acceptance_timeout`` is sent again (``nodes/_goals.py``).
 """
 from __future__ import annotations
 
@@ -25,17 +26,19 @@ from lightplace_msgs.msg import BeliefState, CellPose, Plan, StepReport
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
-from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import Navigator
-from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes._goals import ResentGoal
+from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
-from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
+                                                     declare_mission_parameters)
 
 
 
 class PlannerNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_planner")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_planner", **node_options)
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.steps = settings.steps
@@ -46,14 +49,17 @@ class PlannerNode(Node):
         self.beliefs: dict[tuple[int, int], BeliefState] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
-        self.checkpoint_file = declare(self, "checkpoint_file", "")
-        self.resume = self._saved_decision()
+        # a previous process's decision, if any (its run is checked in _advance)
+        self.checkpoint_file, self.resume = declare_checkpoint(self)
         self.run_start: list[int] | None = None   # stamp of step 0's report: which run this is
         self.plan_pub = self.create_publisher(Plan, "plan", LATCHED)
         self.planned_path_pub = self.create_publisher(Path, "planned_path", LATCHED)
         self.route_pub = self.create_publisher(Path, "path", LATCHED)
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
-        self.open_goal = None       # handle of the accepted goal not finished yet
+        self.acceptance_timeout = declare_double(
+            self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
+            "within this long (s)", 0.1)
+        self.goal: ResentGoal | None = None     # the latest go_to_cell goal
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
@@ -73,15 +79,6 @@ class PlannerNode(Node):
         if msg.step >= self.next_step:
             self.reports[msg.step] = msg
             self._advance()
-
-    def _saved_decision(self) -> dict | None:
-        """The decision a previous process saved, if any (its run is checked in _advance)."""
-        if not self.checkpoint_file:
-            return None
-        try:
-            return load_checkpoint(self.checkpoint_file)
-        except CheckpointError as exc:
-            raise ParameterError(f"parameter 'checkpoint_file': {exc}") from None
 
     def on_pose(self, msg: CellPose) -> None:
         if msg.step == len(self.route.poses):
@@ -140,29 +137,20 @@ class PlannerNode(Node):
         self._send_goal(step + 1, self.cell)
 
     def _send_goal(self, step: int, cell: int) -> None:
-        if not self.goal_client.wait_for_server(timeout_sec=10.0):
-            self.get_logger().error("go_to_cell action server not available; mission paused")
-            return
-        future = self.goal_client.send_goal_async(GoToCell.Goal(step=step, cell=int(cell)))
-        future.add_done_callback(lambda f: self._on_goal_accepted(f, step))
-
-    def _on_goal_accepted(self, future, step: int) -> None:
-        handle = future.result()
-        if not handle.accepted:
-            self.get_logger().error(f"goal of step {step} rejected; mission paused")
-            return
-        self.open_goal = handle
-        handle.get_result_async().add_done_callback(lambda f: self._on_goal_done(f, step))
+        self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=int(cell)),
+                               f"goal of step {step}", lambda outcome: self._on_goal_done(outcome, step),
+                               lambda: self.get_logger().error(f"goal of step {step} rejected; "
+                                                               f"mission paused"),
+                               self.acceptance_timeout)
 
     def on_shutdown(self) -> list:
         """Asked to stop (run_node): cancel a move under way, so the robot stops with us."""
-        return [self.open_goal.cancel_goal_async()] if self.open_goal is not None else []
+        return self.goal.cancel() if self.goal is not None else []
 
-    def _on_goal_done(self, future, step: int) -> None:
-        self.open_goal = None
-        result = future.result().result
-        if not result.success:
-            self.get_logger().error(f"goal of step {step} failed: {result.message}; mission paused")
+    def _on_goal_done(self, outcome, step: int) -> None:
+        if not outcome.result.success:
+            self.get_logger().error(f"goal of step {step} failed: {outcome.result.message}; "
+                                    f"mission paused")
 
 
 def main(args=None):

@@ -25,6 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from lightplace_ros.bag.writer import CHUNK_SIZE, FLUSH_PERIOD_S, BagWriter
+from lightplace_ros.nodes._spin import command_line_parameters
 
 MISSION_METADATA = "lightplace_mission"
 EXCLUDED = ("/rosout", "/parameter_events")
@@ -53,8 +54,8 @@ def profile_dict(qos) -> dict:
 
 
 class RecorderNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_recorder")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_recorder", **node_options)
         output = self.declare_parameter("output", "").value
         if not output:
             from lightplace_ros.nodes._spin import ParameterError
@@ -124,7 +125,8 @@ def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.append(True))
     try:
-        node = RecorderNode()
+        node = RecorderNode(parameter_overrides=command_line_parameters(
+            args if args is not None else sys.argv))
     except Exception as exc:  # noqa: BLE001 - a parameter or file problem, one line
         print(f"recorder: {exc}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()

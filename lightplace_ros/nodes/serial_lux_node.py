@@ -42,8 +42,8 @@ def parse_line(line: str) -> float | None:
 
 
 class SerialLuxNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_serial_lux")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_serial_lux", **node_options)
         self.device = declare(self, "device", "/dev/ttyACM0", lambda v: bool(v), "a device path")
         self.baud = declare(self, "baud", 115200, lambda v: v in _BAUDS,
                             f"one of {sorted(_BAUDS)}")

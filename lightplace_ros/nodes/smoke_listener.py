@@ -20,8 +20,8 @@ from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
 
 
 class SmokeListener(Node):
-    def __init__(self) -> None:
-        super().__init__("smoke_listener")
+    def __init__(self, **node_options) -> None:
+        super().__init__("smoke_listener", **node_options)
         self.n_lights = declare(self, "n_lights", 2, lambda v: 1 <= v <= 16, "in 1..16")
         timeout_s = declare(self, "timeout_s", 30.0, lambda v: v > 0, "> 0")
         self.exit_when_done = declare(self, "exit_when_done", True)

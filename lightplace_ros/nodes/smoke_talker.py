@@ -18,8 +18,8 @@ from lightplace_ros.nodes._spin import declare, run_node
 
 
 class SmokeTalker(Node):
-    def __init__(self) -> None:
-        super().__init__("smoke_talker")
+    def __init__(self, **node_options) -> None:
+        super().__init__("smoke_talker", **node_options)
         self.rate_hz = declare(self, "rate_hz", 10.0, lambda v: v > 0, "> 0")
         self.cell = declare(self, "cell", 84, lambda v: v >= 0, ">= 0")
         self.value = declare(self, "value", 120.0)

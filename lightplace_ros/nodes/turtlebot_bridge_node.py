@@ -41,8 +41,8 @@ from lightplace_ros.nodes.qos import HISTORY
 
 
 class TurtlebotBridgeNode(Node):
-    def __init__(self):
-        super().__init__("lightplace_turtlebot_bridge")
+    def __init__(self, **node_options):
+        super().__init__("lightplace_turtlebot_bridge", **node_options)
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.start_cell = scenario.start_cell

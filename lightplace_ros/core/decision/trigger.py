@@ -98,3 +98,54 @@ def make_trigger(name: str, **params) -> Trigger:
         return _TRIGGERS[key](**params)
     except TypeError as exc:
         raise TriggerError(f"bad parameters {params} for trigger {key!r}: {exc}") from None
+
+
+class ReconfigurationBudget(Trigger):
+    """Any trigger, held to a budget: at most ``max_reconfigurations`` re-placements after the
+    initial one, and at least ``min_steps_between`` steps after the last placement before the
+    next (0 = no limit, for either). In the field every re-placement is a person's walk.
+
+    The wrapped trigger is asked at every step, so its history (e.g. Logprob's running max) is
+    the same whether or not the budget lets it act; a firing the budget refuses is dropped, not
+    postponed. ``reconfigurations`` counts the placements after step 0.
+    """
+
+    def __init__(self, trigger: Trigger, max_reconfigurations: int = 0,
+                 min_steps_between: int = 0) -> None:
+        for name, value in (("max_reconfigurations", max_reconfigurations),
+                            ("min_steps_between_reconfigurations", min_steps_between)):
+            if int(value) != value or value < 0:
+                raise TriggerError(f"{name} must be an integer >= 0 (0 = unlimited), got {value}")
+        self.trigger = trigger
+        self.max_reconfigurations = int(max_reconfigurations)
+        self.min_steps_between = int(min_steps_between)
+        self.reconfigurations = 0
+        self.last_placement_step = 0
+
+    def allows(self, step: int) -> bool:
+        """Whether the budget lets a re-placement happen at ``step``."""
+        spent = bool(self.max_reconfigurations) and \
+            self.reconfigurations >= self.max_reconfigurations
+        return not spent and step - self.last_placement_step >= self.min_steps_between
+
+    def should_reconfigure(self, step: int, log_likelihood: float) -> bool:
+        return self.trigger.should_reconfigure(step, log_likelihood) and self.allows(step)
+
+    def reset(self, step: int) -> None:
+        if step > 0:
+            self.reconfigurations += 1
+        self.last_placement_step = step
+        self.trigger.reset(step)
+
+    def state(self) -> dict:
+        """The history of this trigger and the wrapped one, as plain JSON data (every trigger
+        keeps its history in plain-number attributes)."""
+        return {"budget": {"reconfigurations": self.reconfigurations,
+                           "last_placement_step": self.last_placement_step},
+                "trigger": dict(vars(self.trigger))}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a ``state()``: the same firings follow."""
+        self.reconfigurations = int(state["budget"]["reconfigurations"])
+        self.last_placement_step = int(state["budget"]["last_placement_step"])
+        vars(self.trigger).update(state["trigger"])

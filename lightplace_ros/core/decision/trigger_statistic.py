@@ -79,3 +79,12 @@ class DesiredMapLikelihood:
         and return the statistic under it (the value the trigger's history restarts from)."""
         self._frozen_std = np.array(maps.std, dtype=float)
         return self(maps)
+
+    def state(self) -> dict:
+        """What the statistic keeps between beliefs (the std frozen at the last placement), as
+        plain JSON data (the placer node checkpoints it)."""
+        return {"frozen_std": None if self._frozen_std is None else self._frozen_std.tolist()}
+
+    def restore(self, state: dict) -> None:
+        frozen = state["frozen_std"]
+        self._frozen_std = None if frozen is None else np.array(frozen, dtype=float)
