@@ -2,64 +2,97 @@
 
 Runs in its own terminal (``lightplace operator --params-file params/field.yaml``; ``ros2
 launch`` does not forward stdin) and serves the action ``apply_configuration``
-(lightplace_msgs/ApplyConfiguration) in place of the simulator. For each goal it prints an
-ASCII map of the grid (obstacles ``#``, robot ``R``, light ``1``..``9``, ``a``.. beyond nine,
-``*`` for several lights in one cell), one line per light (position in metres, grid cell and,
-when the lights are dimmable, brightness), then waits for one of
-- ``y``: every light stands as shown -> accepted, ``applied`` = the request;
-- ``m N X Y``: light N really stands at (X, Y) metres (world frame) -> remembered, map redrawn;
-  ``applied`` carries the adjusted positions, which the placer publishes and the belief uses;
-- ``a``: abort -> accepted = false, the goal is aborted; the placer pauses the mission.
-No answer within ``response_timeout`` seconds, or a closed input, is an abort with a message
-saying so. While the operator works, feedback (state "waiting for the operator", seconds
-waited) goes out every ``feedback_period`` seconds. A cancelled goal withdraws the prompt with a
-line telling the operator not to place the lights, and ends canceled (accepted = false). With
-``fixed_brightness`` > 0 the lights cannot be dimmed: no brightness is shown and ``applied``
-reports every light at that brightness.
-The map and parsing are plain functions (no ROS), tested on their own.
+(lightplace_msgs/ApplyConfiguration) in place of the simulator. The prompt is a safety surface:
+a person walks the room on what it says.
+- For each goal it prints the configuration id, an ASCII map of the grid and one line per light
+  (position in metres, grid cell and, when the lights are dimmable, brightness). On the map each
+  cell is its ground (``.`` free, ``#`` obstacle, ``R`` robot) followed by the number of the
+  light in it (``*`` for several), so a light inside an obstacle shows as ``#2``, never hiding
+  the obstacle; its line says INSIDE AN OBSTACLE.
+- Lights are numbered from 1 everywhere: map, list, answers and error messages.
+- Anything typed while no prompt is open is discarded (and said so), and so is anything typed
+  before a prompt appears: only an answer typed after the operator saw the prompt counts.
+- Answers: ``y ID`` (the configuration id shown; a bare ``y`` is not enough): every light stands
+  as shown -> accepted, ``applied`` = the request with any reported moves; ``m N X Y``: light N
+  really stands at (X, Y) metres (world frame) -> remembered, map redrawn; ``a``: abort ->
+  accepted = false, the goal is aborted and the placer pauses the mission. A light outside the
+  workspace or inside an obstacle is refused by ``m`` and cannot be confirmed either: report
+  where it really stands, or abort.
+- No answer within ``response_timeout`` seconds, or a closed input, is an abort with a message
+  saying so. Stopping the prompt (Ctrl-C, SIGTERM) with a prompt open aborts the goal with
+  ``ask_again`` set: the placer asks the next prompt started again. While the operator works,
+  feedback (state "waiting for the operator", seconds waited) goes out every ``feedback_period``
+  seconds. A cancelled goal withdraws the prompt with a line telling the operator not to place
+  the lights, and ends canceled (accepted = false).
+- A request answered before (a resent copy: same configuration id and step) gets the same answer
+  again without a second prompt; a copy of the request on screen shares its answer.
+With ``fixed_brightness`` > 0 the lights cannot be dimmed: no brightness is shown and
+``applied`` reports every light at that brightness.
+The map, the checks and the parsing are plain functions (no ROS).
 """
 from __future__ import annotations
 
 import os
 import select
 import sys
+import termios
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from lightplace_ros.core.light.lighting import LightConfiguration, LightingError
 from lightplace_ros.core.light.world import World
 
-_LABELS = "123456789abcdefghijklmnopqrstuvwxyz"
-HELP = ("y = every light stands as shown | m N X Y = light N really stands at X Y (metres) | "
-        "a = abort (mission pauses)")
+HELP = ("y ID = every light stands as shown (ID: the configuration id) | m N X Y = light N really "
+        "stands at X Y (metres) | a = abort (mission pauses)")
+
+
+def light_problem(world: World, position) -> str:
+    """Why a light cannot stand at ``position`` ('' when it can): the rule ``m`` and confirming
+    share, the simulator's (``LightConfiguration.validate``)."""
+    point = np.asarray(position, dtype=float).reshape(1, 2)
+    if not world.in_workspace(point)[0]:
+        x0, y0, x1, y1 = world.bounds
+        return f"outside the workspace [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
+    if world.in_obstacle(point)[0]:
+        return "inside an obstacle"
+    return ""
 
 
 def render_map(world: World, positions: np.ndarray, robot_cell: int | None = None) -> str:
-    """The grid, top row (largest y) first; columns and rows numbered."""
-    grid = [["." if world.free_mask[world.cell_of(c, r)] else "#" for c in range(world.nx)]
-            for r in range(world.ny)]
+    """The grid, top row (largest y) first; columns and rows numbered; each cell its ground
+    (``.``, ``#``, ``R``) and the number of the light in it (``*``: several)."""
+    ground = [["." if world.free_mask[world.cell_of(c, r)] else "#" for c in range(world.nx)]
+              for r in range(world.ny)]
     if robot_cell is not None and 0 <= robot_cell < world.n_cells:
         c, r = world.col_row(robot_cell)
-        grid[r][c] = "R"
-    for i, p in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2)):
-        c, r = world.col_row(world.nearest_cell(p))
-        grid[r][c] = _LABELS[i] if grid[r][c] in ".#R" else "*"
-    lines = ["     " + " ".join(f"{c % 10}" for c in range(world.nx))]
+        ground[r][c] = "R"
+    labels = [["" for _ in range(world.nx)] for _ in range(world.ny)]
+    for number, p in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2), 1):
+        if world.in_workspace(p.reshape(1, 2))[0]:
+            c, r = world.col_row(world.nearest_cell(p))
+            labels[r][c] = "*" if labels[r][c] else str(number)
+            if world.in_obstacle(p.reshape(1, 2))[0]:
+                ground[r][c] = "#"   # the light's own spot, even where the cell centre is free
+    lines = ["      " + "".join(f"{c:<3d}" for c in range(world.nx))]
     for r in reversed(range(world.ny)):
-        lines.append(f"{r:3d}  " + " ".join(grid[r]))
-    lines.append("     R robot, # obstacle, 1.. lights, * several lights in one cell")
+        lines.append(f"{r:3d}   " + "".join(f"{ground[r][c]}{labels[r][c]:<2}"
+                                            for c in range(world.nx)).rstrip())
+    lines.append("      R robot, # obstacle, .N light N, #N light N INSIDE AN OBSTACLE, "
+                 "* several lights in one cell")
     return "\n".join(lines)
 
 
 def describe_lights(world: World, positions: np.ndarray, brightness: np.ndarray | None) -> str:
     out = []
-    for i, p in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2)):
+    for number, p in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2), 1):
         c, r = world.col_row(world.nearest_cell(p))
-        line = f"  light {_LABELS[i]}: x = {p[0]:.2f} m, y = {p[1]:.2f} m (column {c}, row {r})"
+        line = f"  light {number}: x = {p[0]:.2f} m, y = {p[1]:.2f} m (column {c}, row {r})"
         if brightness is not None:
-            line += f", brightness {100 * brightness[i]:.0f} %"
+            line += f", brightness {100 * brightness[number - 1]:.0f} %"
+        problem = light_problem(world, p)
+        if problem:
+            line += f"  <- {problem.upper()}: cannot stand there"
         out.append(line)
     return "\n".join(out)
 
@@ -67,29 +100,34 @@ def describe_lights(world: World, positions: np.ndarray, brightness: np.ndarray 
 @dataclass(frozen=True)
 class Answer:
     kind: str                 # "confirm", "move", "abort", "invalid"
-    light: int = -1           # 0-based, for "move"
+    light: int = 0            # 1-based, for "move"
     x: float = 0.0
     y: float = 0.0
     error: str = ""
 
 
-def parse_answer(line: str, n_lights: int) -> Answer:
+def parse_answer(line: str, n_lights: int, config_id: int) -> Answer:
+    """One typed line; confirming names the configuration shown (``y 3``)."""
     words = line.strip().lower().split()
     if not words:
-        return Answer("invalid", error="type y, m N X Y or a")
+        return Answer("invalid", error=f"type y {config_id}, m N X Y or a")
     if words[0] in ("y", "yes", "ok", "confirm"):
-        return Answer("confirm")
+        if words[1:] == [str(config_id)]:
+            return Answer("confirm")
+        return Answer("invalid", error=f"not confirmed: type y {config_id} (the configuration "
+                                       f"id shown) to confirm")
     if words[0] in ("a", "abort", "q", "quit"):
         return Answer("abort")
     if words[0] in ("m", "move"):
-        if len(words) != 4 or words[1] not in _LABELS[:n_lights]:
-            return Answer("invalid", error=f"usage: m N X Y with N one of "
-                          f"{', '.join(_LABELS[:n_lights])} and X Y in metres")
+        numbers = [str(n) for n in range(1, n_lights + 1)]
+        if len(words) != 4 or words[1] not in numbers:
+            return Answer("invalid", error=f"usage: m N X Y with N one of {', '.join(numbers)} "
+                                           f"and X Y in metres")
         try:
             x, y = float(words[2]), float(words[3])
         except ValueError:
             return Answer("invalid", error=f"X and Y must be numbers (metres), got {words[2:]}")
-        return Answer("move", _LABELS.index(words[1]), x, y)
+        return Answer("move", int(words[1]), x, y)
     return Answer("invalid", error=f"unknown answer {line.strip()!r}; {HELP}")
 
 
@@ -98,26 +136,55 @@ class Outcome:
     accepted: bool
     positions: np.ndarray
     message: str
+    ask_again: bool = False
+
+
+class Terminal:
+    """The operator's input, read without blocking."""
+
+    def __init__(self, stdin=None):
+        self.stdin = stdin or sys.stdin
+        self.closed = False
+
+    def read(self) -> str:
+        """What was typed since the last read ('' if nothing); sets ``closed`` at end of input."""
+        data = ""
+        while not self.closed and select.select([self.stdin], [], [], 0)[0]:
+            chunk = os.read(self.stdin.fileno(), 4096).decode(errors="replace")
+            if not chunk:
+                self.closed = True
+            data += chunk
+        return data
+
+    def discard(self) -> str:
+        """Throw away everything typed so far, a line not finished with Enter included."""
+        if not self.closed and os.isatty(self.stdin.fileno()):
+            termios.tcflush(self.stdin.fileno(), termios.TCIFLUSH)
+        return self.read()
 
 
 class Prompt:
-    """The interaction for one request, driven by its caller: the constructor shows the map,
-    each ``poll`` handles what the operator typed since the last one (never blocks) and returns
-    the :class:`Outcome` once there is one; ``withdraw`` ends it early (a cancelled request)."""
+    """The interaction for one request, driven by its caller: the constructor discards earlier
+    input and shows the request, each ``poll`` handles what the operator typed since the last
+    one (never blocks) and returns the :class:`Outcome` once there is one; ``withdraw`` and
+    ``stop`` end it early (a cancelled request, the prompt being stopped)."""
 
-    def __init__(self, world: World, positions, brightness, timeout: float, robot_cell=None,
-                 stdin=None, stdout=None, title: str = "", now: float | None = None):
+    def __init__(self, world: World, positions, brightness, timeout: float, config_id: int,
+                 robot_cell=None, terminal: Terminal | None = None, stdout=None, title: str = "",
+                 now: float | None = None):
         self.world = world
-        self.stdin = stdin or sys.stdin
+        self.terminal = terminal or Terminal()
         self.stdout = stdout or sys.stdout
         self.positions = np.array(positions, dtype=float).reshape(-1, 2)
         self.requested = self.positions.copy()
         self.brightness = None if brightness is None else np.asarray(brightness, dtype=float)
+        self.config_id = config_id
         self.robot_cell = robot_cell
         self.timeout = timeout
         self.started = time.monotonic() if now is None else now
         self.deadline = self.started + timeout
         self._pending = ""
+        self.terminal.discard()
         self._say(f"\n=== {title} ===" if title else "")
         self._show(self.started)
 
@@ -129,22 +196,21 @@ class Prompt:
         self._say(render_map(self.world, self.positions, self.robot_cell))
         self._say(describe_lights(self.world, self.positions, self.brightness))
         self._say(HELP)
-        self.stdout.write(f"confirm? [y / m N X Y / a] ({max(0.0, self.deadline - now):.0f} s left): ")
+        self.stdout.write(f"confirm configuration {self.config_id}? [y {self.config_id} / "
+                          f"m N X Y / a] ({max(0.0, self.deadline - now):.0f} s left): ")
         self.stdout.flush()
 
     def poll(self, now: float | None = None) -> Outcome | None:
         now = time.monotonic() if now is None else now
-        while select.select([self.stdin], [], [], 0)[0]:
-            data = os.read(self.stdin.fileno(), 4096).decode(errors="replace")
-            if not data:
-                self._say("\ninput closed: the configuration is NOT applied")
-                return Outcome(False, self.requested, "operator input closed")
-            self._pending += data
-            while "\n" in self._pending:
-                line, self._pending = self._pending.split("\n", 1)
-                outcome = self._answer(line, now)
-                if outcome is not None:
-                    return outcome
+        self._pending += self.terminal.read()
+        while "\n" in self._pending:
+            line, self._pending = self._pending.split("\n", 1)
+            outcome = self._answer(line, now)
+            if outcome is not None:
+                return outcome
+        if self.terminal.closed:
+            self._say("\ninput closed: the configuration is NOT applied")
+            return Outcome(False, self.requested, "operator input closed")
         if now >= self.deadline:
             self._say("\ntimeout: no confirmation, the configuration is NOT applied")
             return Outcome(False, self.requested, f"operator did not confirm within {self.timeout:g} s")
@@ -155,11 +221,26 @@ class Prompt:
                   f"NOT applied)")
         return Outcome(False, self.requested, f"withdrawn: {reason}")
 
+    def stop(self, reason: str) -> Outcome:
+        """The prompt itself is stopped before an answer: the placer may ask again."""
+        self._say(f"\nstopped ({reason}): configuration {self.config_id} is NOT applied; the "
+                  f"placer asks again when a prompt is back")
+        return Outcome(False, self.requested, f"operator prompt stopped ({reason}) before an "
+                                              f"answer", ask_again=True)
+
     def _answer(self, line: str, now: float) -> Outcome | None:
-        answer = parse_answer(line, len(self.positions))
+        answer = parse_answer(line, len(self.positions), self.config_id)
         if answer.kind == "confirm":
-            moved = [f"light {_LABELS[i]} moved to ({p[0]:.2f}, {p[1]:.2f})"
-                     for i, p in enumerate(self.positions) if not np.array_equal(p, self.requested[i])]
+            problems = [f"light {n} {light_problem(self.world, p)}"
+                        for n, p in enumerate(self.positions, 1) if light_problem(self.world, p)]
+            if problems:
+                self._say(f"cannot confirm: {'; '.join(problems)}. Report where it really "
+                          f"stands (m N X Y) or abort (a)")
+                self._show(now)
+                return None
+            moved = [f"light {n} moved to ({p[0]:.2f}, {p[1]:.2f})"
+                     for n, p in enumerate(self.positions, 1)
+                     if not np.array_equal(p, self.requested[n - 1])]
             self._say("confirmed" + (": " + "; ".join(moved) if moved else ""))
             return Outcome(True, self.positions, "confirmed by the operator"
                            + (": " + "; ".join(moved) if moved else ""))
@@ -169,16 +250,13 @@ class Prompt:
         if answer.kind == "invalid":
             self._say(answer.error)
         else:
-            trial = self.positions.copy()
-            trial[answer.light] = (answer.x, answer.y)
-            try:
-                LightConfiguration(positions=trial[answer.light:answer.light + 1],
-                                   brightness=np.ones(1)).validate(self.world)
-            except LightingError as exc:
-                self._say(f"not accepted: {exc}")
+            problem = light_problem(self.world, (answer.x, answer.y))
+            if problem:
+                self._say(f"not accepted: light {answer.light} at ({answer.x:.2f}, "
+                          f"{answer.y:.2f}) would be {problem}")
             else:
-                self.positions = trial
-                self._say(f"light {_LABELS[answer.light]} now at ({answer.x:.2f}, {answer.y:.2f})")
+                self.positions[answer.light - 1] = (answer.x, answer.y)
+                self._say(f"light {answer.light} now at ({answer.x:.2f}, {answer.y:.2f})")
         self._show(now)
         return None
 
@@ -188,7 +266,7 @@ POLL_PERIOD_S = 0.1     # how often the node reads the terminal, checks cancel a
 
 
 def _make_node(**node_options):
-    from rclpy.action import ActionServer, CancelResponse
+    from rclpy.action import ActionServer, CancelResponse, GoalResponse
     from rclpy.node import Node
     from rclpy.task import Future
 
@@ -196,6 +274,7 @@ def _make_node(**node_options):
     from lightplace_msgs.msg import CellPose
 
     from lightplace_ros import conversions
+    from lightplace_ros.core.light.lighting import LightConfiguration
     from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
     from lightplace_ros.nodes.qos import LATCHED
 
@@ -210,14 +289,21 @@ def _make_node(**node_options):
                 self, "feedback_period", 1.0, "publish action feedback this often while the "
                 "operator works (s)", POLL_PERIOD_S)
             self.fixed_brightness = settings.fixed_brightness   # the placer plans with it too
+            self.terminal = Terminal()
             self.robot_cell: int | None = None
             self.prompt: Prompt | None = None
+            self.prompt_key: tuple[int, int] | None = None    # (config id, step) on screen
             self.goal_handle = None
-            self.done: Future | None = None
+            self.done: Future | None = None       # the outcome of the prompt on screen
+            self.answered: dict[tuple[int, int], ApplyConfiguration.Result] = {}
+            self.stopping = False
+            self.replied = Future()   # done a poll after a stopped prompt's goal ended (its
+            #                           result is sent to the placer in between)
             self.last_feedback = 0.0
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
             self._action = ActionServer(self, ApplyConfiguration, "apply_configuration",
-                                        self.on_goal, cancel_callback=self.on_cancel)
+                                        self.on_goal, goal_callback=self.on_goal_request,
+                                        cancel_callback=self.on_cancel)
             self.create_timer(POLL_PERIOD_S, self.on_poll)
             print(f"operator prompt ready: waiting for light configurations "
                   f"(grid {self.world.nx}x{self.world.ny}, {self.world.spacing} m)", flush=True)
@@ -225,16 +311,25 @@ def _make_node(**node_options):
         def on_pose(self, msg) -> None:
             self.robot_cell = msg.cell
 
+        async def on_goal_request(self, _goal) -> GoalResponse:
+            if self.stopping:   # no answer: the placer sends it again to the next prompt
+                await Future()
+            return GoalResponse.ACCEPT
+
         @staticmethod
         def on_cancel(_goal_handle) -> CancelResponse:
             return CancelResponse.ACCEPT     # on_poll withdraws the prompt
 
         async def on_goal(self, goal_handle):
             config = goal_handle.request.configuration
+            key = (config.config_id, config.step)
+            if key in self.answered:   # a resent copy of a request answered already
+                goal_handle.succeed()
+                return self.answered[key]
             result = ApplyConfiguration.Result()
             try:
                 requested = conversions.configuration_from_msg(config)
-                if self.prompt is not None:
+                if self.prompt is not None and key != self.prompt_key:
                     raise ValueError("the operator is still placing another configuration")
             except ValueError as exc:
                 result.message = f"configuration {config.config_id} refused: {exc}"
@@ -242,16 +337,18 @@ def _make_node(**node_options):
                 goal_handle.abort()
                 return result
             fixed = self.fixed_brightness > 0
-            self.goal_handle, self.done = goal_handle, Future()
-            self.prompt = Prompt(
-                self.world, requested.positions, None if fixed else requested.brightness,
-                self.timeout, self.robot_cell,
-                title=f"configuration {config.config_id} (step {config.step}): place "
-                      f"{len(requested.positions)} lights")
-            self.last_feedback = self.prompt.started
-            outcome = await self.done
-            self.prompt = self.goal_handle = self.done = None
+            if self.prompt is None:
+                self.goal_handle, self.done, self.prompt_key = goal_handle, Future(), key
+                self.prompt = Prompt(
+                    self.world, requested.positions, None if fixed else requested.brightness,
+                    self.timeout, config.config_id, self.robot_cell, self.terminal,
+                    title=f"configuration {config.config_id} (step {config.step}): place "
+                          f"{len(requested.positions)} lights")
+                self.last_feedback = self.prompt.started
+            outcome = await self.done   # a copy of the request on screen shares its answer
+            self.prompt = self.goal_handle = self.prompt_key = None
             result.accepted, result.message = outcome.accepted, outcome.message
+            result.ask_again = outcome.ask_again
             if not outcome.accepted:
                 self.get_logger().warning(f"configuration {config.config_id} not applied: "
                                           f"{outcome.message}")
@@ -265,13 +362,27 @@ def _make_node(**node_options):
             result.applied = conversions.configuration_to_msg(
                 LightConfiguration(positions=outcome.positions, brightness=brightness),
                 config.config_id, config.step, config.header.stamp)
+            self.answered[key] = result
             self.get_logger().info(f"configuration {config.config_id}: {outcome.message}")
             goal_handle.succeed()
             return result
 
+        def on_shutdown(self) -> list:
+            """Asked to stop (run_node): end an open prompt's goal aborted, ``ask_again``."""
+            self.stopping = True
+            if self.done is None or self.done.done():
+                return []
+            self.done.set_result(self.prompt.stop("the operator prompt was stopped"))
+            return [self.replied]
+
         def on_poll(self) -> None:
             prompt, done = self.prompt, self.done
+            if self.stopping and prompt is None and not self.replied.done():
+                self.replied.set_result(True)
             if prompt is None or done is None or done.done():
+                ignored = self.terminal.read().strip()
+                if ignored:
+                    print(f"no configuration to confirm now: ignored {ignored!r}", flush=True)
                 return
             now = time.monotonic()
             if self.goal_handle.is_cancel_requested:

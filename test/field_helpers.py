@@ -1,9 +1,11 @@
 """Shared helpers of the field tests (issue 8): a probe node, a pty sensor and a pty operator."""
 from __future__ import annotations
 
+import fcntl
 import os
 import pty
 import subprocess
+import termios
 import threading
 import time
 from pathlib import Path
@@ -66,17 +68,27 @@ class PtySensor:
         self.master = self._slave = -1
 
 
-class PtyOperator:
-    """``lightplace_ros.operator_prompt`` in a pseudo-terminal; ``expect`` then ``send``."""
+def _own_terminal() -> None:
+    """In the child: a new session whose controlling terminal is its stdin (the pty), so that
+    a typed Ctrl-C reaches it as SIGINT, as in a real terminal."""
+    os.setsid()
+    fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
-    def __init__(self, spec: NodeSpec, env: dict, log_dir: Path):
+
+class PtyOperator:
+    """The operator prompt in a pseudo-terminal that is its controlling terminal; wait on
+    ``count``, then ``send``. ``command``: a node spec (``lightplace_ros.operator_prompt``) or
+    a command line (``lightplace operator ...``)."""
+
+    def __init__(self, command: NodeSpec | list[str], env: dict, log_dir: Path):
         master, slave = pty.openpty()
         self.master = master
         log_dir.mkdir(parents=True, exist_ok=True)
         self.stderr_path = log_dir / "operator.stderr"
         self._stderr = open(self.stderr_path, "w")
-        self.proc = subprocess.Popen(spec.argv(), stdin=slave, stdout=slave, stderr=self._stderr,
-                                     env=env, close_fds=True, start_new_session=True)
+        argv = command.argv() if isinstance(command, NodeSpec) else command
+        self.proc = subprocess.Popen(argv, stdin=slave, stdout=slave, stderr=self._stderr,
+                                     env=env, close_fds=True, preexec_fn=_own_terminal)
         os.close(slave)
         self.output = ""
         self._lock = threading.Lock()
@@ -101,6 +113,10 @@ class PtyOperator:
     def send(self, line: str) -> None:
         os.write(self.master, (line + "\n").encode())
 
+    def type(self, keys: str) -> None:
+        """Keys without Enter (``"\x03"`` is Ctrl-C)."""
+        os.write(self.master, keys.encode())
+
     def stderr(self) -> str:
         return self.stderr_path.read_text()
 
@@ -119,14 +135,33 @@ class PtyOperator:
             pass
 
 
+def send_goal(p: RosProbe, client, goal, watch=(), feedback=None):
+    """Send an action goal, wait until the server accepted it; the goal handle."""
+    p.spin_until(client.server_is_ready, START_TIMEOUT, "action server", watch)
+    # Not a result wait: "ready" means this client has matched the server, not yet the server
+    # this client; a goal sent in that gap had its acceptance lost once on CI (2 loaded cores).
+    settle = time.monotonic() + 0.5
+    p.spin_until(lambda: time.monotonic() >= settle, 1.0, "discovery to settle", watch)
+    future = client.send_goal_async(goal, feedback_callback=feedback)
+    p.spin_until(future.done, 10.0, "goal accepted", watch)
+    assert future.result().accepted
+    return future.result()
+
+
+def goal_outcome(p: RosProbe, handle, timeout: float, what: str, watch=()):
+    """Wait for a goal's end; its status and result."""
+    future = handle.get_result_async()
+    p.spin_until(future.done, timeout, what, watch)
+    return future.result().status, future.result().result
+
+
 def launcher(iso, specs, subdir: str) -> Launcher:
     return Launcher(specs, domain_id=iso.domain_id, run_dir=iso.run_dir / subdir)
 
 
 def field_params(directory: Path, **nodes: dict) -> str:
     """params/field.yaml with per-node overrides (``**{"/**": {...}, "light_sensor": {...}}``),
-    written to ``directory``. Overrides go into the file: ROS gives a params file's node-specific
-    entries precedence over ``-p`` (which only sets ``/**``)."""
+    written to ``directory``."""
     import yaml
     data = yaml.safe_load(FIELD_PARAMS.read_text())
     for node, values in nodes.items():

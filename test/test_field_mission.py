@@ -65,7 +65,7 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
         """Move light 1 by +0.1 m in x on every prompt, then confirm."""
         answered = 0
         while not stop.wait(0.05):
-            if operator.count("confirm?") > 2 * answered:
+            if operator.count("confirm configuration") > 2 * answered:
                 text = operator.output.split("=== configuration ")[-1]
                 config_id = int(text.split()[0])
                 lines = [l for l in text.splitlines() if l.strip().startswith("light ")]
@@ -74,9 +74,9 @@ def test_field_mission_completes_with_standin_pty_sensor_and_scripted_operator(r
                 requested_all[config_id] = shown
                 x, y = requested[config_id] = shown[0]
                 operator.send(f"m 1 {x + 0.1:.2f} {y:.2f}")
-                while operator.count("confirm?") < 2 * answered + 2 and not stop.wait(0.05):
+                while operator.count("confirm configuration") < 2 * answered + 2 and not stop.wait(0.05):
                     pass
-                operator.send("y")
+                operator.send(f"y {config_id}")
                 answered += 1
 
     reports: dict[int, StepReport] = {}

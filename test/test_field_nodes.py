@@ -30,7 +30,7 @@ from lightplace_ros.launcher import NodeSpec  # noqa: E402
 from lightplace_ros.nodes.qos import HISTORY, LATCHED  # noqa: E402
 
 from field_helpers import (START_TIMEOUT, PtyOperator, PtySensor, RosProbe,  # noqa: E402
-                           field_params, launcher)
+                           field_params, goal_outcome, launcher, send_goal)
 
 pytestmark = pytest.mark.timeout(120)
 MISSION = {"level": "field", "env_seed": 1, "seed": 0, "steps": 4}
@@ -52,29 +52,9 @@ def _bridge(iso, **params) -> NodeSpec:
                             "max_angular": 2.0, **params}}))
 
 
-def _send(p: RosProbe, client, goal, watch=(), feedback=None):
-    """Send an action goal, wait until the server accepted it; the goal handle."""
-    p.spin_until(client.server_is_ready, START_TIMEOUT, "action server", watch)
-    # Not a result wait: "ready" means this client has matched the server, not yet the server
-    # this client; a goal sent in that gap had its acceptance lost once on CI (2 loaded cores).
-    settle = time.monotonic() + 0.5
-    p.spin_until(lambda: time.monotonic() >= settle, 1.0, "discovery to settle", watch)
-    future = client.send_goal_async(goal, feedback_callback=feedback)
-    p.spin_until(future.done, 10.0, "goal accepted", watch)
-    assert future.result().accepted
-    return future.result()
-
-
-def _outcome(p: RosProbe, handle, timeout: float, what: str, watch=()):
-    """Wait for a goal's end; its status and result."""
-    future = handle.get_result_async()
-    p.spin_until(future.done, timeout, what, watch)
-    return future.result().status, future.result().result
-
-
 def _goal(p: RosProbe, client, step: int, cell: int, watch):
-    handle = _send(p, client, GoToCell.Goal(step=step, cell=cell), watch)
-    return _outcome(p, handle, 40.0, f"result of step {step}", watch)[1]
+    handle = send_goal(p, client, GoToCell.Goal(step=step, cell=cell), watch)
+    return goal_outcome(p, handle, 40.0, f"result of step {step}", watch)[1]
 
 
 def test_bridge_drives_the_standin_to_cells_and_publishes_poses(ros_isolation):
@@ -145,14 +125,14 @@ def test_cancelling_a_bridge_goal_stops_the_robot_and_ends_canceled(ros_isolatio
             p.node.create_subscription(Twist, "commands/velocity", commands.append, 10)
             client = ActionClient(p.node, GoToCell, "go_to_cell")
             p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose", [run])
-            handle = _send(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]),
+            handle = send_goal(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]),
                            [run], feedback.append)
             p.spin_until(lambda: feedback and odoms and _moving(odoms[-1]), 20.0,
                          "robot moving towards the goal", [run])
             cancel = handle.cancel_goal_async()
             p.spin_until(cancel.done, 10.0, "cancel response", [run])
             assert len(cancel.result().goals_canceling) == 1
-            status, result = _outcome(p, handle, 10.0, "canceled result", [run])
+            status, result = goal_outcome(p, handle, 10.0, "canceled result", [run])
             assert status == GoalStatus.STATUS_CANCELED
             assert not result.success and result.message == "canceled: robot stopped"
             p.spin_until(lambda: commands[-1] == Twist(), 5.0, "zero Twist from the bridge", [run])
@@ -181,7 +161,7 @@ def test_stopping_the_bridge_mid_goal_stops_the_robot(ros_isolation):
             p.node.create_subscription(Odometry, "odom", odoms.append, 10)
             p.node.create_subscription(Twist, "commands/velocity", commands.append, 10)
             client = ActionClient(p.node, GoToCell, "go_to_cell")
-            _send(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]), [base, bridge])
+            send_goal(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]), [base, bridge])
             p.spin_until(lambda: odoms and _moving(odoms[-1]), 20.0, "robot moving", [base, bridge])
             os.kill(bridge.pid("turtlebot_bridge"), signal.SIGINT)
             p.spin_until(lambda: bridge.poll() is not None, 10.0, "the bridge to exit", [base])
@@ -304,7 +284,7 @@ def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
             try:
                 p.node.create_subscription(LightConfiguration, "light_configuration",
                                            configs.append, HISTORY)
-                p.spin_until(lambda: op.count("confirm?") >= 1, START_TIMEOUT,
+                p.spin_until(lambda: op.count("confirm configuration") >= 1, START_TIMEOUT,
                              "operator prompt for configuration 0", [run])
                 assert "configuration 0 (step 0): place 4 lights" in op.output
                 assert "brightness" not in op.output.split("configuration 0")[1]  # fixed lights
@@ -318,14 +298,14 @@ def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
                 requested = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
                 msg = conversions.configuration_to_msg(
                     Config(positions=requested, brightness=np.full(4, 0.4)), 7, 3)
-                handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg), [run])
-                p.spin_until(lambda: op.count("confirm?") >= 2, 20.0, "second prompt", [run])
+                handle = send_goal(p, client, ApplyConfiguration.Goal(configuration=msg), [run])
+                p.spin_until(lambda: op.count("confirm configuration") >= 2, 20.0, "second prompt", [run])
                 op.send("m 2 0.9 9.0")                              # outside the workspace
                 p.spin_until(lambda: op.count("not accepted") >= 1, 10.0, "refusal", [run])
                 op.send("m 2 1.25 2.95")
-                p.spin_until(lambda: op.count("confirm?") >= 4, 10.0, "redrawn", [run])
-                op.send("y")
-                status, response = _outcome(p, handle, 10.0, "result", [run])
+                p.spin_until(lambda: op.count("confirm configuration") >= 4, 10.0, "redrawn", [run])
+                op.send("y 7")
+                status, response = goal_outcome(p, handle, 10.0, "result", [run])
                 assert status == GoalStatus.STATUS_SUCCEEDED
                 assert response.accepted and "light 2 moved to (1.25, 2.95)" in response.message
                 applied = conversions.configuration_from_msg(response.applied)
@@ -347,8 +327,8 @@ def test_operator_abort_pauses_placer_then_adjust_and_timeout(ros_isolation):
         p = RosProbe("probe_operator_timeout")
         try:
             client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
-            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg))
-            status, result = _outcome(p, handle, 20.0, "timeout result")
+            handle = send_goal(p, client, ApplyConfiguration.Goal(configuration=msg))
+            status, result = goal_outcome(p, handle, 20.0, "timeout result")
             assert status == GoalStatus.STATUS_ABORTED and not result.accepted
             assert result.message == "operator did not confirm within 1.5 s"
             assert "timeout: no confirmation" in op.output
@@ -373,10 +353,10 @@ def test_operator_feedback_while_waiting_and_cancel_withdraws_the_prompt(ros_iso
         p = RosProbe("probe_operator_cancel")
         try:
             client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
-            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg),
+            handle = send_goal(p, client, ApplyConfiguration.Goal(configuration=msg),
                            feedback=lambda m: feedback.append(m.feedback))
             p.spin_until(lambda: len(feedback) >= 3, 20.0, "feedback while waiting")
-            assert op.count("confirm?") == 1                 # still waiting, unanswered
+            assert op.count("confirm configuration") == 1                 # still waiting, unanswered
             assert {f.state for f in feedback} == {"waiting for the operator"}
             waited = [f.waited for f in feedback]
             assert waited == sorted(waited) and 0.0 < waited[0] < waited[-1]
@@ -393,10 +373,10 @@ def test_operator_feedback_while_waiting_and_cancel_withdraws_the_prompt(ros_iso
             p.spin_until(lambda: op.count("withdrawn:") >= 1, 10.0, "withdrawal shown")
             assert "do NOT place these lights" in op.output
             # the withdrawn prompt takes no answer; the next goal gets a fresh prompt
-            handle = _send(p, client, ApplyConfiguration.Goal(configuration=msg))
-            p.spin_until(lambda: op.count("confirm?") >= 2, 20.0, "next prompt")
-            op.send("y")
-            status, result = _outcome(p, handle, 10.0, "confirmed result")
+            handle = send_goal(p, client, ApplyConfiguration.Goal(configuration=msg))
+            p.spin_until(lambda: op.count("confirm configuration") >= 2, 20.0, "next prompt")
+            op.send("y 5")
+            status, result = goal_outcome(p, handle, 10.0, "confirmed result")
             assert status == GoalStatus.STATUS_SUCCEEDED and result.accepted
             assert "Traceback" not in op.stderr()
         finally:

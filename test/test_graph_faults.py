@@ -34,7 +34,7 @@ from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepR
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
 from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
-from lightplace_ros.graph import sim_graph_specs  # noqa: E402
+from lightplace_ros.graph import SIM_GRAPH, sim_graph_specs  # noqa: E402
 from lightplace_ros.launcher import Launcher, NodeSpec  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -206,7 +206,7 @@ def test_sim_refuses_light_inside_obstacle(ros_isolation):
         refused = call([free, (obstacle.cx, obstacle.cy)], [0.5, 0.5], 7)
         assert refused.accepted is False
         assert "configuration 7 refused" in refused.message
-        assert "light 1" in refused.message and "inside an obstacle" in refused.message
+        assert "light 2" in refused.message and "inside an obstacle" in refused.message
         assert f"{obstacle.cx:.3f}"[:4] in refused.message
 
         # malformed (NaN position, length mismatch): refused too, the simulator keeps serving
@@ -248,10 +248,17 @@ def test_invalid_parameter_stops_node_with_exit_code_2(ros_isolation, node, modu
 
 
 # --- 4. a node killed mid-mission and restarted ---------------------------------------------------
-@pytest.mark.parametrize("victim", ["belief", "planner"])
+#: what a restarted node logs when it continues from its checkpoint
+RESUMED = {"sim": "resuming at step", "planner": "resuming after the decision of step",
+           "placer": "resuming after step"}
+
+
+@pytest.mark.parametrize("victim", [name for name, _ in SIM_GRAPH] + ["mission_monitor"])
 def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation, victim):
-    """The belief node rebuilds its belief from the replayed event history; the planner resumes
-    from its latched checkpoint. Either way the mission ends exactly as in-process."""
+    """Any one node of the sim graph, killed mid-mission and restarted, and the mission still
+    ends exactly as in-process: the belief node rebuilds its belief from the replayed event
+    history, the monitor its result; sim, planner and placer resume from their checkpoints;
+    the light sensor gets the reading it missed again from the sim."""
     import numpy as np
     from lightplace_msgs.msg import BeliefState
 
@@ -294,10 +301,12 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
 
         second = _launcher(ros_isolation, [victim_spec], f"{victim}_2")
         with second:
-            p.spin_until(lambda: graph.poll() is not None, 180.0, None,
-                         "the mission to complete after the restart", watch=(second,))
-            assert graph.result.ok, graph.result.message + "\n" + graph.result.stderr_tail
-            assert second.running() == {victim: True}
+            # the monitor ends the run: the restarted one, when it is the victim
+            end, other = (second, graph) if victim == "mission_monitor" else (graph, second)
+            p.spin_until(lambda: end.poll() is not None, 180.0, None,
+                         "the mission to complete after the restart", watch=(other,))
+            assert end.result.ok, end.result.message + "\n" + end.result.stderr_tail
+            assert other.poll() is None
         assert "Traceback" not in second.stderr(victim)
 
     assert max(reports) == settings.steps and killed_after < settings.steps
@@ -313,8 +322,8 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
                 assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field))), \
                     (key, field)
             assert a.log_likelihood_desired == b.log_likelihood_desired
-    else:
-        assert "resuming after the decision of step" in second.stderr(victim)
+    elif victim in RESUMED:
+        assert RESUMED[victim] in second.stderr(victim)
     result = json.loads(result_file.read_text(encoding="utf-8"))
     assert result["path"] == oracle["path"]
     assert result["placement_steps"] == oracle["placement_steps"]

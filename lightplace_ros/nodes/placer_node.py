@@ -166,7 +166,7 @@ class PlacerNode(Node):
         result = outcome.result
         if outcome.status != GoalStatus.STATUS_SUCCEEDED or not result.accepted:
             if result.ask_again:
-                self.get_logger().warning(f"configuration {asked.config_id} not answered "
+                self.get_logger().warning(f"configuration {asked.config_id} aborted unanswered "
                                           f"({result.message}); asking again")
                 self._ask(step, asked)
                 return

@@ -69,19 +69,20 @@ class LightConfiguration:
         return int(self.brightness.shape[0])
 
     def validate(self, world: World) -> "LightConfiguration":
-        """Return self if every light is usable in ``world``, else raise a clear LightingError."""
+        """Return self if every light is usable in ``world``, else raise a clear LightingError.
+        Lights are numbered from 1 in messages, as the operator prompt shows them."""
         bad = np.flatnonzero((self.brightness < 0.0) | (self.brightness > 1.0))
         if bad.size:
-            raise LightingError(f"light {bad[0]} has brightness {self.brightness[bad[0]]:g}, "
+            raise LightingError(f"light {bad[0] + 1} has brightness {self.brightness[bad[0]]:g}, "
                                 "outside [0, 1]")
         outside = np.flatnonzero(~world.in_workspace(self.positions))
         if outside.size:
             x0, y0, x1, y1 = world.bounds
-            raise LightingError(f"light {outside[0]} at {_xy(self.positions[outside[0]])} is outside "
+            raise LightingError(f"light {outside[0] + 1} at {_xy(self.positions[outside[0]])} is outside "
                                 f"the workspace [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
         inside = np.flatnonzero(world.in_obstacle(self.positions))
         if inside.size:
-            raise LightingError(f"light {inside[0]} at {_xy(self.positions[inside[0]])} is inside "
+            raise LightingError(f"light {inside[0] + 1} at {_xy(self.positions[inside[0]])} is inside "
                                 "an obstacle")
         return self
 
