@@ -329,3 +329,117 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
     assert result["placement_steps"] == oracle["placement_steps"]
     assert result["final_rmse"] == pytest.approx(oracle["final_rmse"], abs=1e-9)
     assert result["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
+
+
+# --- 5. a goal lost at acceptance is sent again --------------------------------------------------
+class DroppingRelay:
+    """An action server in the probe that takes the first goal request it gets and never
+    answers it (a request lost at acceptance), and passes every later goal on to the real
+    server at ``target``."""
+
+    def __init__(self, node, action_type, name: str, target: str):
+        from rclpy.action import ActionServer
+
+        relay = self
+        self.received: list = []
+        self.client = ActionClient(node, action_type, target)
+
+        class Server(ActionServer):
+            async def _execute_goal_request(self, request_header_and_message):
+                # rclpy's handler of a goal request: on the first one, return before it answers
+                relay.received.append(request_header_and_message[1].goal)
+                if len(relay.received) > 1:
+                    await super()._execute_goal_request(request_header_and_message)
+
+        self.server = Server(node, action_type, name, self._execute)
+
+    async def _execute(self, goal_handle):
+        sent = await self.client.send_goal_async(goal_handle.request)
+        outcome = await sent.get_result_async()
+        if outcome.status == GoalStatus.STATUS_SUCCEEDED:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return outcome.result
+
+
+def test_goals_lost_at_acceptance_are_sent_again_and_the_mission_is_unchanged(ros_isolation):
+    """The first go_to_cell and the first apply_configuration goal are dropped before
+    acceptance: planner and placer send them again after ``goal_acceptance_timeout`` and the
+    mission ends exactly as in-process."""
+    from dataclasses import replace
+
+    from lightplace_msgs.action import GoToCell
+
+    settings = MissionSettings(level="A", env_seed=1, seed=0, steps=4)
+    oracle = run_mission(settings).to_json_dict(timings=False)
+    result_file = ros_isolation.run_dir / "result.json"
+    # the sim's servers move to sim/...; rcl remaps an action by its topics and services only
+    moved = {f"{action}/_action/{part}": f"sim/{action}/_action/{part}"
+             for action in ("go_to_cell", "apply_configuration")
+             for part in ("send_goal", "cancel_goal", "get_result", "feedback", "status")}
+    own = {"sim": {"remaps": moved},
+           "planner": {"parameters": {"goal_acceptance_timeout": 1.0}},
+           "placer": {"parameters": {"goal_acceptance_timeout": 1.0}}}
+    specs = []
+    for spec in sim_graph_specs(settings, result_file):
+        change = own.get(spec.name, {})
+        specs.append(replace(spec, parameters={**spec.parameters, **change.get("parameters", {})},
+                             remaps={**spec.remaps, **change.get("remaps", {})}))
+    with probe("fault_probe_relay") as p:
+        moves = DroppingRelay(p.node, GoToCell, "go_to_cell", "sim/go_to_cell")
+        lights = DroppingRelay(p.node, ApplyConfiguration, "apply_configuration",
+                               "sim/apply_configuration")
+        graph = _launcher(ros_isolation, specs)
+        with graph:
+            p.spin_until(lambda: graph.poll() is not None, 180.0, None, "the mission to end")
+        assert graph.result.ok, graph.result.message + "\n" + graph.result.stderr_tail
+    # each first goal came twice: dropped, then sent again, with the same content
+    assert moves.received[0] == moves.received[1] and moves.received[0].step == 1
+    assert lights.received[0] == lights.received[1]
+    assert lights.received[0].configuration.config_id == 0
+    assert "goal of step 1: not accepted within 1 s; sending it again" in graph.stderr("planner")
+    assert "configuration 0: not accepted within 1 s; sending it again" in graph.stderr("placer")
+    result = json.loads(result_file.read_text(encoding="utf-8"))
+    assert result["path"] == oracle["path"]
+    assert result["placement_steps"] == oracle["placement_steps"]
+    assert result["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
+
+
+def test_sim_answers_a_repeated_step_without_moving_twice(ros_isolation):
+    """A goal sent again (same step, same cell) succeeds without a second move or reading."""
+    from lightplace_msgs.action import GoToCell
+
+    scenario = make_scenario("A", 1, 0)
+    cell = int(scenario.world.move_graph[scenario.start_cell][0])
+    poses: list[CellPose] = []
+    readings: list[Illuminance] = []
+    # no light sensor here: the unmeasured reading would be re-sent, as to a restarted one
+    spec = NodeSpec(name="sim", module="lightplace_ros.nodes.sim_node",
+                    parameters={**MISSION_PARAMS, "reading_resend_period": 600.0})
+    with _launcher(ros_isolation, [spec]) as launcher, probe("fault_probe_repeat") as p:
+        p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
+        p.node.create_subscription(Illuminance, "light_sensor/raw", readings.append, 10)
+        apply = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
+        move = ActionClient(p.node, GoToCell, "go_to_cell")
+        p.spin_until(lambda: apply.server_is_ready() and move.server_is_ready() and poses
+                     and p.node.count_publishers("light_sensor/raw") >= 1,
+                     START_TIMEOUT, launcher, "sim servers")
+
+        def outcome(client, goal):
+            sent = client.send_goal_async(goal)
+            p.spin_until(sent.done, 30.0, launcher, "goal accepted")
+            done = sent.result().get_result_async()
+            p.spin_until(done.done, 30.0, launcher, "goal result")
+            return done.result().result
+
+        light = conversions.configuration_to_msg(_free_configuration(scenario.world), 0, 0)
+        assert outcome(apply, ApplyConfiguration.Goal(configuration=light)).accepted
+        first = outcome(move, GoToCell.Goal(step=1, cell=cell))
+        p.spin_until(lambda: len(readings) == 1, 30.0, launcher, "the step's reading")
+        again = outcome(move, GoToCell.Goal(step=1, cell=cell))
+        assert (first.success, first.message) == (True, "arrived")
+        assert (again.success, again.message) == (True, "step 1 already done")
+        p.spin_until(lambda: len(poses) == 2, 30.0, launcher, "the step's pose")
+        assert [(m.step, m.cell) for m in poses] == [(0, scenario.start_cell), (1, cell)]
+        assert len(readings) == 1
