@@ -10,6 +10,13 @@
     model: "factor-graph"
     trigger: "logprob"
     trigger_param: 1.07
+    # Re-placement budget: each re-placement is a walk to move four lights (a few minutes),
+    # and Logprob 1.07 alone fires on most steps. At most 4 re-placements, at least 10 steps
+    # (about a quarter of an hour of driving) apart: five walks in a 70-step run, the belief
+    # has ten new measurements before each re-placement, and the last one can still come at
+    # step 40-70 where the belief is best.
+    max_reconfigurations: 4
+    min_steps_between_reconfigurations: 10
     placer: "improved"
     planner: "pomcpow"
     planner_depth: 7           # the authors' field planner depth (simulation: 15)

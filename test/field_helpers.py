@@ -8,6 +8,7 @@ import subprocess
 import termios
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -170,3 +171,127 @@ def field_params(directory: Path, **nodes: dict) -> str:
     path = directory / f"field_{len(list(directory.glob('field_*.yaml')))}.yaml"
     path.write_text(yaml.safe_dump(data))
     return str(path)
+
+
+SENSOR_A = 3070.811  # params/field.yaml's sensor_intensity_constant
+
+
+@dataclass
+class FieldRun:
+    """What a field mission run showed: the topics' messages, each configuration as the prompt
+    showed it (every light, ``requested``), the placer's log and the prompt's output."""
+    reports: dict = field(default_factory=dict)
+    configs: dict = field(default_factory=dict)
+    beliefs: list = field(default_factory=list)
+    measurements: list = field(default_factory=list)
+    requested: dict = field(default_factory=dict)
+    readings_written: int = 0
+    stderr: dict = field(default_factory=dict)
+    operator_output: str = ""
+
+
+def run_field_mission(iso, steps: int, move_first_light: bool, timeout: float,
+                      **node_params: dict) -> FieldRun:
+    """A field-configured mission end to end, headless: Kobuki stand-in + Turtlebot bridge, the
+    serial lux driver reading a pty the test writes (the light the stand-in's position would see,
+    in sensor units), buffered ingestion, belief, planner, placer and a scripted operator on a
+    pty who confirms every configuration (after moving light 1 by 0.1 m along x with
+    ``move_first_light``). ``node_params``: more params-file entries per node."""
+    from nav_msgs.msg import Odometry
+    from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement, StepReport
+
+    from lightplace_ros import conversions
+    from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT, make_scenario
+    from lightplace_ros.core.mission import SimulatedEnvironment
+    from lightplace_ros.nodes.qos import BELIEF, HISTORY
+    import numpy as np
+
+    scenario = make_scenario("field", 1, 0)
+    world = scenario.world
+    sensor = PtySensor()
+    entries = {"/**": {"steps": steps}, "serial_lux": {"device": sensor.device},
+               "light_sensor": {"buffer_size": 5},
+               "turtlebot_bridge": {"max_linear": 0.5, "max_angular": 2.0},
+               "operator": {"response_timeout": 60.0}}
+    for node, values in node_params.items():
+        entries[node] = {**entries.get(node, {}), **values}
+    params = field_params(iso.run_dir.parent, **entries)
+    x0, y0 = world.cell_centres[scenario.start_cell]
+    specs = [NodeSpec(name="kobuki", module="lightplace_ros.nodes.kobuki_standin_node",
+                      parameters={"x": float(x0), "y": float(y0)})]
+    specs += [NodeSpec(name=name, module=f"lightplace_ros.nodes.{module}", params_file=params)
+              for name, module in (("turtlebot_bridge", "turtlebot_bridge_node"),
+                                   ("serial_lux", "serial_lux_node"),
+                                   ("light_sensor", "light_sensor_node"),
+                                   ("belief", "belief_node"), ("planner", "planner_node"),
+                                   ("placer", "placer_node"))]
+    operator = PtyOperator(NodeSpec(name="operator", module="lightplace_ros.operator_prompt",
+                                    params_file=params), iso.env, iso.run_dir)
+    seen = FieldRun()
+    stop = threading.Event()
+
+    def script() -> None:
+        answered = 0
+        while not stop.wait(0.05):
+            if operator.count("confirm configuration") > 2 * answered:
+                text = operator.output.split("=== configuration ")[-1]
+                config_id = int(text.split()[0])
+                lines = [l for l in text.splitlines() if l.strip().startswith("light ")]
+                shown = np.array([[float(l.split(f"{axis} = ")[1].split()[0]) for axis in "xy"]
+                                  for l in lines])
+                seen.requested[config_id] = shown
+                if move_first_light:
+                    operator.send(f"m 1 {shown[0][0] + 0.1:.2f} {shown[0][1]:.2f}")
+                else:
+                    operator.send("")         # an empty answer redraws the prompt
+                while operator.count("confirm configuration") < 2 * answered + 2 and \
+                        not stop.wait(0.05):
+                    pass
+                operator.send(f"y {config_id}")
+                answered += 1
+
+    env = SimulatedEnvironment(scenario, 0.0, np.random.default_rng(0))
+    odom: list = []
+    thread = threading.Thread(target=script, daemon=True)
+    thread.start()
+    try:
+        with launcher(iso, specs, "mission") as run:
+            p = RosProbe("probe_field")
+            try:
+                def on_config(msg):
+                    seen.configs[msg.config_id] = msg
+                    env.apply_configuration(conversions.configuration_from_msg(msg))
+
+                def write_reading():
+                    """The 'sensor': light at the stand-in's cell, in sensor units, 50 Hz."""
+                    if not odom or env.true_total is None:
+                        return
+                    pos = odom[-1].pose.pose.position
+                    cell = world.nearest_cell((pos.x, pos.y))
+                    if world.free_index[cell] < 0:
+                        return
+                    value = env.true_total[world.free_index[cell]] * SENSOR_A / INTENSITY_CONSTANT
+                    sensor.write(f"{value:.3f}\n")
+                    seen.readings_written += 1
+
+                p.node.create_subscription(StepReport, "step_report",
+                                           lambda m: seen.reports.__setitem__(m.step, m), HISTORY)
+                p.node.create_subscription(LightConfiguration, "light_configuration", on_config,
+                                           HISTORY)
+                p.node.create_subscription(BeliefState, "belief", seen.beliefs.append, BELIEF)
+                p.node.create_subscription(Measurement, "measurement", seen.measurements.append,
+                                           HISTORY)
+                p.node.create_subscription(Odometry, "odom", odom.append, 10)
+                p.node.create_timer(0.02, write_reading)
+                p.spin_until(lambda: steps in seen.reports, timeout, f"step report {steps}",
+                             [run])
+                p.spin_until(lambda: "mission complete" in run.stderr("placer"), 30.0,
+                             "the placer's summary", [run])
+            finally:
+                p.close()
+            seen.stderr = {spec.name: run.stderr(spec.name) for spec in specs}
+    finally:
+        stop.set()
+        operator.close()
+        seen.operator_output = operator.output
+    return seen

@@ -32,6 +32,10 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default pomcpow)")
     parser.add_argument("--fixed-brightness", type=float, default=0.0,
                         help="lights that cannot be dimmed shine at this brightness (default 0 = dimmable)")
+    parser.add_argument("--max-reconfigurations", type=int, default=0,
+                        help="re-placements allowed after the initial one (default 0 = unlimited)")
+    parser.add_argument("--min-steps-between-reconfigurations", type=int, default=0,
+                        help="steps from one placement to the next at least (default 0 = any)")
     parser.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
 
 
@@ -43,7 +47,9 @@ def settings_from_args(args: argparse.Namespace, command: str) -> MissionSetting
             steps=args.steps, model=args.model, trigger=args.trigger,
             trigger_param=args.trigger_param, trigger_statistic=args.trigger_statistic,
             placer=args.placer, planner=args.planner, regime=args.regime,
-            fixed_brightness=args.fixed_brightness)
+            fixed_brightness=args.fixed_brightness,
+            max_reconfigurations=args.max_reconfigurations,
+            min_steps_between_reconfigurations=args.min_steps_between_reconfigurations)
         settings.validate()
     except ValueError as exc:
         print(f"lightplace {command}: {exc}", file=sys.stderr)
@@ -71,6 +77,11 @@ def print_summary(result: dict) -> None:
           f"regret {100 * metrics['regret']:.1f} %")
     print(f"{metrics['reconfigurations']} re-configurations, at steps "
           f"{metrics['reconfiguration_steps']}")
+    most = result["settings"]["max_reconfigurations"]
+    apart = result["settings"]["min_steps_between_reconfigurations"]
+    if most or apart:
+        print(f"re-placement budget: {most or 'unlimited'} after the initial placement, at least "
+              f"{apart} steps apart")
     for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
