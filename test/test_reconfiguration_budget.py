@@ -15,13 +15,13 @@ VALUES = [-100.0, -90.0, -120.0, -80.0, -79.0, -95.0, -60.0, -200.0, -61.0, -62.
 
 def firings(trigger, values=VALUES):
     """Steps at which the trigger fires, with the loop's reset after the initial placement and
-    after each firing (seeded with the value, as the mission seeds it)."""
+    after each firing."""
     trigger.reset(0)
     steps = []
     for step, value in enumerate(values, 1):
         if trigger.should_reconfigure(step, value):
             steps.append(step)
-            trigger.reset(step, value)
+            trigger.reset(step)
     return steps
 
 
@@ -65,13 +65,13 @@ def test_state_restores_the_same_firings():
     for step, value in enumerate(values[:15], 1):
         if first.should_reconfigure(step, value):
             steps.append(step)
-            first.reset(step, value)
+            first.reset(step)
     second = ReconfigurationBudget(Logprob(1.05), 4, 2)
     second.restore(json.loads(json.dumps(first.state())))
     for step, value in enumerate(values[15:], 16):
         if second.should_reconfigure(step, value):
             steps.append(step)
-            second.reset(step, value)
+            second.reset(step)
     assert steps == whole and second.reconfigurations == len(whole) == 4
 
 
