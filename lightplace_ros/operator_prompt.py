@@ -297,8 +297,7 @@ def _make_node(**node_options):
             self.done: Future | None = None       # the outcome of the prompt on screen
             self.answered: dict[tuple[int, int], ApplyConfiguration.Result] = {}
             self.stopping = False
-            self.replied = Future()   # done a poll after a stopped prompt's goal ended (its
-            #                           result is sent to the placer in between)
+            self.replied = Future()               # done once a stopped prompt's goal ended
             self.last_feedback = 0.0
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
             self._action = ActionServer(self, ApplyConfiguration, "apply_configuration",
@@ -356,6 +355,8 @@ def _make_node(**node_options):
                     goal_handle.canceled()
                 else:
                     goal_handle.abort()
+                if self.stopping and not self.replied.done():
+                    self.replied.set_result(True)   # run_node sends the result before exiting
                 return result
             brightness = (np.full(len(outcome.positions), self.fixed_brightness) if fixed
                           else requested.brightness)
@@ -377,8 +378,6 @@ def _make_node(**node_options):
 
         def on_poll(self) -> None:
             prompt, done = self.prompt, self.done
-            if self.stopping and prompt is None and not self.replied.done():
-                self.replied.set_result(True)
             if prompt is None or done is None or done.done():
                 ignored = self.terminal.read().strip()
                 if ignored:

@@ -161,10 +161,10 @@ def test_stopping_the_prompt_aborts_the_goal_and_the_placer_asks_again(ros_isola
                 first.type("\x03")
             else:
                 first.proc.send_signal(signal.SIGTERM)
-            probe.spin_until(lambda: first.proc.poll() is not None, 20.0, "the prompt to exit")
+            probe.spin_until(lambda: first.proc.poll() is not None, 60.0, "the prompt to exit")
             assert first.proc.returncode == 0, first.stderr()
             assert "configuration 0 is NOT applied" in first.output
-            probe.spin_until(lambda: "asking again" in run.stderr("placer"), 20.0,
+            probe.spin_until(lambda: "asking again" in run.stderr("placer"), 60.0,
                              "the placer's answer to the abort", [run])
             assert ("configuration 0 aborted unanswered (operator prompt stopped (the operator "
                     "prompt was stopped) before an answer); asking again") in run.stderr("placer")

@@ -24,7 +24,9 @@ from lightplace_ros.nodes._spin import command_line_parameters  # noqa: E402
 
 from field_helpers import START_TIMEOUT, RosProbe  # noqa: E402
 
-pytestmark = pytest.mark.timeout(180)
+pytestmark = pytest.mark.timeout(600)
+#: thirteen node processes start at once (imports, scenarios) on a shared 2-core machine
+STARTUP_TIMEOUT = 5 * START_TIMEOUT
 ROOT = Path(__file__).resolve().parents[1]
 
 #: node module -> (parameter, value in the params file, value given with -p, other file entries)
@@ -89,7 +91,7 @@ def test_p_overrides_the_params_file_for_every_node(ros_isolation, tmp_path):
             for module, (name, _, on_command_line, _) in CASES.items():
                 node = module.removesuffix("_node")
                 client = p.node.create_client(GetParameters, f"/{node}_ns/{node}/get_parameters")
-                p.spin_until(client.service_is_ready, START_TIMEOUT, f"{node}'s parameters",
+                p.spin_until(client.service_is_ready, STARTUP_TIMEOUT, f"{node}'s parameters",
                              [run])
                 future = client.call_async(GetParameters.Request(names=[name]))
                 p.spin_until(future.done, 30.0, f"{node}'s {name}", [run])

@@ -33,6 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 EXIT_PARAMETER_ERROR = 2
 SPIN_PERIOD_S = 0.1
 SHUTDOWN_GRACE_S = 1.0
+SHUTDOWN_SETTLE_TURNS = 10
 
 
 class ParameterError(ValueError):
@@ -104,12 +105,16 @@ def command_line_parameters(argv: Sequence[str]) -> list[Parameter]:
 
 
 def _finish(executor: Executor, node: Node) -> None:
-    """Let a node asked to stop act while ROS still works (see module doc)."""
+    """Let a node asked to stop act while ROS still works (see module doc). Once its futures
+    are done, a few more turns of the executor send what they set off (e.g. the result of an
+    action goal the node ended: rclpy sends it from a task scheduled for a later turn)."""
     pending = list(getattr(node, "on_shutdown", lambda: [])() or [])
     deadline = time.monotonic() + SHUTDOWN_GRACE_S
     while pending and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
         pending = [f for f in pending if not f.done()]
+    for _ in range(SHUTDOWN_SETTLE_TURNS):
+        executor.spin_once(timeout_sec=0.01)
 
 
 def _node_name(args: Sequence[str] | None) -> str:
