@@ -105,15 +105,17 @@ def command_line_parameters(argv: Sequence[str]) -> list[Parameter]:
 
 
 def _finish(executor: Executor, node: Node) -> None:
-    """Let a node asked to stop act while ROS still works (see module doc). Once its futures
-    are done, a few more turns of the executor send what they set off (e.g. the result of an
-    action goal the node ended: rclpy sends it from a task scheduled for a later turn)."""
+    """Let a node asked to stop act while ROS still works (see module doc). Once the futures it
+    returned are done, a few more turns of the executor send what they set off (e.g. the result
+    of an action goal the node ended: rclpy sends it from a task scheduled for a later turn). A
+    node that returns none gets no more turns: its last act (a zero Twist) stays the last."""
     pending = list(getattr(node, "on_shutdown", lambda: [])() or [])
+    settle = SHUTDOWN_SETTLE_TURNS if pending else 0
     deadline = time.monotonic() + SHUTDOWN_GRACE_S
     while pending and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
         pending = [f for f in pending if not f.done()]
-    for _ in range(SHUTDOWN_SETTLE_TURNS):
+    for _ in range(settle):
         executor.spin_once(timeout_sec=0.01)
 
 
