@@ -48,6 +48,10 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default: pomcpow)")
     parser.add_argument("--fixed-brightness", type=checks.non_negative_float, default=0.0,
                         help="lights that cannot be dimmed shine at this brightness (0 = dimmable)")
+    parser.add_argument("--max-reconfigurations", type=checks.non_negative_int, default=0,
+                        help="re-placements allowed after the initial one (0 = unlimited)")
+    parser.add_argument("--min-steps-between-reconfigurations", type=checks.non_negative_int,
+                        default=0, help="steps from one placement to the next at least (0 = any)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
 
 
@@ -63,7 +67,9 @@ def settings_from_args(args: argparse.Namespace) -> MissionSettings:
         steps=args.steps, model=args.model, trigger=args.trigger,
         trigger_param=args.trigger_param, trigger_statistic=args.trigger_statistic,
         placer=args.placer, planner=args.planner, regime=args.regime,
-        fixed_brightness=args.fixed_brightness)
+        fixed_brightness=args.fixed_brightness,
+        max_reconfigurations=args.max_reconfigurations,
+        min_steps_between_reconfigurations=args.min_steps_between_reconfigurations)
     settings.validate()
     checks.level_that_fits("--level", args.level)
     return settings
@@ -89,6 +95,11 @@ def print_summary(result: dict) -> None:
           f"regret {100 * metrics['regret']:.1f} %")
     print(f"{metrics['reconfigurations']} re-configurations, at steps "
           f"{abbreviated(metrics['reconfiguration_steps'])}")
+    most = result["settings"]["max_reconfigurations"]
+    apart = result["settings"]["min_steps_between_reconfigurations"]
+    if most or apart:
+        print(f"re-placement budget: {most or 'unlimited'} after the initial placement, at least "
+              f"{apart} steps apart")
     for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
