@@ -78,11 +78,13 @@ def test_p_overrides_the_params_file_for_every_node(ros_isolation, tmp_path):
         file_entries[f"/{node}_ns/{node}"] = {"ros__parameters": {name: in_file, **others}}
         package = "lightplace_ros" if module == "operator_prompt" else "lightplace_ros.nodes"
         extra = {"output": str(tmp_path / "bag.mcap")} if module == "recorder_node" else {}
-        specs.append(NodeSpec(name=node, module=f"{package}.{module}",
-                              params_file=str(tmp_path / "params.yaml"),
-                              parameters={name: on_command_line, **extra},
-                              remaps={"__ns": f"/{node}_ns"}))
+        specs.append(dict(name=node, module=f"{package}.{module}",
+                          params_file=str(tmp_path / "params.yaml"),
+                          parameters={name: on_command_line, **extra},
+                          remaps={"__ns": f"/{node}_ns"}))
+    # the file first: a NodeSpec checks that its params file exists
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(file_entries), encoding="utf-8")
+    specs = [NodeSpec(**spec) for spec in specs]
     values = {}
     with Launcher(specs, domain_id=ros_isolation.domain_id,
                   run_dir=ros_isolation.run_dir) as run:

@@ -34,6 +34,14 @@ class NodeDiagnostics:
         self.level, self.message = OK, "running"
         self.publisher = node.create_publisher(DiagnosticArray, "/diagnostics", LATCHED)
         node.create_timer(PERIOD_S, self.publish)
+        # a first status as soon as the node spins, so a node whose part of a short mission
+        # ends within the first period has still announced itself
+        self._announce = node.create_timer(0.0, self._first_status)
+
+    def _first_status(self) -> None:
+        self._announce.cancel()
+        self.node.destroy_timer(self._announce)
+        self.publish()
 
     def set(self, level: bytes, message: str, *events: DiagnosticStatus) -> None:
         """Change the node's level and message and publish at once (with ``events``)."""
