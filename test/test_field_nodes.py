@@ -27,7 +27,7 @@ from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.light.lighting import LightConfiguration as Config  # noqa: E402
 from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
 from lightplace_ros.launcher import NodeSpec  # noqa: E402
-from lightplace_ros.nodes.qos import HISTORY, LATCHED  # noqa: E402
+from lightplace_ros.nodes.qos import DIAGNOSTICS, HISTORY  # noqa: E402
 
 from field_helpers import (START_TIMEOUT, PtyOperator, PtySensor, RosProbe,  # noqa: E402
                            field_params, goal_outcome, launcher, send_goal)
@@ -223,7 +223,7 @@ def test_buffered_ingestion_median_and_silent_sensor_pauses(ros_isolation):
             config_pub = p.node.create_publisher(LightConfiguration, "light_configuration", HISTORY)
             p.node.create_subscription(Measurement, "measurement", measurements.append, HISTORY)
             p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: errors.extend(
-                s.message for s in m.status if "silent" in s.name), LATCHED)
+                s.message for s in m.status if "silent" in s.name), DIAGNOSTICS)
             p.spin_until(lambda: raw.get_subscription_count() >= 1
                          and pose_pub.get_subscription_count() >= 1
                          and config_pub.get_subscription_count() >= 1

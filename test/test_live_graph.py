@@ -25,7 +25,7 @@ from lightplace_msgs.msg import (BeliefState, CellPose, LightConfiguration,  # n
 
 from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
 from lightplace_ros.graph import SIM_GRAPH  # noqa: E402
-from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED  # noqa: E402
+from lightplace_ros.nodes.qos import BELIEF, DIAGNOSTICS, HISTORY, LATCHED  # noqa: E402
 from lightplace_ros.ros_env import strip_wheels_bootstrap  # noqa: E402
 
 from field_helpers import RosProbe  # noqa: E402
@@ -41,7 +41,7 @@ STAMPED = {"step_report": (StepReport, HISTORY), "robot_pose": (CellPose, HISTOR
            "planned_path": (Path, LATCHED), "path": (Path, LATCHED),
            "desired_map": (OccupancyGrid, LATCHED), "sim/true_map": (OccupancyGrid, LATCHED),
            "belief/mean_map": (OccupancyGrid, LATCHED), "belief/std_map": (OccupancyGrid, LATCHED),
-           "lights": (MarkerArray, LATCHED), "/diagnostics": (DiagnosticArray, LATCHED)}
+           "lights": (MarkerArray, LATCHED), "/diagnostics": (DiagnosticArray, DIAGNOSTICS)}
 
 
 def _headers(msg):

@@ -4,9 +4,13 @@
 - HISTORY: a whole mission's events (configurations, measurements, poses, step reports),
   transient local with room for every step, so a restarted node receives them all again.
 - BELIEF: the latest few beliefs (transient local); each is large (the covariance of L).
+- DIAGNOSTICS: for readers of ``/diagnostics``, where every node publishes (LATCHED): one
+  topic, one history, so a depth-1 reader keeps only whichever node published last and loses
+  the others' statuses.
 """
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BELIEF = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
