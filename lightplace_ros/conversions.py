@@ -11,7 +11,8 @@ import base64
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped
-from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration as LightConfigurationMsg
+from lightplace_msgs.msg import BeliefSnapshot as BeliefSnapshotMsg, BeliefState, CellPose
+from lightplace_msgs.msg import LightConfiguration as LightConfigurationMsg
 from lightplace_msgs.msg import Measurement, Plan, StepReport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import OccupancyGrid, Path
@@ -87,8 +88,16 @@ def measurement_to_msg(step: int, config_id: int, cell: int, value: float, varia
 # --- beliefs ---------------------------------------------------------------------------------
 def float64_field(values) -> array.array:
     """A float64[] field value in one memory copy (the generated setter would otherwise copy
-    element by element; for the covariance that is n_free^2 Python floats per message)."""
+    element by element; for the covariance rows that is rows x n_free Python floats)."""
     return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def _free_cells_field(world: World) -> array.array:
+    return array.array("i", np.asarray(world.free_cells, dtype=np.int32).tobytes())
+
+
+def _float64_array(values) -> np.ndarray:
+    return np.frombuffer(values, dtype=np.float64).copy()
 
 
 def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihood: float,
@@ -97,35 +106,46 @@ def belief_to_msg(world: World, belief, step: int, config_id: int, log_likelihoo
     """``mean`` / ``std`` of L may be passed when the caller has them already."""
     return BeliefState(
         header=header(stamp), step=int(step), config_id=int(config_id),
-        free_cells=array.array("i", np.asarray(world.free_cells, dtype=np.int32).tobytes()),
+        free_cells=_free_cells_field(world),
         mean=float64_field(belief.mean() if mean is None else mean),
         std=float64_field(belief.std() if std is None else std),
         mean_unknown=float64_field(belief.mean_unknown()),
         std_unknown=float64_field(belief.std_unknown()),
         mean_configured=float64_field(belief.mean_configured()),
         std_configured=float64_field(belief.std_configured()),
-        covariance=float64_field(belief.covariance().ravel()),
         measurement_variance=float(belief.measurement_variance),
         log_likelihood_desired=float(log_likelihood))
 
 
 def belief_maps_from_msg(msg: BeliefState) -> BeliefMaps:
     """The per-cell maps a trigger statistic needs, as the belief node computed them."""
-    def field(values):
-        return np.frombuffer(values, dtype=np.float64).copy()
-    return BeliefMaps(mean=field(msg.mean), std=field(msg.std), std_unknown=field(msg.std_unknown),
-                      std_configured=field(msg.std_configured))
+    return BeliefMaps(mean=_float64_array(msg.mean), std=_float64_array(msg.std),
+                      std_unknown=_float64_array(msg.std_unknown),
+                      std_configured=_float64_array(msg.std_configured))
 
 
-def snapshot_from_msg(msg: BeliefState) -> BeliefSnapshot:
-    n = len(msg.free_cells)
-    return BeliefSnapshot(mean=np.frombuffer(msg.mean, dtype=np.float64).copy(),
-                          covariance=np.frombuffer(msg.covariance, dtype=np.float64).reshape(n, n).copy(),
-                          measurement_variance=float(msg.measurement_variance))
+def snapshot_to_msg(world: World, snapshot: BeliefSnapshot, step: int, config_id: int,
+                    stamp) -> BeliefSnapshotMsg:
+    return BeliefSnapshotMsg(
+        header=header(stamp), step=int(step), config_id=int(config_id),
+        free_cells=_free_cells_field(world), mean=float64_field(snapshot.mean),
+        variance=float64_field(snapshot.variance),
+        rows=array.array("i", np.asarray(snapshot.rows, dtype=np.int32).tobytes()),
+        covariance=float64_field(snapshot.covariance.ravel()),
+        measurement_variance=snapshot.measurement_variance)
+
+
+def snapshot_from_msg(msg: BeliefSnapshotMsg) -> BeliefSnapshot:
+    rows = np.asarray(msg.rows, dtype=int)
+    return BeliefSnapshot(mean=_float64_array(msg.mean),
+                          covariance=_float64_array(msg.covariance).reshape(rows.size, -1),
+                          measurement_variance=float(msg.measurement_variance), rows=rows,
+                          variance=_float64_array(msg.variance))
 
 
 def check_belief_grid(world: World, msg: BeliefState) -> None:
-    """Raise ValueError when a belief was computed on another grid than this node's world."""
+    """Raise ValueError when a belief (BeliefState or BeliefSnapshot) was computed on another
+    grid than this node's world."""
     if not np.array_equal(np.asarray(msg.free_cells), world.free_cells):
         raise ValueError(f"belief has {len(msg.free_cells)} free cells, this node's world has "
                          f"{world.free_cells.size}: the nodes were started with different worlds")

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LightConfiguration.msg"
   "msg/Measurement.msg"
   "msg/BeliefState.msg"
+  "msg/BeliefSnapshot.msg"
   "msg/CellPose.msg"
   "msg/StepReport.msg"
   "msg/Plan.msg"

@@ -36,6 +36,12 @@ factor_graph:
   # Above this many variables (2 per free cell) covariances use sparse LU solves of the needed
   # columns instead of a dense inverse: 13x13 and 25x25 stay dense, 50x50 goes sparse.
   dense_limit: 4000
+  # On the dense path above this many variables, the means follow each measurement by the exact
+  # Kalman step from the kept joint covariance, O(n), instead of a gtsam re-solve (a sparse
+  # elimination: ~6 ms at 13x13, ~40 ms at 40x40, the largest per-step cost there). Both are
+  # exact (the tests agree to 1e-9); 13x13 (<= 338 variables) and 25x25 (<= 1250) keep gtsam's
+  # means, so their results are unchanged; the 40x40 warehouse (~2900) uses the Kalman step.
+  kalman_mean_above: 2000
 
 residual_gp:
   # Squared-exponential kernel on cell centres (Euclidean; ignores obstacles, the baseline's

@@ -130,13 +130,32 @@ def check(b, mean, cov):
     np.testing.assert_allclose(b.std_unknown(), np.sqrt(np.diag(cov)[n:]), atol=1e-8, rtol=0)
 
 
+@pytest.mark.parametrize("kalman_mean_above", [P.kalman_mean_above, 0])
 @pytest.mark.parametrize("n_configs", [1, 2, 3])
 @pytest.mark.parametrize("mode", ["paper", "exact"])
-def test_matches_dense_reference(mode, n_configs):
+def test_matches_dense_reference(mode, n_configs, kalman_mean_above):
+    """Means from gtsam's elimination and (kalman_mean_above=0) from the Kalman steps of the
+    kept joint covariance both equal the dense normal-equation solution."""
     world = small_world()
     configs = scenario(world, np.random.default_rng(n_configs), n_configs)
     ref = paper_reference if mode == "paper" else exact_reference
-    check(run(world, FactorGraphParams(mode=mode), configs), *ref(world, configs))
+    params = FactorGraphParams(mode=mode, kalman_mean_above=kalman_mean_above)
+    check(run(world, params, configs), *ref(world, configs))
+
+
+@pytest.mark.parametrize("dense_limit", [P.dense_limit, 0])
+def test_covariance_rows_and_diagonal_are_those_of_the_whole_covariance(dense_limit):
+    """What a planner snapshot carries: on the dense path bit for bit the rows and diagonal of
+    ``covariance()``; on the sparse path equal to it."""
+    world = small_world()
+    b = run(world, FactorGraphParams(dense_limit=dense_limit), scenario(world, np.random.default_rng(5), 2))
+    rows = np.array([0, 3, 7, b.n - 1])
+    full = run(world, FactorGraphParams(), scenario(world, np.random.default_rng(5), 2)).covariance()
+    if dense_limit:
+        assert np.array_equal(b.covariance_rows(rows), full[rows])
+        assert np.array_equal(b.covariance_diagonal(), np.diag(full))
+    np.testing.assert_allclose(b.covariance_rows(rows), full[rows], atol=1e-8, rtol=0)
+    np.testing.assert_allclose(b.covariance_diagonal(), np.diag(full), atol=1e-8, rtol=0)
 
 
 def test_modes_agree_before_reconfiguration_and_differ_after():

@@ -55,7 +55,7 @@ def test_navigator_restored_from_its_state_decides_the_same():
     original = Navigator(scenario, settings, settings.rng("planner"))
     cell = scenario.start_cell
     for step in range(6):   # move and measure a few cells so the belief changes
-        original.update(cell, snapshot_of(belief), replan=step % 2 == 0)
+        original.update(cell, snapshot_of(belief, cell, original.depth), replan=step % 2 == 0)
         cell = original.next_cell()
         belief.add_measurement(cell, 50.0 + step)
     saved = json.loads(json.dumps(original.state()))
@@ -63,7 +63,7 @@ def test_navigator_restored_from_its_state_decides_the_same():
     restarted.restore(saved)
     for step in range(4):
         for nav in (original, restarted):
-            nav.update(cell, snapshot_of(belief), replan=True)
+            nav.update(cell, snapshot_of(belief, cell, nav.depth), replan=True)
         assert restarted.queue == original.queue and restarted.last_plan.cells == original.last_plan.cells
         cell = original.next_cell()
         assert restarted.next_cell() == cell

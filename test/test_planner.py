@@ -180,3 +180,54 @@ def test_params_yaml_holds_the_defaults(tmp_path):
     bad.write_text("rollouts: 50\nrolouts: 10\n")
     with pytest.raises(PlannerError, match="rolouts"):
         PlannerParams.from_yaml(bad)
+
+
+def test_reachable_positions_are_those_within_depth_moves():
+    """Brute force: a free cell is within depth d of the start iff the shortest path over the
+    move graph (scipy's BFS distances) is at most d."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    from lightplace_ros.core.decision.planner import reachable_positions
+
+    world = World(nx=7, ny=6, spacing=0.35, obstacles=(Box(0.9, 1.0, 0.3, 0.5), Box(1.9, 0.5, 0.1, 0.4)))
+    edges = [(a, b) for a in range(world.n_cells) for b in world.move_graph[a]]
+    graph = csr_matrix((np.ones(len(edges)), np.array(edges).T), shape=(world.n_cells,) * 2)
+    start = int(world.free_cells[3])
+    hops = shortest_path(graph, unweighted=True, indices=start)
+    for depth in (0, 1, 2, 5, 40):
+        expected = np.sort(world.free_index[np.flatnonzero(hops <= depth)])
+        assert np.array_equal(reachable_positions(world, start, depth), expected)
+
+
+@pytest.mark.parametrize("depth", [1, 3, 6])
+def test_a_snapshot_of_the_reachable_rows_gives_the_same_plan_bit_for_bit(depth):
+    """The planner reads only the covariance rows within its depth: the rows alone (plus the
+    whole diagonal) give the same plan, values and p-values as the whole matrix."""
+    from lightplace_ros.core.decision.planner import reachable_positions
+
+    world = World(nx=9, ny=9, spacing=0.35, obstacles=(Box(1.2, 1.4, 0.2, 0.4),))
+    cov = se_covariance(world, 4.0, 0.6)
+    mean = np.random.default_rng(1).normal(0, 1, len(cov))
+    start = int(world.free_cells[10])
+    rows = reachable_positions(world, start, depth)
+    assert rows.size < len(cov)
+    full = BeliefSnapshot(mean, cov, 0.1)
+    part = BeliefSnapshot(mean, cov[rows], 0.1, rows=rows, variance=np.diag(cov))
+    for name in ("pomcpow", "greedy"):
+        planner = make_planner(name, world, PlannerParams(depth=depth, rollouts=40))
+        a = planner.plan(start, full, np.random.default_rng(2))
+        b = planner.plan(start, part, np.random.default_rng(2))
+        assert a == b or (a.cells == b.cells and a.root_visits == b.root_visits)
+        assert np.array_equal(np.array(a.root_values), np.array(b.root_values), equal_nan=True)
+
+
+def test_snapshot_rows_are_checked():
+    cov = np.eye(4)
+    with pytest.raises(PlannerError, match="variance of every cell"):
+        BeliefSnapshot(np.zeros(4), cov[[0, 2]], 0.1, rows=[0, 2])
+    with pytest.raises(PlannerError, match="ascending"):
+        BeliefSnapshot(np.zeros(4), cov[[2, 0]], 0.1, rows=[2, 0], variance=np.ones(4))
+    snap = BeliefSnapshot(np.zeros(4), cov[[0, 2]], 0.1, rows=[0, 2], variance=np.ones(4))
+    with pytest.raises(PlannerError, match="no covariance row for free position 1"):
+        snap.row(1)

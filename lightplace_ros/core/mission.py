@@ -21,7 +21,8 @@ from lightplace_ros.core.belief.params import load_belief_params
 from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
-from lightplace_ros.core.decision.planner import BeliefSnapshot, Plan, PlannerParams, make_planner
+from lightplace_ros.core.decision.planner import (BeliefSnapshot, Plan, PlannerParams, make_planner,
+                                                  reachable_positions)
 from lightplace_ros.core.decision.placement import load_placement_params, place_lights
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.core.seeding import component_rng
@@ -277,9 +278,8 @@ class Navigator:
     """The planner plus the queue of planned cells still to execute."""
 
     def __init__(self, scenario: Scenario, settings: MissionSettings, rng: np.random.Generator):
-        params = PlannerParams.from_yaml(params_file("planner.yaml"))
-        if settings.planner_depth:
-            params = replace(params, depth=int(settings.planner_depth))
+        params = planner_params(settings)
+        self.depth = params.depth
         self._planner = make_planner(settings.planner, scenario.world, params)
         self._rng = rng
         self.queue: list[int] = []
@@ -305,6 +305,12 @@ class Navigator:
         self._rng.bit_generator.state = state["rng"]
 
 
+def planner_params(settings: MissionSettings) -> PlannerParams:
+    """params/planner.yaml with the settings' planning depth, if they set one."""
+    params = PlannerParams.from_yaml(params_file("planner.yaml"))
+    return replace(params, depth=int(settings.planner_depth)) if settings.planner_depth else params
+
+
 def make_belief(model: str, world):
     """The belief for a model name ("factor-graph" or "gp") with its params from params/."""
     graph_params, gp_params = load_belief_params(params_file("belief.yaml"))
@@ -313,10 +319,13 @@ def make_belief(model: str, world):
     return ResidualGPBelief(world, gp_params)
 
 
-def snapshot_of(belief) -> BeliefSnapshot:
-    """What the planner needs from a belief: mean and covariance of L, sensor noise."""
-    return BeliefSnapshot(mean=belief.mean(), covariance=belief.covariance(),
-                          measurement_variance=belief.measurement_variance)
+def snapshot_of(belief, cell: int, depth: int) -> BeliefSnapshot:
+    """What a planner of ``depth`` moves at ``cell`` needs from a belief: the mean of L, its
+    variance, the covariance rows of the cells it can reach, and the sensor noise."""
+    rows = reachable_positions(belief.world, cell, depth)
+    return BeliefSnapshot(mean=belief.mean(), covariance=belief.covariance_rows(rows),
+                          measurement_variance=belief.measurement_variance, rows=rows,
+                          variance=belief.covariance_diagonal())
 
 
 _BASIS_CACHE: dict = {}
@@ -345,12 +354,14 @@ class MissionResult:
     final_configuration: dict
     wall_seconds: float
     component_seconds: dict = field(default_factory=dict)
+    #: compute of each step 1..T: belief update, trigger, any placement, planner snapshot, plan
+    step_seconds: list[float] = field(default_factory=list)
 
     def to_json_dict(self, timings: bool = True) -> dict:
         d = asdict(self)
         if not timings:
-            d.pop("wall_seconds")
-            d.pop("component_seconds")
+            for key in ("wall_seconds", "component_seconds", "step_seconds"):
+                d.pop(key)
         return d
 
 
@@ -385,12 +396,17 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
     configure(0, np.zeros(world.free_cells.size))
     placement_steps = [0]
     objectives = [reconfigurer.last_objective]
+    def plan(cell, replan):
+        snapshot = timed("snapshot", snapshot_of, belief, cell, navigator.depth)
+        timed("planning", navigator.update, cell, snapshot, replan)
+
     cell = scenario.start_cell
-    timed("planning", navigator.update, cell, snapshot_of(belief), True)
-    path, rmses, lls = [cell], [], []
+    plan(cell, True)
+    path, rmses, lls, step_seconds = [cell], [], [], []
     for step in range(1, settings.steps + 1):
         cell = navigator.next_cell()
         value = env.measure(cell)
+        step_start = sum(seconds.values())
         timed("belief", belief.add_measurement, cell, value)
         ll = reconfigurer.statistic(timed("belief", BeliefMaps.of, belief))
         reconfigured = reconfigurer.decide(step, ll)
@@ -403,7 +419,8 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         rmses.append(env.rmse())
         lls.append(ll)
         if step < settings.steps:
-            timed("planning", navigator.update, cell, snapshot_of(belief), reconfigured)
+            plan(cell, reconfigured)
+        step_seconds.append(sum(seconds.values()) - step_start)
         if progress is not None:
             progress(step)
     return MissionResult(settings=asdict(settings), final_rmse=rmses[-1], rmse_per_step=rmses,
@@ -411,4 +428,4 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
                          placement_objectives=objectives,
                          final_configuration=configuration_dict(reconfigurer.configuration),
                          wall_seconds=time.perf_counter() - start,
-                         component_seconds=dict(seconds))
+                         component_seconds=dict(seconds), step_seconds=step_seconds)

@@ -1,9 +1,11 @@
 """Belief node: the factor-graph belief (or the residual-GP baseline) over the light map.
 
-Consumes ``light_configuration`` and ``measurement``, publishes ``belief``
-(lightplace_msgs/BeliefState: mean/std of L, L^u, L^s, the covariance of L the planner scores
-hypothetical measurements with, and the log-likelihood of the desired map) after every event,
-plus ``belief/mean_map`` and ``belief/std_map`` (nav_msgs/OccupancyGrid) for viewers.
+Consumes ``light_configuration`` and ``measurement``, publishes after every event
+``belief/snapshot`` (lightplace_msgs/BeliefSnapshot: what the planner scores hypothetical
+measurements with, the covariance rows of the cells within its depth of the robot's cell) and
+``belief`` (lightplace_msgs/BeliefState: mean/std of L, L^u, L^s and the log-likelihood of the
+desired map, for the trigger and viewers), plus ``belief/mean_map`` and ``belief/std_map``
+(nav_msgs/OccupancyGrid) for viewers.
 
 The belief is a pure function of the ordered event history, and both input topics keep their
 history (transient local), so a restarted belief node receives every event again and rebuilds
@@ -15,12 +17,12 @@ from __future__ import annotations
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
-from lightplace_msgs.msg import BeliefState, LightConfiguration, Measurement
+from lightplace_msgs.msg import BeliefSnapshot, BeliefState, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.belief.event_order import EventSequencer
-from lightplace_ros.core.mission import make_belief
+from lightplace_ros.core.mission import make_belief, planner_params, snapshot_of
 from lightplace_ros.nodes._spin import run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
@@ -39,9 +41,12 @@ class BeliefNode(Node):
         self.sequencer = EventSequencer()
         self.step = 0
         self.config_id = -1
+        self.robot_cell = scenario.start_cell      # where the next plan starts from
+        self.planner_depth = planner_params(settings).depth
         self.rejected = {"measurement": 0}
         self.diagnostics = NodeDiagnostics(
             self, lambda: {"step": self.step, "config_id": self.config_id}, self.rejected)
+        self.snapshot_pub = self.create_publisher(BeliefSnapshot, "belief/snapshot", BELIEF)
         self.pub = self.create_publisher(BeliefState, "belief", BELIEF)
         self.mean_pub = self.create_publisher(OccupancyGrid, "belief/mean_map", LATCHED)
         self.std_pub = self.create_publisher(OccupancyGrid, "belief/std_map", LATCHED)
@@ -74,10 +79,15 @@ class BeliefNode(Node):
                     self.rejected["measurement"] += 1
                     continue
                 self.step = msg.step
+                self.robot_cell = msg.cell
             self._publish()
 
     def _publish(self) -> None:
         stamp = self.get_clock().now().to_msg()
+        # first: the planner waits for it; the rest is for the trigger and viewers
+        snapshot = snapshot_of(self.belief, self.robot_cell, self.planner_depth)
+        self.snapshot_pub.publish(conversions.snapshot_to_msg(self.world, snapshot, self.step,
+                                                              self.config_id, stamp))
         log_likelihood = self.belief.log_likelihood(self.desired)
         mean, std = self.belief.mean(), self.belief.std()   # computed once for all three messages
         self.pub.publish(conversions.belief_to_msg(self.world, self.belief, self.step,

@@ -1,6 +1,7 @@
 """Planner node: POMCPOW informative path planning (or a baseline planner) over the grid moves.
 
-After the ``step_report`` of step t it takes the belief of (t, reported configuration), plans
+After the ``step_report`` of step t it takes the belief snapshot (``belief/snapshot``) of
+(t, reported configuration), plans
 again when the queue of planned cells is empty or the lights were re-configured (the
 ``core.mission.Navigator`` rule, shared with the in-process mission), and sends the next cell
 as a ``go_to_cell`` action goal for step t+1. Publishes the plan (``plan``, and ``planned_path``
@@ -22,7 +23,7 @@ from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from lightplace_msgs.action import GoToCell
-from lightplace_msgs.msg import BeliefState, CellPose, Plan, StepReport
+from lightplace_msgs.msg import BeliefSnapshot, CellPose, Plan, StepReport
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
@@ -46,7 +47,7 @@ class PlannerNode(Node):
         self.cell = scenario.start_cell
         self.route = conversions.path_to_msg(self.world, [self.cell],   # poses of steps 0, 1, ...
                                              self.get_clock().now().to_msg())
-        self.beliefs: dict[tuple[int, int], BeliefState] = {}
+        self.beliefs: dict[tuple[int, int], BeliefSnapshot] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
         # a previous process's decision, if any (its run is checked in _advance)
@@ -60,14 +61,14 @@ class PlannerNode(Node):
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
             "within this long (s)", 0.1)
         self.goal: ResentGoal | None = None     # the latest go_to_cell goal
-        self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
+        self.create_subscription(BeliefSnapshot, "belief/snapshot", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.config_id = -1         # of the last step report planned on
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.next_step - 1, "config_id": self.config_id})
 
-    def on_belief(self, msg: BeliefState) -> None:
+    def on_belief(self, msg: BeliefSnapshot) -> None:
         conversions.check_belief_grid(self.world, msg)
         if msg.step >= self.next_step:
             self.beliefs[(msg.step, msg.config_id)] = msg

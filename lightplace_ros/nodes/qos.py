@@ -3,7 +3,8 @@
 - LATCHED: state a late joiner needs only the latest of (transient local, depth 1).
 - HISTORY: a whole mission's events (configurations, measurements, poses, step reports),
   transient local with room for every step, so a restarted node receives them all again.
-- BELIEF: the latest few beliefs (transient local); each is large (the covariance of L).
+- BELIEF: the latest few beliefs and planner snapshots (transient local); a snapshot is large
+  (covariance rows of L).
 - DIAGNOSTICS: for readers of ``/diagnostics``, where every node publishes (LATCHED): one
   topic, one history, so a depth-1 reader keeps only whichever node published last and loses
   the others' statuses.

@@ -1,4 +1,5 @@
-# The belief over the light field after a step, in free-cell order (see free_cells).
+# The belief over the light field after a step, in free-cell order (see free_cells). The
+# covariance rows the planner needs travel apart, in BeliefSnapshot on belief/snapshot.
 std_msgs/Header header
 uint32 step
 uint32 config_id
@@ -9,6 +10,5 @@ float64[] mean_unknown    # of L^u
 float64[] std_unknown
 float64[] mean_configured # of L^s
 float64[] std_configured
-float64[] covariance      # row-major n_free x n_free posterior covariance of L
 float64 measurement_variance
 float64 log_likelihood_desired   # sum over cells of log N(desired | mean, std)

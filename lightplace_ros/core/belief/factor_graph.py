@@ -16,9 +16,11 @@ pre-whitened (unit noise, rows divided by sigma):
   already contains). Exact mode: the old ``v_s`` are eliminated with gtsam and the resulting
   joint factor on the measured ``v_u`` is kept, so no information is double counted or lost.
 
-Means come from gtsam's sparse elimination (``GaussianFactorGraph.optimize``). Covariances come
-from gtsam's information matrix (``hessian``) inverted by dense Cholesky once per configuration
-and then conditioned by exact rank-1 updates per measurement, or above
+Means come from gtsam's sparse elimination (``GaussianFactorGraph.optimize``); above
+``kalman_mean_above`` variables (large maps) the dense path instead keeps them by the exact
+Kalman step of each measurement from the kept joint covariance (O(n) instead of an elimination).
+Covariances come from gtsam's information matrix (``hessian``) inverted by dense Cholesky once
+per configuration and then conditioned by exact rank-1 updates per measurement, or above
 ``dense_limit`` variables from gtsam's sparse Jacobian by sparse LU solves of only the needed
 columns. The belief is a pure function of its event history (``history()`` / ``replay``).
 """
@@ -91,7 +93,7 @@ class HistoryBelief:
 
     Subclasses implement ``_apply_configuration(pred)``, ``_apply_measurement(pos, value)``,
     ``mean_unknown``, ``mean_configured``, ``_variances() -> (var_s, var_u, var_L)`` and
-    ``covariance``.
+    ``covariance`` (and may give cheaper ``covariance_rows`` / ``covariance_diagonal``).
     """
 
     measurement_variance: float
@@ -186,6 +188,14 @@ class HistoryBelief:
     def std_configured(self) -> np.ndarray:
         return np.sqrt(self._variances()[0])
 
+    def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
+        """Rows ``positions`` of the covariance of L (what a planner snapshot carries)."""
+        return self.covariance()[np.asarray(positions, dtype=int)]
+
+    def covariance_diagonal(self) -> np.ndarray:
+        """The diagonal of the covariance of L."""
+        return np.diag(self.covariance()).copy()
+
     def log_likelihood(self, desired: np.ndarray) -> float:
         """sum_x log N(desired(x) | mean(x), std(x)) (paper's trigger), cells independent."""
         desired = np.asarray(desired, dtype=float).reshape(-1)
@@ -215,6 +225,7 @@ class FactorGraphBelief(HistoryBelief):
         self._graph = gtsam.GaussianFactorGraph()
         self._cache: dict = {}
         self._joint: np.ndarray | None = None  # dense path: joint covariance, kept up to date
+        self._kalman_mean: np.ndarray | None = None  # above kalman_mean_above: [v_s; v_u], kept up to date
 
     # --- events ---------------------------------------------------------------------------
     def _apply_configuration(self, pred: np.ndarray) -> None:
@@ -232,6 +243,8 @@ class FactorGraphBelief(HistoryBelief):
             self._graph.push_back(factor)
         self._cache = {}
         self._joint = self._batch_joint() if self._dense() else None
+        self._kalman_mean = (np.array(self._graph.optimize().vector())
+                             if self._joint is not None and 2 * self.n > p.kalman_mean_above else None)
 
     def _apply_measurement(self, pos: int, value: float) -> None:
         sigma = self.params.measurement_sigma
@@ -247,7 +260,11 @@ class FactorGraphBelief(HistoryBelief):
             # depends only on the history, not on which outputs were queried when.
             j = self._joint
             col = j[:, pos] + j[:, self.n + pos]
-            self._joint = j - np.outer(col, col / (col[pos] + col[self.n + pos] + self.measurement_variance))
+            innovation_variance = col[pos] + col[self.n + pos] + self.measurement_variance
+            if self._kalman_mean is not None:
+                predicted = self._kalman_mean[pos] + self._kalman_mean[self.n + pos]
+                self._kalman_mean += col * ((value - predicted) / innovation_variance)
+            _subtract_outer(j, col, col / innovation_variance)
 
     def _carry_over(self) -> list:
         """Factors that keep what the old configuration's measurements said about v_u."""
@@ -267,6 +284,8 @@ class FactorGraphBelief(HistoryBelief):
     def _solution(self) -> np.ndarray:
         """Stacked means [v_s; v_u] from gtsam's elimination (keys 0..2n-1 in order)."""
         self._require_configuration()
+        if self._kalman_mean is not None:
+            return self._kalman_mean
         if "x" not in self._cache:
             self._cache["x"] = self._graph.optimize().vector()
         return self._cache["x"]
@@ -333,6 +352,27 @@ class FactorGraphBelief(HistoryBelief):
             self._cache["var"] = (var_s, var_u, var_s + var_u + 2.0 * cross)
         return self._cache["var"]
 
+    def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
+        """Rows ``positions`` of the covariance of L, (len(positions), n_free): on the dense path
+        bit-identical to ``covariance()[positions]`` at a fraction of its cost."""
+        self._require_configuration()
+        positions = np.asarray(positions, dtype=int)
+        if not self._dense():
+            return self.covariance(positions).T
+        n, j = self.n, self.joint_covariance()
+        t = j[positions] + j[n + positions]            # rows of T J, T = [I I]
+        return t[:, :n] + t[:, n:]
+
+    def covariance_diagonal(self) -> np.ndarray:
+        """The diagonal of the covariance of L; on the dense path bit-identical to
+        ``np.diag(covariance())``."""
+        self._require_configuration()
+        if not self._dense():
+            return self._variances()[2]
+        n, j = self.n, self.joint_covariance()
+        i = np.arange(n)
+        return (j[i, i] + j[n + i, i]) + (j[i, n + i] + j[n + i, n + i])
+
     def covariance(self, positions: np.ndarray | None = None) -> np.ndarray:
         """Posterior covariance of L (n_free x n_free), or its columns at free ``positions``."""
         self._require_configuration()
@@ -348,6 +388,14 @@ class FactorGraphBelief(HistoryBelief):
             both = xs + xu
             out[:, start:start + chunk.size] = both[:n] + both[n:]
         return out
+
+
+def _subtract_outer(a: np.ndarray, x: np.ndarray, y: np.ndarray, rows: int = 256) -> None:
+    """``a -= outer(x, y)`` in place, a block of rows at a time: the same products and
+    differences as ``a - np.outer(x, y)`` (bit for bit) without its two n^2 temporaries."""
+    for start in range(0, a.shape[0], rows):
+        block = a[start:start + rows]
+        np.subtract(block, np.outer(x[start:start + rows], y), out=block)
 
 
 def _unary(key: int, mean: float, sigma: float):

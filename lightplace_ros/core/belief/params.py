@@ -39,6 +39,7 @@ class FactorGraphParams:
     mode: str = "paper"                   # "paper": unary previous-configuration factors;
                                           # "exact": keep the joint v_u posterior
     dense_limit: int = 4000               # above this many variables, use sparse solves
+    kalman_mean_above: int = 2000         # dense path above this many variables: Kalman means
 
     def __post_init__(self) -> None:
         for name in ("measurement_sigma", "analytical_floor", "link_floor", "unknown_prior_sigma"):
@@ -47,6 +48,10 @@ class FactorGraphParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise BeliefError(f"belief parameter {name} must be >= 0, got {value!r}")
+        for name in ("dense_limit", "kalman_mean_above"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise BeliefError(f"belief parameter {name} must be an integer >= 0, got {value!r}")
         if self.mode not in MODES:
             raise BeliefError(f"belief mode must be one of {MODES}, got {self.mode!r}")
 

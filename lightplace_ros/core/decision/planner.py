@@ -53,23 +53,67 @@ class PlannerError(ValueError):
 
 @dataclass(frozen=True)
 class BeliefSnapshot:
-    """What the planner needs from the belief: mean and covariance of L (free-cell order)."""
+    """What the planner needs from the belief (free-cell order): the mean of L, the diagonal of
+    its covariance, and the covariance rows of the cells the planner may visit.
+
+    ``rows``: the free positions whose covariance rows ``covariance`` holds, ascending; None =
+    every row (``covariance`` is then the whole (n, n) matrix). A search from a cell reads only
+    the rows within its depth of moves (``reachable_positions``), so a large map sends and
+    builds a few hundred rows instead of n. ``variance``: the diagonal of the covariance of L
+    (n,); None = the diagonal of a whole ``covariance``.
+    """
 
     mean: np.ndarray                 # (n_free,)
-    covariance: np.ndarray           # (n_free, n_free), symmetric positive semi-definite
+    covariance: np.ndarray           # (len(rows), n_free), rows of a symmetric PSD matrix
     measurement_variance: float      # sensor noise variance, > 0
+    rows: np.ndarray | None = None   # free positions of the covariance rows; None = all
+    variance: np.ndarray | None = None   # (n_free,) diagonal of the covariance; None = from it
 
     def __post_init__(self) -> None:
         mean = np.asarray(self.mean, dtype=float)
         cov = np.asarray(self.covariance, dtype=float)
-        if mean.ndim != 1 or cov.shape != (mean.size, mean.size):
-            raise PlannerError(f"snapshot needs mean (n,) and covariance (n, n), got "
-                               f"{mean.shape} and {cov.shape}")
+        rows = np.arange(mean.size) if self.rows is None else np.asarray(self.rows, dtype=int)
+        if mean.ndim != 1 or rows.ndim != 1 or cov.shape != (rows.size, mean.size):
+            raise PlannerError(f"snapshot needs mean (n,) and covariance rows (rows, n), got "
+                               f"{mean.shape} and {cov.shape} for {rows.size} rows")
+        if rows.size and (rows.min() < 0 or rows.max() >= mean.size or np.any(np.diff(rows) <= 0)):
+            raise PlannerError("snapshot rows must be ascending free positions")
+        if self.variance is None:
+            if self.rows is not None:
+                raise PlannerError("a snapshot of some covariance rows needs the variance of every cell")
+            variance = np.diag(cov).copy()
+        else:
+            variance = np.asarray(self.variance, dtype=float)
+        if variance.shape != mean.shape:
+            raise PlannerError(f"snapshot variance must be ({mean.size},), got {variance.shape}")
         if not self.measurement_variance > 0:
             raise PlannerError(f"measurement_variance must be > 0, got {self.measurement_variance}")
+        row_of = np.full(mean.size, -1)
+        row_of[rows] = np.arange(rows.size)
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "covariance", cov)
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "variance", variance)
+        object.__setattr__(self, "row_of", row_of)
         object.__setattr__(self, "measurement_variance", float(self.measurement_variance))
+
+    def row(self, position: int) -> np.ndarray:
+        """The covariance row of free ``position`` (PlannerError if the snapshot lacks it)."""
+        index = self.row_of[position]
+        if index < 0:
+            raise PlannerError(f"the snapshot has no covariance row for free position {position}")
+        return self.covariance[index]
+
+
+def reachable_positions(world: World, cell: int, depth: int) -> np.ndarray:
+    """Free positions within ``depth`` moves of ``cell`` (``World.move_graph``), ascending:
+    every cell a plan of that depth from ``cell`` can measure."""
+    seen = {int(cell)}
+    frontier = [int(cell)]
+    for _ in range(int(depth)):
+        frontier = [b for a in frontier for b in world.move_graph[a] if b not in seen]
+        seen.update(frontier)
+    return np.sort(world.free_index[np.fromiter(seen, dtype=int)])
 
 
 @dataclass(frozen=True)
@@ -192,8 +236,8 @@ class _Search:
     def __init__(self, params: PlannerParams, neighbours, snapshot: BeliefSnapshot, rng) -> None:
         self.p = params
         self.neighbours = neighbours
-        self.cov = snapshot.covariance
-        self.diag = np.diag(snapshot.covariance).copy()
+        self.row = snapshot.row
+        self.diag = snapshot.variance.copy()
         self.mean = snapshot.mean
         self.noise = snapshot.measurement_variance
         self.floor = 1e-12 * max(1.0, float(self.diag.max()))
@@ -207,10 +251,10 @@ class _Search:
         if k:
             wc = self.w[:k, c]
             var = max(self.diag[c] - float(wc @ wc), self.floor)
-            self.w[k] = (self.cov[c] - wc @ self.w[:k]) / math.sqrt(var + self.noise)
+            self.w[k] = (self.row(c) - wc @ self.w[:k]) / math.sqrt(var + self.noise)
         else:
             var = max(self.diag[c], self.floor)
-            self.w[0] = self.cov[c] / math.sqrt(var + self.noise)
+            self.w[0] = self.row(c) / math.sqrt(var + self.noise)
         self.k = k + 1
         return var
 

@@ -24,7 +24,7 @@ class GreedyPlanner:
     def plan(self, cell: int, snapshot: BeliefSnapshot, rng: np.random.Generator) -> Plan:
         start = start_position(self.world, cell, self.neighbours, snapshot)
         moves = np.array(self.neighbours[start])
-        var = np.diag(snapshot.covariance)[moves]
+        var = snapshot.variance[moves]
         best = np.flatnonzero(var >= var.max() - 1e-12 * max(1.0, abs(var.max())))
         choice = moves[best[int(rng.integers(best.size))]]
         cells = self.world.free_cells[moves]
