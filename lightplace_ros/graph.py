@@ -12,7 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
-from lightplace_ros.core.mission import MissionSettings
+from lightplace_ros.core.settings import MissionSettings
 from lightplace_ros.launcher import Launcher, NodeSpec
 
 #: what the sim node logs when it has moved and measured a step: ``<STEP_DONE> <step> ...``

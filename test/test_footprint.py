@@ -25,3 +25,14 @@ def test_largest_square_grid_is_the_last_that_fits():
     assert sum(mission_peak_bytes((side, side), 0.35, 4000).values()) <= budget
     assert sum(mission_peak_bytes((side + 1, side + 1), 0.35, 4000).values()) > budget
     assert 13 < side < 100
+
+
+def test_grids_beyond_the_dense_belief_or_the_memory_are_refused_with_the_grids_that_fit():
+    from lightplace_ros.core.footprint import grid_refusal, largest_dense_side
+
+    assert largest_dense_side(4000) == 44 and 2 * 44 * 44 <= 4000 < 2 * 45 * 45
+    assert grid_refusal((40, 40), 0.35, 4000, 64 * 2**30) is None
+    why = grid_refusal((80, 80), 0.35, 4000, 64 * 2**30)
+    assert "80x80" in why and "44x44" in why and "dense_limit 4000" in why
+    why = grid_refusal((40, 40), 0.35, 4000, 2**20)
+    assert "is available" in why and "grids up to 1x1" in why

@@ -11,15 +11,16 @@ from dataclasses import dataclass
 from typing import Callable
 
 #: modules under lightplace_ros.bench, in table order
-BENCH_MODULES = ("lighting", "belief", "planning", "placement", "mission", "graph")
+BENCH_MODULES = ("lighting", "belief", "planning", "placement", "mission", "graph", "scaling")
 
 
 @dataclass(frozen=True)
 class BenchRow:
-    component: str          # what was timed, e.g. "light model, 20 lights, 1 reflection, 13x13"
-    seconds: float          # median wall time of one call
-    budget_seconds: float | None = None   # the target from the issues, if any
+    component: str          # what was measured, e.g. "light model, 20 lights, 1 reflection, 13x13"
+    seconds: float          # median wall time of one call (bytes when unit is "bytes")
+    budget_seconds: float | None = None   # the target from the issues, if any (same unit)
     note: str = ""          # extra context (sizes, memory, errors against the exact model)
+    unit: str = "s"         # "s", or "bytes" for a peak-memory row
 
 
 def median_time(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> float:

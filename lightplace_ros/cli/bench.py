@@ -19,6 +19,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", nargs="+", choices=BENCH_MODULES, help="run only these groups")
 
 
+def _format(value: float, unit: str) -> str:
+    if unit == "bytes":
+        return f"{value / 2**30:8.2f} GiB" if value >= 2**30 else f"{value / 2**20:8.1f} MiB"
+    return _format_seconds(value)
+
+
 def _format_seconds(seconds: float) -> str:
     if seconds < 1e-3:
         return f"{seconds * 1e6:8.1f} us"
@@ -47,11 +53,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     width = max([len(r.component) for r in rows] + [9])
     print(f"machine: {machine}")
-    print(f"{'component':<{width}}  {'median':>11}  {'budget':>11}  {'':4}  note")
+    print(f"{'component':<{width}}  {'measured':>11}  {'budget':>11}  {'':4}  note")
     for r in rows:
-        budget = _format_seconds(r.budget_seconds) if r.budget_seconds is not None else ""
+        budget = _format(r.budget_seconds, r.unit) if r.budget_seconds is not None else ""
         mark = "OVER" if over_budget(r) else ""
-        print(f"{r.component:<{width}}  {_format_seconds(r.seconds)}  {budget:>11}  {mark:4}  {r.note}")
+        print(f"{r.component:<{width}}  {_format(r.seconds, r.unit)}  {budget:>11}  {mark:4}  {r.note}")
     over = sum(map(over_budget, rows))
     status(args, f"{over} of {sum(r.budget_seconds is not None for r in rows)} rows with a budget "
                  "are over it" if over else "every row with a budget is within it")

@@ -28,7 +28,7 @@ EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 #: expected errors (``module.Class``, subclasses included) -> exit code
 EXPECTED_ERRORS = {
     "lightplace_ros.cli.boundary.UsageError": EXIT_USAGE,
-    "lightplace_ros.core.mission.MissionError": EXIT_USAGE,
+    "lightplace_ros.core.settings.MissionError": EXIT_USAGE,
     "lightplace_ros.core.light.scenario.ScenarioError": EXIT_USAGE,
     "lightplace_ros.core.decision.trigger.TriggerError": EXIT_USAGE,
     "lightplace_ros.launcher.GraphError": EXIT_USAGE,

@@ -133,27 +133,18 @@ def available_memory_bytes() -> int:
 
 def level_that_fits(level_flag: str, level):
     """The task level ``level`` (name or file) loaded, after checking that a mission on its
-    grid fits in the memory available; UsageError saying which grids fit otherwise."""
+    grid keeps the belief on its fast (dense) path and fits in the memory available;
+    UsageError saying which grids fit otherwise."""
     from lightplace_ros.core.belief.params import load_belief_params
-    from lightplace_ros.core.footprint import largest_square_grid, mission_peak_bytes
+    from lightplace_ros.core.footprint import grid_refusal
     from lightplace_ros.core.light.scenario import load_level
     from lightplace_ros.core.params import params_file
 
     task_level = load_level(level)
     dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
-    budget = available_memory_bytes()
-    parts = mission_peak_bytes(task_level.grid, task_level.spacing, dense_limit)
-    need = sum(parts.values())
-    if need > budget:
-        side = largest_square_grid(budget, task_level.spacing, dense_limit)
-        nx, ny = task_level.grid
-        biggest = max(parts, key=parts.get)
-        raise UsageError(
-            f"{level_flag} {level}: a mission on the {nx}x{ny} grid needs about {_gib(need)} "
-            f"({biggest} {_gib(parts[biggest])}) but {_gib(budget)} is available; grids up to "
-            f"{side}x{side} at {task_level.spacing:g} m spacing fit")
+    why = grid_refusal(task_level.grid, task_level.spacing, dense_limit, available_memory_bytes())
+    if why:
+        raise UsageError(f"{level_flag} {level}: {why}")
     return task_level
 
 
-def _gib(n_bytes: float) -> str:
-    return f"{n_bytes / 2**30:.1f} GiB"

@@ -7,11 +7,8 @@ import json
 from lightplace_ros.cli import checks
 from lightplace_ros.cli.boundary import UsageError
 from lightplace_ros.cli.console import abbreviated, progress_bar
-from lightplace_ros.core.decision.trigger_statistic import STATISTICS
-from lightplace_ros.core.evaluation import reference_points, run_metrics
-from lightplace_ros.core.light.scenario import make_scenario
-from lightplace_ros.core.mission import (MODELS, PLACERS, PLANNERS, SYSTEMS, TRIGGERS,
-                                         MissionSettings, run_mission, transport_basis)
+from lightplace_ros.core.settings import (MODELS, PLACERS, PLANNERS, STATISTICS, SYSTEMS, TRIGGERS,
+                                          MissionSettings)
 
 #: triggers whose behaviour a --trigger-param sets
 PARAMETRISED_TRIGGERS = ("logprob", "every")
@@ -78,6 +75,9 @@ def settings_from_args(args: argparse.Namespace) -> MissionSettings:
 def with_evaluation(result: dict) -> dict:
     """``result`` (a ``MissionResult.to_json_dict()`` object) with the reference points of its
     scenario (all lights off, hard floor, oracle) and the per-run metrics against them."""
+    from lightplace_ros.core.evaluation import reference_points, run_metrics
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.core.mission import transport_basis
     settings = MissionSettings(**result["settings"])
     scenario = make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
     refs = reference_points(scenario, transport_basis(scenario))
@@ -87,12 +87,17 @@ def with_evaluation(result: dict) -> dict:
 
 def print_summary(result: dict) -> None:
     """The human-readable end of a mission (a ``with_evaluation`` object)."""
+    from lightplace_ros.core.evaluation import ORACLE_MAX_FREE_CELLS
     metrics, refs = result["metrics"], result["references"]
     print(f"final RMSE {result['final_rmse']:.3f} after {len(result['rmse_per_step'])} steps "
           f"(mean over steps {metrics['mean_rmse']:.3f}); wall {result['wall_seconds']:.1f} s")
-    print(f"reference points: all lights off {refs['all_off']:.1f}, floor {refs['floor']:.1f}, "
-          f"oracle {refs['oracle']:.1f}; gap closed {100 * metrics['gap_closed']:.1f} %, "
-          f"regret {100 * metrics['regret']:.1f} %")
+    if refs["oracle"] is None:
+        print(f"reference points: all lights off {refs['all_off']:.1f}, floor {refs['floor']:.1f}; "
+              f"no oracle above {ORACLE_MAX_FREE_CELLS} free cells")
+    else:
+        print(f"reference points: all lights off {refs['all_off']:.1f}, floor {refs['floor']:.1f}, "
+              f"oracle {refs['oracle']:.1f}; gap closed {100 * metrics['gap_closed']:.1f} %, "
+              f"regret {100 * metrics['regret']:.1f} %")
     print(f"{metrics['reconfigurations']} re-configurations, at steps "
           f"{abbreviated(metrics['reconfiguration_steps'])}")
     most = result["settings"]["max_reconfigurations"]
@@ -110,6 +115,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
+    from lightplace_ros.core.mission import run_mission   # after the checks: seconds of imports
     with progress_bar(args, settings.steps, "mission", "step") as bar:
         result = run_mission(settings, progress=lambda step: bar.update(1))
     result = with_evaluation(result.to_json_dict())

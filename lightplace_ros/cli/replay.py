@@ -19,7 +19,7 @@ OVERRIDES = {"--level": ("level", str), "--env-seed": ("env_seed", checks.non_ne
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from lightplace_ros.core.mission import MODELS
+    from lightplace_ros.core.settings import MODELS
     parser.add_argument("bag", help="an .mcap bag")
     speed = parser.add_mutually_exclusive_group()
     speed.add_argument("--rate", type=checks.positive_float, default=None,

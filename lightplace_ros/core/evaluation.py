@@ -31,6 +31,10 @@ from lightplace_ros.core.light.scenario import Scenario
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.seeding import component_rng
 
+#: the oracle searches up to this many free cells (a 25x25 level): beyond, its 14 placements on a
+#: 5-reflection basis of the whole workspace cost minutes to hours, so a larger map reports
+#: ``oracle = None`` (and no gap closed / regret) instead of keeping a user waiting
+ORACLE_MAX_FREE_CELLS = 625
 ORACLE_STARTS = 8
 #: then warm-started rounds from the best layout so far (as a mission's successive placements)
 ORACLE_POLISH_ROUNDS = 6
@@ -44,7 +48,7 @@ class ReferencePoints:
 
     all_off: float
     floor: float
-    oracle: float
+    oracle: float | None           # None above ORACLE_MAX_FREE_CELLS
     unknown_above_desired: float   # fraction of free cells where L^u alone exceeds L^d
 
     def to_dict(self) -> dict:
@@ -53,8 +57,18 @@ class ReferencePoints:
 
 def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> ReferencePoints:
     """The reference points of a scenario (seconds: builds a truth-model basis and runs the
-    oracle search); ``prediction_basis``: the scenario's 1-reflection basis
-    (``core.mission.transport_basis``)."""
+    oracle search, up to ``ORACLE_MAX_FREE_CELLS``); ``prediction_basis``: the scenario's
+    1-reflection basis (``core.mission.transport_basis``)."""
+    desired, unknown = scenario.desired, scenario.unknown
+    target = desired - unknown
+    oracle = (oracle_rmse(scenario, prediction_basis)
+              if scenario.world.free_cells.size <= ORACLE_MAX_FREE_CELLS else None)
+    return ReferencePoints(all_off=rms(target), floor=rms(np.maximum(unknown - desired, 0.0)),
+                           oracle=oracle, unknown_above_desired=float(np.mean(unknown > desired)))
+
+
+def oracle_rmse(scenario: Scenario, prediction_basis: TransportBasis) -> float:
+    """The true RMSE of the oracle's placement (module docstring)."""
     desired, unknown = scenario.desired, scenario.unknown
     target = desired - unknown
     points = scenario.world.cell_centres[scenario.world.free_cells]
@@ -76,9 +90,7 @@ def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> Re
                 best_here = score
                 layout = LightConfiguration(placed.configuration.positions, brightness)
         best = min(best, best_here)
-    return ReferencePoints(all_off=rms(target), floor=rms(np.maximum(unknown - desired, 0.0)),
-                           oracle=float(best),
-                           unknown_above_desired=float(np.mean(unknown > desired)))
+    return float(best)
 
 
 def rms(values: np.ndarray) -> float:
@@ -104,7 +116,7 @@ def run_metrics(rmse_per_step: list[float], placement_steps: list[int],
     metrics.update(final_rmse=float(rmses[-1]), mean_rmse=mean,
                    reconfigurations=len(placement_steps) - 1,
                    reconfiguration_steps=[int(s) for s in placement_steps[1:]])
-    if refs is not None:
+    if refs is not None and refs.oracle is not None:
         metrics.update(gap_closed=gap_closed(rmses[-1], refs), regret=regret(rmses[-1], refs),
                        mean_gap_closed=gap_closed(mean, refs), mean_regret=regret(mean, refs))
     return metrics

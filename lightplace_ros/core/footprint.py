@@ -44,6 +44,12 @@ def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) 
             "planner": PLANNER_COPIES * n * n * FLOAT_BYTES}
 
 
+def largest_dense_side(dense_limit: int) -> int:
+    """The largest side s of a square grid whose factor graph (2 variables per cell, every
+    cell free at most) stays within ``dense_limit`` variables."""
+    return math.isqrt(dense_limit // 2)
+
+
 def largest_square_grid(budget_bytes: float, spacing: float, dense_limit: int) -> int:
     """The largest side s such that a mission on an s x s grid fits in ``budget_bytes``
     (1 when not even a 2 x 2 grid fits)."""
@@ -51,3 +57,34 @@ def largest_square_grid(budget_bytes: float, spacing: float, dense_limit: int) -
     while sum(mission_peak_bytes((side + 1, side + 1), spacing, dense_limit).values()) <= budget_bytes:
         side += 1
     return side
+
+
+def grid_refusal(grid: tuple[int, int], spacing: float, dense_limit: int,
+                 available_bytes: float) -> str | None:
+    """Why a mission on a ``grid`` of ``spacing`` m should not start, in one line, or None.
+
+    Two rules: the factor graph must stay dense (beyond ``dense_limit`` variables its exact
+    marginals take sparse solves that cost seconds per step at 50x50 and grow as n^2.5), and
+    the estimated peak memory must fit in ``available_bytes``.
+    """
+    nx, ny = (int(v) for v in grid)
+    if 2 * nx * ny > dense_limit:
+        side = largest_dense_side(dense_limit)
+        return (f"the {nx}x{ny} grid has up to {nx * ny} free cells, but the belief keeps its "
+                f"exact marginals within a robot step only up to {dense_limit // 2} ({side}x{side}; "
+                f"params/belief.yaml dense_limit {dense_limit} variables); beyond, sparse solves "
+                f"cost seconds to minutes per step. Use a coarser spacing (the same floor in "
+                f"fewer cells) or map the floor in parts")
+    parts = mission_peak_bytes(grid, spacing, dense_limit)
+    need = sum(parts.values())
+    if need > available_bytes:
+        side = largest_square_grid(available_bytes, spacing, dense_limit)
+        biggest = max(parts, key=parts.get)
+        return (f"a mission on the {nx}x{ny} grid needs about {_gib(need)} ({biggest} "
+                f"{_gib(parts[biggest])}) but {_gib(available_bytes)} is available; grids up to "
+                f"{side}x{side} at {spacing:g} m spacing fit")
+    return None
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.1f} GiB"

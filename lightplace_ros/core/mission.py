@@ -25,91 +25,10 @@ from lightplace_ros.core.decision.planner import (BeliefSnapshot, Plan, PlannerP
                                                   reachable_positions)
 from lightplace_ros.core.decision.placement import load_placement_params, place_lights
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
-from lightplace_ros.core.seeding import component_rng
+from lightplace_ros.core.settings import MissionError, MissionSettings  # noqa: F401 (re-exported)
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.decision.trigger import ReconfigurationBudget, make_trigger
-from lightplace_ros.core.decision.trigger_statistic import STATISTICS, BeliefMaps, DesiredMapLikelihood
-
-#: named systems: (model, trigger, trigger parameter)
-SYSTEMS = {
-    "proposed": ("factor-graph", "logprob", 1.07),
-    "baseline": ("gp", "every", 10),
-}
-MODELS = ("factor-graph", "gp")
-TRIGGERS = ("logprob", "every", "first", "last")
-PLACERS = ("nelder-mead", "improved")
-PLANNERS = ("pomcpow", "greedy", "random")
-
-
-class MissionError(ValueError):
-    """Mission settings that cannot run (the message names the setting)."""
-
-
-@dataclass(frozen=True)
-class MissionSettings:
-    """Everything that determines a mission. Same settings -> same mission, bit for bit."""
-
-    level: str = "A"
-    env_seed: int = 1
-    seed: int = 0
-    steps: int = 100
-    model: str = "factor-graph"
-    trigger: str = "logprob"
-    trigger_param: float = 1.07
-    placer: str = "improved"          # "nelder-mead" is the paper's optimiser (slower, worse)
-    planner: str = "pomcpow"
-    sensor_noise_std: float = 1.0
-    planner_depth: int = 0            # planning horizon in moves; 0 = params/planner.yaml's (15)
-    fixed_brightness: float = 0.0     # lights that cannot be dimmed always shine at this; 0 = dimmable
-    trigger_statistic: str = "authors"  # what Logprob watches: core/decision/trigger_statistic.py
-    regime: str = "default"           # overrides of the level: params/regimes.yaml
-    max_reconfigurations: int = 0     # re-placements allowed after the initial one; 0 = unlimited
-    min_steps_between_reconfigurations: int = 0   # steps from one placement to the next; 0 = any
-
-    @classmethod
-    def for_system(cls, system: str, **overrides) -> "MissionSettings":
-        if system not in SYSTEMS:
-            raise MissionError(f"unknown system {system!r}; choose one of {sorted(SYSTEMS)}")
-        model, trigger, param = SYSTEMS[system]
-        base = cls(model=model, trigger=trigger, trigger_param=param)
-        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
-
-    def validate(self) -> None:
-        for name, value, choices in (("model", self.model, MODELS), ("trigger", self.trigger, TRIGGERS),
-                                     ("placer", self.placer, PLACERS),
-                                     ("trigger_statistic", self.trigger_statistic, STATISTICS),
-                                     ("planner", self.planner, PLANNERS)):
-            if value not in choices:
-                raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
-        for name in ("env_seed", "seed"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or value < 0:
-                raise MissionError(f"{name} must be an integer >= 0, got {value}")
-        if int(self.steps) != self.steps or self.steps < 1:
-            raise MissionError(f"steps must be a positive integer, got {self.steps}")
-        if self.trigger == "every" and (int(self.trigger_param) != self.trigger_param
-                                        or self.trigger_param < 1):
-            raise MissionError(f"the Every-n period (trigger_param) must be a positive integer, "
-                               f"got {self.trigger_param}")
-        if self.trigger == "logprob" and not 1.0 <= self.trigger_param < float("inf"):
-            raise MissionError(f"the Logprob alpha (trigger_param) must be a finite number >= 1, "
-                               f"got {self.trigger_param}")
-        if int(self.planner_depth) != self.planner_depth or self.planner_depth < 0:
-            raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
-        if not self.sensor_noise_std >= 0:
-            raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
-        for name in ("max_reconfigurations", "min_steps_between_reconfigurations"):
-            value = getattr(self, name)
-            if int(value) != value or value < 0:
-                raise MissionError(f"{name} must be an integer >= 0 (0 = unlimited), got {value}")
-        if not 0.0 <= self.fixed_brightness <= 1.0:
-            raise MissionError("fixed_brightness must be in [0, 1] (0 = dimmable lights), got "
-                               f"{self.fixed_brightness}")
-
-    def rng(self, component: str) -> np.random.Generator:
-        """The random stream of one component of this mission."""
-        return component_rng(component, self.env_seed, self.seed)
-
+from lightplace_ros.core.decision.trigger_statistic import BeliefMaps, DesiredMapLikelihood
 
 def configuration_dict(configuration: LightConfiguration) -> dict:
     """A configuration as plain JSON data."""
@@ -354,8 +273,9 @@ class MissionResult:
     final_configuration: dict
     wall_seconds: float
     component_seconds: dict = field(default_factory=dict)
-    #: compute of each step 1..T: belief update, trigger, any placement, planner snapshot, plan
-    step_seconds: list[float] = field(default_factory=list)
+    #: compute of each step 1..T by component: belief update, trigger, any placement (with the
+    #: simulated truth and the belief's re-configuration), planner snapshot, plan
+    step_seconds: list[dict] = field(default_factory=list)
 
     def to_json_dict(self, timings: bool = True) -> dict:
         d = asdict(self)
@@ -406,10 +326,10 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
     for step in range(1, settings.steps + 1):
         cell = navigator.next_cell()
         value = env.measure(cell)
-        step_start = sum(seconds.values())
+        before = dict(seconds)
         timed("belief", belief.add_measurement, cell, value)
-        ll = reconfigurer.statistic(timed("belief", BeliefMaps.of, belief))
-        reconfigured = reconfigurer.decide(step, ll)
+        ll = timed("trigger", reconfigurer.statistic, timed("belief", BeliefMaps.of, belief))
+        reconfigured = timed("trigger", reconfigurer.decide, step, ll)
         if reconfigured:
             reconfigurer.config_id += 1
             configure(step, belief.mean_unknown())
@@ -420,7 +340,8 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
         lls.append(ll)
         if step < settings.steps:
             plan(cell, reconfigured)
-        step_seconds.append(sum(seconds.values()) - step_start)
+        step_seconds.append({k: v - before.get(k, 0.0) for k, v in seconds.items()
+                             if v != before.get(k, 0.0)})
         if progress is not None:
             progress(step)
     return MissionResult(settings=asdict(settings), final_rmse=rmses[-1], rmse_per_step=rmses,

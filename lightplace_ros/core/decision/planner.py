@@ -109,10 +109,10 @@ def reachable_positions(world: World, cell: int, depth: int) -> np.ndarray:
     """Free positions within ``depth`` moves of ``cell`` (``World.move_graph``), ascending:
     every cell a plan of that depth from ``cell`` can measure."""
     seen = {int(cell)}
-    frontier = [int(cell)]
+    frontier = seen
     for _ in range(int(depth)):
-        frontier = [b for a in frontier for b in world.move_graph[a] if b not in seen]
-        seen.update(frontier)
+        frontier = {b for a in frontier for b in world.move_graph[a]} - seen
+        seen |= frontier
     return np.sort(world.free_index[np.fromiter(seen, dtype=int)])
 
 

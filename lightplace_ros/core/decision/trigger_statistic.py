@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lightplace_ros.core.belief.factor_graph import gaussian_log_likelihood
+from lightplace_ros.core.settings import STATISTICS
 
-STATISTICS = ("exact", "authors", "placement")
 
 
 class StatisticError(ValueError):

@@ -1,0 +1,166 @@
+"""Scaling table: how a mission's costs grow with the map, at 13, 25, 40 and 80 cells a side.
+
+Each size runs a short default mission in its own process (so its peak memory is its own),
+on level A scaled by area to that grid (``core.light.scenario.scaled_level``; at 40 the
+``warehouse40`` level file). Per size: the median compute of one step (belief update, trigger
+statistic, planner snapshot, plan), by component; the median placement of its
+re-configurations; the one-off world set-up (scenario, transport basis); and the peak RSS.
+Budgets (issue 17) apply at 40x40: 100 ms per step, 5 s per placement, 2 GB peak.
+A size ``lightplace mission`` refuses (``core.footprint.grid_refusal``) gets one row with the
+refusal line and how long the command took to give it; one whose mission does not finish within
+``TIMEOUT_SECONDS`` gets a row saying so.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from lightplace_ros.bench import BenchRow
+
+SIZES = (13, 25, 40, 80)
+QUICK_SIZES = (13, 25)
+STEPS, QUICK_STEPS = 30, 10
+TIMEOUT_SECONDS = 900
+#: issue 17's budgets, at 40x40
+BUDGETS = {40: {"step": 0.100, "placement": 5.0, "memory": 2 * 2**30}}
+#: the per-step components, in table order
+STEP_COMPONENTS = ("belief", "trigger", "snapshot", "planning")
+
+
+def level_for(size: int) -> str:
+    """The level of a size: a built-in name or level file, else a scaled level written to a
+    temporary file (the mission settings name levels by name or path)."""
+    from lightplace_ros.core.light.scenario import LEVELS, scaled_level
+    if size == 13:
+        return "A"
+    if size == 40:
+        return "warehouse40"
+    level = scaled_level(LEVELS["A"], (size, size))
+    data = {f.name: getattr(level, f.name) for f in fields(level)
+            if f.name != "source" and getattr(level, f.name) is not None}
+    data = {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
+    path = Path(tempfile.gettempdir()) / f"lightplace_bench_level_{size}.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return str(path)
+
+
+def measure(size: int, steps: int) -> dict:
+    """Run the mission of one size in this process; its costs as plain data."""
+    from lightplace_ros.core.mission import MissionSettings, run_mission
+    result = run_mission(MissionSettings(level=level_for(size), steps=steps))
+    per_step = result.step_seconds
+    plain = [s for s in per_step if "placement" not in s]
+    placements = [s["placement"] for s in per_step if "placement" in s]
+    initial = result.component_seconds.get("placement", 0.0) - sum(placements)
+    return {
+        "free_cells": _free_cells(result.settings["level"]),
+        "steps": steps,
+        "step": float(np.median([sum(s.values()) for s in per_step])),
+        "components": {c: float(np.median([s.get(c, 0.0) for s in plain] or [0.0]))
+                       for c in STEP_COMPONENTS},
+        "placement": float(np.median(placements)) if placements else initial,
+        "placements": len(placements), "initial_placement": initial,
+        "reconfiguration_step": float(np.median([sum(s.values()) for s in per_step
+                                                 if "placement" in s] or [0.0])),
+        "scenario": result.component_seconds.get("scenario", 0.0),
+        "basis": result.component_seconds.get("transport basis", 0.0),
+        "peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+    }
+
+
+def _free_cells(level: str) -> int:
+    """Free cells of the default mission's world on ``level`` (env seed 1, run seed 0)."""
+    from lightplace_ros.core.light.scenario import make_scenario
+    return int(make_scenario(level, 1, 0).world.free_cells.size)
+
+
+def _refused(size: int) -> str | None:
+    """The line ``lightplace mission`` refuses this size with, and how long that took, or
+    None when it runs."""
+    import time
+    level = level_for(size)
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--level", level],
+                          capture_output=True, text=True) if _grid_refused(level) else None
+    if done is None:
+        return None
+    return (f"refused in {time.perf_counter() - start:.2f} s (exit {done.returncode}): "
+            f"{done.stderr.strip().splitlines()[-1]}")
+
+
+def _grid_refused(level: str) -> bool:
+    from lightplace_ros.cli.checks import available_memory_bytes
+    from lightplace_ros.core.belief.params import load_belief_params
+    from lightplace_ros.core.footprint import grid_refusal
+    from lightplace_ros.core.light.scenario import load_level
+    from lightplace_ros.core.params import params_file
+    task_level = load_level(level)
+    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
+    return grid_refusal(task_level.grid, task_level.spacing, dense_limit,
+                        available_memory_bytes()) is not None
+
+
+def _run_size(size: int, steps: int) -> dict | str:
+    """``measure`` in a child process: its result, or a line saying why there is none."""
+    refused = _refused(size)
+    if refused:
+        return refused
+    try:
+        done = subprocess.run([sys.executable, "-m", "lightplace_ros.bench.scaling", str(size),
+                               str(steps)], capture_output=True, text=True, timeout=TIMEOUT_SECONDS)
+    except subprocess.TimeoutExpired:
+        return f"did not finish {steps} steps within {TIMEOUT_SECONDS} s"
+    if done.returncode != 0:
+        lines = done.stderr.strip().splitlines() or ["no output"]
+        return f"failed: {lines[-1]}"
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f} ms"
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    out = []
+    steps = QUICK_STEPS if quick else STEPS
+    for size in QUICK_SIZES if quick else SIZES:
+        got = _run_size(size, steps)
+        name = f"scaling {size}x{size}"
+        if isinstance(got, str):
+            out.append(BenchRow(f"{name}: mission", float("nan"), None, got))
+            continue
+        budget = BUDGETS.get(size, {})
+        parts = ", ".join(f"{c} {_ms(v)}" for c, v in got["components"].items())
+        out += [
+            BenchRow(f"{name}: compute per step (median of {got['steps']})", got["step"],
+                     budget.get("step"), f"{got['free_cells']} free cells; steps without a "
+                     f"placement: {parts}; a re-configuration step {got['reconfiguration_step']:.2f} s"),
+            BenchRow(f"{name}: one placement (median of {got['placements']} re-configurations)",
+                     got["placement"], budget.get("placement"),
+                     f"initial placement {got['initial_placement']:.2f} s; world set-up: scenario "
+                     f"{got['scenario']:.1f} s, transport basis {got['basis']:.1f} s"),
+            BenchRow(f"{name}: peak memory of the mission process", got["peak_bytes"],
+                     budget.get("memory"), "ru_maxrss", unit="bytes"),
+        ]
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="one row of the scaling table, as JSON")
+    parser.add_argument("size", type=int)
+    parser.add_argument("steps", type=int)
+    args = parser.parse_args()
+    print(json.dumps(measure(args.size, args.steps)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,94 @@
+"""What determines a mission (``MissionSettings``) and the names its settings choose from.
+
+Kept apart from the mission loop and light of imports (no scipy, gtsam or light model), so a
+command can check its flags and refuse a bad one before it pays for the algorithms.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lightplace_ros.core.seeding import component_rng
+
+#: named systems: (model, trigger, trigger parameter)
+SYSTEMS = {
+    "proposed": ("factor-graph", "logprob", 1.07),
+    "baseline": ("gp", "every", 10),
+}
+MODELS = ("factor-graph", "gp")
+TRIGGERS = ("logprob", "every", "first", "last")
+PLACERS = ("nelder-mead", "improved")
+PLANNERS = ("pomcpow", "greedy", "random")
+#: what Logprob watches (core/decision/trigger_statistic.py)
+STATISTICS = ("exact", "authors", "placement")
+
+
+class MissionError(ValueError):
+    """Mission settings that cannot run (the message names the setting)."""
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """Everything that determines a mission. Same settings -> same mission, bit for bit."""
+
+    level: str = "A"
+    env_seed: int = 1
+    seed: int = 0
+    steps: int = 100
+    model: str = "factor-graph"
+    trigger: str = "logprob"
+    trigger_param: float = 1.07
+    placer: str = "improved"          # "nelder-mead" is the paper's optimiser (slower, worse)
+    planner: str = "pomcpow"
+    sensor_noise_std: float = 1.0
+    planner_depth: int = 0            # planning horizon in moves; 0 = params/planner.yaml's (15)
+    fixed_brightness: float = 0.0     # lights that cannot be dimmed always shine at this; 0 = dimmable
+    trigger_statistic: str = "authors"  # what Logprob watches: core/decision/trigger_statistic.py
+    regime: str = "default"           # overrides of the level: params/regimes.yaml
+    max_reconfigurations: int = 0     # re-placements allowed after the initial one; 0 = unlimited
+    min_steps_between_reconfigurations: int = 0   # steps from one placement to the next; 0 = any
+
+    @classmethod
+    def for_system(cls, system: str, **overrides) -> "MissionSettings":
+        if system not in SYSTEMS:
+            raise MissionError(f"unknown system {system!r}; choose one of {sorted(SYSTEMS)}")
+        model, trigger, param = SYSTEMS[system]
+        base = cls(model=model, trigger=trigger, trigger_param=param)
+        return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+
+    def validate(self) -> None:
+        for name, value, choices in (("model", self.model, MODELS), ("trigger", self.trigger, TRIGGERS),
+                                     ("placer", self.placer, PLACERS),
+                                     ("trigger_statistic", self.trigger_statistic, STATISTICS),
+                                     ("planner", self.planner, PLANNERS)):
+            if value not in choices:
+                raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        for name in ("env_seed", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or value < 0:
+                raise MissionError(f"{name} must be an integer >= 0, got {value}")
+        if int(self.steps) != self.steps or self.steps < 1:
+            raise MissionError(f"steps must be a positive integer, got {self.steps}")
+        if self.trigger == "every" and (int(self.trigger_param) != self.trigger_param
+                                        or self.trigger_param < 1):
+            raise MissionError(f"the Every-n period (trigger_param) must be a positive integer, "
+                               f"got {self.trigger_param}")
+        if self.trigger == "logprob" and not 1.0 <= self.trigger_param < float("inf"):
+            raise MissionError(f"the Logprob alpha (trigger_param) must be a finite number >= 1, "
+                               f"got {self.trigger_param}")
+        if int(self.planner_depth) != self.planner_depth or self.planner_depth < 0:
+            raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
+        if not self.sensor_noise_std >= 0:
+            raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+        for name in ("max_reconfigurations", "min_steps_between_reconfigurations"):
+            value = getattr(self, name)
+            if int(value) != value or value < 0:
+                raise MissionError(f"{name} must be an integer >= 0 (0 = unlimited), got {value}")
+        if not 0.0 <= self.fixed_brightness <= 1.0:
+            raise MissionError("fixed_brightness must be in [0, 1] (0 = dimmable lights), got "
+                               f"{self.fixed_brightness}")
+
+    def rng(self, component: str) -> np.random.Generator:
+        """The random stream of one component of this mission."""
+        return component_rng(component, self.env_seed, self.seed)
