@@ -33,9 +33,11 @@ CHECKPOINTED = ("sim", "planner", "placer")
 
 
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
-                    record: str | Path | None = None) -> list[NodeSpec]:
+                    record: str | Path | None = None,
+                    trace_file: str | Path | None = None) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run;
-    with ``record``, first a recorder writing every topic (and the settings) to that bag.
+    with ``record``, first a recorder writing every topic (and the settings) to that bag; with
+    ``trace_file``, the five append their step events there (``nodes/trace.py``).
     The nodes with state no topic can replay (sim, planner, placer) save it next to
     ``result_file`` (``<node>_checkpoint.json``)."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
@@ -44,7 +46,8 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
     # next to the result: a node restarted in this run resumes from it
     own = {name: {"checkpoint_file": str(result_file.with_name(f"{name}_checkpoint.json"))}
            for name in CHECKPOINTED}
-    specs = [NodeSpec(name=name, module=module, parameters={**params, **own.get(name, {})})
+    traced = {"trace_file": str(Path(trace_file).resolve())} if trace_file else {}
+    specs = [NodeSpec(name=name, module=module, parameters={**params, **own.get(name, {}), **traced})
              for name, module in SIM_GRAPH]
     if record:
         # first, so it sees every message; on the run's end it drains and closes the bag on SIGINT
@@ -60,11 +63,12 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
 def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
               run_dir: str | Path | None = None, domain_id: int | None = None,
               record: str | Path | None = None,
-              progress: Callable[[int], None] | None = None) -> dict:
+              progress: Callable[[int], None] | None = None,
+              trace_file: str | Path | None = None) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
     ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
-    the sim has measured a step.
+    the sim has measured a step; ``trace_file``: the nodes' step events (``nodes/trace.py``).
 
     Raises RuntimeError (naming the node) if a node dies or on timeout.
     """
@@ -78,7 +82,7 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
         if echo is not None:
             echo(line)
 
-    launcher = Launcher(sim_graph_specs(settings, result_file, record), run_dir=run_dir,
+    launcher = Launcher(sim_graph_specs(settings, result_file, record, trace_file), run_dir=run_dir,
                         echo=watch if echo or progress else None, domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)

@@ -277,6 +277,7 @@ def _make_node(**node_options):
     from lightplace_ros.core.light.lighting import LightConfiguration
     from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
     from lightplace_ros.nodes.qos import LATCHED
+    from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 
     class OperatorPromptNode(Node):
         def __init__(self, **node_options):
@@ -302,7 +303,8 @@ def _make_node(**node_options):
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
             self._action = ActionServer(self, ApplyConfiguration, "apply_configuration",
                                         self.on_goal, goal_callback=self.on_goal_request,
-                                        cancel_callback=self.on_cancel)
+                                        cancel_callback=self.on_cancel,
+                                        result_timeout=RESULT_TIMEOUT_S)
             self.create_timer(POLL_PERIOD_S, self.on_poll)
             print(f"operator prompt ready: waiting for light configurations "
                   f"(grid {self.world.nx}x{self.world.ny}, {self.world.spacing} m)", flush=True)

@@ -37,7 +37,7 @@ def _messages(i):
     from sensor_msgs.msg import Illuminance
     return {
         "/belief": BeliefState(step=i, config_id=1, free_cells=[1, 5, 9], mean=[0.5 * i, 1.0, 2.0],
-                               std=[0.1] * 3, covariance=[float(k) / 7 for k in range(9)],
+                               std=[0.1] * 3, std_unknown=[float(k) / 7 for k in range(3)],
                                measurement_variance=0.25, log_likelihood_desired=-3.5 * i),
         "/measurement": Measurement(step=i, config_id=1, cell=7, value=1.25 + i, variance=0.5),
         "/light_configuration": LightConfiguration(config_id=i, step=i, brightness=[0.3, 1.0],

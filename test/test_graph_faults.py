@@ -318,7 +318,7 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
             "state it had reached before the kill"
         for key in common:
             a, b = beliefs[0][key], beliefs[1][key]
-            for field in ("mean", "std", "mean_unknown", "covariance"):
+            for field in ("mean", "std", "mean_unknown", "std_unknown", "std_configured"):
                 assert np.array_equal(np.asarray(getattr(a, field)), np.asarray(getattr(b, field))), \
                     (key, field)
             assert a.log_likelihood_desired == b.log_likelihood_desired

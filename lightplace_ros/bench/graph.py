@@ -1,33 +1,146 @@
-"""Node-graph rows: the same mission in-process and through the graph, and the overhead per step.
+"""Node-graph rows: the same mission in-process and through the graph, the overhead per step,
+and where a step's time goes, hop by hop.
 
 On a shared machine one in-process run alone varies by tens of percent, so a single in-process
 run next to a single graph run measures the load more than the graph. The runs are therefore
 interleaved - in-process, graph, in-process - and the graph is compared with the mean of the
 two in-process runs that bracket it (a load drift over the three runs cancels to first order).
+
+The breakdown comes from the graph run's step trace (``nodes/trace.py``): per step t, the
+chain from the planner's goal of step t to its goal of step t+1, each hop the median over the
+steps without a re-configuration (and the total of those with one). Hops between two nodes
+are transport (serialisation, DDS, the receiver's executor wake-up); hops inside one node are
+its compute and publishing.
 """
 from __future__ import annotations
 
+import os
 import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
 
 from lightplace_ros.bench import BenchRow
 from lightplace_ros.core.mission import MissionSettings, run_mission
 from lightplace_ros.graph import run_graph
 
+#: the events of a step in the order they happen, each (hop label ending there, node, event,
+#: which): ``which`` picks the first or last time the event happened in the step, or the next
+#: step's. Consecutive events make the hops, which add up to the step.
+_START = (None, "planner", "goal sent", "first")
+_TO_BELIEF = (
+    ("planner -> sim: go_to_cell goal", "sim", "goal received", "first"),
+    ("sim: move, read, checkpoint", "sim", "reading published", "first"),
+    ("sim -> light sensor -> measurement", "light_sensor", "measurement published", "first"),
+    ("light sensor -> belief", "belief", "measurement received", "first"),
+    ("belief: update, snapshot", "belief", "snapshot published", "first"),
+    ("belief: maps and viewer messages", "belief", "belief published", "first"),
+    ("belief -> placer", "placer", "belief received", "first"),
+)
+_PLAN = (
+    ("planner: plan, checkpoint, send", "planner", "goal sent", "next"),
+)
+PLAIN_STEP = (_START, *_TO_BELIEF,
+              ("placer: trigger, checkpoint, report", "placer", "report published", "last"),
+              ("placer -> planner: step report", "planner", "report received", "first"),
+              ("planner: wait for the snapshot", "planner", "ready", ""), *_PLAN)
+RECONFIGURATION_STEP = (_START, *_TO_BELIEF,
+                        ("placer: trigger, placement", "placer", "placement done", "first"),
+                        ("placer -> sim: apply_configuration goal", "sim", "apply received", "first"),
+                        ("sim: true light, checkpoint", "sim", "applied", "first"),
+                        ("sim -> placer: result; configuration out", "placer",
+                         "configuration published", "first"),
+                        ("placer -> belief: configuration", "belief", "configuration received", "first"),
+                        ("belief: re-configuration, snapshot", "belief", "snapshot published", "last"),
+                        ("belief -> planner: snapshot", "planner", "snapshot received", "last"),
+                        ("planner: wait for the report", "planner", "ready", ""), *_PLAN)
+NODE_PREFIX = "lightplace_"
 
-def rows(quick: bool) -> list[BenchRow]:
-    settings = MissionSettings(level="A", steps=20 if quick else 100)
+
+def read_trace(path: Path) -> dict[tuple[str, str, int], list[float]]:
+    """(node, event, step) -> its times, in order, from a trace file."""
+    events: dict[tuple[str, str, int], list[float]] = defaultdict(list)
+    for line in path.read_text(encoding="ascii").splitlines():
+        *name, step, stamp = line.split(" ")
+        node, event = name[0].removeprefix(NODE_PREFIX), " ".join(name[1:])
+        events[(node, event, int(step))].append(float(stamp))
+    return events
+
+
+def step_hops(events: dict, step: int, chain) -> dict[str, float] | None:
+    """The hop durations of one step along ``chain`` (seconds), or None when the trace lacks
+    an event of it."""
+    def at(node: str, event: str, which: str) -> float | None:
+        if event == "ready":   # the planner has both the report and the snapshot it plans on
+            report = events.get(("planner", "report received", step))
+            snapshot = events.get(("planner", "snapshot received", step))
+            return max(report[0], snapshot[-1]) if report and snapshot else None
+        times = events.get((node, event, step + 1 if which == "next" else step))
+        return None if not times else times[-1] if which == "last" else times[0]
+    times = [at(node, event, which) for _, node, event, which in chain]
+    if None in times:
+        return None
+    return {label: b - a for (label, *_), a, b in zip(chain[1:], times, times[1:])}
+
+
+def breakdown(events: dict, steps: int, chain, which_steps) -> dict[str, float]:
+    """Median hop durations along ``chain`` over ``which_steps`` (those of 1..steps-1 traced)."""
+    hops = defaultdict(list)
+    for step in which_steps:
+        if 1 <= step < steps and (got := step_hops(events, step, chain)) is not None:
+            for label, seconds in got.items():
+                hops[label].append(seconds)
+    return {k: float(np.median(v)) for k, v in hops.items()}
+
+
+def _hop_rows(hops: dict[str, float], kind: str, count: int) -> list[BenchRow]:
+    total = sum(hops.values())
+    rows = [BenchRow(f"  {kind}: all hops (median of {count} steps)", total, None,
+                     "from the planner's goal of one step to its goal of the next")]
+    for hop, seconds in hops.items():
+        rows.append(BenchRow(f"    hop: {hop}", seconds, None, f"{100 * seconds / total:.0f} %"))
+    return rows
+
+
+def _load() -> str:
+    return "load {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
+
+
+def _rows_for(settings: MissionSettings, label: str) -> list[BenchRow]:
+    load_before = _load()
     before = run_mission(settings).wall_seconds
     with tempfile.TemporaryDirectory(prefix="lightplace_bench_graph_") as run_dir:
-        graph = run_graph(settings, run_dir=run_dir)["wall_seconds"]
+        trace = Path(run_dir) / "trace.txt"
+        result = run_graph(settings, run_dir=run_dir, trace_file=trace)
+        events = read_trace(trace)
     after = run_mission(settings).wall_seconds
+    graph = result["wall_seconds"]
     in_process = 0.5 * (before + after)
     overhead = max(graph - in_process, 0.0) / settings.steps
+    placed = set(result["placement_steps"])
+    plain = [t for t in range(1, settings.steps) if t not in placed]
     spread = f"in-process runs before/after {before:.1f} / {after:.1f} s"
-    return [
-        BenchRow(f"mission through the graph, level A, {settings.steps} steps", graph,
-                 2.0 * in_process, f"in-process {in_process:.1f} s (mean; {spread}); "
-                 "budget = 2x in-process"),
-        BenchRow("graph overhead per step beyond in-process compute", overhead, 0.050,
+    rows = [
+        BenchRow(f"mission through the graph, {label}", graph, 2.0 * in_process,
+                 f"in-process {in_process:.1f} s (mean; {spread}); budget = 2x in-process; "
+                 f"{_load()} (at start: {load_before})"),
+        BenchRow(f"graph overhead per step beyond in-process compute, {label}", overhead, 0.020,
                  "(graph wall - mean in-process wall) / steps, graph run bracketed by the two "
                  "in-process runs; excludes node start-up"),
     ]
+    if plain:
+        rows += _hop_rows(breakdown(events, settings.steps, PLAIN_STEP, plain),
+                          "a step without a placement", len(plain))
+    if placed - {0}:
+        rows += _hop_rows(breakdown(events, settings.steps, RECONFIGURATION_STEP, placed),
+                          "a step with a re-configuration", len(placed - {0}))
+    return rows
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    steps = 20 if quick else 100
+    default = MissionSettings(level="A", steps=steps)
+    every = MissionSettings(level="A", steps=steps, trigger="every", trigger_param=1)
+    return (_rows_for(default, f"level A, {steps} steps")
+            + _rows_for(every, f"level A, {steps} steps, --trigger every --trigger-param 1"))

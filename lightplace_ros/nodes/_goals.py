@@ -20,6 +20,13 @@ from rclpy.action import ActionClient
 from rclpy.node import Node
 
 CHECK_PERIOD_S = 0.1
+#: seconds an action server keeps a finished goal (rclpy's default: 900). Every status message
+#: lists every goal kept, and each client turns the whole list into Python messages: with the
+#: default, a 100-step mission's planner spent ~9 ms per status message on the last steps'
+#: lists of ~100 goals, twice a step, on its critical path. The results are asked for when a
+#: goal is accepted, long before it ends, and a repeated goal is answered from the servers'
+#: own state (the pose history, the applied configuration), so nothing needs a finished goal.
+RESULT_TIMEOUT_S = 1
 
 
 class ResentGoal:
@@ -54,7 +61,21 @@ class ResentGoal:
             self._sent_at = time.monotonic()
             future = self._client.send_goal_async(self._goal,
                                                   feedback_callback=self._feedback_callback)
-            future.add_done_callback(self._on_response)
+            future.add_done_callback(self._guarded(self._on_response))
+
+    def _guarded(self, callback: Callable) -> Callable:
+        """``callback`` for a Future's done-callbacks: an exception it raises (a NodeFinished,
+        a bug) is raised again from a one-shot timer, so it reaches ``run_node`` under every
+        executor (under the events executor one escaping a done-callback is a SIGSEGV)."""
+        def run(future) -> None:
+            try:
+                callback(future)
+            except BaseException as exc:  # noqa: B902 - re-raised, not swallowed
+                def reraise(error: BaseException = exc) -> None:
+                    timer.cancel()
+                    raise error
+                timer = self._node.create_timer(0.0, reraise)
+        return run
 
     def _on_response(self, future) -> None:
         handle = future.result()
@@ -68,7 +89,7 @@ class ResentGoal:
             return
         self.handle = handle
         self._stop_timer()
-        handle.get_result_async().add_done_callback(self._on_done)
+        handle.get_result_async().add_done_callback(self._guarded(self._on_done))
 
     def _on_done(self, future) -> None:
         self.finished = True

@@ -49,6 +49,17 @@ class NodeFinished(Exception):
         self.code = code
 
 
+def events_executor() -> Executor:
+    """rclpy's events executor (``rclpy.experimental``, C++): it queues each event as it comes
+    instead of rebuilding and scanning a wait set in Python on every turn, which cost the mission
+    nodes about a millisecond per message hop (issue 19). The mission nodes on a step's critical
+    path run on it. Caveat: an exception escaping a Future's done-callback ends the process with
+    SIGSEGV under it (an exception from a subscription or timer callback reaches ``run_node`` as
+    usual), so such callbacks go through ``nodes/_goals.py``'s guard."""
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
 def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = None,
              executor_factory: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """Run one node in this process and return the process exit code: 0 on a normal stop

@@ -23,9 +23,10 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.belief.event_order import EventSequencer
 from lightplace_ros.core.mission import make_belief, planner_params, snapshot_of
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
+from lightplace_ros.nodes.trace import StepTrace
 
 
 
@@ -39,6 +40,7 @@ class BeliefNode(Node):
         self.prediction = scenario.prediction_model()
         self.points = self.world.cell_centres[self.world.free_cells]
         self.sequencer = EventSequencer()
+        self.trace = StepTrace(self)
         self.step = 0
         self.config_id = -1
         self.robot_cell = scenario.start_cell      # where the next plan starts from
@@ -57,10 +59,12 @@ class BeliefNode(Node):
         self.get_logger().info(f"{settings.model} belief over {self.world.free_cells.size} free cells")
 
     def on_configuration(self, msg: LightConfiguration) -> None:
+        self.trace("configuration received", msg.step)
         self.sequencer.add_configuration(msg.config_id, msg.step, msg)
         self._apply_ready_events()
 
     def on_measurement(self, msg: Measurement) -> None:
+        self.trace("measurement received", msg.step)
         self.sequencer.add_measurement(msg.step, msg.config_id, msg)
         self._apply_ready_events()
 
@@ -88,17 +92,19 @@ class BeliefNode(Node):
         snapshot = snapshot_of(self.belief, self.robot_cell, self.planner_depth)
         self.snapshot_pub.publish(conversions.snapshot_to_msg(self.world, snapshot, self.step,
                                                               self.config_id, stamp))
+        self.trace("snapshot published", self.step)
         log_likelihood = self.belief.log_likelihood(self.desired)
         mean, std = self.belief.mean(), self.belief.std()   # computed once for all three messages
         self.pub.publish(conversions.belief_to_msg(self.world, self.belief, self.step,
                                                    self.config_id, log_likelihood, stamp,
                                                    mean=mean, std=std))
+        self.trace("belief published", self.step)
         self.mean_pub.publish(conversions.grid_to_msg(self.world, mean, self._scale, stamp))
         self.std_pub.publish(conversions.grid_to_msg(self.world, std, float(std.max()), stamp))
 
 
 def main(args=None):
-    return run_node(BeliefNode, args)
+    return run_node(BeliefNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

@@ -36,9 +36,10 @@ from lightplace_ros import conversions
 from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
-from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_double
+from lightplace_ros.nodes.trace import StepTrace
 
 
 
@@ -70,6 +71,7 @@ class LightSensorNode(Node):
         self.last_step = 0
         self.config_id: int | None = None
         self.pub = self.create_publisher(Measurement, "measurement", HISTORY)
+        self.trace = StepTrace(self)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.last_step, "config_id": -1 if self.config_id is None else self.config_id},
             self.dropped)
@@ -98,6 +100,7 @@ class LightSensorNode(Node):
         self.pub.publish(conversions.measurement_to_msg(
             pose.step, self.config_id, pose.cell, buffer.median(), buffer.variance(),
             pose.header.stamp))
+        self.trace("measurement published", pose.step)
 
     def _check_silence(self) -> None:
         """While a stop's buffer is not full, report a silent sensor every buffer_timeout."""
@@ -166,6 +169,7 @@ class LightSensorNode(Node):
             self.pose.step, self.config_id, self.pose.cell, reading.illuminance * self.scale,
             self.variance,
             reading.header.stamp))
+        self.trace("measurement published", self.pose.step)
 
     def _pose_is_fresh(self, reading: Illuminance) -> bool:
         if self.pose is None or self.pose.step <= self.last_step:
@@ -187,7 +191,7 @@ def _seconds(stamp) -> float:
 
 
 def main(args=None):
-    return run_node(LightSensorNode, args)
+    return run_node(LightSensorNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

@@ -47,11 +47,12 @@ from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
 from lightplace_ros.nodes._goals import ResentGoal
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
+from lightplace_ros.nodes.trace import StepTrace
 
 
 
@@ -59,6 +60,7 @@ class PlacerNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_placer", **node_options)
         settings, scenario = declare_mission_parameters(self)
+        self.trace = StepTrace(self)
         self.world = scenario.world
         self.steps = settings.steps
         self.reconfigurer = Reconfigurer(scenario, settings, transport_basis(scenario),
@@ -140,6 +142,7 @@ class PlacerNode(Node):
     # --- asking for a configuration ---------------------------------------------------------
     def _configure(self, step: int, unknown_mean: np.ndarray) -> None:
         configuration = self.reconfigurer.place(unknown_mean)
+        self.trace("placement done", step)
         self._ask(step, conversions.configuration_to_msg(
             configuration, self.reconfigurer.config_id, step, self.get_clock().now().to_msg()))
 
@@ -180,6 +183,7 @@ class PlacerNode(Node):
         self.published["configurations"].append(conversions.message_to_text(applied))
         self._save()
         self.config_pub.publish(applied)
+        self.trace("configuration published", step)
         self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration,
                                                               self.get_clock().now().to_msg()))
         if step:
@@ -187,6 +191,7 @@ class PlacerNode(Node):
 
     # --- deciding ---------------------------------------------------------------------------
     def on_belief(self, msg: BeliefState) -> None:
+        self.trace("belief received", msg.step)
         conversions.check_belief_grid(self.world, msg)
         if self.held is not None:
             self.held.append(msg)   # the history of a restarted graph: decided on after the start
@@ -220,6 +225,7 @@ class PlacerNode(Node):
         self.published["reports"].append(conversions.message_to_text(report))
         self._save()
         self.report_pub.publish(report)
+        self.trace("report published", step)
         if step >= self.steps:
             reports = [conversions.message_from_text(text, StepReport)
                        for text in self.published["reports"]]
@@ -229,7 +235,7 @@ class PlacerNode(Node):
 
 
 def main(args=None):
-    return run_node(PlacerNode, args)
+    return run_node(PlacerNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

@@ -30,10 +30,11 @@ from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import Navigator
 from lightplace_ros.nodes._goals import ResentGoal
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
+from lightplace_ros.nodes.trace import StepTrace
 
 
 
@@ -65,16 +66,19 @@ class PlannerNode(Node):
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.config_id = -1         # of the last step report planned on
+        self.trace = StepTrace(self)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.next_step - 1, "config_id": self.config_id})
 
     def on_belief(self, msg: BeliefSnapshot) -> None:
+        self.trace("snapshot received", msg.step)
         conversions.check_belief_grid(self.world, msg)
         if msg.step >= self.next_step:
             self.beliefs[(msg.step, msg.config_id)] = msg
             self._advance()
 
     def on_report(self, msg: StepReport) -> None:
+        self.trace("report received", msg.step)
         if msg.step == 0:
             self.run_start = [msg.header.stamp.sec, msg.header.stamp.nanosec]
         if msg.step >= self.next_step:
@@ -138,6 +142,7 @@ class PlannerNode(Node):
         self._send_goal(step + 1, self.cell)
 
     def _send_goal(self, step: int, cell: int) -> None:
+        self.trace("goal sent", step)
         self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=int(cell)),
                                f"goal of step {step}", lambda outcome: self._on_goal_done(outcome, step),
                                lambda: self.get_logger().error(f"goal of step {step} rejected; "
@@ -155,7 +160,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    return run_node(PlannerNode, args)
+    return run_node(PlannerNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

@@ -41,17 +41,20 @@ from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.graph import STEP_DONE
-from lightplace_ros.nodes._spin import run_node
+from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
+from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
+from lightplace_ros.nodes.trace import StepTrace
 
 
 class SimNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_sim", **node_options)
         settings, scenario = declare_mission_parameters(self)
+        self.trace = StepTrace(self)
         self.world = scenario.world
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell
@@ -74,10 +77,11 @@ class SimNode(Node):
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
         self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
         self._apply_action = ActionServer(self, ApplyConfiguration, "apply_configuration",
-                                          self.on_apply, goal_callback=self.on_apply_request)
+                                          self.on_apply, goal_callback=self.on_apply_request,
+                                          result_timeout=RESULT_TIMEOUT_S)
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
                                     goal_callback=self.on_goal_request,
-                                    cancel_callback=self.on_cancel)
+                                    cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
         self._scale = float(scenario.desired.max()) * 1.5
         self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale,
                                                          self.get_clock().now().to_msg()))
@@ -162,6 +166,7 @@ class SimNode(Node):
     # --- goals --------------------------------------------------------------------------------
     def on_apply(self, goal_handle):
         requested = goal_handle.request.configuration
+        self.trace("apply received", requested.step)
         result = ApplyConfiguration.Result()
         try:  # building the configuration validates it too (NaN, length mismatch)
             configuration = conversions.configuration_from_msg(requested)
@@ -177,6 +182,7 @@ class SimNode(Node):
         self._save()
         self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale,
                                                           self.get_clock().now().to_msg()))
+        self.trace("applied", requested.step)
         goal_handle.succeed()
         return result
 
@@ -188,6 +194,7 @@ class SimNode(Node):
 
     def on_goal(self, goal_handle):
         goal = goal_handle.request
+        self.trace("goal received", goal.step)
         result = GoToCell.Result(cell=self.cell)
         if goal_handle.is_cancel_requested:
             result.message = "canceled before it ran"
@@ -218,6 +225,7 @@ class SimNode(Node):
             self._save()   # before anything goes out: a restart publishes it again
             self.pose_pub.publish(pose)
             self._publish_reading()
+            self.trace("reading published", goal.step)
             result.success, result.cell, result.message = True, self.cell, "arrived"
             # one line per step: ``lightplace graph`` draws its progress bar from these
             self.get_logger().info(f"{STEP_DONE} {goal.step} at cell {self.cell}")
@@ -230,7 +238,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    return run_node(SimNode, args)
+    return run_node(SimNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

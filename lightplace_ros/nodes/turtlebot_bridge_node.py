@@ -34,6 +34,7 @@ from lightplace_msgs.msg import CellPose
 
 from lightplace_ros import conversions
 from lightplace_ros.core.field.go_to_cell import ControllerParams, GoToPointController, Outcome
+from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
@@ -85,7 +86,7 @@ class TurtlebotBridgeNode(Node):
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
         self.create_subscription(Odometry, "odom", self.on_odom, 10)
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
-                                    cancel_callback=self.on_cancel)
+                                    cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
         self.create_timer(1.0 / rate, self.on_control)
         self.refused = {"goal": 0}    # goals aborted before the robot moved
         self.diagnostics = NodeDiagnostics(self, lambda: {"step": max(self.arrived, default=0)},
