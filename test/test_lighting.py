@@ -150,3 +150,49 @@ def test_ray_cast_fans_equals_ray_cast():
     t_only, no_normal, no_refl = world.ray_cast_fans(sources, fan, dirs, distances_only=True)
     assert np.array_equal(t_only, world.ray_cast(sources[fan], dirs)[0])
     assert no_normal is None and no_refl is None
+
+
+def _move_graph_per_edge(world):
+    """The move graph as the per-move definition states it: both cells free and
+    ``line_of_sight`` between their centres, one segment at a time."""
+    from lightplace_ros.core.light.world import MOVES
+    graph = []
+    for cell in range(world.n_cells):
+        col, row = world.col_row(cell)
+        reachable = []
+        for dc, dr in MOVES:
+            c, r = col + dc, row + dr
+            if world.free_mask[cell] and 0 <= c < world.nx and 0 <= r < world.ny:
+                other = world.cell_of(c, r)
+                if world.free_mask[other] and world.line_of_sight(world.cell_centres[cell],
+                                                                  world.cell_centres[other]):
+                    reachable.append(other)
+        graph.append(tuple(reachable))
+    return tuple(graph)
+
+
+def test_move_graph_equals_per_edge_line_of_sight():
+    """The vectorised move graph gives the per-move graph exactly, on random worlds of boxes
+    and circles, with obstacle edges placed on cell-centre lines (touching segments) and
+    between two cell centres (a free-free move blocked by a thin wall)."""
+    from lightplace_ros.core.light.world import Circle
+    rng = np.random.default_rng(7)
+    s = 0.35
+    for trial in range(12):
+        nx, ny = rng.integers(3, 15, size=2)
+        obstacles = []
+        for _ in range(rng.integers(1, 9)):
+            cx, cy = rng.uniform(0, nx * s), rng.uniform(0, ny * s)
+            if rng.uniform() < 0.5:
+                hw, hh = rng.uniform(0.02, 0.5, size=2)
+                if trial % 3 == 0:   # an edge exactly on a line of cell centres
+                    cy = (rng.integers(0, ny) + 0.5) * s + hh
+                if trial % 3 == 1:   # a thin wall between two centres
+                    cx, hw = (rng.integers(0, nx) + 1.0) * s, 0.01
+                obstacles.append(Box(float(cx), float(cy), float(hw), float(hh)))
+            else:
+                obstacles.append(Circle(float(cx), float(cy), float(rng.uniform(0.05, 0.6))))
+        world = World(nx=int(nx), ny=int(ny), spacing=s, obstacles=tuple(obstacles))
+        expected = _move_graph_per_edge(world)
+        assert world.move_graph == expected
+        assert any(len(m) < 4 for m, free in zip(expected, world.free_mask) if free)

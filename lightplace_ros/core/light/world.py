@@ -220,22 +220,28 @@ class World:
         """For each cell, the cells reachable by one of the 4 moves, in ``MOVES`` order.
 
         A move needs both cells free and the segment between their centres obstacle-free.
-        Blocked cells have no moves.
+        Blocked cells have no moves. Every directed move (a -> b and b -> a apart, as a
+        per-move ``line_of_sight`` would test them) goes through one ``segment_blocked`` call,
+        which loops over the obstacles and tests all segments at once: the same elementwise
+        arithmetic, so the same booleans, at numpy speed (a 40x40 grid with 76 boxes: ~10 ms
+        instead of 30 s for 5k single-segment calls).
         """
-        neighbours: list[tuple[int, ...]] = []
-        for cell in range(self.n_cells):
-            col, row = self.col_row(cell)
-            reachable = []
-            if self.free_mask[cell]:
-                for dc, dr in MOVES:
-                    c, r = col + dc, row + dr
-                    if 0 <= c < self.nx and 0 <= r < self.ny:
-                        other = self.cell_of(c, r)
-                        if self.free_mask[other] and self.line_of_sight(
-                                self.cell_centres[cell], self.cell_centres[other]):
-                            reachable.append(other)
-            neighbours.append(tuple(reachable))
-        return tuple(neighbours)
+        cells = np.arange(self.n_cells)
+        col, row = cells % self.nx, cells // self.nx
+        free = self.free_mask
+        targets, reachable = [], []
+        for dc, dr in MOVES:
+            c, r = col + dc, row + dr
+            ok = free & (c >= 0) & (c < self.nx) & (r >= 0) & (r < self.ny)
+            other = np.where(ok, r * self.nx + c, 0)
+            ok &= free[other]
+            moves = np.flatnonzero(ok)
+            ok[moves] = ~self.segment_blocked(self.cell_centres[moves],
+                                              self.cell_centres[other[moves]])
+            targets.append(other.tolist())
+            reachable.append(ok.tolist())
+        return tuple(tuple(t[cell] for t, ok in zip(targets, reachable) if ok[cell])
+                     for cell in range(self.n_cells))
 
     def require_free_cell(self, cell: int) -> int:
         """Return ``cell`` if it is a free cell index, else raise a clear WorldError."""
