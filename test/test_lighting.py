@@ -196,3 +196,38 @@ def test_move_graph_equals_per_edge_line_of_sight():
         expected = _move_graph_per_edge(world)
         assert world.move_graph == expected
         assert any(len(m) < 4 for m, free in zip(expected, world.free_mask) if free)
+
+
+def test_wedge_culling_changes_nothing(monkeypatch):
+    """Culling (virtual source, point) pairs by tile leaves every unit map bit-identical to
+    the lookup over the full product, on random worlds of boxes and discs, open and
+    reflective walls, 1-5 reflections, query points inside and outside the workspace."""
+    from lightplace_ros.core.light import lighting
+    from lightplace_ros.core.light.world import Circle
+    rng = np.random.default_rng(11)
+    cases = []
+    for trial in range(16):
+        nx, ny = (int(v) for v in rng.integers(3, 14, 2))
+        obstacles = []
+        for _ in range(rng.integers(0, 10)):
+            cx, cy = float(rng.uniform(0, nx * 0.35)), float(rng.uniform(0, ny * 0.35))
+            if trial % 2 or rng.uniform() < 0.7:
+                obstacles.append(Box(cx, cy, *(float(v) for v in rng.uniform(0.05, 0.5, 2)),
+                                     reflectivity=float(rng.uniform(0.1, 0.9))))
+            else:
+                obstacles.append(Circle(cx, cy, float(rng.uniform(0.05, 0.5))))
+        world = World(nx=nx, ny=ny, obstacles=tuple(obstacles), reflective_walls=trial % 3 == 0)
+        model = LightModel(world, int(rng.integers(1, 6)), n_rays=int(rng.choice([8, 64, 256])))
+        lights = rng.uniform(0, (world.width, world.height), (int(rng.integers(1, 6)), 2))
+        points = np.vstack([rng.uniform(-0.2, (world.width + 0.2, world.height + 0.2), (200, 2)),
+                            world.cell_centres, lights[:1]])
+        cases.append((model, lights, points, model.unit_maps(lights, points)))
+
+    def every_pair(tiles, head_source, *_):
+        n_points = tiles.members.size
+        yield (np.repeat(np.arange(head_source.shape[0]), n_points),
+               np.tile(np.arange(n_points), head_source.shape[0]))
+
+    monkeypatch.setattr(lighting, "_wedge_candidates", every_pair)
+    for model, lights, points, culled in cases:
+        assert np.array_equal(culled, model.unit_maps(lights, points))

@@ -188,6 +188,8 @@ class LightModel:
         """Sum over bounces 1..k of the wedge estimator (unit light, P = 1)."""
         n, m = positions.shape[0], points.shape[0]
         out = np.zeros(n * m)
+        if m == 0:
+            return out.reshape(n, m)
         emitting = np.flatnonzero(self.world.in_workspace(positions)
                                   & ~self.world.in_obstacle(positions))
         light = np.repeat(emitting, self.n_rays)
@@ -195,6 +197,7 @@ class LightModel:
         direction = np.tile(self._ray_dirs, (emitting.size, 1))
         travelled = np.zeros(light.size)
         gain = np.ones(light.size)
+        tiles = _PointTiles.of(points)
         for bounce in range(self.n_reflections + 1):
             if bounce == 0:  # every ray leaves its light: cull boxes by angle
                 t_hit, normal, refl = self.world.ray_cast_fans(positions, light, direction)
@@ -204,7 +207,8 @@ class LightModel:
             length, normal, refl = self._segment_lengths(origin, direction, t_hit, normal, refl,
                                                          need_lengths=bounce > 0)
             if bounce:
-                self._deposit(out, m, points, light, origin, direction, travelled, length, gain)
+                self._deposit(out, m, points, tiles, light, origin, direction, travelled,
+                              length, gain)
             if last:
                 break
             keep = np.flatnonzero(refl > 0.0)
@@ -216,8 +220,15 @@ class LightModel:
             gain = gain[keep] * refl[keep]
         return out.reshape(n, m)
 
-    def _deposit(self, out, m, points, light, origin, direction, travelled, length, gain) -> None:
-        """Add each reflected segment's light to the points inside its wedge (see module doc)."""
+    def _deposit(self, out, m, points, tiles, light, origin, direction, travelled, length,
+                 gain) -> None:
+        """Add each reflected segment's light to the points inside its wedge (see module doc).
+
+        A point's wedge is found from its angle at each virtual source; only the (source,
+        point) pairs that ``_wedge_candidates`` cannot rule out (a superset of the lit ones)
+        are looked up, in the order of the full (source, point) product, so every sum is
+        formed in the same order as over the full product: the same values, bit for bit.
+        """
         if light.size == 0:
             return
         n_rays = self.n_rays
@@ -235,25 +246,124 @@ class LightModel:
         low, high = ray_bin <= half, ray_bin >= half - 1
         table[row_start[low] + ray_bin[low] + half + 1] = np.flatnonzero(low)
         table[row_start[high] + ray_bin[high] - half + 1] = np.flatnonzero(high)
-        # x and y of points - source as separate contiguous (groups, M) arrays
         head_source = source[heads]
-        rel_x = points[:, 0] - head_source[:, 0:1]
-        rel_y = points[:, 1] - head_source[:, 1:2]
-        point_bin = np.arctan2(rel_y, rel_x)
-        point_bin /= width
-        np.floor(point_bin, out=point_bin)
-        point_bin += (np.arange(heads.size) * stride + half + 1)[:, None]
-        point_bin = point_bin.astype(int)
-        seg = table[point_bin].ravel()
-        pair = np.flatnonzero(seg >= 0)              # (group, point) flat index
-        s, p_idx = seg[pair], pair % m
-        along = ((points[p_idx, 0] - origin[s, 0]) * direction[s, 0]
-                 + (points[p_idx, 1] - origin[s, 1]) * direction[s, 1])
-        ok = np.flatnonzero((along >= 0.0) & (along <= length[s]))
-        s, p_idx, pair = s[ok], p_idx[ok], pair[ok]
-        dx, dy = rel_x.ravel()[pair], rel_y.ravel()[pair]
-        d = np.sqrt(dx * dx + dy * dy)      # np.linalg.norm(axis=1) of (dx, dy), same arithmetic
-        out += np.bincount(light[s] * m + p_idx, weights=gain[s] * self._falloff(d), minlength=out.size)
+        index, weight = [], []
+        for g_idx, p_idx in _wedge_candidates(tiles, head_source, group, ray_bin, travelled,
+                                              length, n_rays):
+            rel_x = points[p_idx, 0] - head_source[g_idx, 0]
+            rel_y = points[p_idx, 1] - head_source[g_idx, 1]
+            point_bin = np.arctan2(rel_y, rel_x)
+            point_bin /= width
+            np.floor(point_bin, out=point_bin)
+            point_bin += g_idx * stride + half + 1
+            seg = table[point_bin.astype(int)]
+            lit = np.flatnonzero(seg >= 0)
+            s, p_idx = seg[lit], p_idx[lit]
+            along = ((points[p_idx, 0] - origin[s, 0]) * direction[s, 0]
+                     + (points[p_idx, 1] - origin[s, 1]) * direction[s, 1])
+            ok = np.flatnonzero((along >= 0.0) & (along <= length[s]))
+            s, p_idx, lit = s[ok], p_idx[ok], lit[ok]
+            dx, dy = rel_x[lit], rel_y[lit]
+            d = np.sqrt(dx * dx + dy * dy)  # np.linalg.norm(axis=1) of (dx, dy), same arithmetic
+            index.append(light[s] * m + p_idx)
+            weight.append(gain[s] * self._falloff(d))
+        if index:
+                out += np.bincount(np.concatenate(index), weights=np.concatenate(weight),
+                               minlength=out.size)
+
+
+@dataclass(frozen=True)
+class _PointTiles:
+    """Query points grouped into square tiles, for culling (virtual source, point) pairs a
+    tile at a time: ``members`` lists the points tile by tile (ascending within a tile),
+    tile t holding ``members[start[t]:start[t] + count[t]]``, all within ``radius[t]`` of
+    ``centre[t]``."""
+
+    members: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    centre: np.ndarray
+    radius: np.ndarray
+
+    #: points per tile on a uniform grid of points (the tile side follows from it)
+    PER_TILE = 16
+
+    @classmethod
+    def of(cls, points: np.ndarray) -> "_PointTiles":
+        lo = points.min(axis=0)
+        extent = float(np.max(points.max(axis=0) - lo))
+        side = max(extent * np.sqrt(cls.PER_TILE / points.shape[0]), 1e-6)
+        cell = np.floor((points - lo) / side).astype(np.int64)
+        key = cell[:, 1] * (int(cell[:, 0].max()) + 1) + cell[:, 0]
+        members = np.argsort(key, kind="stable")
+        _, start, count = np.unique(key[members], return_index=True, return_counts=True)
+        tile = np.repeat(np.arange(start.size), count)
+        p = points[members]
+        centre = 0.5 * (np.minimum.reduceat(p, start) + np.maximum.reduceat(p, start))
+        radius = np.maximum.reduceat(np.linalg.norm(p - centre[tile], axis=1), start)
+        return cls(members, start, count, centre, radius)
+
+
+#: candidate (source, tile) pairs tested at once (bounds the temporaries of the culling)
+_CULL_CHUNK = 1 << 21
+
+
+def _wedge_candidates(tiles: _PointTiles, head_source: np.ndarray, group: np.ndarray,
+                      ray_bin: np.ndarray, travelled: np.ndarray, length: np.ndarray,
+                      n_rays: int):
+    """Yield (source, point) index arrays, in ascending (source, point-in-tile) blocks, that
+    contain every pair whose point may lie in one of the source's wedges.
+
+    A point lit by segment s of virtual source V lies at a distance from V between s's start
+    (``travelled``) and its end (``travelled + length``, over cos of a wedge width: the point
+    and the ray share an angular bin), and at an angle inside the bins of V's segments. Per
+    source, the bins give the shortest arc that covers them (if it is under pi: two
+    half-planes; else no angular bound), the segments the radial range; a tile is kept when
+    the disc around its points meets both. Slacks (1e-6 m, 1e-6 rad) cover the rounding of
+    the lookup and the 1e-7 m merging of virtual sources. For a fixed point the pairs come
+    in ascending source order, as in the full product.
+    """
+    n_groups = head_source.shape[0]
+    width = 2 * np.pi / n_rays
+    r_min = np.full(n_groups, np.inf)
+    np.minimum.at(r_min, group, travelled)
+    r_max = np.zeros(n_groups)
+    np.maximum.at(r_max, group, travelled + length)
+    r_min -= 1e-6
+    r_max = (r_max + 1e-6) / np.cos(width + 1e-6)
+    # shortest covering arc of each source's bins: the complement of its largest gap
+    order = np.lexsort((ray_bin, group))
+    g_sorted, b_sorted = group[order], ray_bin[order]
+    first = np.searchsorted(g_sorted, np.arange(n_groups))
+    nxt = np.arange(order.size) + 1
+    last = np.append(g_sorted[1:] != g_sorted[:-1], True)
+    nxt[last] = first[g_sorted[last]]
+    gap = b_sorted[nxt] - b_sorted                           # to the next bin ...
+    gap[last] += n_rays                                      # ... or around to the first
+    best = np.lexsort((gap, g_sorted))
+    end_elem = best[np.append(g_sorted[best][1:] != g_sorted[best][:-1], True)]
+    arc_start = b_sorted[nxt[end_elem]] * width - 1e-6
+    arc_span = (n_rays - gap[end_elem] + 1) * width + 2e-6
+    bounded = arc_span < np.pi - 1e-3
+    e0 = np.stack([np.cos(arc_start), np.sin(arc_start)], axis=1)
+    e1 = np.stack([np.cos(arc_start + arc_span), np.sin(arc_start + arc_span)], axis=1)
+    per_chunk = max(1, _CULL_CHUNK // tiles.centre.shape[0])
+    for g0 in range(0, n_groups, per_chunk):
+        g = slice(g0, g0 + per_chunk)
+        rx = tiles.centre[:, 0] - head_source[g, 0:1]
+        ry = tiles.centre[:, 1] - head_source[g, 1:2]
+        dist = np.sqrt(rx * rx + ry * ry)
+        slack = tiles.radius + 1e-9
+        keep = (dist >= r_min[g, None] - slack) & (dist <= r_max[g, None] + slack)
+        keep &= ~bounded[g, None] | ((e0[g, 0:1] * ry - e0[g, 1:2] * rx >= -slack)
+                                     & (rx * e1[g, 1:2] - ry * e1[g, 0:1] >= -slack))
+        g_of, t_of = np.nonzero(keep)
+        if g_of.size == 0:
+            continue
+        counts = tiles.count[t_of]
+        offsets = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        yield (np.repeat(g_of + g0, counts),
+               tiles.members[np.repeat(tiles.start[t_of], counts) + offsets])
 
 
 def _group_by_source(light: np.ndarray, source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
