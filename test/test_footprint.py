@@ -19,6 +19,19 @@ def test_estimate_matches_the_basis_and_covariance_of_an_obstacle_free_grid():
     assert parts["belief"] == DENSE_COPIES * belief.joint_covariance().nbytes
 
 
+def test_estimate_follows_the_coarser_lattice_of_a_large_grid(monkeypatch):
+    """Past the basis budget the lattice is half a cell (40x40: 81 x 81 nodes, not 281 x 281),
+    and the estimate is the basis then built: here a small grid made "large" by a tiny budget."""
+    from lightplace_ros.core.light import transport
+    assert mission_peak_bytes((40, 40), 0.35, 4000)["transport basis"] == 81 * 81 * 1600 * 8
+    assert transport.lattice_spacing_for(13, 13, 0.35) == 0.05
+    monkeypatch.setattr(transport, "BASIS_BUDGET_BYTES", 2**16)
+    world = World(nx=6, ny=5, spacing=0.35)
+    basis = TransportBasis.build(prediction_model(world), world.cell_centres[world.free_cells])
+    assert basis.xs.size == 13 and np.allclose(np.diff(basis.xs), 0.175)
+    assert mission_peak_bytes((6, 5), 0.35, 4000)["transport basis"] == basis.maps.nbytes
+
+
 def test_largest_square_grid_is_the_last_that_fits():
     budget = 4 * 2**30
     side = largest_square_grid(budget, 0.35, dense_limit=4000)

@@ -4,7 +4,8 @@ The big arrays of a mission grow with the number n of free cells (at most nx * n
 used here: a grid is refused before its obstacles are drawn). Float64 throughout:
 
 * transport basis (``core/light/transport.py``): the map of a unit light at every node of a
-  lattice over the workspace (``LATTICE_SPACING``), at every free cell: nodes x n;
+  lattice over the workspace (spacing ``lattice_spacing_for`` the grid: 0.05 m, or half a cell
+  where that would exceed ``BASIS_BUDGET_BYTES``), at every free cell: nodes x n;
 * factor-graph belief (``core/belief/factor_graph.py``): 2n variables; up to ``dense_limit``
   the dense joint covariance (2n)^2, with the information matrix, its Cholesky factor, the
   inverse and the symmetrised result alive at once while it is formed (about 6 copies);
@@ -17,11 +18,8 @@ meant to be on the safe side. This is the one place to change when large grids g
 """
 from __future__ import annotations
 
-import math
+from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, lattice_spacing_for
 
-from lightplace_ros.core.light.transport import LATTICE_SPACING
-
-FLOAT_BYTES = 8
 #: the interpreter with numpy, scipy, gtsam and matplotlib loaded
 BASE_BYTES = 300 * 2**20
 #: copies of the (2n)^2 joint covariance alive while the dense factor-graph belief forms it
@@ -35,8 +33,8 @@ def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) 
     factor graph stays dense up to ``dense_limit`` variables (``FactorGraphParams``), by part (``base``, ``transport basis``, ``belief``, ``planner``); the sum is the peak."""
     nx, ny = (int(v) for v in grid)
     n = nx * ny
-    lattice_nodes = ((math.ceil(nx * spacing / LATTICE_SPACING) + 1)
-                     * (math.ceil(ny * spacing / LATTICE_SPACING) + 1))
+    step = lattice_spacing_for(nx, ny, spacing)
+    lattice_nodes = lattice_axis(0.0, nx * spacing, step).size * lattice_axis(0.0, ny * spacing, step).size
     factor_graph = (DENSE_COPIES * (2 * n) ** 2 if 2 * n <= dense_limit else SPARSE_COPIES * n * n)
     return {"base": BASE_BYTES,
             "transport basis": lattice_nodes * n * FLOAT_BYTES,

@@ -202,8 +202,7 @@ def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
     if fixed_brightness is not None:
         brightness = np.full(len(maps), float(fixed_brightness))
     elif norm == "l2":
-        power = np.einsum("cx,cx->c", maps, maps)
-        brightness = np.clip(maps @ unexplained / np.where(power > 0, power, 1.0), 0.0, 1.0)
+        brightness = _l2_brightness(maps, unexplained, np.einsum("cx,cx->c", maps, maps))[1]
     else:
         lit = maps > 0.0
         weights = np.where(lit, maps, 0.0)
@@ -216,3 +215,46 @@ def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
         brightness = np.clip(sorted_ratios[np.arange(len(maps)), median], 0.0, 1.0)
     errors = residual_cost(unexplained - brightness[:, None] * maps, norm, axis=1)
     return brightness, errors
+
+
+def _l2_brightness(maps: np.ndarray, unexplained: np.ndarray,
+                   power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``<e, m>`` of every candidate and its best brightness ``<e, m> / <m, m>`` in [0, 1]."""
+    projection = maps @ unexplained
+    return projection, np.clip(projection / np.where(power > 0, power, 1.0), 0.0, 1.0)
+
+
+def best_candidate(maps: np.ndarray, unexplained: np.ndarray,
+                   fixed_brightness: float | None = None, norm: str = "l1",
+                   power: np.ndarray | None = None) -> tuple[int, float, float]:
+    """The candidate ``k = argmin(errors)`` of ``best_single_light``, with its brightness and
+    error: the same three values, bit for bit, at a fraction of the cost in L2.
+
+    The direct L2 error of every candidate is a (C, n) temporary (16 MB and ~10 ms for 1433
+    candidates at 1433 cells). Instead, the closed form ``|e|^2 - 2 b <e, m> + b^2 |m|^2``
+    comes from the products the brightness needs anyway; it and the direct sum both lie
+    within n eps (|e| + b |m|)^2 of the exact error (Cauchy-Schwarz bounds the sum of the
+    terms' magnitudes), far inside the slack 1e-12 n (|e| + b |m|)^2 used here. So every
+    candidate whose direct error can be the smallest has a closed form within the slacks of
+    the smallest one; only these (a few) are summed directly, row by row with the arithmetic
+    of ``best_single_light``, and the first minimiser among them is ``argmin(errors)``.
+    L1 goes through ``best_single_light``. ``power``: ``einsum("cx,cx->c", maps, maps)`` of
+    maps that are scored many times (the candidate lattice's), else computed here.
+    """
+    if norm != "l2":
+        brightness, errors = best_single_light(maps, unexplained, fixed_brightness, norm)
+        k = int(np.argmin(errors))
+        return k, float(brightness[k]), float(errors[k])
+    if power is None:
+        power = np.einsum("cx,cx->c", maps, maps)
+    projection, brightness = _l2_brightness(maps, unexplained, power)
+    if fixed_brightness is not None:
+        brightness = np.full(len(maps), float(fixed_brightness))
+    energy = float(unexplained @ unexplained)
+    closed = energy - 2.0 * brightness * projection + brightness * brightness * power
+    slack = 1e-12 * unexplained.size * (np.sqrt(energy) + brightness * np.sqrt(power)) ** 2
+    shortlist = np.flatnonzero(closed - slack <= np.min(closed + slack))
+    errors = residual_cost(unexplained - brightness[shortlist, None] * maps[shortlist], norm,
+                           axis=1)
+    j = int(np.argmin(errors))
+    return int(shortlist[j]), float(brightness[shortlist[j]]), float(errors[j])

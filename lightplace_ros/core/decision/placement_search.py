@@ -38,7 +38,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
-from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_single_light,
+from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_candidate,
                                                    optimal_brightness)
 
 #: the 8 compass directions of the refinement moves
@@ -184,15 +184,16 @@ class _Layout:
         self.positions[i], self.maps[i], self.brightness[i] = position, unit_map, brightness
         self._update()
 
-    def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float) -> bool:
-        """Move light i to the best of the candidate positions (exact brightness) if it helps."""
+    def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float,
+                 power: np.ndarray | None = None) -> bool:
+        """Move light i to the best of the candidate positions (exact brightness) if it helps;
+        ``power``: the maps' squared norms, if precomputed (``best_candidate``)."""
         unexplained = self.problem.target - (self.total - self.brightness[i] * self.maps[i])
-        brightness, errors = best_single_light(maps, unexplained, self.problem.fixed_brightness,
-                                               self.problem.norm)
-        k = int(np.argmin(errors))
-        if errors[k] >= self.error - tol:
+        k, brightness, error = best_candidate(maps, unexplained, self.problem.fixed_brightness,
+                                              self.problem.norm, power)
+        if error >= self.error - tol:
             return False
-        self.set_light(i, positions[k], maps[k], brightness[k])
+        self.set_light(i, positions[k], maps[k], brightness)
         return True
 
     def fit_brightness(self, tol: float) -> bool:
@@ -214,6 +215,7 @@ class ImprovedSearch:
         self.problem = problem
         self.candidates = problem.lattice(candidate_spacing)
         self.candidate_maps = problem.maps.unit_maps(self.candidates)
+        self.candidate_power = np.einsum("cx,cx->c", self.candidate_maps, self.candidate_maps)
         self.restarts = restarts
         self.kick_fraction = kick_fraction
         self.max_sweeps = max_sweeps
@@ -255,7 +257,8 @@ class ImprovedSearch:
         layout = _Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n))
         if self.fixed is not None:
             for i in range(n):
-                layout.try_move(i, self.candidates, self.candidate_maps, tol=-np.inf)
+                layout.try_move(i, self.candidates, self.candidate_maps, -np.inf,
+                                self.candidate_power)
                 self.evaluations += len(self.candidates)
         return layout
 
@@ -275,7 +278,8 @@ class ImprovedSearch:
     def _lattice_pass(self, layout: _Layout) -> bool:
         moved = False
         for i in range(len(layout.positions)):
-            moved |= layout.try_move(i, self.candidates, self.candidate_maps, self.tol)
+            moved |= layout.try_move(i, self.candidates, self.candidate_maps, self.tol,
+                                     self.candidate_power)
             self.evaluations += len(self.candidates)
         return moved
 

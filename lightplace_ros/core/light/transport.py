@@ -6,6 +6,19 @@ world with the exact model; a light anywhere is then a bilinear blend of its fou
 nodes. Nodes inside obstacles hold no valid map: they get zero weight and the remaining
 weights are renormalised, so a light next to a wall is not darkened by the wall's interior.
 A position whose four nodes are all invalid (a narrow gap) falls back to the exact model.
+
+Lattice spacing (``lattice_spacing_for``): 0.05 m (1/7 of the paper's 0.35 m cell) while the
+basis at that spacing fits ``BASIS_BUDGET_BYTES`` (256 MiB; every grid up to 28x28 cells of
+0.35 m, so the 13x13 levels keep their basis bit for bit); beyond it, half the cell spacing,
+so cell centres, corners and edge midpoints are nodes. Why coarser rather than on demand: the
+improved placer reads the four nodes around each of its cell-centre candidates, which at
+0.05 m are four distinct nodes per cell (0.175 m = 3.5 steps from the nearest node), plus the
+nodes its off-lattice refinement walks over; a node costs ~2 ms of the exact model at 76
+obstacles (40x40: 1433 points), so computing touched nodes on demand would still cost ~6k+
+nodes, spread over the first placements and beyond their 5 s budget, where the 0.175 m
+lattice is 6.6k nodes in all, built once (~10 s, 75 MB at 40x40; the 0.05 m basis would be
+79k nodes, ~900 MB and ~3 min). The price is a coarser interpolation (error figures:
+``lightplace bench``, group lighting).
 """
 from __future__ import annotations
 
@@ -16,6 +29,24 @@ from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 
 #: default lattice node spacing (m) of the basis: 0.05 m = 1/7 of the 0.35 m cell
 LATTICE_SPACING = 0.05
+#: largest basis (bytes) built at ``LATTICE_SPACING``; a larger grid gets a coarser lattice
+BASIS_BUDGET_BYTES = 256 * 2**20
+FLOAT_BYTES = 8
+
+
+def lattice_axis(low: float, high: float, lattice_spacing: float) -> np.ndarray:
+    """Node coordinates of one lattice axis: ``[low, high]`` in equal steps <= the spacing."""
+    return np.linspace(low, high, int(np.ceil((high - low) / lattice_spacing)) + 1)
+
+
+def lattice_spacing_for(nx: int, ny: int, spacing: float) -> float:
+    """The basis lattice spacing of an ``nx`` x ``ny`` grid of ``spacing`` m cells:
+    ``LATTICE_SPACING`` if a basis of every cell at it fits ``BASIS_BUDGET_BYTES``, else half
+    the cell spacing (see the module docstring)."""
+    nodes = (lattice_axis(0.0, nx * spacing, LATTICE_SPACING).size
+             * lattice_axis(0.0, ny * spacing, LATTICE_SPACING).size)
+    fits = nodes * nx * ny * FLOAT_BYTES <= BASIS_BUDGET_BYTES
+    return LATTICE_SPACING if fits else max(LATTICE_SPACING, spacing / 2)
 
 _WX = np.array([0, 2, 0, 2])   # columns of [ux, uy, tx, ty] giving the x weight of each corner
 _WY = np.array([1, 1, 3, 3])   # ... and the y weight
@@ -33,18 +64,21 @@ class TransportBasis:
         self.valid = valid      # (len(ys) * len(xs),) node outside every obstacle
 
     @classmethod
-    def build(cls, model: LightModel, points: np.ndarray, lattice_spacing: float = LATTICE_SPACING,
+    def build(cls, model: LightModel, points: np.ndarray, lattice_spacing: float | None = None,
               chunk: int = 64) -> "TransportBasis":
-        """Evaluate ``model`` for a unit light at each lattice node (spacing <= lattice_spacing)."""
+        """Evaluate ``model`` for a unit light at each lattice node (spacing <= lattice_spacing;
+        None: ``lattice_spacing_for`` the model's world)."""
+        world = model.world
+        if lattice_spacing is None:
+            lattice_spacing = lattice_spacing_for(world.nx, world.ny, world.spacing)
         if not lattice_spacing > 0:
             raise ValueError(f"lattice_spacing must be positive, got {lattice_spacing}")
         points = np.array(points, dtype=float).reshape(-1, 2)
-        x0, y0, x1, y1 = model.world.bounds
-        xs = np.linspace(x0, x1, int(np.ceil((x1 - x0) / lattice_spacing)) + 1)
-        ys = np.linspace(y0, y1, int(np.ceil((y1 - y0) / lattice_spacing)) + 1)
+        x0, y0, x1, y1 = world.bounds
+        xs, ys = lattice_axis(x0, x1, lattice_spacing), lattice_axis(y0, y1, lattice_spacing)
         gx, gy = np.meshgrid(xs, ys)
         nodes = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        valid = model.world.sdf(nodes) > 0.0
+        valid = world.sdf(nodes) > 0.0
         maps = np.zeros((nodes.shape[0], points.shape[0]))
         index = np.flatnonzero(valid)
         for start in range(0, index.size, chunk):
