@@ -347,3 +347,46 @@ def test_bad_fixed_brightness_raises(bad):
     with pytest.raises(PlacementError, match=r"fixed_brightness must be in \(0, 1\]"):
         place_lights(world, desired, desired, 1, FreeSpaceMaps(world), mode="improved",
                      rng=np.random.default_rng(0), fixed_brightness=bad)
+
+
+@pytest.mark.parametrize("fixed", [None, 0.6])
+def test_best_candidate_is_the_argmin_of_every_direct_error(fixed):
+    """The shortlisted L2 scoring picks the first minimiser of best_single_light's errors with
+    its brightness and error, bit for bit: random maps, near-ties (a candidate and its copy
+    scaled by 1 + 1e-15), exact ties (duplicates), dark candidates, and L1 as the plain path."""
+    from lightplace_ros.core.decision.placement_problem import best_candidate
+    rng = np.random.default_rng(2)
+    world = World(nx=9, ny=9)
+    provider = FreeSpaceMaps(world)
+    for trial in range(200):
+        maps = provider.unit_maps(rng.uniform(0, world.width, (int(rng.integers(1, 60)), 2)))
+        if trial % 4 == 1:
+            maps = np.vstack([maps, maps[:3] * (1 + 1e-15), maps[:2]])
+        if trial % 5 == 2:
+            maps[rng.integers(len(maps))] = 0.0
+        unexplained = rng.uniform(-200, 900, maps.shape[1])
+        if trial % 3 == 0:
+            unexplained = rng.uniform(0.2, 1.0) * maps[rng.integers(len(maps))] + rng.normal(0, 1e-3, maps.shape[1])
+        for norm in ("l2", "l1") if trial % 10 == 0 else ("l2",):
+            brightness, errors = best_single_light(maps, unexplained, fixed, norm)
+            k = int(np.argmin(errors))
+            power = np.einsum("cx,cx->c", maps, maps) if trial % 2 else None
+            assert best_candidate(maps, unexplained, fixed, norm, power) == (k, brightness[k], errors[k])
+
+
+def test_gram_lattice_passes_place_as_the_direct_products(monkeypatch):
+    """The large-problem lattice passes (running projections from the candidates' Gram matrix)
+    place the lights where the direct per-light products do, to round-off."""
+    from lightplace_ros.core.decision import placement_search
+    world = World(nx=10, ny=10, obstacles=(Box(1.5, 1.8, 0.3, 0.4),))
+    maps, desired = known_lights_case(world, 6, seed=4)
+    desired = desired + np.random.default_rng(1).normal(0, 50, desired.size)
+    unknown = np.zeros_like(desired)
+    runs = []
+    for limit in (placement_search.GRAM_MIN_ENTRIES, 0):
+        monkeypatch.setattr(placement_search, "GRAM_MIN_ENTRIES", limit)
+        runs.append(place_lights(world, desired, unknown, 8, maps, mode="improved",
+                                 rng=np.random.default_rng(0), objective="l2"))
+    direct, gram = runs
+    assert direct.objective == pytest.approx(gram.objective, rel=1e-9)
+    np.testing.assert_allclose(direct.configuration.positions, gram.configuration.positions, atol=1e-9)

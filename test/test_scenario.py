@@ -230,3 +230,27 @@ def test_clip_distance_reaches_both_models():
     s = make_scenario(level, 1, 0)
     assert s.truth_model().clip_distance == s.prediction_model().clip_distance == 0.05
     assert make_scenario("A", 1, 0).truth_model().clip_distance == CLIP_DISTANCE
+
+
+def test_warehouse40_is_level_a_scaled_by_area():
+    """The 40x40 level file is level A at 40x40 by the rule in its comment: each count times
+    1600 / 169, rounded (8 -> 75.7 -> 76, 40 -> 378.7 -> 379, 7 -> 66.3 -> 66, 10 -> 94.7 -> 95)."""
+    from lightplace_ros.core.light.scenario import scaled_level
+    scaled = scaled_level("A", (40, 40), name="warehouse40")
+    assert scaled == load_level("warehouse40")
+    counts = [round(c * 1600 / 169) for c in (8, 40, 7, 10)]
+    assert [scaled.n_obstacles, scaled.n_unknown_lights, scaled.n_target_lights,
+            scaled.n_configured_lights] == counts == [76, 379, 66, 95]
+    same = scaled_level("C", (13, 13))
+    assert same.name == "C-13x13" and dataclasses.replace(same, name="C") == LEVELS["C"]
+    assert scaled_level("A", (25, 25)).n_obstacles == 30          # 8 * 625 / 169 = 29.6
+    assert scaled_level("A", (26, 13)).n_target_lights == 14      # exactly twice
+
+
+def test_a_listed_layout_cannot_be_scaled(tmp_path):
+    from lightplace_ros.core.light.scenario import scaled_level
+    path = tmp_path / "listed.yaml"
+    path.write_text("n_unknown_lights: 1\nn_target_lights: 1\nn_configured_lights: 1\n"
+                    "obstacles:\n  - {box: [1.0, 1.0, 0.4, 0.4]}\n")
+    with pytest.raises(ScenarioError, match="lists obstacles"):
+        scaled_level(path, (20, 20))

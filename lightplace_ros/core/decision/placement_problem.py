@@ -217,16 +217,18 @@ def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
     return brightness, errors
 
 
-def _l2_brightness(maps: np.ndarray, unexplained: np.ndarray,
-                   power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``<e, m>`` of every candidate and its best brightness ``<e, m> / <m, m>`` in [0, 1]."""
-    projection = maps @ unexplained
+def _l2_brightness(maps: np.ndarray, unexplained: np.ndarray, power: np.ndarray,
+                   projection: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``<e, m>`` of every candidate (given, or computed) and its best brightness
+    ``<e, m> / <m, m>`` in [0, 1]."""
+    projection = maps @ unexplained if projection is None else projection
     return projection, np.clip(projection / np.where(power > 0, power, 1.0), 0.0, 1.0)
 
 
 def best_candidate(maps: np.ndarray, unexplained: np.ndarray,
                    fixed_brightness: float | None = None, norm: str = "l1",
-                   power: np.ndarray | None = None) -> tuple[int, float, float]:
+                   power: np.ndarray | None = None,
+                   projection: np.ndarray | None = None) -> tuple[int, float, float]:
     """The candidate ``k = argmin(errors)`` of ``best_single_light``, with its brightness and
     error: the same three values, bit for bit, at a fraction of the cost in L2.
 
@@ -240,6 +242,8 @@ def best_candidate(maps: np.ndarray, unexplained: np.ndarray,
     of ``best_single_light``, and the first minimiser among them is ``argmin(errors)``.
     L1 goes through ``best_single_light``. ``power``: ``einsum("cx,cx->c", maps, maps)`` of
     maps that are scored many times (the candidate lattice's), else computed here.
+    ``projection``: ``maps @ unexplained`` from elsewhere (rounded differently: the result is
+    then the best candidate for those projections, no longer bit-identical to the direct one).
     """
     if norm != "l2":
         brightness, errors = best_single_light(maps, unexplained, fixed_brightness, norm)
@@ -247,7 +251,7 @@ def best_candidate(maps: np.ndarray, unexplained: np.ndarray,
         return k, float(brightness[k]), float(errors[k])
     if power is None:
         power = np.einsum("cx,cx->c", maps, maps)
-    projection, brightness = _l2_brightness(maps, unexplained, power)
+    projection, brightness = _l2_brightness(maps, unexplained, power, projection)
     if fixed_brightness is not None:
         brightness = np.full(len(maps), float(fixed_brightness))
     energy = float(unexplained @ unexplained)

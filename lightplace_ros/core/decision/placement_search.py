@@ -41,6 +41,11 @@ from scipy.spatial import cKDTree
 from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_candidate,
                                                    optimal_brightness)
 
+#: candidate maps (C x n entries) from which the lattice passes run on the Gram matrix of the
+#: candidates (L2 only): 1e6 = 8 MB, grids beyond ~30x30 cells; the 13x13 and 25x25 levels
+#: keep the direct products, bit for bit (the running projection rounds differently)
+GRAM_MIN_ENTRIES = 1_000_000
+
 #: the 8 compass directions of the refinement moves
 _COMPASS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)],
                     dtype=float) / np.array([1, np.sqrt(2), 1, np.sqrt(2), 1, np.sqrt(2), 1,
@@ -161,11 +166,14 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
 class _Layout:
     """A configuration with its unit maps and running total, updated one light at a time."""
 
-    def __init__(self, problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray):
+    def __init__(self, problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray,
+                 candidate: int = -1):
         self.problem = problem
         self.positions = np.array(positions, dtype=float)
         self.brightness = np.array(brightness, dtype=float)
         self.maps = problem.maps.unit_maps(self.positions)
+        #: the candidate-lattice index of each light's position, -1 when off the lattice
+        self.candidate = np.full(len(self.positions), candidate)
         self._update()
 
     def _update(self) -> None:
@@ -176,24 +184,28 @@ class _Layout:
         twin = object.__new__(_Layout)
         twin.problem = self.problem
         twin.positions, twin.brightness = self.positions.copy(), self.brightness.copy()
-        twin.maps = self.maps.copy()
+        twin.maps, twin.candidate = self.maps.copy(), self.candidate.copy()
         twin._update()
         return twin
 
-    def set_light(self, i: int, position: np.ndarray, unit_map: np.ndarray, brightness: float):
+    def set_light(self, i: int, position: np.ndarray, unit_map: np.ndarray, brightness: float,
+                  candidate: int = -1):
         self.positions[i], self.maps[i], self.brightness[i] = position, unit_map, brightness
+        self.candidate[i] = candidate
         self._update()
 
     def try_move(self, i: int, positions: np.ndarray, maps: np.ndarray, tol: float,
-                 power: np.ndarray | None = None) -> bool:
+                 power: np.ndarray | None = None, projection: np.ndarray | None = None,
+                 lattice: bool = False) -> bool:
         """Move light i to the best of the candidate positions (exact brightness) if it helps;
-        ``power``: the maps' squared norms, if precomputed (``best_candidate``)."""
+        ``power``, ``projection``: precomputed for ``best_candidate``; ``lattice``: the
+        positions are the candidate lattice (the light's ``candidate`` index is kept)."""
         unexplained = self.problem.target - (self.total - self.brightness[i] * self.maps[i])
         k, brightness, error = best_candidate(maps, unexplained, self.problem.fixed_brightness,
-                                              self.problem.norm, power)
+                                              self.problem.norm, power, projection)
         if error >= self.error - tol:
             return False
-        self.set_light(i, positions[k], maps[k], brightness)
+        self.set_light(i, positions[k], maps[k], brightness, k if lattice else -1)
         return True
 
     def fit_brightness(self, tol: float) -> bool:
@@ -216,6 +228,8 @@ class ImprovedSearch:
         self.candidates = problem.lattice(candidate_spacing)
         self.candidate_maps = problem.maps.unit_maps(self.candidates)
         self.candidate_power = np.einsum("cx,cx->c", self.candidate_maps, self.candidate_maps)
+        large = self.candidate_maps.size >= GRAM_MIN_ENTRIES and problem.norm == "l2"
+        self.gram = self.candidate_maps @ self.candidate_maps.T if large else None
         self.restarts = restarts
         self.kick_fraction = kick_fraction
         self.max_sweeps = max_sweeps
@@ -242,7 +256,7 @@ class ImprovedSearch:
             for i in rng.choice(n, size=min(n_kick, n), replace=False):
                 k = int(rng.integers(len(self.candidates)))
                 brightness = rng.uniform() if self.fixed is None else self.fixed
-                layout.set_light(i, self.candidates[k], self.candidate_maps[k], brightness)
+                layout.set_light(i, self.candidates[k], self.candidate_maps[k], brightness, k)
             done = self._settle(layout, self._lattice_pass)
             if layout.error < best.error - self.tol:
                 best, converged = layout, done
@@ -254,11 +268,11 @@ class ImprovedSearch:
         """All lights off on the first candidate: for dimmable lights the first sweep is then a
         greedy insertion; at a fixed brightness, where a light cannot stay off, each light is
         inserted here at its best candidate given the ones before, whether that helps or not."""
-        layout = _Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n))
+        layout = _Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n), 0)
         if self.fixed is not None:
             for i in range(n):
                 layout.try_move(i, self.candidates, self.candidate_maps, -np.inf,
-                                self.candidate_power)
+                                self.candidate_power, lattice=True)
                 self.evaluations += len(self.candidates)
         return layout
 
@@ -276,10 +290,26 @@ class ImprovedSearch:
         return False
 
     def _lattice_pass(self, layout: _Layout) -> bool:
+        """Try every light at every candidate. With the Gram matrix (large problems), the
+        projections <m_c, e> of the candidates on what light i leaves unexplained come from
+        a running ``maps @ (target - total)`` (exact at the start of the pass) plus light i's
+        Gram column, instead of one (C, n) product per light."""
         moved = False
+        running = None if self.gram is None else self.candidate_maps @ (self.problem.target
+                                                                        - layout.total)
         for i in range(len(layout.positions)):
-            moved |= layout.try_move(i, self.candidates, self.candidate_maps, self.tol,
-                                     self.candidate_power)
+            projection = None
+            if running is not None:
+                k = layout.candidate[i]
+                column = (self.gram[k] if k >= 0
+                          else self.candidate_maps @ layout.maps[i])
+                before = layout.brightness[i]
+                projection = running + before * column
+            if layout.try_move(i, self.candidates, self.candidate_maps, self.tol,
+                               self.candidate_power, projection, lattice=True):
+                moved = True
+                if running is not None:
+                    running -= layout.brightness[i] * self.gram[layout.candidate[i]] - before * column
             self.evaluations += len(self.candidates)
         return moved
 

@@ -142,6 +142,29 @@ LEVELS: dict[str, TaskLevel] = {
 }
 
 
+#: the counts a level scales by area (``scaled_level``)
+COUNT_FIELDS = ("n_obstacles", "n_unknown_lights", "n_target_lights", "n_configured_lights")
+
+
+def scaled_level(base: TaskLevel | str, grid: tuple[int, int], name: str | None = None) -> TaskLevel:
+    """``base`` on a ``grid`` = (nx, ny) of its cell spacing, with its densities per area kept:
+    every count (``COUNT_FIELDS``) times the ratio of cells, rounded to the nearest integer
+    (halves up); obstacle sizes, brightness, reflectivity, spacing, clip distance and objective
+    stay: a larger room of the same clutter (params/levels/warehouse40.yaml is level A at
+    40x40). ``name``: default ``"<base>-<nx>x<ny>"``. A level that lists its obstacles or
+    lights cannot be scaled (a list has no density)."""
+    base = load_level(base)
+    listed = [n for n in LISTS if getattr(base, n) is not None]
+    if listed:
+        raise ScenarioError(f"level {base.name!r} lists {', '.join(listed)}: only seeded levels "
+                            "can be scaled by area")
+    nx, ny = (int(v) for v in grid)
+    cells, base_cells = nx * ny, base.grid[0] * base.grid[1]
+    counts = {f: (2 * getattr(base, f) * cells + base_cells) // (2 * base_cells) for f in COUNT_FIELDS}
+    return dataclasses.replace(base, name=name or f"{base.name}-{nx}x{ny}", grid=(nx, ny),
+                               source="", **counts)
+
+
 def load_level(path_or_name: str | Path) -> TaskLevel:
     """A built-in level ("A", "B", "C"), a YAML file, or the name of a file in params/levels."""
     if isinstance(path_or_name, TaskLevel):
