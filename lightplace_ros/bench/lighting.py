@@ -1,4 +1,6 @@
-"""Benchmark rows of the light model and the transport basis (level C world, 20 lights)."""
+"""Benchmark rows of the light model and the transport basis (level C world, 20 lights), and
+the one-off builds of the warehouse40 level (issue 17): its scenario (5-reflection truth of 379
+unknown lights, move graph of 76 boxes) and its transport basis."""
 from __future__ import annotations
 
 import time
@@ -9,6 +11,10 @@ from lightplace_ros.bench import BenchRow, median_time
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.light.scenario import make_scenario, prediction_model, truth_model
 from lightplace_ros.core.light.transport import TransportBasis
+from lightplace_ros.core.mission import transport_basis
+
+#: the warehouse-size level of issue 17 (40x40 cells)
+WAREHOUSE = "warehouse40"
 
 
 def _random_configuration(rng: np.random.Generator, world, n: int) -> LightConfiguration:
@@ -50,4 +56,24 @@ def rows(quick: bool) -> list[BenchRow]:
         lambda: basis.intensity(config), repeat=10 * repeat), 1e-4,
         f"per-cell rel. error vs exact: mean {errors.mean():.1%}, p99 {np.quantile(errors, 0.99):.0%}, "
         f"max {errors.max():.0%}; max error / mean map {max(scale_errors):.0%}"))
-    return out
+    return out + warehouse_rows()
+
+
+def warehouse_rows() -> list[BenchRow]:
+    """One-off costs of a warehouse40 world: the scenario, and its transport basis (built once
+    per world and process: the placement rows reuse it)."""
+    start = time.perf_counter()
+    scenario = make_scenario(WAREHOUSE, 1, 0)
+    scenario_seconds = time.perf_counter() - start
+    world = scenario.world
+    start = time.perf_counter()
+    basis = transport_basis(scenario)
+    basis_seconds = time.perf_counter() - start
+    step = basis.xs[1] - basis.xs[0]
+    return [BenchRow(f"scenario {WAREHOUSE} (truth model, move graph)", scenario_seconds, None,
+                     f"{len(world.obstacles)} boxes, {scenario.unknown_lights.n_lights} unknown "
+                     f"lights, 5 reflections, {world.free_cells.size} free cells"),
+            BenchRow(f"transport basis build, {WAREHOUSE} (1 reflection)", basis_seconds, None,
+                     f"{basis.valid.sum()} of {basis.valid.size} nodes at {step:.3f} m x "
+                     f"{basis.points.shape[0]} free cells, {basis.maps.nbytes / 2**20:.0f} MB; "
+                     "once per world")]

@@ -16,7 +16,9 @@ Estimator (why it does not depend on the ray count or on the query points):
   wedges, so a point in front of a mirror lies in exactly one cone per virtual source: it
   receives that ray's ``P b prod(R) / |x - V|^2`` if its projection falls on the segment.
   Lookup is by angle from V (one bin per point and virtual source), never by a bounding box,
-  so a point's value does not depend on which other points are asked. Axis-aligned faces map
+  so a point's value does not depend on which other points are asked (the pairs that cannot
+  be lit are first culled a tile of points at a time, conservatively: ``_wedge_candidates``;
+  at 40x40 with 379 lights 5% of the pairs are left to look up). Axis-aligned faces map
   ray directions onto the same angular lattice (n_rays even), which makes the lookup exact for
   boxes; disc reflections are binned by the nearest lattice wedge.
 * Workspace walls are open by default (a ray stops there); ``World.reflective_walls`` makes
