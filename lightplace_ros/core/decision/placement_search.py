@@ -14,8 +14,11 @@ The improved search exploits that L^s is linear in brightness:
    unit maps are fetched once per call.
 2. Block coordinate descent on (p_i, b_i): for one light at a time, with the others fixed, the
    exact best (candidate, brightness) pair is found for every candidate at once
-   (``best_single_light``, a weighted median). Starting from all lights off, the first sweep is
-   a greedy insertion (matching pursuit in L1).
+   (``best_single_light``, a weighted median; in L2 ``best_candidate``, the same choice with
+   direct errors for a shortlist only). Starting from all lights off, the first sweep is
+   a greedy insertion (matching pursuit in L1). Large L2 problems (``GRAM_MIN_ENTRIES``: a
+   40x40 grid has 1433 candidates x 1433 cells) take the candidates' projections from their
+   Gram matrix and a running product instead of one (C, n) product per light and pass.
 3. When a sweep moves no light, the brightnesses of all lights are re-fitted jointly by the
    exact LP (``optimal_brightness``); sweeps repeat until neither moves nor the LP improve.
 4. Off-lattice refinement (pattern search): each light tries the 8 compass moves at each of
