@@ -18,6 +18,8 @@ meant to be on the safe side. This is the one place to change when large grids g
 """
 from __future__ import annotations
 
+import math
+
 from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, lattice_spacing_for
 
 #: the interpreter with numpy, scipy, gtsam and matplotlib loaded
