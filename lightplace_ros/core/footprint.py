@@ -11,7 +11,8 @@ used here: a grid is refused before its obstacles are drawn). Float64 throughout
   inverse and the symmetrised result alive at once while it is formed (about 6 copies);
   beyond it, the covariance of L by sparse solves (n^2, about 2 copies with the solves);
 * residual-GP belief: kernel and posterior covariance over the cells (about 4 n^2);
-* planner: the belief snapshot's covariance of L and the one it is computed from (2 n^2).
+* planner: the snapshot's covariance rows of the cells within the planning depth (at most
+  ``REACH_ROWS`` of them) and the stacked rows of the joint they are summed from (3 rows x n).
 
 Calibrated against the peak RSS of 3-step missions (25x25 to 50x50 grids); the estimate is
 meant to be on the safe side. This is the one place to change when large grids get cheaper.
@@ -26,8 +27,11 @@ from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, latti
 BASE_BYTES = 300 * 2**20
 #: copies of the (2n)^2 joint covariance alive while the dense factor-graph belief forms it
 DENSE_COPIES = 6
-#: n^2 copies of the covariance of L: sparse factor-graph path, residual GP, planner
-SPARSE_COPIES, GP_COPIES, PLANNER_COPIES = 2, 4, 2
+#: n^2 copies of the covariance of L: sparse factor-graph path, residual GP
+SPARSE_COPIES, GP_COPIES = 2, 4
+#: cells within the default planning depth of 15 moves (a diamond of 2 d (d + 1) + 1 cells),
+#: each with 3 row copies of n values in the planner snapshot
+REACH_ROWS, PLANNER_COPIES = 2 * 15 * 16 + 1, 3
 
 
 def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) -> dict[str, int]:
@@ -41,7 +45,7 @@ def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) 
     return {"base": BASE_BYTES,
             "transport basis": lattice_nodes * n * FLOAT_BYTES,
             "belief": max(factor_graph, GP_COPIES * n * n) * FLOAT_BYTES,
-            "planner": PLANNER_COPIES * n * n * FLOAT_BYTES}
+            "planner": PLANNER_COPIES * min(n, REACH_ROWS) * n * FLOAT_BYTES}
 
 
 def largest_dense_side(dense_limit: int) -> int:
