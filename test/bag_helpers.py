@@ -18,8 +18,12 @@ def plain(obj):
     if isinstance(obj, (bool, int, float, str)) or obj is None:
         return obj
     if hasattr(obj, "get_fields_and_field_types"):
-        names = list(obj.get_fields_and_field_types())
-    elif dataclasses.is_dataclass(obj):
+        types = obj.get_fields_and_field_types()
+        # rclpy gives a scalar ``byte`` field (DiagnosticStatus.level) as 1-byte bytes, the
+        # other readers as an int
+        return {n: getattr(obj, n)[0] if t == "octet" else plain(getattr(obj, n))
+                for n, t in types.items()}
+    if dataclasses.is_dataclass(obj):
         names = [f.name for f in dataclasses.fields(obj)]
     else:
         names = [n for n in getattr(obj, "__slots__", ()) or vars(obj) if not n.startswith("_")]

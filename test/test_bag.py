@@ -35,7 +35,7 @@ def test_independent_readers_agree_on_every_message():
     assert sorted(rosbags, key=key) == sorted(ours, key=key)
     assert sorted(mcap_ros2, key=key) == sorted(ours, key=key)
     assert {t for t, _ in ours} >= {"/belief", "/measurement", "/light_configuration", "/step_report"}
-    assert any(len(m["covariance"]) > 1000 for t, m in ours if t == "/belief")
+    assert any(len(m["covariance"]) > 1000 for t, m in ours if t == "/belief/snapshot")
 
 
 def test_rebuilt_belief_matches_recorded_means():
