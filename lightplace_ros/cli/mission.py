@@ -105,6 +105,10 @@ def print_summary(result: dict) -> None:
     if most or apart:
         print(f"re-placement budget: {most or 'unlimited'} after the initial placement, at least "
               f"{apart} steps apart")
+    per_step = sorted(sum(s.values()) for s in result.get("step_seconds", []))
+    if per_step:   # in-process runs (a graph run's compute is spread over its nodes)
+        print(f"compute per step: median {1e3 * per_step[len(per_step) // 2]:.1f} ms, "
+              f"longest {per_step[-1]:.2f} s (a step with a re-configuration)")
     for component, seconds in sorted(result["component_seconds"].items(), key=lambda kv: -kv[1]):
         print(f"  {component:<16} {seconds:8.3f} s")
 
