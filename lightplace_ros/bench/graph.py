@@ -5,6 +5,10 @@ On a shared machine one in-process run alone varies by tens of percent, so a sin
 run next to a single graph run measures the load more than the graph. The runs are therefore
 interleaved - in-process, graph, in-process - and the graph is compared with the mean of the
 two in-process runs that bracket it (a load drift over the three runs cancels to first order).
+Each in-process run has a fresh process, as each node has. The overhead per step with the
+budget compares the steps themselves: from the end of step 1 to the end of the last step (the
+placer's last step report; the in-process loop's progress calls), so what node start-up adds
+(every node imports and builds its world in parallel on 2 cores) is a row of its own.
 
 The breakdown comes from the graph run's step trace (``nodes/trace.py``): per step t, the
 chain from the planner's goal of step t to its goal of step t+1, each hop the median over the
@@ -14,9 +18,14 @@ its compute and publishing.
 """
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 import tempfile
+import time
 from collections import defaultdict
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +48,8 @@ _TO_BELIEF = (
     ("belief -> placer", "placer", "belief received", "first"),
 )
 _PLAN = (
-    ("planner: plan, checkpoint, send", "planner", "goal sent", "next"),
+    ("planner: plan (or the queue's next cell)", "planner", "plan done", "first"),
+    ("planner: checkpoint, send", "planner", "goal sent", "next"),
 )
 PLAIN_STEP = (_START, *_TO_BELIEF,
               ("placer: trigger, checkpoint, report", "placer", "report published", "last"),
@@ -107,27 +117,49 @@ def _load() -> str:
     return "load {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
 
 
+def in_process(settings: MissionSettings) -> dict:
+    """One in-process mission in this process: its wall time, and the time from the end of
+    step 1 to the end of the last step (the steps the graph's loop time covers too)."""
+    ends: list[float] = []
+    result = run_mission(settings, progress=lambda step: ends.append(time.perf_counter()))
+    return {"wall": result.wall_seconds, "loop": ends[-1] - ends[0]}
+
+
+def _in_process_child(settings: MissionSettings) -> dict:
+    """``in_process`` in a fresh process, like each graph node: no basis or import cached from
+    an earlier run of this one (a second run in one process skipped the ~2 s basis build)."""
+    done = subprocess.run([sys.executable, "-m", "lightplace_ros.bench.graph",
+                           json.dumps(asdict(settings))], capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def _rows_for(settings: MissionSettings, label: str) -> list[BenchRow]:
     load_before = _load()
-    before = run_mission(settings).wall_seconds
+    before = _in_process_child(settings)
     with tempfile.TemporaryDirectory(prefix="lightplace_bench_graph_") as run_dir:
         trace = Path(run_dir) / "trace.txt"
         result = run_graph(settings, run_dir=run_dir, trace_file=trace)
         events = read_trace(trace)
-    after = run_mission(settings).wall_seconds
+    after = _in_process_child(settings)
     graph = result["wall_seconds"]
-    in_process = 0.5 * (before + after)
-    overhead = max(graph - in_process, 0.0) / settings.steps
+    wall = 0.5 * (before["wall"] + after["wall"])
+    loop = 0.5 * (before["loop"] + after["loop"])
+    reports = [events[("placer", "report published", step)][-1] for step in (1, settings.steps)]
+    graph_loop = reports[1] - reports[0]
+    steps = settings.steps - 1
     placed = set(result["placement_steps"])
     plain = [t for t in range(1, settings.steps) if t not in placed]
-    spread = f"in-process runs before/after {before:.1f} / {after:.1f} s"
     rows = [
-        BenchRow(f"mission through the graph, {label}", graph, 2.0 * in_process,
-                 f"in-process {in_process:.1f} s (mean; {spread}); budget = 2x in-process; "
-                 f"{_load()} (at start: {load_before})"),
-        BenchRow(f"graph overhead per step beyond in-process compute, {label}", overhead, 0.020,
-                 "(graph wall - mean in-process wall) / steps, graph run bracketed by the two "
-                 "in-process runs; excludes node start-up"),
+        BenchRow(f"mission through the graph, {label}", graph, 2.0 * wall,
+                 f"in-process {wall:.1f} s (mean of the runs before/after: {before['wall']:.1f} / "
+                 f"{after['wall']:.1f} s); budget = 2x in-process; {_load()} (at start: {load_before})"),
+        BenchRow(f"graph overhead per step, steps 2-{settings.steps}, {label}",
+                 max(graph_loop - loop, 0.0) / steps, 0.020,
+                 f"(graph {graph_loop:.2f} s - in-process {loop:.2f} s) / {steps}: the end of step 1 "
+                 "to the end of the last, in both (node start-up and the initial placement excluded)"),
+        BenchRow(f"graph overhead per step, whole run, {label}",
+                 max(graph - wall, 0.0) / settings.steps, None,
+                 "(graph wall - in-process wall) / steps: includes what node start-up adds"),
     ]
     if plain:
         rows += _hop_rows(breakdown(events, settings.steps, PLAIN_STEP, plain),
@@ -144,3 +176,7 @@ def rows(quick: bool) -> list[BenchRow]:
     every = MissionSettings(level="A", steps=steps, trigger="every", trigger_param=1)
     return (_rows_for(default, f"level A, {steps} steps")
             + _rows_for(every, f"level A, {steps} steps, --trigger every --trigger-param 1"))
+
+
+if __name__ == "__main__":   # the in-process run of _in_process_child
+    print(json.dumps(in_process(MissionSettings(**json.loads(sys.argv[1])))))

@@ -58,13 +58,23 @@ class SimulatedEnvironment:
         self._noise_std = float(noise_std)
         self._rng = rng
         self.configuration: LightConfiguration | None = None
-        self.true_total: np.ndarray | None = None
+        self._true_total: np.ndarray | None = None
 
     def apply_configuration(self, configuration: LightConfiguration) -> None:
-        """Validate and apply a configuration (raises LightingError for an invalid one)."""
+        """Validate and apply a configuration (raises LightingError for an invalid one). Its
+        true light is computed when first asked for (``true_total``), so the sim node can
+        answer the request first and compute it while the belief and the planner work."""
         configuration.validate(self.world)
-        self.true_total = self.scenario.unknown + self._truth.intensity(configuration, self._points)
         self.configuration = configuration
+        self._true_total = None
+
+    @property
+    def true_total(self) -> np.ndarray | None:
+        """The true light at the free cells under the applied configuration (None before one)."""
+        if self._true_total is None and self.configuration is not None:
+            self._true_total = (self.scenario.unknown
+                                + self._truth.intensity(self.configuration, self._points))
+        return self._true_total
 
     def state(self) -> dict:
         """The noise stream's position and the applied configuration, as plain JSON data."""
@@ -309,6 +319,7 @@ def run_mission(settings: MissionSettings, progress=None) -> MissionResult:
     def configure(step, unknown_mean):
         configuration = timed("placement", reconfigurer.place, unknown_mean)
         timed("simulated truth", env.apply_configuration, configuration)
+        timed("simulated truth", lambda: env.true_total)
         timed("belief", belief.set_configuration, reconfigurer.config_id,
               timed("prediction", reconfigurer.predicted_configured))
         reconfigurer.placed(step, timed("belief", BeliefMaps.of, belief))

@@ -111,6 +111,7 @@ class PlannerNode(Node):
             return
         replanned = report.reconfigured or not self.navigator.queue
         self.navigator.update(self.cell, conversions.snapshot_from_msg(belief), report.reconfigured)
+        self.trace("plan done", step)
         start, plan = self.cell, list(self.navigator.queue)
         self.cell = self.navigator.next_cell()
         if self.checkpoint_file:

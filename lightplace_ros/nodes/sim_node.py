@@ -34,7 +34,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import Illuminance
 
 from lightplace_msgs.action import ApplyConfiguration, GoToCell
-from lightplace_msgs.msg import CellPose, Measurement, StepReport
+from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepReport
 from nav_msgs.msg import OccupancyGrid
 
 from lightplace_ros import conversions
@@ -59,6 +59,9 @@ class SimNode(Node):
         self.env = SimulatedEnvironment(scenario, settings.sensor_noise_std, settings.rng("sensor"))
         self.cell = scenario.start_cell
         self.poses = [self._pose_msg(self.cell, 0)]   # the pose of step 0, 1, ... so far
+        # the same as checkpoint text, kept as they come: serialising every pose again at each
+        # save made a step's checkpoint grow with the mission (~2 ms at step 100)
+        self.pose_texts = [conversions.message_to_text(self.poses[0])]
         self.reading: Illuminance | None = None      # of the current stop
         self.reading_sent = 0.0                      # when it was last published (monotonic)
         self.measured_step = 0
@@ -89,6 +92,8 @@ class SimNode(Node):
                                  HISTORY)
         self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
         self.create_timer(0.1, self._resend_reading)
+        self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
+                                 HISTORY)
         if saved is None:
             self._begin()
         self.get_logger().info(f"simulating level {scenario.level.name}, env {settings.env_seed}, "
@@ -104,7 +109,8 @@ class SimNode(Node):
         if saved is not None:
             self.env.restore(saved["environment"])
             self.run_start = saved["run"]
-            self.poses = [conversions.message_from_text(t, CellPose) for t in saved["poses"]]
+            self.pose_texts = list(saved["poses"])
+            self.poses = [conversions.message_from_text(t, CellPose) for t in self.pose_texts]
             self.cell = self.poses[-1].cell
             self.reading = (None if saved["reading"] is None
                             else conversions.message_from_text(saved["reading"], Illuminance))
@@ -146,7 +152,7 @@ class SimNode(Node):
             return
         save_checkpoint(self.checkpoint_file, {
             "run": self.run_start, "environment": self.env.state(),
-            "poses": [conversions.message_to_text(p) for p in self.poses],
+            "poses": self.pose_texts,
             "reading": None if self.reading is None else conversions.message_to_text(self.reading)})
 
     # --- the current stop's reading -----------------------------------------------------------
@@ -180,11 +186,18 @@ class SimNode(Node):
         result.accepted, result.message, result.applied = True, "applied", requested
         self.config_id = requested.config_id
         self._save()
-        self.true_map_pub.publish(conversions.grid_to_msg(self.world, self.env.true_total, self._scale,
-                                                          self.get_clock().now().to_msg()))
         self.trace("applied", requested.step)
         goal_handle.succeed()
         return result
+
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        """The placer announces the applied configuration: compute its true light (~8 ms at
+        13x13) and publish the map now, while the belief re-configures and the planner plans,
+        not before the answer to the request (the next goal needs the light only after them;
+        without this message the goal computes it)."""
+        if msg.config_id == self.config_id and self.env.configuration is not None:
+            self.true_map_pub.publish(conversions.grid_to_msg(
+                self.world, self.env.true_total, self._scale, self.get_clock().now().to_msg()))
 
     @staticmethod
     def on_cancel(_goal_handle) -> CancelResponse:
@@ -220,6 +233,7 @@ class SimNode(Node):
             self.cell = int(goal.cell)
             pose = self._pose_msg(self.cell, goal.step)
             self.poses.append(pose)
+            self.pose_texts.append(conversions.message_to_text(pose))
             self.reading = Illuminance(header=conversions.header(pose.header.stamp),
                                        illuminance=self.env.measure(self.cell), variance=0.0)
             self._save()   # before anything goes out: a restart publishes it again
