@@ -17,6 +17,7 @@ goal) and the futures it returns get up to ``SHUTDOWN_GRACE_S`` of spinning to c
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -77,6 +78,9 @@ def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = Non
     try:
         node = node_factory(parameter_overrides=command_line_parameters(argv))
         executor.add_node(node)
+        # the world, basis and imports built so far live as long as the node: out of the
+        # collector's reach, a collection during a step scans only what the steps create
+        gc.freeze()
         while rclpy.ok() and not stop_requested:
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
         if stop_requested and rclpy.ok():

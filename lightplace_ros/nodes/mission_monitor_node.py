@@ -27,7 +27,7 @@ from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
 #: added to this process's nice value: the monitor only evaluates, it should run in the gaps
-EVALUATION_NICENESS = 10
+EVALUATION_NICENESS = 19
 
 
 class MissionMonitorNode(Node):

@@ -214,6 +214,9 @@ class FactorGraphBelief(HistoryBelief):
         self._ordering = gtsam.Ordering(list(range(2 * n)))
         self._edges, distance = link_edges(world)
         self._edge_sigma = params.link_sigma(distance)
+        # the whitened coefficients of the v_s links do not change with the configuration
+        self._link_coefficients = [(int(i), int(j), np.array([[1.0 / s]]), np.array([[-1.0 / s]]))
+                                   for (i, j), s in zip(self._edges, self._edge_sigma)]
         unknown_sigma = params.link_sigma(distance, unknown=True)
         self._static = [_diff(n + i, n + j, 0.0, s) for (i, j), s in zip(self._edges, unknown_sigma)]
         self._static += [_unary(n + i, params.unknown_prior_mean, params.unknown_prior_sigma)
@@ -233,10 +236,14 @@ class FactorGraphBelief(HistoryBelief):
             self._past = self._carry_over()
         p = self.params
         sig = p.analytical_sigma(pred)
-        self._configured = [_unary(i, pred[i], sig[i]) for i in range(self.n)]
-        for (i, j), s in zip(self._edges, self._edge_sigma):
-            value = pred[i] - pred[j] if p.link_to_prediction else 0.0
-            self._configured.append(_diff(i, j, value, s))
+        # as _unary's 1 / sigma and mean / sigma, element by element
+        self._configured = [gtsam.JacobianFactor(i, np.array([[a]]), np.array([b]), _UNIT)
+                            for i, a, b in zip(range(self.n), 1.0 / sig, pred / sig)]
+        values = (pred[self._edges[:, 0]] - pred[self._edges[:, 1]] if p.link_to_prediction
+                  else np.zeros(len(self._edges)))
+        whitened = values / self._edge_sigma        # as _diff's value / sigma, element by element
+        for (i, j, a, minus_a), b in zip(self._link_coefficients, whitened):
+            self._configured.append(gtsam.JacobianFactor(i, a, j, minus_a, np.array([b]), _UNIT))
         self._measurements = []
         self._graph = gtsam.GaussianFactorGraph()
         for factor in self._static + self._configured + self._past:
