@@ -49,3 +49,4 @@ def test_grids_beyond_the_dense_belief_or_the_memory_are_refused_with_the_grids_
     assert "80x80" in why and "44x44" in why and "dense_limit 4000" in why
     why = grid_refusal((40, 40), 0.35, 4000, 2**20)
     assert "is available" in why and "grids up to 1x1" in why
+

@@ -1,6 +1,7 @@
 """The node graph (real processes, headless) reproduces the in-process mission exactly."""
 import pytest
 
+from lightplace_ros.bench.graph import PLAIN_STEP, RECONFIGURATION_STEP, read_trace, step_hops
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import MissionSettings, run_mission
 from lightplace_ros.graph import run_graph
@@ -15,8 +16,9 @@ def test_graph_equals_in_process_mission(ros_isolation):
     stale = {"run_start": [1, 2], "step": 3, "cell": 0, "navigator": {"queue": [], "rng": None}}
     save_checkpoint(ros_isolation.run_dir / "planner_checkpoint.json", stale)
     measured = []
+    trace = ros_isolation.run_dir / "trace.txt"
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
-                      domain_id=ros_isolation.domain_id, progress=measured.append)
+                      domain_id=ros_isolation.domain_id, progress=measured.append, trace_file=trace)
     assert measured == list(range(1, 16)), "progress: each step once, in order"
     assert len(oracle["placement_steps"]) >= 2, "the case must include a re-configuration"
     assert graph["path"] == oracle["path"]
@@ -26,3 +28,11 @@ def test_graph_equals_in_process_mission(ros_isolation):
     assert graph["log_likelihood_per_step"] == pytest.approx(oracle["log_likelihood_per_step"], abs=1e-9)
     assert graph["final_configuration"] == oracle["final_configuration"]
     assert "from another run; ignored" in (ros_isolation.run_dir / "planner.err").read_text()
+    # the step trace (tracing on changes nothing above): every hop of every step, in order
+    events = read_trace(trace)
+    for step in range(1, settings.steps):
+        chain = RECONFIGURATION_STEP if step in graph["placement_steps"] else PLAIN_STEP
+        hops = step_hops(events, step, chain)
+        assert hops is not None, f"step {step} lacks a traced event"
+        assert sum(hops.values()) == pytest.approx(
+            events[("planner", "goal sent", step + 1)][0] - events[("planner", "goal sent", step)][0])

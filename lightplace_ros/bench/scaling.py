@@ -4,7 +4,8 @@ Each size runs a short default mission in its own process (so its peak memory is
 on level A scaled by area to that grid (``core.light.scenario.scaled_level``; at 40 the
 ``warehouse40`` level file). Per size: the median compute of one step (belief update, trigger
 statistic, planner snapshot, plan), by component; the median placement of its
-re-configurations; the one-off world set-up (scenario, transport basis); and the peak RSS.
+re-configurations; the one-off world set-up (scenario, transport basis); and the peak resident
+memory.
 Budgets (issue 17) apply at 40x40: 100 ms per step, 5 s per placement, 2 GB peak.
 A size ``lightplace mission`` refuses (``core.footprint.grid_refusal``) gets one row with the
 refusal line and how long the command took to give it; one whose mission does not finish within
@@ -73,8 +74,18 @@ def measure(size: int, steps: int) -> dict:
                                                  if "placement" in s] or [0.0])),
         "scenario": result.component_seconds.get("scenario", 0.0),
         "basis": result.component_seconds.get("transport basis", 0.0),
-        "peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "peak_bytes": peak_rss_bytes(),
     }
+
+
+def peak_rss_bytes() -> int:
+    """This process's peak resident memory (``VmHWM``). Not ``ru_maxrss``: Linux carries that
+    across ``exec``, so a child started by a big parent reports the parent's peak."""
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
 def _free_cells(level: str) -> int:
@@ -149,7 +160,7 @@ def rows(quick: bool) -> list[BenchRow]:
                      f"initial placement {got['initial_placement']:.2f} s; world set-up: scenario "
                      f"{got['scenario']:.1f} s, transport basis {got['basis']:.1f} s"),
             BenchRow(f"{name}: peak memory of the mission process", got["peak_bytes"],
-                     budget.get("memory"), "ru_maxrss", unit="bytes"),
+                     budget.get("memory"), "VmHWM of its process", unit="bytes"),
         ]
     return out
 
