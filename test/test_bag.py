@@ -70,3 +70,30 @@ def test_damaged_bag_gives_one_clear_line(tmp_path, capsys, damage):
         assert str(bag) in err
     with pytest.raises(BagError):
         list(read_messages(bag))
+
+
+def test_replay_refuses_a_bag_whose_lightplace_messages_have_another_layout(tmp_path):
+    """A bag from before a message changed (BeliefState once carried the covariance) would be
+    republished misread: replay names the topic and exits 2 before publishing anything."""
+    import subprocess
+    import sys
+
+    from mcap.writer import Writer
+
+    from lightplace_ros.bag.schema import schema_text
+
+    old = schema_text("lightplace_msgs/msg/BeliefState").replace(
+        "float64 measurement_variance", "float64[] covariance\nfloat64 measurement_variance", 1)
+    bag = tmp_path / "old.mcap"
+    with open(bag, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema(name="lightplace_msgs/msg/BeliefState", encoding="ros2msg",
+                                        data=old.encode("utf-8"))
+        channel = writer.register_channel(topic="/belief", message_encoding="cdr", schema_id=schema)
+        writer.add_message(channel_id=channel, log_time=1, publish_time=1, data=b"\x00\x01\x00\x00")
+        writer.finish()
+    proc = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "replay", str(bag)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert "/belief" in proc.stderr and "Traceback" not in proc.stderr

@@ -149,3 +149,15 @@ def parse_qos_yaml(text: str) -> list[dict]:
                 p[key] = table.get(p[key], "system_default")
         out.append(p)
     return out
+
+
+def same_layout(type_name: str, recorded: str) -> bool:
+    """Whether a bag's embedded definition of ``type_name`` (its first section) declares the
+    fields this install's does, comments and spacing aside: payloads of another layout would be
+    misread by this install's message classes (a bag from before a message changed)."""
+    return _field_lines(recorded.split(f"\n{SEPARATOR}\n", 1)[0]) == _field_lines(msg_text(type_name))
+
+
+def _field_lines(text: str) -> list[str]:
+    lines = (" ".join(line.split("#", 1)[0].split()) for line in text.splitlines())
+    return [line for line in lines if line]

@@ -75,6 +75,7 @@ def _replay(args) -> int:
                                     contents=contents), key=lambda m: m.log_time_ns)
     if not messages:
         raise CommandFailed("no messages to replay" + (f" on {' '.join(args.topics)}" if args.topics else ""))
+    _check_layouts(args.bag, contents, {m.topic for m in messages})
     rate = args.rate or 1.0
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -100,6 +101,21 @@ def _replay(args) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _check_layouts(bag: str, contents, topics: set[str]) -> None:
+    """UsageError naming the topics whose lightplace_msgs type was recorded with another
+    definition than this install's: replayed, their payloads would be misread."""
+    from lightplace_ros.bag.schema import same_layout
+    stale = sorted(topic for topic in topics if contents.types[topic].startswith("lightplace_msgs/")
+                   and not same_layout(contents.types[topic],
+                                       contents.schemas.get(contents.types[topic], "")))
+    if stale:
+        raise UsageError(f"{bag}: {', '.join(stale)} recorded with another definition of "
+                         f"{contents.types[stale[0]]} than this install's (a bag from before the "
+                         "message changed); replayed, it would be misread. Leave it out with "
+                         "--topics, or use --rebuild-belief, which decodes with the bag's own "
+                         "definitions")
 
 
 def _publishers(node, contents, messages) -> dict:
