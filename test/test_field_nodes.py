@@ -243,9 +243,17 @@ def test_buffered_ingestion_median_and_silent_sensor_pauses(ros_isolation):
             pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cell, 1,
                                                           p.node.get_clock().now().to_msg()))
             time.sleep(0.2)  # let the pose land first (ordering across topics), not a result wait
-            for v in (40.0, 44.0, 1000.0, 42.0, 38.0):
-                raw.publish(reading(v, 0.01))
-            p.spin_until(lambda: len(measurements) == 1, 10.0, "buffered measurement", [run])
+            # Volatile readings sent before the node has matched this publisher are lost (its
+            # side of discovery can lag ours), all five at once: send the stop's five again
+            # until its measurement comes.
+            deadline = time.monotonic() + 10.0
+            while not measurements and time.monotonic() < deadline:
+                for v in (40.0, 44.0, 1000.0, 42.0, 38.0):
+                    raw.publish(reading(v, 0.01))
+                sent = time.monotonic()
+                p.spin_until(lambda: measurements or time.monotonic() - sent > 2.0, 5.0,
+                             "buffered measurement or a resend", [run])
+            assert len(measurements) == 1, "buffered measurement not met within 10 s"
             m = measurements[0]
             assert (m.step, m.cell, m.config_id) == (1, cell, 0)
             assert m.value == pytest.approx(42.0 * 0.5)
