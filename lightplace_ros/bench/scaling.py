@@ -109,15 +109,14 @@ def _refused(size: int) -> str | None:
 
 
 def _grid_refused(level: str) -> bool:
-    from lightplace_ros.cli.checks import available_memory_bytes
-    from lightplace_ros.core.belief.params import load_belief_params
-    from lightplace_ros.core.footprint import grid_refusal
-    from lightplace_ros.core.light.scenario import load_level
-    from lightplace_ros.core.params import params_file
-    task_level = load_level(level)
-    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
-    return grid_refusal(task_level.grid, task_level.spacing, dense_limit,
-                        available_memory_bytes()) is not None
+    """Whether ``lightplace mission`` refuses this level (the CLI's own check)."""
+    from lightplace_ros.cli.boundary import UsageError
+    from lightplace_ros.cli.checks import level_that_fits
+    try:
+        level_that_fits("--level", level)
+    except UsageError:
+        return True
+    return False
 
 
 def _run_size(size: int, steps: int) -> dict | str:
