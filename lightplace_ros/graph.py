@@ -32,6 +32,11 @@ SIM_GRAPH = (
 CHECKPOINTED = ("sim", "planner", "placer")
 
 
+def checkpoint_file(result_file: Path, node: str) -> Path:
+    """Where ``node`` of the run writing ``result_file`` keeps its checkpoint."""
+    return result_file.with_name(f"{node}_checkpoint.json")
+
+
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
                     record: str | Path | None = None,
                     trace_file: str | Path | None = None) -> list[NodeSpec]:
@@ -44,7 +49,7 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
     params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
               for k, v in asdict(settings).items()}
     # next to the result: a node restarted in this run resumes from it
-    own = {name: {"checkpoint_file": str(result_file.with_name(f"{name}_checkpoint.json"))}
+    own = {name: {"checkpoint_file": str(checkpoint_file(result_file, name))}
            for name in CHECKPOINTED}
     traced = {"trace_file": str(Path(trace_file).resolve())} if trace_file else {}
     specs = [NodeSpec(name=name, module=module, parameters={**params, **own.get(name, {}), **traced})
@@ -75,6 +80,10 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
     settings.validate()
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="lightplace_graph_"))
     result_file = run_dir / "result.json"
+    # a new mission: checkpoints an earlier run left in a reused folder name another run, and
+    # with all of them stale the sim and the placer would each wait for the other to say which
+    for stale in [result_file, *(checkpoint_file(result_file, name) for name in CHECKPOINTED)]:
+        stale.unlink(missing_ok=True)
 
     def watch(line: str) -> None:
         if progress is not None and (step := _STEP_LINE.match(line)):

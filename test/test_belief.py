@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from lightplace_ros.core.belief.factor_graph import BeliefError, FactorGraphBelief, condition_on_measurement
-from lightplace_ros.core.belief.params import FactorGraphParams
+from lightplace_ros.core.belief.params import FactorGraphParams, GPParams
+from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
 from lightplace_ros.core.light.world import Box, World
 
 P = FactorGraphParams()
@@ -263,7 +264,48 @@ def test_state_independent_of_queries_and_equal_to_batch():
             busy.add_measurement(int(world.free_cells[i]), y)
             busy.covariance(), busy.std(), busy.mean()
     assert np.array_equal(quiet.covariance(), busy.covariance())
-    np.testing.assert_allclose(quiet.joint_covariance(), quiet._batch_joint(), atol=1e-10)
+    np.testing.assert_allclose(quiet.joint_covariance(), quiet._batch_joint(quiet._graph), atol=1e-10)
+
+
+def outputs(belief):
+    return belief.mean(), belief.std(), belief.covariance(), belief.mean_unknown()
+
+
+@pytest.mark.parametrize("make", [lambda w: FactorGraphBelief(w, FactorGraphParams(mode="paper")),
+                                  lambda w: FactorGraphBelief(w, FactorGraphParams(mode="exact")),
+                                  lambda w: ResidualGPBelief(w, GPParams())],
+                         ids=["paper", "exact", "gp"])
+def test_configuration_prepared_ahead_leaves_the_belief_and_then_equals_setting_it(make):
+    """What the belief node does while the lights are placed: prepare the next configuration,
+    answer queries meanwhile, adopt it on arrival; a prepared one made stale is refused."""
+    world = small_world()
+    (pred0, meas0), (pred1, meas1) = scenario(world, np.random.default_rng(6), 2)
+    direct, ahead = make(world), make(world)
+    for belief in direct, ahead:
+        belief.set_configuration(0, pred0)
+        for i, y in meas0:
+            belief.add_measurement(int(world.free_cells[i]), y)
+    before = outputs(ahead)
+    prepared = ahead.prepare_configuration(1, pred1)
+    for was, now in zip(before, outputs(ahead)):
+        assert np.array_equal(was, now)
+    direct.set_configuration(1, pred1)
+    ahead.adopt_configuration(prepared)
+    for i, y in meas1:
+        for belief in direct, ahead:
+            belief.add_measurement(int(world.free_cells[i]), y)
+    for want, got in zip(outputs(direct), outputs(ahead)):
+        assert np.array_equal(want, got)
+    assert direct.history() == ahead.history()
+
+    stale = ahead.prepare_configuration(2, pred0)
+    ahead.add_measurement(int(world.free_cells[0]), 50.0)
+    assert not ahead.is_current(stale)
+    assert direct.is_current(direct.prepare_configuration(2, pred0))
+    with pytest.raises(BeliefError, match="prepared from another belief state"):
+        ahead.adopt_configuration(stale)
+    with pytest.raises(BeliefError, match="another belief state"):
+        direct.adopt_configuration(ahead.prepare_configuration(2, pred0))
 
 
 def test_bad_inputs_raise_belief_error():

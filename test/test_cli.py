@@ -332,6 +332,19 @@ def test_ctrl_c_on_a_graph_stops_its_nodes_and_exits_130():
     assert nodes.returncode == 1, "no node of the run is left"
 
 
+def test_graph_in_a_reused_run_folder_runs_a_new_mission(tmp_path):
+    """A second mission in the same --run-dir starts afresh (the first one's checkpoints name
+    another run: left in place, the sim and the placer each waited for the other)."""
+    results = []
+    for _ in range(2):
+        proc = run_lightplace(["graph", "--steps", "2", "--json", "--run-dir", str(tmp_path)],
+                              timeout=240)
+        assert proc.returncode == 0, proc.stderr
+        results.append(json.loads(proc.stdout))
+    assert results[0]["path"] == results[1]["path"]
+    assert results[0]["rmse_per_step"] == results[1]["rmse_per_step"]
+
+
 def test_graph_json_stays_valid_with_verbose_node_output():
     proc = run_lightplace(["graph", "--steps", "1", "--json", "-v", "--keep-run-dir"], timeout=240)
     assert proc.returncode == 0, proc.stderr

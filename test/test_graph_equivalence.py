@@ -4,7 +4,7 @@ import pytest
 from lightplace_ros.bench.graph import PLAIN_STEP, RECONFIGURATION_STEP, read_trace, step_hops
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import MissionSettings, run_mission
-from lightplace_ros.graph import run_graph
+from lightplace_ros.graph import CHECKPOINTED, checkpoint_file, run_graph
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -12,9 +12,11 @@ pytestmark = pytest.mark.timeout(300)
 def test_graph_equals_in_process_mission(ros_isolation):
     settings = MissionSettings(level="A", env_seed=1, seed=0, steps=15)
     oracle = run_mission(settings).to_json_dict(timings=False)
-    # a planner checkpoint left by another run of the same mission must not be adopted
-    stale = {"run_start": [1, 2], "step": 3, "cell": 0, "navigator": {"queue": [], "rng": None}}
-    save_checkpoint(ros_isolation.run_dir / "planner_checkpoint.json", stale)
+    # checkpoints an earlier mission left in the folder: a new run starts afresh (with the sim's
+    # and the placer's both there, each waited for the other to say which run this is)
+    for node in CHECKPOINTED:
+        save_checkpoint(checkpoint_file(ros_isolation.run_dir / "result.json", node),
+                        {"run": [1, 2], "run_start": [1, 2]})
     measured = []
     trace = ros_isolation.run_dir / "trace.txt"
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
@@ -27,7 +29,6 @@ def test_graph_equals_in_process_mission(ros_isolation):
     assert graph["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
     assert graph["log_likelihood_per_step"] == pytest.approx(oracle["log_likelihood_per_step"], abs=1e-9)
     assert graph["final_configuration"] == oracle["final_configuration"]
-    assert "from another run; ignored" in (ros_isolation.run_dir / "planner.err").read_text()
     # the step trace (tracing on changes nothing above): every hop of every step, in order
     events = read_trace(trace)
     for step in range(1, settings.steps):

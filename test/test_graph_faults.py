@@ -34,7 +34,8 @@ from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepR
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.core.mission import MissionSettings, run_mission  # noqa: E402
 from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
-from lightplace_ros.graph import SIM_GRAPH, sim_graph_specs  # noqa: E402
+from lightplace_ros.core.checkpoint import save_checkpoint  # noqa: E402
+from lightplace_ros.graph import SIM_GRAPH, checkpoint_file, sim_graph_specs  # noqa: E402
 from lightplace_ros.launcher import Launcher, NodeSpec  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -281,6 +282,9 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
     def on_belief(msg: BeliefState) -> None:
         beliefs[generation[0]].setdefault((msg.step, msg.config_id), msg)
 
+    if victim == "planner":   # a checkpoint of another run of the same mission: not adopted
+        save_checkpoint(checkpoint_file(result_file, "planner"), {
+            "run_start": [1, 2], "step": 3, "cell": 0, "navigator": {"queue": [], "rng": None}})
     graph = _launcher(ros_isolation, rest, "graph")
     first = _launcher(ros_isolation, [victim_spec], f"{victim}_1")
     second = None
@@ -294,6 +298,8 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
                      "a belief of step >= 12", watch=(first,))
         killed_after = max(step for step, _ in beliefs[0])
         assert killed_after < settings.steps, "the mission ended before the kill"
+        if victim == "planner":
+            assert "from another run; ignored" in first.stderr(victim)
         os.kill(first.pid(victim), signal.SIGKILL)
         first.stop()
         assert first.result.returncodes[victim] == -signal.SIGKILL

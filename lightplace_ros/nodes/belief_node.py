@@ -7,6 +7,12 @@ measurements with, the covariance rows of the cells within its depth of the robo
 desired map, for the trigger and viewers), plus ``belief/mean_map`` and ``belief/std_map``
 (nav_msgs/OccupancyGrid) for viewers.
 
+A re-configuration (~10 ms at 13x13, a dense covariance inversion) is computed ahead from the
+placer's announcement on ``light_configuration/requested``, while the sim or the operator
+applies it; when that configuration arrives on ``light_configuration`` with no other event in
+between, it is only swapped in (``HistoryBelief.prepare_configuration``); otherwise, or when
+the announcement was missed, it is computed on arrival. The belief is the same either way.
+
 The belief is a pure function of the ordered event history, and both input topics keep their
 history (transient local), so a restarted belief node receives every event again and rebuilds
 the same belief bit for bit. ``core.event_order.EventSequencer`` applies events in mission order
@@ -20,9 +26,11 @@ from rclpy.node import Node
 from lightplace_msgs.msg import BeliefSnapshot, BeliefState, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
-from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
+from lightplace_ros.nodes.qos import ANNOUNCEMENT, BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.belief.event_order import EventSequencer
-from lightplace_ros.core.mission import make_belief, planner_params, snapshot_of
+from lightplace_ros.core.belief.factor_graph import BeliefError, PreparedConfiguration
+from lightplace_ros.core.mission import (configuration_dict, make_belief, planner_params,
+                                         snapshot_of)
 from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
@@ -40,6 +48,7 @@ class BeliefNode(Node):
         self.prediction = scenario.prediction_model()
         self.points = self.world.cell_centres[self.world.free_cells]
         self.sequencer = EventSequencer()
+        self.ahead: tuple[tuple, PreparedConfiguration] | None = None   # (its key, the prepared)
         self.trace = StepTrace(self)
         self.step = 0
         self.config_id = -1
@@ -56,12 +65,35 @@ class BeliefNode(Node):
         self.create_subscription(LightConfiguration, "light_configuration",
                                  self.on_configuration, HISTORY)
         self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
+        self.create_subscription(LightConfiguration, "light_configuration/requested",
+                                 self.on_requested, ANNOUNCEMENT)
         self.get_logger().info(f"{settings.model} belief over {self.world.free_cells.size} free cells")
 
     def on_configuration(self, msg: LightConfiguration) -> None:
         self.trace("configuration received", msg.step)
         self.sequencer.add_configuration(msg.config_id, msg.step, msg)
         self._apply_ready_events()
+
+    def on_requested(self, msg: LightConfiguration) -> None:
+        """A configuration the placer has asked for: prepare it for the belief as it is now."""
+        try:
+            self.ahead = (_key(msg), self._prepare(msg))
+        except (ValueError, BeliefError):
+            self.ahead = None   # a request the sim refuses too; nothing to prepare
+        self.trace("configuration prepared", msg.step)
+
+    def _prepare(self, msg: LightConfiguration) -> PreparedConfiguration:
+        configuration = conversions.configuration_from_msg(msg)
+        return self.belief.prepare_configuration(
+            msg.config_id, self.prediction.intensity(configuration, self.points))
+
+    def _prepared(self, msg: LightConfiguration) -> PreparedConfiguration:
+        """The applied configuration ``msg``, prepared: the one computed ahead if it is this
+        configuration and no event came since, else computed now."""
+        ahead, self.ahead = self.ahead, None
+        if ahead is not None and ahead[0] == _key(msg) and self.belief.is_current(ahead[1]):
+            return ahead[1]
+        return self._prepare(msg)
 
     def on_measurement(self, msg: Measurement) -> None:
         self.trace("measurement received", msg.step)
@@ -71,9 +103,7 @@ class BeliefNode(Node):
     def _apply_ready_events(self) -> None:
         for kind, msg in self.sequencer.ready():
             if kind == "configuration":
-                configuration = conversions.configuration_from_msg(msg)
-                self.belief.set_configuration(
-                    msg.config_id, self.prediction.intensity(configuration, self.points))
+                self.belief.adopt_configuration(self._prepared(msg))
                 self.config_id = msg.config_id
             else:
                 try:
@@ -101,6 +131,11 @@ class BeliefNode(Node):
         self.trace("belief published", self.step)
         self.mean_pub.publish(conversions.grid_to_msg(self.world, mean, self._scale, stamp))
         self.std_pub.publish(conversions.grid_to_msg(self.world, std, float(std.max()), stamp))
+
+
+def _key(msg: LightConfiguration) -> tuple:
+    """What makes two configuration messages the same configuration event."""
+    return msg.config_id, msg.step, configuration_dict(conversions.configuration_from_msg(msg))
 
 
 def main(args=None):

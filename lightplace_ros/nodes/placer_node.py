@@ -3,7 +3,9 @@
 Protocol, one step at a time (the lockstep that makes a graph run equal the in-process one):
 1. at start: place with the analytical model alone, send it as an ``apply_configuration``
    action goal (served by the simulator, or by the operator prompt in the field, whose feedback
-   is logged while the operator works), publish the applied configuration (the goal's result) on
+   is logged while the operator works; the request is announced on
+   ``light_configuration/requested`` first, so the belief computes it meanwhile), publish the
+   applied configuration (the goal's result) on
    ``light_configuration`` (history kept, transient local) as configuration 0 of step 0;
 2. for every belief of (step t, active configuration): ask the trigger (held to the re-placement
    budget, ``max_reconfigurations`` / ``min_steps_between_reconfigurations``); if it fires,
@@ -51,7 +53,7 @@ from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
-from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
+from lightplace_ros.nodes.qos import ANNOUNCEMENT, BELIEF, HISTORY, LATCHED
 from lightplace_ros.nodes.trace import StepTrace
 
 
@@ -71,6 +73,8 @@ class PlacerNode(Node):
         self.checkpoint_file, self.saved = declare_checkpoint(self)
         self.run_pose: list[int] | None = None   # stamp of the robot's step-0 pose: the run
         self.config_pub = self.create_publisher(LightConfiguration, "light_configuration", HISTORY)
+        self.requested_pub = self.create_publisher(LightConfiguration,
+                                                   "light_configuration/requested", ANNOUNCEMENT)
         self.report_pub = self.create_publisher(StepReport, "step_report", HISTORY)
         self.marker_pub = self.create_publisher(MarkerArray, "lights", LATCHED)
         self.apply_client = ActionClient(self, ApplyConfiguration, "apply_configuration")
@@ -147,6 +151,7 @@ class PlacerNode(Node):
             configuration, self.reconfigurer.config_id, step, self.get_clock().now().to_msg()))
 
     def _ask(self, step: int, msg: LightConfiguration) -> None:
+        self.requested_pub.publish(msg)   # first: the belief prepares it while it is applied
         self.asked = (step, conversions.message_to_text(msg))
         self._save()
         self.request = ResentGoal(

@@ -5,6 +5,8 @@
   transient local with room for every step, so a restarted node receives them all again.
 - BELIEF: the latest few beliefs and planner snapshots (transient local); a snapshot is large
   (covariance rows of L).
+- ANNOUNCEMENT: news only a running node can use early (volatile, depth 1): a node that
+  misses it loses time, not data, e.g. the placer's configuration before it is applied.
 - DIAGNOSTICS: for readers of ``/diagnostics``, where every node publishes (LATCHED): one
   topic, one history, so a depth-1 reader keeps only whichever node published last and loses
   the others' statuses.
@@ -14,4 +16,5 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 HISTORY = QoSProfile(depth=10000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BELIEF = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ANNOUNCEMENT = QoSProfile(depth=1, durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -50,6 +50,10 @@ from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.nodes.trace import StepTrace
 
 
+#: seconds a sim with a checkpoint file waits to learn its run before saying so in the log
+WAIT_WARNING_S = 10.0
+
+
 class SimNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_sim", **node_options)
@@ -96,6 +100,8 @@ class SimNode(Node):
                                  HISTORY)
         if saved is None:
             self._begin()
+        else:
+            self._waiting = self.create_timer(WAIT_WARNING_S, self._warn_still_waiting)
         self.get_logger().info(f"simulating level {scenario.level.name}, env {settings.env_seed}, "
                                f"seed {settings.seed}; robot at cell {self.cell}")
 
@@ -119,6 +125,15 @@ class SimNode(Node):
         for pose in self.poses:
             self.pose_pub.publish(pose)
         self.ready.set_result(True)
+
+    def _warn_still_waiting(self) -> None:
+        self.destroy_timer(self._waiting)
+        if not self.ready.done():
+            self.get_logger().warning(
+                f"{self.checkpoint_file}: waiting for the placer's step-0 report or a new "
+                "mission's first configuration to tell whether it is this run's; a placer with a "
+                "checkpoint file waits for this node's step-0 pose, so if both files are from an "
+                "earlier mission, delete them to start a new one")
 
     def on_report(self, msg: StepReport, saved: dict | None) -> None:
         if msg.step != 0 or self.run_start is not None:

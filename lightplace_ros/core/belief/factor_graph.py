@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import gtsam
 import numpy as np
@@ -39,8 +41,8 @@ from threadpoolctl import ThreadpoolController
 from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
 from lightplace_ros.core.light.world import World
 
-__all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "condition_on_measurement",
-           "link_edges"]
+__all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "PreparedConfiguration",
+           "condition_on_measurement", "link_edges"]
 
 _UNIT = gtsam.noiseModel.Unit.Create(1)
 _SPARSE_CHUNK = 256
@@ -88,12 +90,28 @@ def link_edges(world: World) -> tuple[np.ndarray, np.ndarray]:
     return pairs, np.linalg.norm(centres[pairs[:, 0]] - centres[pairs[:, 1]], axis=1)
 
 
+@dataclass(frozen=True)
+class PreparedConfiguration:
+    """A configuration's effect on one belief, computed ahead of the event itself
+    (``HistoryBelief.prepare_configuration``) and applied by ``adopt_configuration``: the node
+    computes it while the lights are being placed, so their arrival only swaps it in. Valid
+    only for the belief and the event history it was computed from."""
+
+    config_id: int
+    prediction: np.ndarray
+    events: int                                  # the history's length when computed
+    state: Any = field(repr=False)               # the subclass's new internal state
+    owner: HistoryBelief = field(repr=False, compare=False)
+
+
 class HistoryBelief:
     """Input validation, event history and the derived outputs shared by both beliefs.
 
-    Subclasses implement ``_apply_configuration(pred)``, ``_apply_measurement(pos, value)``,
-    ``mean_unknown``, ``mean_configured``, ``_variances() -> (var_s, var_u, var_L)`` and
-    ``covariance`` (and may give cheaper ``covariance_rows`` / ``covariance_diagonal``).
+    Subclasses implement ``_configured_state(pred)`` (what a new configuration makes of the
+    current state, without changing it) and ``_adopt_configuration(state)``,
+    ``_apply_measurement(pos, value)``, ``mean_unknown``, ``mean_configured``,
+    ``_variances() -> (var_s, var_u, var_L)`` and ``covariance`` (and may give cheaper
+    ``covariance_rows`` / ``covariance_diagonal``).
     """
 
     measurement_variance: float
@@ -109,6 +127,11 @@ class HistoryBelief:
     # --- events ---------------------------------------------------------------------------
     def set_configuration(self, config_id: int, predicted_configured: np.ndarray) -> None:
         """Switch to a new light configuration with its predicted L^s (free-cell order)."""
+        self.adopt_configuration(self.prepare_configuration(config_id, predicted_configured))
+
+    def prepare_configuration(self, config_id: int,
+                              predicted_configured: np.ndarray) -> PreparedConfiguration:
+        """Everything ``set_configuration`` computes, without changing the belief."""
         try:
             pred = np.array(predicted_configured, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
@@ -118,11 +141,23 @@ class HistoryBelief:
         bad = np.flatnonzero(~np.isfinite(pred))
         if bad.size:
             raise BeliefError(f"predicted map is not finite at free positions {bad[:10].tolist()}")
-        self._history.append({"event": "configuration", "config_id": int(config_id),
-                              "predicted": pred.tolist()})
-        self._apply_configuration(pred)
-        self.config_id = int(config_id)
-        self._prediction = pred
+        return PreparedConfiguration(int(config_id), pred, len(self._history),
+                                     self._configured_state(pred), self)
+
+    def is_current(self, prepared: PreparedConfiguration) -> bool:
+        """Whether ``prepared`` was computed from this belief as it is now (no event since)."""
+        return prepared.owner is self and prepared.events == len(self._history)
+
+    def adopt_configuration(self, prepared: PreparedConfiguration) -> None:
+        """Apply a prepared configuration: the same belief as ``set_configuration`` gives."""
+        if not self.is_current(prepared):
+            raise BeliefError(f"configuration {prepared.config_id} was prepared from another "
+                              "belief state; prepare it again")
+        self._history.append({"event": "configuration", "config_id": prepared.config_id,
+                              "predicted": prepared.prediction.tolist()})
+        self._adopt_configuration(prepared.state)
+        self.config_id = prepared.config_id
+        self._prediction = prepared.prediction
 
     def add_measurement(self, cell: int, value: float) -> None:
         """Add a sensor reading ``value`` (>= 0, finite) taken at World cell index ``cell``."""
@@ -204,6 +239,18 @@ class HistoryBelief:
         return gaussian_log_likelihood(desired, self.mean(), self.std())
 
 
+@dataclass(frozen=True)
+class _Configured:
+    """A factor graph's state right after a configuration (``FactorGraphBelief``'s fields)."""
+
+    past: list
+    configured: list
+    graph: gtsam.GaussianFactorGraph
+    joint: np.ndarray | None
+    kalman_mean: np.ndarray | None      # above kalman_mean_above: the mean, kept up to date
+    solution: np.ndarray | None         # otherwise: the mean of this graph, until a measurement
+
+
 class FactorGraphBelief(HistoryBelief):
     """The paper's factor graph, solved with gtsam's linear machinery (see module docstring)."""
 
@@ -231,27 +278,32 @@ class FactorGraphBelief(HistoryBelief):
         self._kalman_mean: np.ndarray | None = None  # above kalman_mean_above: [v_s; v_u], kept up to date
 
     # --- events ---------------------------------------------------------------------------
-    def _apply_configuration(self, pred: np.ndarray) -> None:
-        if self._measurements:
-            self._past = self._carry_over()
+    def _configured_state(self, pred: np.ndarray) -> _Configured:
+        past = self._carry_over() if self._measurements else self._past
         p = self.params
         sig = p.analytical_sigma(pred)
         # as _unary's 1 / sigma and mean / sigma, element by element
-        self._configured = [gtsam.JacobianFactor(i, np.array([[a]]), np.array([b]), _UNIT)
-                            for i, a, b in zip(range(self.n), 1.0 / sig, pred / sig)]
+        configured = [gtsam.JacobianFactor(i, np.array([[a]]), np.array([b]), _UNIT)
+                      for i, a, b in zip(range(self.n), 1.0 / sig, pred / sig)]
         values = (pred[self._edges[:, 0]] - pred[self._edges[:, 1]] if p.link_to_prediction
                   else np.zeros(len(self._edges)))
         whitened = values / self._edge_sigma        # as _diff's value / sigma, element by element
         for (i, j, a, minus_a), b in zip(self._link_coefficients, whitened):
-            self._configured.append(gtsam.JacobianFactor(i, a, j, minus_a, np.array([b]), _UNIT))
+            configured.append(gtsam.JacobianFactor(i, a, j, minus_a, np.array([b]), _UNIT))
+        graph = gtsam.GaussianFactorGraph()
+        for factor in self._static + configured + past:
+            graph.push_back(factor)
+        joint = self._batch_joint(graph) if self._dense() else None
+        mean = np.array(graph.optimize().vector())   # every reader's first need: computed ahead too
+        kalman = joint is not None and 2 * self.n > p.kalman_mean_above
+        return _Configured(past, configured, graph, joint, mean if kalman else None,
+                           None if kalman else mean)
+
+    def _adopt_configuration(self, state: _Configured) -> None:
+        self._past, self._configured, self._graph = state.past, state.configured, state.graph
+        self._joint, self._kalman_mean = state.joint, state.kalman_mean
         self._measurements = []
-        self._graph = gtsam.GaussianFactorGraph()
-        for factor in self._static + self._configured + self._past:
-            self._graph.push_back(factor)
-        self._cache = {}
-        self._joint = self._batch_joint() if self._dense() else None
-        self._kalman_mean = (np.array(self._graph.optimize().vector())
-                             if self._joint is not None and 2 * self.n > p.kalman_mean_above else None)
+        self._cache = {} if state.solution is None else {"x": state.solution}
 
     def _apply_measurement(self, pos: int, value: float) -> None:
         sigma = self.params.measurement_sigma
@@ -313,9 +365,9 @@ class FactorGraphBelief(HistoryBelief):
             raise BeliefError(f"{2 * self.n} variables exceed dense_limit; use covariance(positions)")
         return self._joint
 
-    def _batch_joint(self) -> np.ndarray:
-        """Dense inverse of gtsam's information matrix (Cholesky, LAPACK potrf/potri)."""
-        info, _ = self._graph.hessian(self._ordering)
+    def _batch_joint(self, graph: gtsam.GaussianFactorGraph) -> np.ndarray:
+        """Dense inverse of ``graph``'s information matrix (Cholesky, LAPACK potrf/potri)."""
+        info, _ = graph.hessian(self._ordering)
         with single_threaded_blas():
             chol, status = lapack.dpotrf(info, lower=1)
             if status != 0:

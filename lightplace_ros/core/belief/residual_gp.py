@@ -53,8 +53,11 @@ class ResidualGPBelief(HistoryBelief):
         self._residuals: list[float] = []
         self._cache: tuple | None = None
 
-    def _apply_configuration(self, pred: np.ndarray) -> None:
-        pass  # residuals keep the prediction of their own configuration
+    def _configured_state(self, pred: np.ndarray) -> None:
+        return None  # residuals keep the prediction of their own configuration
+
+    def _adopt_configuration(self, state: None) -> None:
+        pass
 
     def _apply_measurement(self, pos: int, value: float) -> None:
         self._positions.append(pos)
