@@ -151,6 +151,7 @@ def test_cancelling_a_bridge_goal_stops_the_robot_and_ends_canceled(ros_isolatio
 def test_stopping_the_bridge_mid_goal_stops_the_robot(ros_isolation):
     """SIGINT to the bridge while the robot drives: its last word is a zero Twist (the
     stand-in would otherwise keep the last command for a minute) and it exits 0."""
+    poses: list[CellPose] = []
     odoms: list[Odometry] = []
     commands: list[Twist] = []
     start = SCENARIO.start_cell
@@ -158,9 +159,13 @@ def test_stopping_the_bridge_mid_goal_stops_the_robot(ros_isolation):
             launcher(ros_isolation, [_bridge(ros_isolation, stall_timeout=20.0)], "bridge") as bridge:
         p = RosProbe("probe_stop")
         try:
+            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
             p.node.create_subscription(Odometry, "odom", odoms.append, 10)
             p.node.create_subscription(Twist, "commands/velocity", commands.append, 10)
             client = ActionClient(p.node, GoToCell, "go_to_cell")
+            # the bridge's step-0 pose: it has odometry (a goal before that is aborted at once)
+            p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose",
+                         [base, bridge])
             send_goal(p, client, GoToCell.Goal(step=1, cell=WORLD.move_graph[start][0]), [base, bridge])
             p.spin_until(lambda: odoms and _moving(odoms[-1]), 20.0, "robot moving", [base, bridge])
             os.kill(bridge.pid("turtlebot_bridge"), signal.SIGINT)
@@ -259,14 +264,18 @@ def test_buffered_ingestion_median_and_silent_sensor_pauses(ros_isolation):
             assert m.value == pytest.approx(42.0 * 0.5)
             assert m.variance == pytest.approx(
                 max(1.0, 0.5 * math.pi * np.var(np.array([40, 44, 1000, 42, 38]) * 0.5, ddof=1) / 5))
-            # step 2: only two readings, then silence -> error, no measurement
+            # step 2: only two readings, then silence -> error, no measurement (a batch of step 1
+            # lost in discovery may have been reported silent too: only step 2's report counts)
             pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cell, 2,
                                                           p.node.get_clock().now().to_msg()))
             time.sleep(0.2)
             raw.publish(reading(10.0, 0.01))
             raw.publish(reading(12.0, 0.01))
-            p.spin_until(lambda: errors, 10.0, "silent sensor on /diagnostics", [run])
-            assert "2 of 5 readings" in errors[0] and "mission paused" in errors[0]
+            def silent_at_step_2() -> list[str]:
+                return [e for e in errors if "at step 2" in e]
+            p.spin_until(silent_at_step_2, 10.0, "silent sensor at step 2 on /diagnostics", [run])
+            assert "2 of 5 readings" in silent_at_step_2()[0]
+            assert "mission paused" in silent_at_step_2()[0]
             p.spin_until(lambda: "light sensor silent" in run.stderr("light_sensor"), 10.0,
                          "silence logged", [run])
             assert len(measurements) == 1
