@@ -1,11 +1,15 @@
 """Mission monitor node: watches a simulated mission through the graph and writes its result.
 
 Listens to ``step_report``, ``robot_pose`` and ``light_configuration`` (all with history, so it
-may join late), evaluates each configuration's light with the simulated truth (noise-free, the
-same ``SimulatedEnvironment`` the in-process mission uses) as it arrives - while the placer and
-the belief work, not after the last step - and, once it has every step's report, pose and
-configuration (in whatever order the topics deliver them), writes the same JSON object
-``lightplace mission --json`` prints to ``result_file`` and exits 0.
+may join late) and, once it has every step's report, pose and configuration (in whatever order
+the topics deliver them), evaluates each configuration's light with the simulated truth
+(noise-free, the same ``SimulatedEnvironment`` the in-process mission uses), writes the same
+JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
+
+The evaluation waits for the end: evaluating each configuration as it arrived (~5 ms of ray
+marching at 13x13), even at nice 19, made the mission nodes' own steps slower (a re-configuration
+every step: placement 46 -> 43 ms, planning 10 -> 9 ms per step once it moved to the end). At
+the end it adds ~5 ms per configuration to the run.
 """
 from __future__ import annotations
 
@@ -26,8 +30,8 @@ from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
 
-#: added to this process's nice value: the monitor only evaluates, it should run in the gaps
-EVALUATION_NICENESS = 19
+#: added to this process's nice value: the monitor only watches, it should run in the gaps
+MONITOR_NICENESS = 19
 
 
 class MissionMonitorNode(Node):
@@ -41,11 +45,10 @@ class MissionMonitorNode(Node):
         self.start_cell = scenario.start_cell
         self.reports: dict[int, StepReport] = {}
         self.configurations: dict[int, LightConfiguration] = {}
-        self.rmse: dict[int, float] = {}    # config id -> RMSE of its true light vs the desired map
         self.cells: dict[int, int] = {}
-        # Evaluating a configuration (~5 ms) must not take a core from the mission nodes: on 2
-        # cores it arrives together with the belief update and the planner's wake-up it delays.
-        os.nice(EVALUATION_NICENESS)
+        # what it does while the mission runs (decoding messages) must not take a core from
+        # the mission nodes: on 2 cores every message arrives while they work
+        os.nice(MONITOR_NICENESS)
         self.started = time.perf_counter()
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": max(self.reports, default=-1),
@@ -64,9 +67,12 @@ class MissionMonitorNode(Node):
         if msg.config_id in self.configurations:
             return
         self.configurations[msg.config_id] = msg
-        self.env.apply_configuration(conversions.configuration_from_msg(msg))
-        self.rmse[msg.config_id] = self.env.rmse()
         self._finish_if_complete()   # the topics are not ordered: the last report may be here first
+
+    def _evaluate(self, msg: LightConfiguration) -> float:
+        """RMSE of a configuration's true light against the desired map."""
+        self.env.apply_configuration(conversions.configuration_from_msg(msg))
+        return self.env.rmse()
 
     def on_report(self, msg: StepReport) -> None:
         self.reports[msg.step] = msg
@@ -79,6 +85,8 @@ class MissionMonitorNode(Node):
         if any(r.reconfigured and r.config_id not in self.configurations
                for r in self.reports.values()):
             return
+        rmse = {config_id: self._evaluate(self.configurations[config_id])
+                for config_id in sorted({r.config_id for r in self.reports.values()})}
         rmses, lls, placements, objectives = [], [], [], []
         for step in range(steps + 1):
             report = self.reports[step]
@@ -86,7 +94,7 @@ class MissionMonitorNode(Node):
                 placements.append(step)
                 objectives.append(report.placement_objective)
             if step > 0:
-                rmses.append(self.rmse[report.config_id])
+                rmses.append(rmse[report.config_id])
                 lls.append(report.log_likelihood)
         final = conversions.configuration_from_msg(self.configurations[self.reports[steps].config_id])
         result = MissionResult(

@@ -186,13 +186,14 @@ class PlacerNode(Node):
         self.reconfigurer.configuration = conversions.configuration_from_msg(applied)
         self.awaiting = (step, self.reconfigurer.config_id)
         self.published["configurations"].append(conversions.message_to_text(applied))
-        self._save()
+        report = self._record_report(step, True, self.pending_log_likelihood) if step else None
+        self._save()   # one save for both: a restart publishes them again
         self.config_pub.publish(applied)
         self.trace("configuration published", step)
+        if report is not None:
+            self._publish_report(report)
         self.marker_pub.publish(conversions.lights_to_markers(self.reconfigurer.configuration,
                                                               self.get_clock().now().to_msg()))
-        if step:
-            self._report(step, True, self.pending_log_likelihood)
 
     # --- deciding ---------------------------------------------------------------------------
     def on_belief(self, msg: BeliefState) -> None:
@@ -222,13 +223,22 @@ class PlacerNode(Node):
             self._report(msg.step, False, statistic)
 
     def _report(self, step: int, reconfigured: bool, log_likelihood: float) -> None:
+        report = self._record_report(step, reconfigured, log_likelihood)
+        self._save()
+        self._publish_report(report)
+
+    def _record_report(self, step: int, reconfigured: bool, log_likelihood: float) -> StepReport:
+        """Step ``step`` decided: its report, kept for the checkpoint (not saved yet)."""
         self.decided_step = step
         report = conversions.step_report_to_msg(
             step, self.reconfigurer.config_id, reconfigured, log_likelihood,
             self.reconfigurer.last_objective, self.reconfigurer.last_evaluations,
             self.reconfigurer.reconfigurations_left(), self.get_clock().now().to_msg())
         self.published["reports"].append(conversions.message_to_text(report))
-        self._save()
+        return report
+
+    def _publish_report(self, report: StepReport) -> None:
+        step = report.step
         self.report_pub.publish(report)
         self.trace("report published", step)
         if step >= self.steps:
