@@ -12,6 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Callable
 
+from lightplace_ros.core.checkpoint import remove_checkpoint
 from lightplace_ros.core.settings import MissionSettings
 from lightplace_ros.launcher import Launcher, NodeSpec
 
@@ -44,7 +45,7 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
     with ``record``, first a recorder writing every topic (and the settings) to that bag; with
     ``trace_file``, the five append their step events there (``nodes/trace.py``).
     The nodes with state no topic can replay (sim, planner, placer) save it next to
-    ``result_file`` (``<node>_checkpoint.json``)."""
+    ``result_file`` (``<node>_checkpoint.json``, kept in two slot files ``.a`` and ``.b``)."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
     params = {k: float(v) if isinstance(getattr(MissionSettings, k, None), float) else v
               for k, v in asdict(settings).items()}
@@ -82,8 +83,9 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
     result_file = run_dir / "result.json"
     # a new mission: checkpoints an earlier run left in a reused folder name another run, and
     # with all of them stale the sim and the placer would each wait for the other to say which
-    for stale in [result_file, *(checkpoint_file(result_file, name) for name in CHECKPOINTED)]:
-        stale.unlink(missing_ok=True)
+    result_file.unlink(missing_ok=True)
+    for name in CHECKPOINTED:
+        remove_checkpoint(checkpoint_file(result_file, name))
 
     def watch(line: str) -> None:
         if progress is not None and (step := _STEP_LINE.match(line)):
