@@ -14,7 +14,8 @@ The breakdown comes from the graph run's step trace (``nodes/trace.py``): per st
 chain from the planner's goal of step t to its goal of step t+1, each hop the median over the
 steps without a re-configuration (and the total of those with one). Hops between two nodes
 are transport (serialisation, DDS, the receiver's executor wake-up); hops inside one node are
-its compute and publishing.
+its compute and publishing. The belief's re-configuration, prepared while the configuration is
+applied, is a row beside the chain.
 """
 from __future__ import annotations
 
@@ -62,9 +63,14 @@ RECONFIGURATION_STEP = (_START, *_TO_BELIEF,
                         ("sim -> placer: result; configuration out", "placer",
                          "configuration published", "first"),
                         ("placer -> belief: configuration", "belief", "configuration received", "first"),
-                        ("belief: re-configuration, snapshot", "belief", "snapshot published", "last"),
+                        ("belief: adopt the re-configuration, snapshot", "belief", "snapshot published", "last"),
                         ("belief -> planner: snapshot", "planner", "snapshot received", "last"),
                         ("planner: wait for the report", "planner", "ready", ""), *_PLAN)
+#: the belief's re-configuration, computed from the placer's announcement while the
+#: configuration is applied: it ends before the chain's "configuration received" or delays it
+PREPARED_AHEAD = ((None, "placer", "placement done", "first"),
+                  ("belief: prepare the re-configuration ahead", "belief", "configuration prepared",
+                   "first"))
 NODE_PREFIX = "lightplace_"
 
 
@@ -167,6 +173,10 @@ def _rows_for(settings: MissionSettings, label: str) -> list[BenchRow]:
     if placed - {0}:
         rows += _hop_rows(breakdown(events, settings.steps, RECONFIGURATION_STEP, placed),
                           "a step with a re-configuration", len(placed - {0}))
+        ahead = breakdown(events, settings.steps, PREPARED_AHEAD, placed)
+        rows += [BenchRow(f"    beside the chain: {hop}", seconds, None,
+                          "runs during the apply round trip; not in the sum")
+                 for hop, seconds in ahead.items()]
     return rows
 
 

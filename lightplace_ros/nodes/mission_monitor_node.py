@@ -7,9 +7,10 @@ the topics deliver them), evaluates each configuration's light with the simulate
 JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
 
 The evaluation waits for the end: evaluating each configuration as it arrived (~5 ms of ray
-marching at 13x13), even at nice 19, made the mission nodes' own steps slower (a re-configuration
-every step: placement 46 -> 43 ms, planning 10 -> 9 ms per step once it moved to the end). At
-the end it adds ~5 ms per configuration to the run.
+marching at 13x13), even at nice 19, ran beside the mission nodes' busiest moments (one pair
+of runs with a re-configuration every step: placement 46 -> 43 ms, planning 10 -> 9 ms per step
+once it moved to the end; run-to-run noise on a shared 2-core machine is of the same order).
+At the end it adds ~5 ms per configuration to the run.
 """
 from __future__ import annotations
 
