@@ -37,3 +37,6 @@ def test_graph_equals_in_process_mission(ros_isolation):
         assert hops is not None, f"step {step} lacks a traced event"
         assert sum(hops.values()) == pytest.approx(
             events[("planner", "goal sent", step + 1)][0] - events[("planner", "goal sent", step)][0])
+        if step in graph["placement_steps"]:
+            # the placer announced the request and the belief prepared it while it was applied
+            assert ("belief", "configuration prepared", step) in events, step
