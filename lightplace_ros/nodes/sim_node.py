@@ -132,8 +132,8 @@ class SimNode(Node):
             self.get_logger().warning(
                 f"{self.checkpoint_file}: waiting for the placer's step-0 report or a new "
                 "mission's first configuration to tell whether it is this run's; a placer with a "
-                "checkpoint file waits for this node's step-0 pose, so if both files are from an "
-                "earlier mission, delete them to start a new one")
+                "checkpoint file waits for this node's step-0 pose, so if both checkpoints are "
+                "from an earlier mission, delete their .a and .b files to start a new one")
 
     def on_report(self, msg: StepReport, saved: dict | None) -> None:
         if msg.step != 0 or self.run_start is not None:
