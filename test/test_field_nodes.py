@@ -199,7 +199,9 @@ def test_serial_driver_publishes_lines_and_reports_silent_and_unplugged(ros_isol
             sensor.write("412.5\nlux: 7\nnot a number\n3e2,ok\n")
             p.spin_until(lambda: len(readings) >= 3, 10.0, "three readings", [run])
             assert readings == [412.5, 7.0, 300.0]
-            assert "skipped a line without a reading: 'not a number'" in run.stderr("serial_lux")
+            # its log line comes through the node's stderr pipe, maybe after the readings' DDS
+            p.spin_until(lambda: "skipped a line without a reading: 'not a number'"
+                         in run.stderr("serial_lux"), 10.0, "skipped line logged", [run])
             p.spin_until(lambda: "silent: no reading for" in run.stderr("serial_lux"), 10.0,
                          "silence reported", [run])
             sensor.unplug()
