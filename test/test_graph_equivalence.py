@@ -40,3 +40,9 @@ def test_graph_equals_in_process_mission(ros_isolation):
         if step in graph["placement_steps"]:
             # the placer announced the request and the belief prepared it while it was applied
             assert ("belief", "configuration prepared", step) in events, step
+    # the planner planned ahead of the step report on the snapshot (topics are not ordered, so
+    # a report may now and then come first: most steps, not all)
+    plain = [step for step in range(1, settings.steps) if step not in graph["placement_steps"]]
+    ahead = [step for step in plain if events[("planner", "plan done", step)][0]
+             < events[("planner", "report received", step)][0]]
+    assert len(ahead) >= len(plain) // 2, (ahead, plain)

@@ -40,6 +40,43 @@ def test_cli_reports_bad_flags_without_traceback():
     assert "Traceback" not in proc.stderr
 
 
+def test_a_proposed_plan_changes_nothing_until_adopted_and_then_equals_update():
+    """``Navigator.propose`` (the planner node's plan ahead of the step report) leaves queue and
+    random stream as they were; adopting it gives the state ``update`` gives, bit for bit; a
+    discarded proposal leaves the next plans as if it had never been made; a proposal made
+    before the navigator changed is refused."""
+    import numpy as np
+
+    from lightplace_ros.core.mission import Navigator, make_belief, snapshot_of
+    from lightplace_ros.core.light.scenario import make_scenario
+
+    settings = MissionSettings(level="A", env_seed=1, seed=0)
+    scenario = make_scenario("A", 1, 0)
+    belief = make_belief("factor-graph", scenario.world)
+    belief.set_configuration(0, np.zeros(scenario.world.free_cells.size))
+    proposing = Navigator(scenario, settings, settings.rng("planner"))
+    updating = Navigator(scenario, settings, settings.rng("planner"))
+    cell = scenario.start_cell
+    for step in range(5):
+        snapshot = snapshot_of(belief, cell, updating.depth)
+        before = json.dumps(proposing.state())
+        proposed = proposing.propose(cell, snapshot)
+        assert json.dumps(proposing.state()) == before
+        if step % 2:     # a re-configuration: the proposal is dropped, the plan made again
+            proposing.update(cell, snapshot, replan=True)
+        else:
+            proposing.adopt(proposed)
+        updating.update(cell, snapshot, replan=True)
+        assert proposing.last_plan.cells == updating.last_plan.cells
+        assert proposing.state() == updating.state()
+        assert not proposing.is_current(proposed)
+        with pytest.raises(ValueError, match="earlier state"):
+            proposing.adopt(proposed)
+        cell = updating.next_cell()
+        assert proposing.next_cell() == cell
+        belief.add_measurement(cell, 30.0 + 7 * step)
+
+
 def test_navigator_restored_from_its_state_decides_the_same():
     """A planner restarted from ``Navigator.state()`` (JSON round trip) continues exactly as the
     original would have: same plans, same queue, same random stream."""

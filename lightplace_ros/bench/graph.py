@@ -14,8 +14,10 @@ The breakdown comes from the graph run's step trace (``nodes/trace.py``): per st
 chain from the planner's goal of step t to its goal of step t+1, each hop the median over the
 steps without a re-configuration (and the total of those with one). Hops between two nodes
 are transport (serialisation, DDS, the receiver's executor wake-up); hops inside one node are
-its compute and publishing. The belief's re-configuration, prepared while the configuration is
-applied, is a row beside the chain.
+its compute and publishing. Rows beside the chain run in parallel with it: in a step that
+keeps the lights, the trigger's path (belief -> placer -> step report) while the planner plans
+ahead on the snapshot; in a re-configuration, the belief's preparation of it while the
+configuration is applied.
 """
 from __future__ import annotations
 
@@ -39,24 +41,28 @@ from lightplace_ros.graph import run_graph
 #: which): ``which`` picks the first or last time the event happened in the step, or the next
 #: step's. Consecutive events make the hops, which add up to the step.
 _START = (None, "planner", "goal sent", "first")
-_TO_BELIEF = (
+_TO_SNAPSHOT = (
     ("planner -> sim: go_to_cell goal", "sim", "goal received", "first"),
     ("sim: move, read, checkpoint", "sim", "reading published", "first"),
     ("sim -> light sensor -> measurement", "light_sensor", "measurement published", "first"),
     ("light sensor -> belief", "belief", "measurement received", "first"),
     ("belief: update, snapshot", "belief", "snapshot published", "first"),
+)
+_TO_PLACER = (
     ("belief: maps and viewer messages", "belief", "belief published", "first"),
     ("belief -> placer", "placer", "belief received", "first"),
 )
-_PLAN = (
-    ("planner: plan (or the queue's next cell)", "planner", "plan done", "first"),
-    ("planner: checkpoint, send", "planner", "goal sent", "next"),
-)
-PLAIN_STEP = (_START, *_TO_BELIEF,
-              ("placer: trigger, checkpoint, report", "placer", "report published", "last"),
-              ("placer -> planner: step report", "planner", "report received", "first"),
-              ("planner: wait for the snapshot", "planner", "ready", ""), *_PLAN)
-RECONFIGURATION_STEP = (_START, *_TO_BELIEF,
+_SEND = ("planner: checkpoint, send", "planner", "goal sent", "next")
+#: a step that keeps the lights: the planner plans on the snapshot while the trigger decides
+PLAIN_STEP = (_START, *_TO_SNAPSHOT,
+              ("belief -> planner: snapshot", "planner", "snapshot received", "first"),
+              ("planner: plan ahead of the step report", "planner", "plan done", "first"),
+              ("planner: wait for the step report", "planner", "reported", ""), _SEND)
+#: the trigger's path of such a step, from the same snapshot: it overlaps the plan
+REPORT_BESIDE = (("belief", "snapshot published", "first"), *_TO_PLACER,
+                 ("placer: trigger, checkpoint, report", "placer", "report published", "last"),
+                 ("placer -> planner: step report", "planner", "report received", "first"))
+RECONFIGURATION_STEP = (_START, *_TO_SNAPSHOT, *_TO_PLACER,
                         ("placer: trigger, placement", "placer", "placement done", "first"),
                         ("placer -> sim: apply_configuration goal", "sim", "apply received", "first"),
                         ("sim: true light, checkpoint", "sim", "applied", "first"),
@@ -65,10 +71,13 @@ RECONFIGURATION_STEP = (_START, *_TO_BELIEF,
                         ("placer -> belief: configuration", "belief", "configuration received", "first"),
                         ("belief: adopt the re-configuration, snapshot", "belief", "snapshot published", "last"),
                         ("belief -> planner: snapshot", "planner", "snapshot received", "last"),
-                        ("planner: wait for the report", "planner", "ready", ""), *_PLAN)
+                        ("planner: wait for the report", "planner", "ready", ""),
+                        # last: the plan made ahead on the old lights' snapshot came first
+                        ("planner: plan (or the queue's next cell)", "planner", "plan done", "last"),
+                        _SEND)
 #: the belief's re-configuration, computed from the placer's announcement while the
 #: configuration is applied: it ends before the chain's "configuration received" or delays it
-PREPARED_AHEAD = ((None, "placer", "placement done", "first"),
+PREPARED_AHEAD = (("placer", "placement done", "first"),
                   ("belief: prepare the re-configuration ahead", "belief", "configuration prepared",
                    "first"))
 NODE_PREFIX = "lightplace_"
@@ -88,16 +97,19 @@ def step_hops(events: dict, step: int, chain) -> dict[str, float] | None:
     """The hop durations of one step along ``chain`` (seconds), or None when the trace lacks
     an event of it."""
     def at(node: str, event: str, which: str) -> float | None:
+        report = events.get(("planner", "report received", step))
         if event == "ready":   # the planner has both the report and the snapshot it plans on
-            report = events.get(("planner", "report received", step))
             snapshot = events.get(("planner", "snapshot received", step))
             return max(report[0], snapshot[-1]) if report and snapshot else None
+        if event == "reported":   # the planner has both its plan and the report keeping it
+            plan = events.get(("planner", "plan done", step))
+            return max(report[0], plan[0]) if report and plan else None
         times = events.get((node, event, step + 1 if which == "next" else step))
         return None if not times else times[-1] if which == "last" else times[0]
-    times = [at(node, event, which) for _, node, event, which in chain]
+    times = [at(*link[-3:]) for link in chain]
     if None in times:
         return None
-    return {label: b - a for (label, *_), a, b in zip(chain[1:], times, times[1:])}
+    return {link[0]: b - a for link, a, b in zip(chain[1:], times, times[1:])}
 
 
 def breakdown(events: dict, steps: int, chain, which_steps) -> dict[str, float]:
@@ -170,14 +182,19 @@ def _rows_for(settings: MissionSettings, label: str) -> list[BenchRow]:
     if plain:
         rows += _hop_rows(breakdown(events, settings.steps, PLAIN_STEP, plain),
                           "a step without a placement", len(plain))
+        rows += _beside_rows(breakdown(events, settings.steps, REPORT_BESIDE, plain),
+                             "runs during the plan; the chain waits only for what is left")
     if placed - {0}:
         rows += _hop_rows(breakdown(events, settings.steps, RECONFIGURATION_STEP, placed),
                           "a step with a re-configuration", len(placed - {0}))
-        ahead = breakdown(events, settings.steps, PREPARED_AHEAD, placed)
-        rows += [BenchRow(f"    beside the chain: {hop}", seconds, None,
-                          "runs during the apply round trip; not in the sum")
-                 for hop, seconds in ahead.items()]
+        rows += _beside_rows(breakdown(events, settings.steps, PREPARED_AHEAD, placed),
+                             "runs during the apply round trip; not in the sum")
     return rows
+
+
+def _beside_rows(hops: dict[str, float], note: str) -> list[BenchRow]:
+    return [BenchRow(f"    beside the chain: {hop}", seconds, None, note)
+            for hop, seconds in hops.items()]
 
 
 def rows(quick: bool) -> list[BenchRow]:

@@ -203,6 +203,17 @@ def named_trigger(settings: MissionSettings):
     return make_trigger("last_step", total_steps=settings.steps)
 
 
+@dataclass(frozen=True)
+class ProposedPlan:
+    """A plan computed without committing to it (``Navigator.propose``): the plan and where
+    it leaves the planner's random stream. ``Navigator.adopt`` makes it the navigator's, as
+    long as nothing changed the navigator since (``version``)."""
+
+    plan: Plan
+    rng_state: dict
+    version: int
+
+
 class Navigator:
     """The planner plus the queue of planned cells still to execute."""
 
@@ -213,14 +224,39 @@ class Navigator:
         self._rng = rng
         self.queue: list[int] = []
         self.last_plan: Plan | None = None
+        self._version = 0     # counts the changes of queue and random stream
 
     def update(self, cell: int, snapshot: BeliefSnapshot, replan: bool) -> None:
         """Plan again from ``cell`` when the queue is empty or the belief changed configuration."""
         if replan or not self.queue:
-            self.last_plan = self._planner.plan(cell, snapshot, self._rng)
-            self.queue = list(self.last_plan.cells)
+            self.adopt(self.propose(cell, snapshot))
+
+    def propose(self, cell: int, snapshot: BeliefSnapshot) -> ProposedPlan:
+        """The plan ``update`` would make from ``cell`` on ``snapshot``, leaving the navigator
+        as it is: the planner node plans on a belief before the step report says whether
+        the lights stay, and keeps the plan only if they do."""
+        before = self._rng.bit_generator.state
+        try:
+            plan = self._planner.plan(cell, snapshot, self._rng)
+            return ProposedPlan(plan, self._rng.bit_generator.state, self._version)
+        finally:
+            self._rng.bit_generator.state = before
+
+    def is_current(self, proposed: ProposedPlan) -> bool:
+        """Whether ``proposed`` was made from this navigator as it is now."""
+        return proposed.version == self._version
+
+    def adopt(self, proposed: ProposedPlan) -> None:
+        """Make a proposed plan the navigator's: the state ``update`` leaves after planning."""
+        if not self.is_current(proposed):
+            raise ValueError("the plan was proposed to an earlier state of this navigator")
+        self.last_plan = proposed.plan
+        self.queue = list(proposed.plan.cells)
+        self._rng.bit_generator.state = proposed.rng_state
+        self._version += 1
 
     def next_cell(self) -> int:
+        self._version += 1
         return self.queue.pop(0)
 
     def state(self) -> dict:
@@ -232,6 +268,7 @@ class Navigator:
         """Continue from a ``state()``: the same decisions follow, bit for bit."""
         self.queue = [int(c) for c in state["queue"]]
         self._rng.bit_generator.state = state["rng"]
+        self._version += 1
 
 
 def planner_params(settings: MissionSettings) -> PlannerParams:

@@ -7,6 +7,14 @@ again when the queue of planned cells is empty or the lights were re-configured 
 as a ``go_to_cell`` action goal for step t+1. Publishes the plan (``plan``, and ``planned_path``
 as nav_msgs/Path) and the route so far (``path``).
 
+Planning ahead: the snapshot of step t comes before its report (the placer's trigger needs the
+belief first), and most steps keep the lights. So when the snapshot of the configuration in
+place arrives and the queue is empty, the node plans on it at once
+(``Navigator.propose``, which leaves the navigator unchanged) while the trigger decides; a
+report that keeps the lights adopts that plan (``Navigator.adopt``), one that re-places them
+discards it and the node plans on the new configuration's snapshot. The decisions are the
+same either way: the random stream moves only with an adopted plan.
+
 Restart: with ``checkpoint_file`` set, each decision is saved there (step, goal cell,
 ``Navigator.state()`` and the stamp of step 0's report, which tells one run from another)
 before its goal goes out. A restarted planner with the same file adopts the
@@ -28,7 +36,7 @@ from lightplace_msgs.msg import BeliefSnapshot, CellPose, Plan, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import save_checkpoint
-from lightplace_ros.core.mission import Navigator
+from lightplace_ros.core.mission import Navigator, ProposedPlan
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
@@ -66,6 +74,8 @@ class PlannerNode(Node):
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.config_id = -1         # of the last step report planned on
+        # a plan made before its step's report: ((step, config_id) of its snapshot, the plan)
+        self.ahead: tuple[tuple[int, int], ProposedPlan] | None = None
         self.trace = StepTrace(self)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.next_step - 1, "config_id": self.config_id})
@@ -99,19 +109,26 @@ class PlannerNode(Node):
                 self._resume()
         report = self.reports.get(self.next_step)
         if report is None:
+            self._plan_ahead()
             return
         belief = self.beliefs.get((report.step, report.config_id))
         if belief is None:
             return
         step = self.next_step
         self.config_id = report.config_id
+        ahead, self.ahead = self.ahead, None
         self._pass(step)
         if step >= self.steps:
             self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")
             return
         replanned = report.reconfigured or not self.navigator.queue
-        self.navigator.update(self.cell, conversions.snapshot_from_msg(belief), report.reconfigured)
-        self.trace("plan done", step)
+        if (replanned and not report.reconfigured and ahead is not None
+                and ahead[0] == (step, report.config_id) and self.navigator.is_current(ahead[1])):
+            self.navigator.adopt(ahead[1])
+        else:
+            self.navigator.update(self.cell, conversions.snapshot_from_msg(belief),
+                                  report.reconfigured)
+            self.trace("plan done", step)
         start, plan = self.cell, list(self.navigator.queue)
         self.cell = self.navigator.next_cell()
         if self.checkpoint_file:
@@ -123,6 +140,20 @@ class PlannerNode(Node):
             stamp = self.get_clock().now().to_msg()
             self.plan_pub.publish(conversions.plan_to_msg(step, plan, stamp))
             self.planned_path_pub.publish(conversions.path_to_msg(self.world, [start, *plan], stamp))
+
+    def _plan_ahead(self) -> None:
+        """Plan on the next step's snapshot before its report, if the report may keep the
+        lights (the snapshot is of the configuration in place) and the queue needs a plan."""
+        step, key = self.next_step, (self.next_step, self.config_id)
+        belief = self.beliefs.get(key)
+        if (belief is None or self.navigator.queue or self.resume is not None
+                or step >= self.steps
+                or (self.ahead is not None and self.ahead[0] == key
+                    and self.navigator.is_current(self.ahead[1]))):
+            return
+        self.ahead = ((step, self.config_id),
+                      self.navigator.propose(self.cell, conversions.snapshot_from_msg(belief)))
+        self.trace("plan done", step)
 
     def _pass(self, step: int) -> None:
         """Done with ``step``: forget what was kept for it."""
