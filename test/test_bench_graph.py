@@ -31,5 +31,18 @@ def test_step_hops_chain_a_synthetic_trace(tmp_path):
     assert step_hops(events, 3, PLAIN_STEP) is None
     assert set(breakdown(events, 3, PLAIN_STEP, [1, 2])) == set(hops)
     beside = step_hops(events, 1, REPORT_BESIDE)
-    assert sum(beside.values()) == pytest.approx(events[("planner", "report received", 1)][0]
+    assert sum(beside.values()) == pytest.approx(events[("placer", "report published", 1)][0]
                                                  - events[("belief", "snapshot published", 1)][0])
+
+
+def test_graph_run_overhead_compares_the_steps_with_the_bracketing_in_process_runs():
+    """Overhead per step: the graph's steps 2..T (step reports 1 to T) minus the mean of the
+    in-process loops before and after, per step; never negative."""
+    from lightplace_ros.bench.graph import _GraphRun
+
+    events = {("placer", "report published", 1): [10.0], ("placer", "report published", 5): [10.9]}
+    run = _GraphRun({}, events, {"loop": 0.4, "wall": 1.0}, {"loop": 0.6, "wall": 3.0}, ("", ""))
+    assert run.overhead(5) == pytest.approx((0.9 - 0.5) / 4)
+    assert run.wall == pytest.approx(2.0)
+    slow = _GraphRun({}, events, {"loop": 1.2, "wall": 1.0}, {"loop": 1.0, "wall": 1.0}, ("", ""))
+    assert slow.overhead(5) == 0.0

@@ -3,8 +3,13 @@ and where a step's time goes, hop by hop.
 
 On a shared machine one in-process run alone varies by tens of percent, so a single in-process
 run next to a single graph run measures the load more than the graph. The runs are therefore
-interleaved - in-process, graph, in-process - and the graph is compared with the mean of the
-two in-process runs that bracket it (a load drift over the three runs cancels to first order).
+interleaved - in-process, graph, in-process - and each graph run is compared with the mean of
+the two in-process runs that bracket it (a load drift over the three runs cancels to first
+order). A machine whose speed changes from one run to the next (seen here: the same in-process
+mission in 3.9 s and in 6.5 s minutes apart) still moves one such comparison by more than the
+overhead itself, so there are three graph runs per setting, interleaved with four in-process
+runs, and the overhead row is their median (the table's wall time and breakdown are the median
+run's; ``--quick``: one run).
 Each in-process run has a fresh process, as each node has. The overhead per step with the
 budget compares the steps themselves: from the end of step 1 to the end of the last step (the
 placer's last step report; the in-process loop's progress calls), so what node start-up adds
@@ -28,7 +33,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -58,10 +63,10 @@ PLAIN_STEP = (_START, *_TO_SNAPSHOT,
               ("belief -> planner: snapshot", "planner", "snapshot received", "first"),
               ("planner: plan ahead of the step report", "planner", "plan done", "first"),
               ("planner: wait for the step report", "planner", "reported", ""), _SEND)
-#: the trigger's path of such a step, from the same snapshot: it overlaps the plan
+#: the trigger's path of such a step, from the same snapshot, while the planner plans (which
+#: takes the report in once its plan is done: the chain's wait is what the report adds)
 REPORT_BESIDE = (("belief", "snapshot published", "first"), *_TO_PLACER,
-                 ("placer: trigger, checkpoint, report", "placer", "report published", "last"),
-                 ("placer -> planner: step report", "planner", "report received", "first"))
+                 ("placer: trigger, checkpoint, report", "placer", "report published", "last"))
 RECONFIGURATION_STEP = (_START, *_TO_SNAPSHOT, *_TO_PLACER,
                         ("placer: trigger, placement", "placer", "placement done", "first"),
                         ("placer -> sim: apply_configuration goal", "sim", "apply received", "first"),
@@ -81,6 +86,8 @@ PREPARED_AHEAD = (("placer", "placement done", "first"),
                   ("belief: prepare the re-configuration ahead", "belief", "configuration prepared",
                    "first"))
 NODE_PREFIX = "lightplace_"
+#: graph runs per mission setting (``--quick``: 1); the overhead row is their median
+REPEATS = 3
 
 
 def read_trace(path: Path) -> dict[tuple[str, str, int], list[float]]:
@@ -151,45 +158,82 @@ def _in_process_child(settings: MissionSettings) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _rows_for(settings: MissionSettings, label: str) -> list[BenchRow]:
-    load_before = _load()
-    before = _in_process_child(settings)
-    with tempfile.TemporaryDirectory(prefix="lightplace_bench_graph_") as run_dir:
-        trace = Path(run_dir) / "trace.txt"
-        result = run_graph(settings, run_dir=run_dir, trace_file=trace)
-        events = read_trace(trace)
-    after = _in_process_child(settings)
-    graph = result["wall_seconds"]
-    wall = 0.5 * (before["wall"] + after["wall"])
-    loop = 0.5 * (before["loop"] + after["loop"])
-    reports = [events[("placer", "report published", step)][-1] for step in (1, settings.steps)]
-    graph_loop = reports[1] - reports[0]
-    steps = settings.steps - 1
-    placed = set(result["placement_steps"])
-    plain = [t for t in range(1, settings.steps) if t not in placed]
+@dataclass
+class _GraphRun:
+    """One graph run and the in-process runs just before and after it."""
+
+    result: dict
+    events: dict
+    before: dict
+    after: dict
+    loads: tuple[str, str]     # at the start and at the end of the graph run
+
+    def overhead(self, steps: int) -> float:
+        """Seconds per step the graph's steps 2..T took beyond the in-process ones."""
+        reports = [self.events[("placer", "report published", step)][-1] for step in (1, steps)]
+        return max(reports[1] - reports[0] - self.loop, 0.0) / (steps - 1)
+
+    @property
+    def loop(self) -> float:
+        return 0.5 * (self.before["loop"] + self.after["loop"])
+
+    @property
+    def wall(self) -> float:
+        return 0.5 * (self.before["wall"] + self.after["wall"])
+
+
+def _graph_runs(settings: MissionSettings, repeats: int) -> list[_GraphRun]:
+    """in-process, graph, in-process, graph, ..., in-process: each graph run between two."""
+    runs, before = [], _in_process_child(settings)
+    for _ in range(repeats):
+        load = _load()
+        with tempfile.TemporaryDirectory(prefix="lightplace_bench_graph_") as run_dir:
+            trace = Path(run_dir) / "trace.txt"
+            result = run_graph(settings, run_dir=run_dir, trace_file=trace)
+            events = read_trace(trace)
+        after = _in_process_child(settings)
+        runs.append(_GraphRun(result, events, before, after, (load, _load())))
+        before = after
+    return runs
+
+
+def _rows_for(settings: MissionSettings, label: str, repeats: int) -> list[BenchRow]:
+    runs = _graph_runs(settings, repeats)
+    steps = settings.steps
+    runs.sort(key=lambda run: run.overhead(steps))
+    middle = runs[len(runs) // 2]     # the median run: its wall time and its breakdown
+    graph, events = middle.result["wall_seconds"], middle.events
+    overheads = ", ".join(f"{1e3 * run.overhead(steps):.1f} ms ({run.loads[0]})" for run in runs)
     rows = [
-        BenchRow(f"mission through the graph, {label}", graph, 2.0 * wall,
-                 f"in-process {wall:.1f} s (mean of the runs before/after: {before['wall']:.1f} / "
-                 f"{after['wall']:.1f} s); budget = 2x in-process; {_load()} (at start: {load_before})"),
-        BenchRow(f"graph overhead per step, steps 2-{settings.steps}, {label}",
-                 max(graph_loop - loop, 0.0) / steps, 0.020,
-                 f"(graph {graph_loop:.2f} s - in-process {loop:.2f} s) / {steps}: the end of step 1 "
-                 "to the end of the last, in both (node start-up and the initial placement excluded)"),
+        BenchRow(f"mission through the graph, {label}", graph, 2.0 * middle.wall,
+                 f"in-process {middle.wall:.1f} s (mean of the runs before/after: "
+                 f"{middle.before['wall']:.1f} / {middle.after['wall']:.1f} s); budget = 2x "
+                 f"in-process; {middle.loads[1]} (at start: {middle.loads[0]})"),
+        BenchRow(f"graph overhead per step, steps 2-{steps}, {label}", middle.overhead(steps),
+                 0.020, f"{_runs_text(len(runs))} (its steps 2-{steps} - those of the "
+                 f"in-process runs before/after it) / {steps - 1}: {overheads}"),
         BenchRow(f"graph overhead per step, whole run, {label}",
-                 max(graph - wall, 0.0) / settings.steps, None,
-                 "(graph wall - in-process wall) / steps: includes what node start-up adds"),
+                 max(graph - middle.wall, 0.0) / steps, None,
+                 "(graph wall - in-process wall) / steps, median run: includes what node "
+                 "start-up adds"),
     ]
+    placed = set(middle.result["placement_steps"])
+    plain = [t for t in range(1, steps) if t not in placed]
     if plain:
-        rows += _hop_rows(breakdown(events, settings.steps, PLAIN_STEP, plain),
+        rows += _hop_rows(breakdown(events, steps, PLAIN_STEP, plain),
                           "a step without a placement", len(plain))
-        rows += _beside_rows(breakdown(events, settings.steps, REPORT_BESIDE, plain),
+        rows += _beside_rows(breakdown(events, steps, REPORT_BESIDE, plain),
                              "runs during the plan; the chain waits only for what is left")
     if placed - {0}:
-        rows += _hop_rows(breakdown(events, settings.steps, RECONFIGURATION_STEP, placed),
+        rows += _hop_rows(breakdown(events, steps, RECONFIGURATION_STEP, placed),
                           "a step with a re-configuration", len(placed - {0}))
-        rows += _beside_rows(breakdown(events, settings.steps, PREPARED_AHEAD, placed),
+        rows += _beside_rows(breakdown(events, steps, PREPARED_AHEAD, placed),
                              "runs during the apply round trip; not in the sum")
     return rows
+
+
+def _runs_text(count: int) -> str:
+    return "one graph run:" if count == 1 else f"median of {count} graph runs, each"
 
 
 def _beside_rows(hops: dict[str, float], note: str) -> list[BenchRow]:
@@ -198,11 +242,12 @@ def _beside_rows(hops: dict[str, float], note: str) -> list[BenchRow]:
 
 
 def rows(quick: bool) -> list[BenchRow]:
-    steps = 20 if quick else 100
+    steps, repeats = (20, 1) if quick else (100, REPEATS)
     default = MissionSettings(level="A", steps=steps)
     every = MissionSettings(level="A", steps=steps, trigger="every", trigger_param=1)
-    return (_rows_for(default, f"level A, {steps} steps")
-            + _rows_for(every, f"level A, {steps} steps, --trigger every --trigger-param 1"))
+    return (_rows_for(default, f"level A, {steps} steps", repeats)
+            + _rows_for(every, f"level A, {steps} steps, --trigger every --trigger-param 1",
+                        repeats))
 
 
 if __name__ == "__main__":   # the in-process run of _in_process_child
