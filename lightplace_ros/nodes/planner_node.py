@@ -122,7 +122,8 @@ class PlannerNode(Node):
             self.get_logger().info(f"mission complete: route of {len(self.route.poses)} cells")
             return
         replanned = report.reconfigured or not self.navigator.queue
-        if (replanned and not report.reconfigured and ahead is not None
+        # a plan made ahead is current only while the queue it was made for stayed empty
+        if (not report.reconfigured and ahead is not None
                 and ahead[0] == (step, report.config_id) and self.navigator.is_current(ahead[1])):
             self.navigator.adopt(ahead[1])
         else:
@@ -151,8 +152,7 @@ class PlannerNode(Node):
                 or (self.ahead is not None and self.ahead[0] == key
                     and self.navigator.is_current(self.ahead[1]))):
             return
-        self.ahead = ((step, self.config_id),
-                      self.navigator.propose(self.cell, conversions.snapshot_from_msg(belief)))
+        self.ahead = (key, self.navigator.propose(self.cell, conversions.snapshot_from_msg(belief)))
         self.trace("plan done", step)
 
     def _pass(self, step: int) -> None:
