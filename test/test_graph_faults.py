@@ -313,6 +313,12 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
                          "the mission to complete after the restart", watch=(other,))
             assert end.result.ok, end.result.message + "\n" + end.result.stderr_tail
             assert other.poll() is None
+            if victim == "belief":
+                # the rest of the mission can end before the probe has discovered the restarted
+                # belief node; its beliefs' history (depth 10) still reaches back past the kill
+                p.spin_until(lambda: any(key >= (killed_after, 0)
+                                         for key in set(beliefs[0]) & set(beliefs[1])),
+                             30.0, None, "the restarted belief's beliefs", watch=(second,))
         assert "Traceback" not in second.stderr(victim)
 
     assert max(reports) == settings.steps and killed_after < settings.steps
