@@ -6,15 +6,17 @@ top of ``lightplace_ros.launcher``; the nodes themselves live in ``lightplace_ro
 from __future__ import annotations
 
 import json
+import os
 import re
 import tempfile
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Callable
 
 from lightplace_ros.core.checkpoint import remove_checkpoint
 from lightplace_ros.core.settings import MissionSettings
 from lightplace_ros.launcher import Launcher, NodeSpec
+from lightplace_ros.ros_env import CPUS_ENV
 
 #: what the sim node logs when it has moved and measured a step: ``<STEP_DONE> <step> ...``
 STEP_DONE = "measured step"
@@ -33,6 +35,27 @@ SIM_GRAPH = (
 CHECKPOINTED = ("sim", "planner", "placer")
 
 
+#: on a 2-CPU machine the belief and the planner share one CPU and every other node the other
+#: (issue 19). The pieces of a step that run at the same time then always run on different
+#: CPUs - the placement beside the planner's plan ahead, the belief's preparation of a
+#: re-configuration beside the sim and the placer applying it, the sim's true light beside the
+#: plan - and the pieces that share a CPU run one after the other. Left to itself the scheduler
+#: often woke two of them on one CPU while the other idled: 100 steps with a re-configuration at
+#: every step took ~1 s longer (interleaved runs in the bench's note).
+PAIRED_ON_ONE_CPU = ("belief", "planner")
+
+
+def cpu_layout(names: list[str], cpus: set[int]) -> dict[str, set[int]]:
+    """The CPU of each of the graph's node processes ``names``, given the ``cpus`` the run may
+    use: with exactly two, ``PAIRED_ON_ONE_CPU`` on the lower and the rest on the higher;
+    otherwise none (an empty dict: with more CPUs every piece of a step that runs beside
+    another has one of its own, and one CPU leaves nothing to choose)."""
+    if len(cpus) != 2:
+        return {}
+    low, high = sorted(cpus)
+    return {name: {low} if name in PAIRED_ON_ONE_CPU else {high} for name in names}
+
+
 def checkpoint_file(result_file: Path, node: str) -> Path:
     """Where ``node`` of the run writing ``result_file`` keeps its checkpoint."""
     return result_file.with_name(f"{node}_checkpoint.json")
@@ -40,10 +63,12 @@ def checkpoint_file(result_file: Path, node: str) -> Path:
 
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
                     record: str | Path | None = None,
-                    trace_file: str | Path | None = None) -> list[NodeSpec]:
+                    trace_file: str | Path | None = None,
+                    cpus: set[int] | None = None) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run;
     with ``record``, first a recorder writing every topic (and the settings) to that bag; with
-    ``trace_file``, the five append their step events there (``nodes/trace.py``).
+    ``trace_file``, the five append their step events there (``nodes/trace.py``); with
+    ``cpus``, each process is pinned as ``cpu_layout`` says for them.
     The nodes with state no topic can replay (sim, planner, placer) save it next to
     ``result_file`` (``<node>_checkpoint.json``, kept in two slot files ``.a`` and ``.b``)."""
     # ROS parameters are typed: a float field must cross as a double even when it is whole (4.0)
@@ -63,18 +88,21 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},
                           on_exit="shutdown"))
-    return specs
+    layout = cpu_layout([spec.name for spec in specs], cpus or set())
+    return [replace(spec, env={**spec.env, CPUS_ENV: ",".join(map(str, sorted(layout[spec.name])))})
+            if spec.name in layout else spec for spec in specs]
 
 
 def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
               run_dir: str | Path | None = None, domain_id: int | None = None,
               record: str | Path | None = None,
               progress: Callable[[int], None] | None = None,
-              trace_file: str | Path | None = None) -> dict:
+              trace_file: str | Path | None = None, pin_cpus: bool = True) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
     ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
-    the sim has measured a step; ``trace_file``: the nodes' step events (``nodes/trace.py``).
+    the sim has measured a step; ``trace_file``: the nodes' step events (``nodes/trace.py``);
+    ``pin_cpus``: pin the node processes to this process's CPUs as ``cpu_layout`` says.
 
     Raises RuntimeError (naming the node) if a node dies or on timeout.
     """
@@ -93,7 +121,8 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
         if echo is not None:
             echo(line)
 
-    launcher = Launcher(sim_graph_specs(settings, result_file, record, trace_file), run_dir=run_dir,
+    cpus = os.sched_getaffinity(0) if pin_cpus else None
+    launcher = Launcher(sim_graph_specs(settings, result_file, record, trace_file, cpus), run_dir=run_dir,
                         echo=watch if echo or progress else None, domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)

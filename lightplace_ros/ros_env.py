@@ -29,6 +29,28 @@ _DISCOVERY_OVERRIDES = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "FASTDDS_DEFAU
                         "ROS_DISCOVERY_SERVER")
 
 
+#: a node process's CPUs (``run_node`` pins itself to them before rclpy starts a thread), as
+#: a comma-separated list of CPU numbers; the graph launcher sets it per process
+CPUS_ENV = "LIGHTPLACE_CPUS"
+
+
+def cpus_from_env(env: Mapping[str, str] | None = None) -> set[int] | None:
+    """The CPUs ``CPUS_ENV`` names (None when it is unset or empty); raises ValueError with
+    a one-line reason for a value that is not a list of CPUs this process may run on."""
+    text = (os.environ if env is None else env).get(CPUS_ENV, "").strip()
+    if not text:
+        return None
+    try:
+        cpus = {int(part) for part in text.split(",")}
+    except ValueError:
+        raise ValueError(f"{CPUS_ENV}={text!r} is not a comma-separated list of CPU numbers") from None
+    allowed = os.sched_getaffinity(0)
+    if not cpus <= allowed:
+        raise ValueError(f"{CPUS_ENV}={text!r}: this process may run only on CPUs "
+                         f"{','.join(map(str, sorted(allowed)))}")
+    return cpus
+
+
 def _domain_looks_free(domain_id: int) -> bool:
     """True if the metatraffic unicast port of participant 0 in this domain can be bound
     (Fast DDS: 7400 + 250 * domain + 10); a bound port means some graph already uses it."""

@@ -5,6 +5,7 @@ condition with a deadline; nothing sleeps a fixed time.
 """
 from __future__ import annotations
 
+import os
 import queue
 import signal
 import subprocess
@@ -214,3 +215,46 @@ def test_graph_description_from_yaml_and_errors(tmp_path):
                        ({"nodes": []}, "non-empty")]:
         with pytest.raises(GraphError, match=match):
             load_graph(bad)
+
+
+def _allowed_cpus(pid: int) -> set[str]:
+    """The CPU list of every thread of process ``pid`` (/proc/<pid>/task/*/status)."""
+    lists = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        for line in (task / "status").read_text().splitlines():
+            if line.startswith("Cpus_allowed_list:"):
+                lists.add(line.split(":", 1)[1].strip())
+    return lists
+
+
+def test_a_node_with_cpus_in_its_environment_runs_every_thread_there(ros_isolation):
+    cpu = max(os.sched_getaffinity(0))
+    talker = NodeSpec(name="talker", module="lightplace_ros.nodes.smoke_talker",
+                      env={ros_env.CPUS_ENV: str(cpu)})
+    with _launcher(ros_isolation, [talker, LISTENER]) as run:
+        run.wait_for(lambda: ANSWERED in run.stdout("listener"), timeout=60)
+        # the DDS and executor threads started after the pinning, so they inherit it
+        assert _allowed_cpus(run.pid("talker")) == {str(cpu)}
+        assert len(list(Path(f"/proc/{run.pid('talker')}/task").iterdir())) > 1
+        run.stop()
+
+
+def test_a_node_given_cpus_it_may_not_use_says_so_in_one_line(ros_isolation):
+    outside = max(os.sched_getaffinity(0)) + 1
+    bad = NodeSpec(name="talker", module="lightplace_ros.nodes.smoke_talker",
+                   env={ros_env.CPUS_ENV: str(outside)})
+    result = _launcher(ros_isolation, [bad]).run(timeout=60)
+    assert not result.ok
+    assert result.returncodes == {"talker": 2}
+    allowed = ",".join(map(str, sorted(os.sched_getaffinity(0))))
+    assert result.stderr_tail.strip().splitlines()[-1] == (
+        f"talker: {ros_env.CPUS_ENV}='{outside}': this process may run only on CPUs {allowed}")
+
+
+def test_cpu_list_from_the_environment():
+    assert ros_env.cpus_from_env({}) is None
+    assert ros_env.cpus_from_env({ros_env.CPUS_ENV: " "}) is None
+    first = min(os.sched_getaffinity(0))
+    assert ros_env.cpus_from_env({ros_env.CPUS_ENV: f"{first}, {first}"}) == {first}
+    with pytest.raises(ValueError, match="is not a comma-separated list of CPU numbers"):
+        ros_env.cpus_from_env({ros_env.CPUS_ENV: "0-1"})

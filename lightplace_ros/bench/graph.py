@@ -40,7 +40,7 @@ import numpy as np
 
 from lightplace_ros.bench import BenchRow
 from lightplace_ros.core.mission import MissionSettings, run_mission
-from lightplace_ros.graph import run_graph
+from lightplace_ros.graph import PAIRED_ON_ONE_CPU, cpu_layout, run_graph
 
 #: the events of a step in the order they happen, each (hop label ending there, node, event,
 #: which): ``which`` picks the first or last time the event happened in the step, or the next
@@ -138,6 +138,13 @@ def _hop_rows(hops: dict[str, float], kind: str, count: int) -> list[BenchRow]:
     return rows
 
 
+def _pinning() -> str:
+    """How the graph runs place the node processes on this machine's CPUs."""
+    if not cpu_layout(list(PAIRED_ON_ONE_CPU), os.sched_getaffinity(0)):
+        return "node processes not pinned"
+    return f"{' and '.join(PAIRED_ON_ONE_CPU)} pinned to one CPU, the other nodes to the other"
+
+
 def _load() -> str:
     return "load {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
 
@@ -208,7 +215,7 @@ def _rows_for(settings: MissionSettings, label: str, repeats: int) -> list[Bench
         BenchRow(f"mission through the graph, {label}", graph, 2.0 * middle.wall,
                  f"in-process {middle.wall:.1f} s (mean of the runs before/after: "
                  f"{middle.before['wall']:.1f} / {middle.after['wall']:.1f} s); budget = 2x "
-                 f"in-process; {middle.loads[1]} (at start: {middle.loads[0]})"),
+                 f"in-process; {middle.loads[1]} (at start: {middle.loads[0]}); {_pinning()}"),
         BenchRow(f"graph overhead per step, steps 2-{steps}, {label}", middle.overhead(steps),
                  0.020, f"{_runs_text(len(runs))} (its steps 2-{steps} - those of the "
                  f"in-process runs before/after it) / {steps - 1}: {overheads}"),

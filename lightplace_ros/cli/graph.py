@@ -28,6 +28,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "else a free-looking random one)")
     parser.add_argument("--record", metavar="BAG.mcap", default=None,
                         help="record the whole mission to this rosbag2-compatible MCAP bag")
+    parser.add_argument("--no-cpu-pinning", action="store_true",
+                        help="leave the node processes to the scheduler (on a 2-CPU machine "
+                             "they are pinned: belief and planner on one CPU, the rest on the "
+                             "other)")
     add_run_dir_arguments(parser)
 
 
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
                 bar.update(step - bar.n)
         try:
             result = run_graph(settings, timeout=args.timeout, echo=echo, run_dir=folder.path,
-                               record=record, progress=progress, domain_id=domain_id)
+                               record=record, progress=progress, domain_id=domain_id,
+                               pin_cpus=not args.no_cpu_pinning)
         except RuntimeError as exc:
             folder.failed()
             raise CommandFailed(str(exc)) from None

@@ -11,6 +11,10 @@ beat ``-p`` (which rcl files under ``/**``), so a documented ``--params-file fie
 response_timeout:=5.0`` silently kept the file's value. ``run_node`` hands the ``-p`` values
 to the node as rclpy parameter overrides, which rank above both.
 
+With ``LIGHTPLACE_CPUS`` in its environment (``ros_env.CPUS_ENV``; the graph launcher sets it
+on a 2-CPU machine, ``graph.cpu_layout``) the process pins itself to those CPUs before rclpy
+starts; a value it cannot use ends it with exit code 2 and one line, as a bad parameter does.
+
 SIGINT and SIGTERM are handled here, not by rclpy, so that the node can still talk when asked
 to stop: a node's optional ``on_shutdown()`` runs first (stop the motors, cancel an open action
 goal) and the futures it returns get up to ``SHUTDOWN_GRACE_S`` of spinning to complete.
@@ -18,6 +22,7 @@ goal) and the futures it returns get up to ``SHUTDOWN_GRACE_S`` of spinning to c
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import sys
 import time
@@ -30,6 +35,8 @@ from rclpy.executors import ExternalShutdownException, Executor, SingleThreadedE
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+
+from lightplace_ros import ros_env
 
 EXIT_PARAMETER_ERROR = 2
 SPIN_PERIOD_S = 0.1
@@ -61,6 +68,16 @@ def events_executor() -> Executor:
     return EventsExecutor()
 
 
+def pin_process(cpus: set[int]) -> None:
+    """Run every thread of this process on ``cpus``, the ones imports started (OpenBLAS's
+    pool) as well as this one; threads started later inherit it."""
+    for task in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(task), cpus)
+        except ProcessLookupError:
+            pass   # a thread that ended meanwhile
+
+
 def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = None,
              executor_factory: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """Run one node in this process and return the process exit code: 0 on a normal stop
@@ -69,6 +86,13 @@ def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = Non
     Other exceptions propagate after the node and context are cleaned up.
     ``node_factory`` takes rclpy Node keyword options (``parameter_overrides``)."""
     argv = list(args) if args is not None else list(sys.argv)
+    try:   # before rclpy and DDS start their threads: they inherit it
+        cpus = ros_env.cpus_from_env()
+    except ValueError as exc:
+        print(f"{_node_name(args)}: {exc}", file=sys.stderr, flush=True)
+        return EXIT_PARAMETER_ERROR
+    if cpus is not None:
+        pin_process(cpus)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop_requested: list[int] = []
     for signum in (signal.SIGINT, signal.SIGTERM):
