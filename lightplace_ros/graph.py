@@ -18,9 +18,10 @@ from lightplace_ros.core.settings import MissionSettings
 from lightplace_ros.launcher import Launcher, NodeSpec
 from lightplace_ros.ros_env import CPUS_ENV
 
-#: what the sim node logs when it has moved and measured a step: ``<STEP_DONE> <step> ...``
+#: what the mission monitor logs when the sim's pose of a step (published with its reading)
+#: arrives: ``<STEP_DONE> <step> ...``
 STEP_DONE = "measured step"
-_STEP_LINE = re.compile(rf"^\[sim\] .*{STEP_DONE} (\d+)")
+_STEP_LINE = re.compile(rf"^\[mission_monitor\] .*{STEP_DONE} (\d+)")
 
 #: node name -> module, in start order
 SIM_GRAPH = (
@@ -101,7 +102,7 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
     ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
-    the sim has measured a step; ``trace_file``: the nodes' step events (``nodes/trace.py``);
+    the sim has measured a step (the monitor's log line); ``trace_file``: the nodes' step events (``nodes/trace.py``);
     ``pin_cpus``: pin the node processes to this process's CPUs as ``cpu_layout`` says.
 
     Raises RuntimeError (naming the node) if a node dies or on timeout.

@@ -1,7 +1,7 @@
 """Mission monitor node: watches a simulated mission through the graph and writes its result.
 
 Listens to ``step_report``, ``robot_pose`` and ``light_configuration`` (all with history, so it
-may join late) and, once it has every step's report, pose and configuration (in whatever order
+may join late), logs one line per step whose pose arrived (the graph's progress), and, once it has every step's report, pose and configuration (in whatever order
 the topics deliver them), evaluates each configuration's light with the simulated truth
 (noise-free, the same ``SimulatedEnvironment`` the in-process mission uses), writes the same
 JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
@@ -24,6 +24,7 @@ from rclpy.node import Node
 from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 
 from lightplace_ros import conversions
+from lightplace_ros.graph import STEP_DONE
 from lightplace_ros.nodes.qos import HISTORY
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
 from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
@@ -60,8 +61,12 @@ class MissionMonitorNode(Node):
                                  HISTORY)
 
     def on_pose(self, msg: CellPose) -> None:
-        if msg.step > 0:
+        if msg.step > 0 and msg.step not in self.cells:
             self.cells[msg.step] = msg.cell
+            # one line per step: ``lightplace graph`` draws its progress bar from these. Here,
+            # not in the sim: an rclpy log call costs ~1 ms (it inspects the caller's frame),
+            # and the sim's would run beside the light sensor's handling of the reading
+            self.get_logger().info(f"{STEP_DONE} {msg.step} at cell {msg.cell}")
             self._finish_if_complete()
 
     def on_configuration(self, msg: LightConfiguration) -> None:

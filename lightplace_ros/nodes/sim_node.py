@@ -40,7 +40,6 @@ from nav_msgs.msg import OccupancyGrid
 from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import SimulatedEnvironment
-from lightplace_ros.graph import STEP_DONE
 from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
@@ -256,8 +255,6 @@ class SimNode(Node):
             self._publish_reading()
             self.trace("reading published", goal.step)
             result.success, result.cell, result.message = True, self.cell, "arrived"
-            # one line per step: ``lightplace graph`` draws its progress bar from these
-            self.get_logger().info(f"{STEP_DONE} {goal.step} at cell {self.cell}")
             goal_handle.succeed()
             return result
         self.get_logger().warning(f"goal for step {goal.step} aborted: {result.message}")
