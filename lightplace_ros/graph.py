@@ -36,17 +36,14 @@ SIM_GRAPH = (
 CHECKPOINTED = ("sim", "planner", "placer")
 
 
-#: on a 2-CPU machine the belief and the placer share one CPU and every other node the other
-#: (issue 19). The belief, the placer and the planner each have work that runs beside the
-#: others', so two of them must share: the planner's plan beside the belief's and the trigger's
-#: work on the same snapshot, the placement beside the plan the planner makes ahead, and the
-#: sim's true light beside the plan then run on different CPUs; what shares a CPU runs one
-#: after the other (the placer waits for the belief; only its handling of an apply request
-#: takes turns with the belief's preparation of that configuration). Left to itself the
-#: scheduler often woke two busy processes on one CPU while the other idled, and a placement
-#: took 25-35 % more CPU time in the node than in-process (0-10 % once pinned). Interleaved
-#: runs in the issue's note; pairing the belief with the planner instead did no better.
-PAIRED_ON_ONE_CPU = ("belief", "placer")
+#: on a 2-CPU machine the belief and the planner share one CPU and every other node the other
+#: (issue 19). The pieces of a step that run at the same time then always run on different
+#: CPUs - the placement beside the planner's plan ahead, the belief's preparation of a
+#: re-configuration beside the sim and the placer applying it, the sim's true light beside the
+#: plan - and the pieces that share a CPU run one after the other. Left to itself the scheduler
+#: often woke two of them on one CPU while the other idled: 100 steps with a re-configuration at
+#: every step took ~1 s longer (interleaved runs in the bench's note).
+PAIRED_ON_ONE_CPU = ("belief", "planner")
 
 
 def cpu_layout(names: list[str], cpus: set[int]) -> dict[str, set[int]]:

@@ -30,7 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="record the whole mission to this rosbag2-compatible MCAP bag")
     parser.add_argument("--no-cpu-pinning", action="store_true",
                         help="leave the node processes to the scheduler (on a 2-CPU machine "
-                             "they are pinned: belief and placer on one CPU, the rest on the "
+                             "they are pinned: belief and planner on one CPU, the rest on the "
                              "other)")
     add_run_dir_arguments(parser)
 
