@@ -37,12 +37,15 @@ CHECKPOINTED = ("sim", "planner", "placer")
 
 
 #: on a 2-CPU machine the belief and the planner share one CPU and every other node the other
-#: (issue 19). The pieces of a step that run at the same time then always run on different
-#: CPUs - the placement beside the planner's plan ahead, the belief's preparation of a
-#: re-configuration beside the sim and the placer applying it, the sim's true light beside the
-#: plan - and the pieces that share a CPU run one after the other. Left to itself the scheduler
-#: often woke two of them on one CPU while the other idled: 100 steps with a re-configuration at
-#: every step took ~1 s longer (interleaved runs in the bench's note).
+#: (issue 19). Belief, placer and planner each have work that runs beside another's, so two
+#: of them must share. This pair keeps apart the placement and the plan the planner makes
+#: ahead meanwhile, the belief's preparation of a re-configuration and the placer's and sim's
+#: handling of its apply request, the sim's true light and the plan; what it gives up is the
+#: plan beside the belief's messages for the trigger and viewers (~2 ms, they take turns).
+#: Pairing belief and placer instead made each re-configuration step ~8 ms longer (their
+#: turns in the apply window) for ~3 ms less per plain step. Left to the scheduler, two busy
+#: processes often shared a CPU while the other idled, and a placement took 25-35 % more
+#: CPU time in the node than in-process; pinned, about the same.
 PAIRED_ON_ONE_CPU = ("belief", "planner")
 
 
