@@ -1,5 +1,6 @@
 """MCAP bags without ROS processes: the committed sample decodes with two independent readers,
 rebuilds its recorded beliefs, and damaged bags fail with one clear line."""
+import re
 from pathlib import Path
 
 import pytest
@@ -50,7 +51,11 @@ def test_info_and_rebuild_commands(capsys):
     out = capsys.readouterr().out
     assert "steps:     12" in out and "/belief" in out
     assert main(["replay", str(SAMPLE), "--rebuild-belief"]) == 0
-    assert "max |mean diff| 0" in capsys.readouterr().out
+    # the sample was recorded on another machine, whose OpenBLAS chose other kernels (AVX2
+    # rather than AVX-512): its beliefs match to rounding, not bit for bit (a bag recorded and
+    # rebuilt on one machine matches exactly: test_graph_equivalence)
+    diffs = re.search(r"max \|mean diff\| (\S+), max \|std diff\| (\S+)$", capsys.readouterr().out)
+    assert diffs and max(map(float, diffs.groups())) <= 1e-9
 
 
 @pytest.mark.parametrize("damage", ["truncated", "garbage", "flipped", "missing"])

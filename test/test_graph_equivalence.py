@@ -1,6 +1,7 @@
 """The node graph (real processes, headless) reproduces the in-process mission exactly."""
 import pytest
 
+from lightplace_ros.bag.rebuild import rebuild
 from lightplace_ros.bench.graph import PLAIN_STEP, RECONFIGURATION_STEP, read_trace, step_hops
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import MissionSettings, run_mission
@@ -19,8 +20,10 @@ def test_graph_equals_in_process_mission(ros_isolation):
                         {"run": [1, 2], "run_start": [1, 2]})
     measured = []
     trace = ros_isolation.run_dir / "trace.txt"
+    bag = ros_isolation.run_dir / "mission.mcap"
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
-                      domain_id=ros_isolation.domain_id, progress=measured.append, trace_file=trace)
+                      domain_id=ros_isolation.domain_id, progress=measured.append, trace_file=trace,
+                      record=bag)
     assert measured == list(range(1, 16)), "progress: each step once, in order"
     assert len(oracle["placement_steps"]) >= 2, "the case must include a re-configuration"
     assert graph["path"] == oracle["path"]
@@ -46,3 +49,7 @@ def test_graph_equals_in_process_mission(ros_isolation):
     ahead = [step for step in plain if events[("planner", "plan done", step)][0]
              < events[("planner", "report received", step)][0]]
     assert len(ahead) >= len(plain) // 2, (ahead, plain)
+    # recorded and rebuilt on one machine, the beliefs are the recorded ones bit for bit
+    rebuilt = rebuild(bag)
+    assert rebuilt["compared"] == rebuilt["recorded"] >= settings.steps
+    assert rebuilt["max_mean_diff"] == 0.0 and rebuilt["max_std_diff"] == 0.0
