@@ -105,8 +105,8 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
     ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
-    the sim has measured a step (the monitor's log line); ``trace_file``: the nodes' step events (``nodes/trace.py``);
-    ``pin_cpus``: pin the node processes to this process's CPUs as ``cpu_layout`` says.
+    the sim has measured a step (the monitor's log line); ``trace_file``: the nodes' step
+    events (``nodes/trace.py``); ``pin_cpus``: pin the node processes to this process's CPUs as ``cpu_layout`` says.
 
     Raises RuntimeError (naming the node) if a node dies or on timeout.
     """
@@ -126,7 +126,8 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
             echo(line)
 
     cpus = os.sched_getaffinity(0) if pin_cpus else None
-    launcher = Launcher(sim_graph_specs(settings, result_file, record, trace_file, cpus), run_dir=run_dir,
+    specs = sim_graph_specs(settings, result_file, record, trace_file, cpus)
+    launcher = Launcher(specs, run_dir=run_dir,
                         echo=watch if echo or progress else None, domain_id=domain_id)
     with launcher:
         result = launcher.run(timeout=timeout)
