@@ -4,7 +4,8 @@ Listens to ``step_report``, ``robot_pose`` and ``light_configuration`` (all with
 may join late), logs one line per step whose pose arrived (the graph's progress), and, once it
 has every step's report, pose and configuration (in whatever order the topics deliver them),
 evaluates each configuration's light with the simulated truth (noise-free, the same
-``SimulatedEnvironment`` the in-process mission uses), writes the same JSON object ``lightplace mission --json`` prints to ``result_file`` and exits 0.
+``SimulatedEnvironment`` the in-process mission uses), writes the same JSON object
+``lightplace mission --json`` prints to ``result_file`` and exits 0.
 
 The evaluation waits for the end: evaluating each configuration as it arrived (~5 ms of ray
 marching at 13x13), even at nice 19, ran beside the mission nodes' busiest moments (one pair
