@@ -29,6 +29,9 @@ NODES = {
     "lightplace_turtlebot_bridge": "lightplace_ros.nodes.turtlebot_bridge_node:main",
     "lightplace_kobuki_standin": "lightplace_ros.nodes.kobuki_standin_node:main",
     "lightplace_serial_lux": "lightplace_ros.nodes.serial_lux_node:main",
+    "lightplace_field_survey": "lightplace_ros.nodes.field_survey_node:main",
+    "lightplace_simulated_lux": "lightplace_ros.nodes.simulated_lux_node:main",
+    "lightplace_scripted_operator": "lightplace_ros.nodes.scripted_operator_node:main",
 }
 
 setup(

@@ -27,6 +27,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bag-info": ("bag_info", "summarise an MCAP bag: topics, types, counts, steps, configurations"),
     "calibrate": ("calibrate", "fit the light intensity constant (and reflectivity) from readings"),
     "operator": ("operator", "the operator placement prompt that serves light configurations (field)"),
+    "field": ("field", "run a field mission on the robot: run folder, bag, survey, result, resume"),
+    "rehearse": ("rehearse", "rehearse the field mission against stand-ins of base, sensor, operator"),
+    "resume": ("resume", "resume a paused mission (calls the nodes' resume services)"),
     "experiment": ("experiment", "reproduce the paper's experiments: runs, CSV, figures, summary"),
 }
 
