@@ -1,47 +1,68 @@
 """Field mission on a Turtlebot2: ``ros2 launch lightplace_ros field.launch.py`` (robot laptop).
 
-Starts the mission nodes against the real robot: the Turtlebot bridge (``odom`` in,
-``commands/velocity`` out, the Kobuki driver's topics), the serial lux-sensor driver, ingestion,
-belief, planner and placer, all with one params file (default: the package's params/field.yaml).
-Not started here: the Kobuki driver itself (``ros2 launch kobuki_node kobuki_node-launch.py``)
-and the operator prompt, which needs a terminal: run ``ros2 run lightplace_ros lightplace
-operator --params-file params/field.yaml`` in a second terminal. ``device:=/dev/ttyUSB0`` picks the sensor's port.
-A node that exits while the mission runs ends the launch with exit status 1; Ctrl-C stops every
-node within a second or two (``lightplace_ros.launch_rules``). ``part:=robot`` starts only the
-robot laptop's nodes (bridge, serial_lux, light_sensor), ``part:=workstation`` the others.
+Starts the field graph of ``lightplace_ros.field_graph`` (the same nodes and parameters as
+``lightplace field`` and ``lightplace rehearse``): recorder, Turtlebot bridge (``odom`` in,
+``commands/velocity`` out: the Kobuki driver's topics), serial lux driver, ingestion, belief,
+planner, placer and the final survey, all reading one params file (default: the package's
+params/field.yaml). Every start gets a run folder, printed at start: a new timestamped one under
+``runs_dir``, or with ``resume:=<run folder>`` that run, continued from its checkpoints. The
+launch ends with exit 0 once the survey has written ``field_result.json``; a node that exits
+while the mission runs ends it with exit 1 (``lightplace_ros.launch_rules``).
+
+Not started here: the Kobuki driver (``ros2 launch kobuki_node kobuki_node-launch.py``) and the
+operator prompt, which needs a terminal (``ros2 run lightplace_ros lightplace operator
+--params-file <run folder>/params.yaml``). ``rehearsal:=true`` replaces the driver, the sensor and
+the operator with stand-ins (``time_scale:=`` runs them faster; ``operator:=prompt`` keeps the
+real prompt). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
+``part:=robot`` starts only the robot laptop's nodes, ``part:=workstation`` the others.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch_ros.actions import Node
 
-from lightplace_ros.launch_rules import PART_ARGUMENT, on_part, run_rules
+from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions, field_nodes,
+                                        node_parameters, prepare_run)
+from lightplace_ros.launch_rules import PART_ARGUMENT, run_rules
 
-NODES = (("turtlebot_bridge", "lightplace_turtlebot_bridge"),
-         ("light_sensor", "lightplace_light_sensor"),
-         ("belief", "lightplace_belief"), ("planner", "lightplace_planner"),
-         ("placer", "lightplace_placer"))
-ROBOT = ("turtlebot_bridge", "light_sensor")
+_TRUE = ("true", "1", "yes")
+
+
+def _graph(context):
+    arg = context.launch_configurations
+    options = FieldOptions(rehearsal=arg["rehearsal"].lower() in _TRUE,
+                           survey=arg["survey"].lower() in _TRUE,
+                           time_scale=float(arg["time_scale"]), operator=arg["operator"],
+                           device=arg["device"])
+    run = prepare_run(arg["params_file"], options, arg["runs_dir"], arg["resume"] or None)
+    specs = field_nodes(run.options, arg["part"])
+    nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
+                  output="screen", parameters=[str(run.params_file), node_parameters(run, node)])
+             for node in specs]
+    finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
+    verb = "resuming" if run.resumed else "new"
+    return [LogInfo(msg=f"field run folder ({verb}): {run.folder}"), *nodes,
+            *run_rules(nodes, finisher)]
 
 
 def generate_launch_description() -> LaunchDescription:
     default_params = os.path.join(get_package_share_directory("lightplace_ros"), "params",
                                   "field.yaml")
-    params_file = LaunchConfiguration("params_file")
-    nodes = [Node(package="lightplace_ros", executable=executable, name=name, output="screen",
-                  parameters=[params_file], condition=on_part(name in ROBOT))
-             for name, executable in NODES]
-    lux = Node(package="lightplace_ros", executable="lightplace_serial_lux", name="serial_lux",
-               output="screen", condition=on_part(robot=True),
-               parameters=[params_file, {"device": LaunchConfiguration("device")}])
+    arguments = (
+        ("params_file", default_params, "ROS params file with the field mission settings"),
+        ("runs_dir", str(DEFAULT_RUNS_DIR), "where new run folders are made"),
+        ("resume", "", "a run folder to continue (its own settings are used)"),
+        ("survey", "true", "survey every free cell after the last step"),
+        ("rehearsal", "false", "stand-ins for the base, the lux sensor and the operator"),
+        ("time_scale", "1.0", "rehearsal: stand-ins run this many times faster"),
+        ("operator", "scripted", "rehearsal: scripted, or prompt (run `lightplace operator`)"),
+        ("device", "", "serial device of the lux sensor ('' = the params file's)"),
+    )
     return LaunchDescription([
-        DeclareLaunchArgument("params_file", default_value=default_params,
-                              description="ROS params file with the field mission settings"),
-        DeclareLaunchArgument("device", default_value="/dev/ttyACM0",
-                              description="serial device of the lux sensor"),
+        *(DeclareLaunchArgument(name, default_value=default, description=description)
+          for name, default, description in arguments),
         PART_ARGUMENT,
-        lux, *nodes, *run_rules([lux, *nodes]),
+        OpaqueFunction(function=_graph),
     ])

@@ -19,6 +19,8 @@ Example::
 from __future__ import annotations
 
 import ctypes
+import json
+import math
 import shlex
 import signal
 import subprocess
@@ -114,12 +116,26 @@ class NodeSpec:
 
 
 def _param_text(value: Any) -> str:
-    """A parameter value as ``-p name:=value`` expects it (YAML syntax)."""
+    """A parameter value as ``-p name:=value`` expects it: YAML (1.1, rcl's libyaml) that
+    reads back as the same type and value. Strings are double-quoted (a path with `` #`` or a
+    string such as ``1e-05`` or ``true`` stays a string) and floats always carry a dot or an
+    exponent with one (libyaml reads ``1e-05`` as a string)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_param_text(v) for v in value) + "]"
-    return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return ".nan"
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
+        mantissa, _, exponent = repr(value).partition("e")
+        if "." not in mantissa:
+            mantissa += ".0"
+        return mantissa + (f"e{exponent}" if exponent else "")
+    if isinstance(value, int):
+        return str(value)
+    return json.dumps(str(value))
 
 
 def load_graph(source: str | Path | Mapping[str, Any] | Sequence[Any]) -> list[NodeSpec]:

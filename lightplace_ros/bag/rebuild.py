@@ -59,6 +59,8 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
         if m.topic == "/light_configuration":
             sequencer.add_configuration(msg.config_id, msg.step, msg)
         elif m.topic == "/measurement":
+            if msg.step > settings.steps:
+                continue   # a field run's final survey: not part of the belief
             sequencer.add_measurement(msg.step, msg.config_id, msg)
             measured_cells.add(msg.cell)
         else:

@@ -17,13 +17,19 @@ The belief is a pure function of the ordered event history, and both input topic
 history (transient local), so a restarted belief node receives every event again and rebuilds
 the same belief bit for bit. ``core.event_order.EventSequencer`` applies events in mission order
 whatever order they arrive in.
+
+Field runs: the robot starts where it stands, so the cell the first snapshot is centred on is
+the one of the step-0 ``robot_pose``, and no event is applied before that pose is known.
+Measurements after the mission's last step (``steps``) are the final survey's
+(``field_survey_node``): they judge the final light and are not part of the belief.
 """
 from __future__ import annotations
 
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 
-from lightplace_msgs.msg import BeliefSnapshot, BeliefState, LightConfiguration, Measurement
+from lightplace_msgs.msg import (BeliefSnapshot, BeliefState, CellPose, LightConfiguration,
+                                 Measurement)
 
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import ANNOUNCEMENT, BELIEF, HISTORY, LATCHED
@@ -52,7 +58,8 @@ class BeliefNode(Node):
         self.trace = StepTrace(self)
         self.step = 0
         self.config_id = -1
-        self.robot_cell = scenario.start_cell      # where the next plan starts from
+        self.steps = settings.steps
+        self.robot_cell: int | None = None   # where the next plan starts: step 0's pose, then measured
         self.planner_depth = planner_params(settings).depth
         self.rejected = {"measurement": 0}
         self.diagnostics = NodeDiagnostics(
@@ -65,6 +72,7 @@ class BeliefNode(Node):
         self.create_subscription(LightConfiguration, "light_configuration",
                                  self.on_configuration, HISTORY)
         self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(LightConfiguration, "light_configuration/requested",
                                  self.on_requested, ANNOUNCEMENT)
         self.get_logger().info(f"{settings.model} belief over {self.world.free_cells.size} free cells")
@@ -95,12 +103,21 @@ class BeliefNode(Node):
             return ahead[1]
         return self._prepare(msg)
 
+    def on_pose(self, msg: CellPose) -> None:
+        if msg.step == 0 and self.robot_cell is None:
+            self.robot_cell = msg.cell
+            self._apply_ready_events()
+
     def on_measurement(self, msg: Measurement) -> None:
         self.trace("measurement received", msg.step)
+        if msg.step > self.steps:
+            return   # the final survey's: it judges the final light, the belief stays as it is
         self.sequencer.add_measurement(msg.step, msg.config_id, msg)
         self._apply_ready_events()
 
     def _apply_ready_events(self) -> None:
+        if self.robot_cell is None:
+            return   # the first snapshot needs the robot's start cell (step 0's pose)
         for kind, msg in self.sequencer.ready():
             if kind == "configuration":
                 self.belief.adopt_configuration(self._prepared(msg))

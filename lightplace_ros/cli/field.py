@@ -1,0 +1,138 @@
+"""``lightplace field``: the field mission on the robot, from a pip install (the same graph as
+``ros2 launch lightplace_ros field.launch.py``, see ``lightplace_ros.field_graph``).
+
+Every start makes a run folder under ``--runs-dir`` (printed first) holding the settings, the
+checkpoints, the bag and the result; ``--resume FOLDER`` continues a stopped run. It ends by
+itself once the survey has written ``field_result.json`` (exit 0, the summary on stdout); a
+node that dies ends it with exit 1 and the run can be resumed. ``lightplace rehearse`` is the
+same command with the stand-ins.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.boundary import CommandFailed, UsageError
+from lightplace_ros.cli.console import progress_bar, status
+
+#: the lines of the nodes' logs the progress bar follows
+_PROGRESS = re.compile(r"^\[(light_sensor|field_survey)\] .*(?:measured step|survey stop) (\d+)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_field_arguments(parser)
+
+
+def add_field_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags ``field`` and ``rehearse`` share."""
+    from lightplace_ros.field_graph import DEFAULT_RUNS_DIR
+    parser.add_argument("--params-file", default=None,
+                        help="ROS params file of the field mission (default: the package's "
+                             "params/field.yaml)")
+    parser.add_argument("--runs-dir", default=str(DEFAULT_RUNS_DIR),
+                        help="where the run folder is made")
+    parser.add_argument("--resume", metavar="RUN_FOLDER", default=None,
+                        help="continue this stopped run (its own settings are used)")
+    parser.add_argument("--steps", type=checks.positive_int, default=None,
+                        help="mission steps (default: the params file's)")
+    parser.add_argument("--no-survey", action="store_true",
+                        help="end after the last step, without the final survey")
+    parser.add_argument("--device", default="",
+                        help="the lux sensor's serial device (default: the params file's)")
+    parser.add_argument("--part", choices=("all", "robot", "workstation"), default="all",
+                        help="start every node, the robot laptop's, or the workstation's")
+    parser.add_argument("--domain-id", type=checks.domain_id, default=None,
+                        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID when set, else a "
+                             "free-looking random one)")
+    parser.add_argument("--discovery", default="LOCALHOST",
+                        choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
+                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET for a robot + workstation)")
+    parser.add_argument("--timeout", type=checks.positive_float, default=None,
+                        help="stop and fail after this many seconds")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.field_graph import FieldOptions
+    return run_field(args, FieldOptions(survey=not args.no_survey, device=args.device))
+
+
+def run_field(args: argparse.Namespace, options) -> int:
+    """Prepare the run folder, start the graph, wait for its end, print the result."""
+    from lightplace_ros.field_graph import FieldRunError, field_specs, prepare_run
+    from lightplace_ros.launcher import Launcher, NodeFailed
+
+    if args.resume and args.steps is not None:
+        raise UsageError("--steps cannot change a resumed run (it keeps its own settings)")
+    params_file = checks.yaml_mapping_file("--params-file", args.params_file or _packaged_params())
+    runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
+    overrides = {} if args.steps is None else {"steps": args.steps}
+    try:
+        field_run = prepare_run(params_file, options, runs_dir, args.resume, overrides=overrides)
+    except FieldRunError as exc:
+        raise UsageError(str(exc)) from None
+    domain_id = checks.requested_domain_id(args.domain_id)
+    status(args, f"run folder {field_run.folder}" + (" (resumed)" if field_run.resumed else ""))
+    status(args, f"ROS_DOMAIN_ID={domain_id}; resume after a stop with: lightplace "
+                 f"{'rehearse' if field_run.options.rehearsal else 'field'} --resume "
+                 f"{field_run.folder}")
+    if field_run.options.rehearsal and field_run.options.operator == "prompt":
+        status(args, f"operator: in another terminal, ROS_DOMAIN_ID={domain_id} lightplace "
+                     f"operator --params-file {field_run.params_file}")
+    steps = int(field_run.node_setting("planner", "steps", 70))
+    echo = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
+    with progress_bar(args, steps, "field", "step") as bar:
+        def watch(line: str) -> None:
+            if (found := _PROGRESS.match(line)) and int(found.group(2)) > bar.n:
+                bar.update(int(found.group(2)) - bar.n)
+            if echo is not None:
+                echo(line)
+        launcher = Launcher(field_specs(field_run, args.part), domain_id=domain_id,
+                            run_dir=field_run.log_dir, discovery_range=args.discovery, echo=watch)
+        try:
+            with launcher:
+                result = launcher.run(timeout=args.timeout)
+        except NodeFailed as exc:
+            result = exc.result
+    if not result.ok:
+        tail = f"\n{result.stderr_tail}" if result.stderr_tail else ""
+        raise CommandFailed(f"{result.message}; logs in {field_run.log_dir}; continue with "
+                            f"--resume {field_run.folder}{tail}")
+    if args.part == "robot":
+        print(f"robot nodes stopped; run folder {field_run.folder}")
+        return 0
+    outcome = json.loads(field_run.result_file.read_text(encoding="utf-8"))
+    if args.json:
+        print(json.dumps(outcome))
+    else:
+        print_field_summary(outcome, field_run.folder)
+    return 0
+
+
+def print_field_summary(result: dict, folder: Path) -> None:
+    """The few numbers a person wants after a field run, and where the rest is."""
+    summary = result.get("summary") or {}
+    route = result.get("route") or {}
+    if summary.get("n_cells"):
+        print(f"surveyed {summary['n_cells']} cells ({route.get('length_m', 0):.1f} m): RMSE "
+              f"{summary['rmse']:.3f} (belief predicted {summary['predicted_rmse']:.3f}), median "
+              f"|error| {summary['median_abs_error']:.3f}, upper quartile "
+              f"{summary['upper_quartile_abs_error']:.3f}, max {summary['max_abs_error']:.3f}")
+        if "simulated_true_rmse" in summary:
+            print(f"simulated true RMSE of the surveyed configuration: "
+                  f"{summary['simulated_true_rmse']:.3f}")
+    else:
+        print("no survey: the result holds the mission's final belief only")
+    if result.get("unreached"):
+        print(f"unreached cells: {[u['cell'] for u in result['unreached']]}")
+    print(f"result: {folder / 'field_result.json'} and {folder / 'field_result.png'}")
+
+
+def _packaged_params() -> Path:
+    """params/field.yaml of this package (source tree or installed share folder)."""
+    from lightplace_ros.core.params import params_file
+    return Path(params_file("field.yaml"))

@@ -1,0 +1,32 @@
+"""``lightplace rehearse``: the field mission against stand-ins, the day before.
+
+Exactly the graph of ``lightplace field`` (and of ``field.launch.py rehearsal:=true``), with the
+Kobuki stand-in for the base, a simulated lux sensor behind a pseudo-terminal for the sensor
+(read by the unchanged serial driver) and a scripted operator, or the real prompt with
+``--operator prompt``. ``--time-scale`` runs the stand-ins faster than real time. The result
+also carries the simulated true RMSE of the surveyed configuration, to check the survey itself.
+"""
+from __future__ import annotations
+
+import argparse
+
+from lightplace_ros.cli import checks
+from lightplace_ros.cli.field import add_field_arguments, run_field
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_field_arguments(parser)
+    parser.add_argument("--time-scale", type=checks.positive_float, default=1.0,
+                        help="stand-ins run this many times faster than real time (<= 100)")
+    parser.add_argument("--operator", choices=("scripted", "prompt"), default="scripted",
+                        help="who places the lights: the scripted operator or the real prompt "
+                             "(`lightplace operator` in another terminal)")
+    parser.add_argument("--sensor-noise", type=checks.non_negative_float, default=1.0,
+                        help="the simulated lux sensor's noise std (model units)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.field_graph import FieldOptions
+    return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
+                                        time_scale=args.time_scale, operator=args.operator,
+                                        device=args.device, sensor_noise_std=args.sensor_noise))

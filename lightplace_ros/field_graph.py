@@ -1,0 +1,265 @@
+"""The field-mission node graph and its run folder: one description for every way it starts.
+
+``ros2 launch lightplace_ros field.launch.py`` (a full ROS install: ``launch/field.launch.py``
+turns :func:`field_nodes` into launch_ros ``Node`` actions), ``lightplace field`` and
+``lightplace rehearse`` (pip installs: :func:`field_specs` for ``lightplace_ros.launcher``) all
+start the same nodes with the same parameters, so a rehearsal is the real day's graph with
+three stand-ins:
+
+- the Kobuki driver -> ``kobuki`` (``kobuki_standin_node``: Twist in, Odometry out);
+- the lux sensor's microcontroller -> ``simulated_lux`` (the simulated truth of the seeded room
+  written to a pseudo-terminal, which the unchanged ``serial_lux`` driver reads);
+- the person placing the lights -> ``operator`` (``scripted_operator_node``), unless the real
+  prompt is wanted (``operator="prompt"``: start ``lightplace operator`` in a terminal).
+
+A run folder (:func:`prepare_run`) holds everything one field run leaves: ``params.yaml`` (the
+settings used: the params file as it was when the run started), ``run.yaml`` (the run's
+options), ``checkpoints/`` (every stateful node's), ``bag_N.mcap`` (one bag per start: a
+resumed graph publishes its whole history again, so the newest bag holds the whole run),
+``logs/`` and, at the end, ``field_result.json`` and ``field_result.png``. Resuming a folder
+starts the same graph on the same files: every node continues from its checkpoint.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from lightplace_ros.launcher import NodeSpec
+
+#: where run folders go unless ``runs_dir`` says otherwise
+DEFAULT_RUNS_DIR = Path("~/lightplace_runs")
+RESULT_FILE = "field_result.json"
+PARAMS_FILE = "params.yaml"
+OPTIONS_FILE = "run.yaml"
+#: the symlink the simulated lux sensor makes to its pseudo-terminal (rehearsal)
+LUX_LINK = "lux_sensor"
+OPERATORS = ("scripted", "prompt")
+
+
+class FieldRunError(ValueError):
+    """A run folder or option that cannot be used (the message says why)."""
+
+
+@dataclass(frozen=True)
+class FieldNode:
+    """One node of the field graph: its name, console script (``ros2 run``), module
+    (``python -m``), the host that runs it and whether it keeps a checkpoint."""
+    name: str
+    executable: str
+    module: str
+    robot: bool
+    checkpointed: bool = False
+
+
+def _node(name: str, stem: str, robot: bool, checkpointed: bool = False,
+          module: str | None = None) -> FieldNode:
+    return FieldNode(name, f"lightplace_{stem}", f"lightplace_ros.nodes.{module or stem + '_node'}",
+                     robot, checkpointed)
+
+
+#: the real day's graph, in start order (the recorder first, so it sees every message)
+FIELD_GRAPH = (
+    _node("recorder", "recorder", robot=False),
+    _node("turtlebot_bridge", "turtlebot_bridge", robot=True, checkpointed=True),
+    _node("serial_lux", "serial_lux", robot=True),
+    _node("light_sensor", "light_sensor", robot=True, checkpointed=True),
+    _node("belief", "belief", robot=False),
+    _node("planner", "planner", robot=False, checkpointed=True),
+    _node("placer", "placer", robot=False, checkpointed=True),
+    _node("field_survey", "field_survey", robot=False, checkpointed=True),
+)
+#: what a rehearsal adds: stand-ins of the base, the sensor and the operator
+STAND_INS = (
+    _node("kobuki", "kobuki_standin", robot=True, checkpointed=True),
+    _node("simulated_lux", "simulated_lux", robot=True),
+)
+SCRIPTED_OPERATOR = _node("operator", "scripted_operator", robot=False)
+#: the node whose exit 0 ends the run: it has written the result
+FINISHER = "field_survey"
+
+
+@dataclass(frozen=True)
+class FieldOptions:
+    """How a field run is started (saved in the run folder's ``run.yaml``)."""
+    rehearsal: bool = False
+    survey: bool = True
+    #: stand-ins run this many times faster than real time (rehearsal only)
+    time_scale: float = 1.0
+    operator: str = "scripted"     # rehearsal: the scripted operator or the real prompt
+    device: str = ""               # the lux sensor's serial device; '' = the params file's
+    #: the simulated sensor's noise (model units; rehearsal only)
+    sensor_noise_std: float = 1.0
+
+    def validate(self) -> "FieldOptions":
+        if not self.time_scale > 0 or self.time_scale > 100:
+            raise FieldRunError(f"time_scale must be in (0, 100], got {self.time_scale}")
+        if self.time_scale != 1.0 and not self.rehearsal:
+            raise FieldRunError("time_scale applies to rehearsals only: a real robot runs in "
+                                "real time")
+        if self.operator not in OPERATORS:
+            raise FieldRunError(f"operator must be one of {', '.join(OPERATORS)}, "
+                                f"got {self.operator!r}")
+        if not self.sensor_noise_std >= 0:
+            raise FieldRunError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+        return self
+
+
+@dataclass(frozen=True)
+class FieldRun:
+    """A prepared run folder: where each file of the run goes."""
+    folder: Path
+    options: FieldOptions
+    bag: Path
+    resumed: bool = False
+    parameters: dict = field(default_factory=dict)   # the params file's content
+
+    @property
+    def params_file(self) -> Path:
+        return self.folder / PARAMS_FILE
+
+    @property
+    def result_file(self) -> Path:
+        return self.folder / RESULT_FILE
+
+    @property
+    def log_dir(self) -> Path:
+        return self.folder / "logs"
+
+    def checkpoint(self, node: str) -> Path:
+        return self.folder / "checkpoints" / f"{node}.json"
+
+    def node_setting(self, node: str, name: str, default=None):
+        """A parameter of ``node`` in the run's params file (its own section, then ``/**``)."""
+        for section in (node, "/**"):
+            values = (self.parameters.get(section) or {}).get("ros__parameters") or {}
+            if name in values:
+                return values[name]
+        return default
+
+
+def prepare_run(params_file: str | Path, options: FieldOptions,
+                runs_dir: str | Path = DEFAULT_RUNS_DIR, resume: str | Path | None = None,
+                now: _dt.datetime | None = None, overrides: dict | None = None) -> FieldRun:
+    """A new timestamped run folder under ``runs_dir`` holding a copy of ``params_file`` (with
+    ``overrides`` set for every node) and the options, or with ``resume`` that run's folder as
+    it was left (its own settings and options: ``params_file``, ``options`` and ``overrides``
+    are then not used). Raises FieldRunError."""
+    import yaml
+
+    from lightplace_ros.core.params import read_yaml
+    if resume:
+        folder = Path(resume).expanduser().resolve()
+        if not (folder / PARAMS_FILE).is_file() or not (folder / OPTIONS_FILE).is_file():
+            raise FieldRunError(f"{folder} is not a field run folder (no {PARAMS_FILE} and "
+                                f"{OPTIONS_FILE} in it)")
+        if (folder / RESULT_FILE).exists():
+            raise FieldRunError(f"{folder} has finished: {folder / RESULT_FILE} is written")
+        try:
+            options = FieldOptions(**read_yaml(folder / OPTIONS_FILE)).validate()
+        except (TypeError, ValueError) as exc:
+            raise FieldRunError(f"{folder / OPTIONS_FILE}: {exc}") from None
+    else:
+        options.validate()
+        source = Path(params_file)
+        if not source.is_file():
+            raise FieldRunError(f"params file {source}: no such file")
+        stamp = (now or _dt.datetime.now()).strftime("%Y-%m-%d_%H-%M-%S")
+        kind = "rehearsal" if options.rehearsal else "field"
+        base = Path(runs_dir).expanduser().resolve()
+        folder = base / f"{kind}_{stamp}"
+        suffix = 1
+        while folder.exists():
+            suffix += 1
+            folder = base / f"{kind}_{stamp}_{suffix}"
+        try:
+            (folder / "checkpoints").mkdir(parents=True)
+        except OSError as exc:
+            raise FieldRunError(f"cannot create the run folder in {base}: "
+                                f"{exc.strerror or exc}") from None
+        if overrides:
+            try:
+                parameters = read_yaml(source)
+            except ValueError as exc:
+                raise FieldRunError(f"params file {exc}") from None
+            everyone = parameters.setdefault("/**", {}).setdefault("ros__parameters", {})
+            everyone.update(overrides)
+            (folder / PARAMS_FILE).write_text(yaml.safe_dump(parameters, sort_keys=False))
+        else:
+            shutil.copyfile(source, folder / PARAMS_FILE)   # as it was, comments and all
+        (folder / OPTIONS_FILE).write_text(yaml.safe_dump(asdict(options), sort_keys=False))
+    (folder / "checkpoints").mkdir(exist_ok=True)
+    try:
+        parameters = read_yaml(folder / PARAMS_FILE)
+    except ValueError as exc:
+        raise FieldRunError(f"params file {exc}") from None
+    bags = sorted(folder.glob("bag_*.mcap"))
+    return FieldRun(folder, options, folder / f"bag_{len(bags) + 1}.mcap", bool(resume),
+                    parameters)
+
+
+def field_nodes(options: FieldOptions, part: str = "all") -> list[FieldNode]:
+    """The nodes of the field graph (rehearsal: with the stand-ins), those of the robot laptop
+    (``part="robot"``) or of the workstation (``"workstation"``)."""
+    nodes = list(FIELD_GRAPH)
+    if options.rehearsal:
+        nodes[1:1] = STAND_INS      # before the bridge and the driver that read them
+        if options.operator == "scripted":
+            nodes.append(SCRIPTED_OPERATOR)
+    if part == "all":
+        return nodes
+    return [node for node in nodes if node.robot == (part == "robot")]
+
+
+def node_parameters(run: FieldRun, node: FieldNode) -> dict:
+    """What ``node`` gets beyond the run's params file: its checkpoint, the run folder's
+    files, and in a rehearsal what ties the stand-ins to the room and to the time scale."""
+    options = run.options
+    values: dict = {"checkpoint_file": str(run.checkpoint(node.name))} if node.checkpointed else {}
+    scale = float(options.time_scale)
+    if node.name == "recorder":
+        values.update(output=str(run.bag), mission_metadata=True)
+    elif node.name == "field_survey":
+        values.update(result_file=str(run.result_file), survey=options.survey,
+                      simulated_truth=options.rehearsal)
+    elif node.name == "serial_lux":
+        if options.rehearsal:
+            # the stand-in writes nothing while the robot drives: a long move is no silence
+            values.update(device=str(run.folder / LUX_LINK), silence_timeout=30.0 / scale)
+        elif options.device:
+            values["device"] = options.device
+    elif node.name == "turtlebot_bridge" and options.rehearsal:
+        values["control_rate_hz"] = min(100.0, 20.0 * scale)
+    elif node.name == "kobuki":
+        x, y = _start_position(run)
+        values.update(x=x, y=y, time_scale=scale)
+    elif node.name == "simulated_lux":
+        values.update(device_link=str(run.folder / LUX_LINK), time_scale=scale,
+                      noise_std=float(options.sensor_noise_std),
+                      cycle=int(run.node_setting("light_sensor", "buffer_size", 15)),
+                      sensor_intensity_constant=float(run.node_setting(
+                          "light_sensor", "sensor_intensity_constant", 3070.811)))
+    elif node.name == "operator":
+        values["time_scale"] = scale
+    return values
+
+
+def _start_position(run: FieldRun) -> tuple[float, float]:
+    """Where the rehearsal's robot stands at the start: the seeded start cell's centre."""
+    from lightplace_ros.core.light.scenario import make_scenario
+    setting = lambda name, default: run.node_setting("kobuki", name, default)  # noqa: E731
+    scenario = make_scenario(setting("level", "field"), int(setting("env_seed", 1)),
+                             int(setting("seed", 0)), setting("regime", "default"))
+    x, y = scenario.world.cell_centres[scenario.start_cell]
+    return float(x), float(y)
+
+
+def field_specs(run: FieldRun, part: str = "all") -> list[NodeSpec]:
+    """The pip launcher's node specs of the run: every node reads the run's params file,
+    then its own parameters; the survey's exit 0 ends the run."""
+    return [NodeSpec(name=node.name, module=node.module, params_file=str(run.params_file),
+                     parameters=node_parameters(run, node),
+                     on_exit="shutdown" if node.name == FINISHER else "fail")
+            for node in field_nodes(run.options, part)]
+
