@@ -215,16 +215,28 @@ class ProposedPlan:
 
 
 class Navigator:
-    """The planner plus the queue of planned cells still to execute."""
+    """The planner plus the queue of planned cells still to execute, and the cells found
+    blocked in the field (``block``), which no plan moves into again."""
 
     def __init__(self, scenario: Scenario, settings: MissionSettings, rng: np.random.Generator):
         params = planner_params(settings)
         self.depth = params.depth
-        self._planner = make_planner(settings.planner, scenario.world, params)
+        self._make_planner = lambda blocked: make_planner(settings.planner, scenario.world,
+                                                          params, blocked)
+        self._planner = self._make_planner(())
         self._rng = rng
         self.queue: list[int] = []
+        self.blocked: set[int] = set()
         self.last_plan: Plan | None = None
-        self._version = 0     # counts the changes of queue and random stream
+        self._version = 0     # counts the changes of queue, random stream and blocked cells
+
+    def block(self, cell: int) -> None:
+        """Never plan a move into ``cell`` again (the robot could not reach it); the queue,
+        which may lead through it, is dropped: the next ``update`` plans again."""
+        self.blocked.add(int(cell))
+        self._planner = self._make_planner(self.blocked)
+        self.queue = []
+        self._version += 1
 
     def update(self, cell: int, snapshot: BeliefSnapshot, replan: bool) -> None:
         """Plan again from ``cell`` when the queue is empty or the belief changed configuration."""
@@ -260,14 +272,18 @@ class Navigator:
         return self.queue.pop(0)
 
     def state(self) -> dict:
-        """What the next decisions depend on, as plain JSON data: the queue and the random
-        stream's position (the planners keep nothing else between plans)."""
-        return {"queue": [int(c) for c in self.queue], "rng": self._rng.bit_generator.state}
+        """What the next decisions depend on, as plain JSON data: the queue, the random
+        stream's position and the blocked cells (the planners keep nothing else between
+        plans)."""
+        return {"queue": [int(c) for c in self.queue], "rng": self._rng.bit_generator.state,
+                "blocked": sorted(self.blocked)}
 
     def restore(self, state: dict) -> None:
         """Continue from a ``state()``: the same decisions follow, bit for bit."""
         self.queue = [int(c) for c in state["queue"]]
         self._rng.bit_generator.state = state["rng"]
+        self.blocked = {int(c) for c in state["blocked"]}
+        self._planner = self._make_planner(self.blocked)
         self._version += 1
 
 

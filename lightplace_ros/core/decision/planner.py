@@ -6,7 +6,8 @@ measurement does not depend on the measured value, a rollout scores its path exa
 covariance with rank-1 downdates; the sampled observation value only labels a tree branch.
 
 Generative model (state = robot cell + the cells hypothetically measured so far):
-  * an action is a 4-move, named by its destination cell (only ``World.move_graph`` moves);
+  * an action is a 4-move, named by its destination cell (only ``World.move_graph`` moves,
+    none into a cell found blocked in the field: ``blocked``, empty in simulation);
   * arriving at free cell c, its variance is ``var(c) = C[c,c] - sum_j w_j[c]^2`` with
     ``w_j = u_j / sqrt(s_j)`` the scaled updated columns of the earlier hypothetical
     measurements (``s_j = var_j + measurement_variance``): O(n * depth) per rollout step, the
@@ -36,7 +37,7 @@ import math
 import warnings
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Protocol
+from typing import Iterable, Protocol
 
 import numpy as np
 import yaml
@@ -185,10 +186,13 @@ def welch_p(a, b) -> float:
     return 1.0 if math.isnan(p) else p
 
 
-def free_neighbours(world: World) -> list[tuple[int, ...]]:
-    """The move graph in free-cell positions: entry i lists the free positions reachable from i."""
+def free_neighbours(world: World, blocked: Iterable[int] = ()) -> list[tuple[int, ...]]:
+    """The move graph in free-cell positions: entry i lists the free positions reachable from i,
+    leaving out moves into the ``blocked`` cells (World cell indices)."""
     index = world.free_index
-    return [tuple(int(index[c]) for c in world.move_graph[cell]) for cell in world.free_cells]
+    blocked = {int(c) for c in blocked}
+    return [tuple(int(index[c]) for c in world.move_graph[cell] if c not in blocked)
+            for cell in world.free_cells]
 
 
 def start_position(world: World, cell: int, neighbours: list[tuple[int, ...]],
@@ -319,12 +323,14 @@ def _test(node: _ObsNode, min_samples: int) -> float:
 
 
 class PomcpowPlanner:
-    """POMCPOW over the 4 moves with the entropy reward and the t-test multi-action heuristic."""
+    """POMCPOW over the 4 moves with the entropy reward and the t-test multi-action heuristic;
+    no move enters a ``blocked`` cell."""
 
-    def __init__(self, world: World, params: PlannerParams = PlannerParams()) -> None:
+    def __init__(self, world: World, params: PlannerParams = PlannerParams(),
+                 blocked: Iterable[int] = ()) -> None:
         self.world = world
         self.params = params
-        self.neighbours = free_neighbours(world)
+        self.neighbours = free_neighbours(world, blocked)
 
     def plan(self, cell: int, snapshot: BeliefSnapshot, rng: np.random.Generator) -> Plan:
         start = start_position(self.world, cell, self.neighbours, snapshot)
@@ -351,10 +357,12 @@ class PomcpowPlanner:
         )
 
 
-def make_planner(name: str, world: World, params: PlannerParams = PlannerParams()) -> Planner:
-    """'pomcpow' (the paper's), 'greedy' (max one-step entropy) or 'random' (random walk)."""
+def make_planner(name: str, world: World, params: PlannerParams = PlannerParams(),
+                 blocked: Iterable[int] = ()) -> Planner:
+    """'pomcpow' (the paper's), 'greedy' (max one-step entropy) or 'random' (random walk),
+    never moving into a ``blocked`` cell."""
     from lightplace_ros.core.decision.planner_baselines import GreedyPlanner, RandomPlanner
     planners = {"pomcpow": PomcpowPlanner, "greedy": GreedyPlanner, "random": RandomPlanner}
     if name not in planners:
         raise PlannerError(f"unknown planner {name!r}; choose one of {sorted(planners)}")
-    return planners[name](world, params)
+    return planners[name](world, params, blocked)

@@ -1,8 +1,11 @@
 """Baseline planners for comparison with POMCPOW: greedy one-step entropy and a random walk.
 
-Both return one move per plan (the mission loop re-plans after every step).
+Both return one move per plan (the mission loop re-plans after every step), never into a
+``blocked`` cell.
 """
 from __future__ import annotations
+
+from typing import Iterable
 
 import numpy as np
 
@@ -17,9 +20,10 @@ class GreedyPlanner:
     Ties (within 1e-12 relative) are broken uniformly at random with the passed generator.
     """
 
-    def __init__(self, world: World, params: PlannerParams = PlannerParams()) -> None:
+    def __init__(self, world: World, params: PlannerParams = PlannerParams(),
+                 blocked: Iterable[int] = ()) -> None:
         self.world = world
-        self.neighbours = free_neighbours(world)
+        self.neighbours = free_neighbours(world, blocked)
 
     def plan(self, cell: int, snapshot: BeliefSnapshot, rng: np.random.Generator) -> Plan:
         start = start_position(self.world, cell, self.neighbours, snapshot)
@@ -36,9 +40,10 @@ class GreedyPlanner:
 class RandomPlanner:
     """A random walk: a uniformly chosen legal move."""
 
-    def __init__(self, world: World, params: PlannerParams = PlannerParams()) -> None:
+    def __init__(self, world: World, params: PlannerParams = PlannerParams(),
+                 blocked: Iterable[int] = ()) -> None:
         self.world = world
-        self.neighbours = free_neighbours(world)
+        self.neighbours = free_neighbours(world, blocked)
 
     def plan(self, cell: int, snapshot: BeliefSnapshot, rng: np.random.Generator) -> Plan:
         start = start_position(self.world, cell, self.neighbours, snapshot)
