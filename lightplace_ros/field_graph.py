@@ -16,7 +16,7 @@ A run folder (:func:`prepare_run`) holds everything one field run leaves: ``para
 settings used: the params file as it was when the run started), ``run.yaml`` (the run's
 options), ``checkpoints/`` (every stateful node's), ``bag_N.mcap`` (one bag per start: a
 resumed graph publishes its whole history again, so the newest bag holds the whole run),
-``logs/`` and, at the end, ``field_result.json`` and ``field_result.png``. Resuming a folder
+``logs/start_N/`` and, at the end, ``field_result.json`` and ``field_result.png``. Resuming a folder
 starts the same graph on the same files: every node continues from its checkpoint.
 """
 from __future__ import annotations
@@ -125,7 +125,8 @@ class FieldRun:
 
     @property
     def log_dir(self) -> Path:
-        return self.folder / "logs"
+        """This start's node logs (``logs/start_N``, N counting the starts like the bags)."""
+        return self.folder / "logs" / self.bag.stem.replace("bag", "start")
 
     def checkpoint(self, node: str) -> Path:
         return self.folder / "checkpoints" / f"{node}.json"
