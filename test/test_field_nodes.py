@@ -196,18 +196,19 @@ def test_serial_driver_publishes_lines_and_reports_silent_and_unplugged(ros_isol
             p.spin_until(lambda: p.node.count_publishers("light_sensor/raw") >= 1, START_TIMEOUT,
                          "driver discovered", [run])
             time.sleep(0.5)  # discovery of the subscription by the driver (not a result wait)
-            sensor.write("412.5\nlux: 7\nnot a number\n3e2,ok\n")
+            # a line end first: else the first line after the open is dropped as maybe cut
+            sensor.write("\n412.5\nlux: 7\nnot a number\n3e2 lx\n7 lux\n")
             p.spin_until(lambda: len(readings) >= 3, 10.0, "three readings", [run])
-            assert readings == [412.5, 7.0, 300.0]
+            assert readings == [412.5, 300.0, 7.0]
             # its log line comes through the node's stderr pipe, maybe after the readings' DDS
-            p.spin_until(lambda: "skipped a line without a reading: 'not a number'"
-                         in run.stderr("serial_lux"), 10.0, "skipped line logged", [run])
+            p.spin_until(lambda: f"skipped a line from {sensor.device} (no match, 1 so far): "
+                         f"'lux: 7'" in run.stderr("serial_lux"), 10.0, "skipped line logged", [run])
             p.spin_until(lambda: "silent: no reading for" in run.stderr("serial_lux"), 10.0,
                          "silence reported", [run])
             sensor.unplug()
             p.spin_until(lambda: "unplugged" in run.stderr("serial_lux")
                          or "disappeared" in run.stderr("serial_lux"), 10.0, "unplug reported", [run])
-            assert readings == [412.5, 7.0, 300.0]          # nothing invented
+            assert readings == [412.5, 300.0, 7.0]          # nothing invented
             assert ("cannot open light sensor device /dev/nonexistent_lux: No such file"
                     in run.stderr("serial_lux_missing"))
             assert run.running() == {"serial_lux": True, "serial_lux_missing": True}

@@ -2,21 +2,27 @@
 
 Reads ``device`` (e.g. /dev/ttyACM0; a pseudo-terminal in tests) with plain file I/O, the
 terminal in raw mode at ``baud`` when it is one, and publishes each reading as
-``sensor_msgs/Illuminance`` on ``light_sensor/raw``, stamped when the line arrived. A line's
-reading is its first number ("412.5", "lux: 412.5", "412.5,ok"); a line without one is skipped
-with a warning. Nothing is ever invented:
+``sensor_msgs/Illuminance`` on ``light_sensor/raw``, stamped when the line arrived. A line is a
+reading only when it matches ``line_format`` (``core/field/serial_lines.py``: by default a bare
+number with an optional ``lx``/``lux``), so a start-up banner "BH1750 ready" is not 1750 lux.
+Other lines are skipped, counted by reason on ``/diagnostics`` and logged (at most every
+``SKIP_LOG_PERIOD_S``). Nothing is ever invented:
 - device missing or unplugged (open fails, EIO/ENXIO/ENODEV on read): an error naming the
   device, ERROR on ``/diagnostics``, and a retry to open it every ``reopen_period`` seconds;
 - device open but no reading for ``silence_timeout`` seconds: an error saying so (repeated every
   ``silence_timeout``), ERROR on ``/diagnostics``.
 In both cases nothing is published, so the ingestion node publishes no measurement and the
-mission pauses until readings resume.
+mission pauses until readings resume. A device that is there but not ours to open
+(EACCES/EPERM) ends the node at once, exit code 2 and one line saying how to get access (the
+``dialout`` group or a udev rule): retrying cannot help, a new group only counts from the next
+login. Code 2, as for a bad parameter: the setup must change before a rerun (1 would be a node
+that failed by itself).
 """
 from __future__ import annotations
 
 import errno
 import os
-import re
+import sys
 import termios
 import tty
 
@@ -24,21 +30,33 @@ from rclpy.node import Node
 from sensor_msgs.msg import Illuminance
 
 from lightplace_ros import conversions
-from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.core.field.serial_lines import (DEFAULT_LINE_FORMAT, SKIP_REASONS, LineReader,
+                                                   Skipped, compile_line_format)
+from lightplace_ros.nodes._spin import (EXIT_PARAMETER_ERROR, NodeFinished, ParameterError, declare,
+                                        run_node)
 from lightplace_ros.nodes.mission_parameters import declare_double
 from lightplace_ros.nodes.diagnostics import ERROR, OK, NodeDiagnostics
 
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf)", re.I)
 _BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400)
           if hasattr(termios, f"B{b}")}
 _UNPLUGGED = {errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF}
-MAX_LINE = 256
+SKIP_LOG_PERIOD_S = 5.0
 
 
-def parse_line(line: str) -> float | None:
-    """The first number on a line, or None."""
-    match = _NUMBER.search(line)
-    return float(match.group(0)) if match else None
+class AccessDenied(Exception):
+    """The device exists but this user may not open it."""
+
+
+def open_device(device: str) -> int:
+    """``device`` opened for non-blocking reads; PermissionError (EACCES/EPERM) becomes
+    :class:`AccessDenied`, other OSErrors (missing device) propagate."""
+    try:
+        return os.open(device, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+    except PermissionError as exc:
+        raise AccessDenied(
+            f"permission denied opening light sensor device {device} ({exc.strerror}): add your "
+            f"user to the dialout group (sudo usermod -aG dialout $USER, then log out and in "
+            f"again) or give it access with a udev rule; not retrying") from None
 
 
 class SerialLuxNode(Node):
@@ -51,15 +69,20 @@ class SerialLuxNode(Node):
                                               "report a silent sensor after this long (s)", 0.0)
         self.reopen_period = declare_double(self, "reopen_period", 1.0,
                                             "retry opening a missing device this often (s)", 0.0)
-        self.reading_variance = declare_double(self, "reading_variance", 0.0,
-                                               "variance put in each Illuminance (0 = unknown)", 0.0)
+        self.reading_variance = declare_double(
+            self, "reading_variance", 0.0, "variance put in each Illuminance (0 = unknown)", 0.0)
         if self.silence_timeout <= 0 or self.reopen_period <= 0:
             raise ParameterError("silence_timeout and reopen_period must be > 0")
+        line_format = declare(self, "line_format", DEFAULT_LINE_FORMAT)
+        try:
+            self.reader = LineReader(compile_line_format(line_format))
+        except ValueError as exc:
+            raise ParameterError(f"line_format {exc}, got {line_format!r}") from None
         self.pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.fd: int | None = None
-        self.partial = b""
         self.count = 0
-        self.diagnostics = NodeDiagnostics(self, lambda: {"readings": self.count},
+        self.skipped = dict.fromkeys(SKIP_REASONS, 0)
+        self.diagnostics = NodeDiagnostics(self, lambda: {"readings": self.count}, self.skipped,
                                            hardware_id=self.device)
         self.last_error = ""
         self.last_reading = self.get_clock().now()
@@ -71,7 +94,10 @@ class SerialLuxNode(Node):
     # --- device ---------------------------------------------------------------------------
     def _open(self) -> None:
         try:
-            fd = os.open(self.device, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+            fd = open_device(self.device)
+        except AccessDenied as exc:
+            print(f"{self.get_name()}: {exc}", file=sys.stderr, flush=True)
+            raise NodeFinished(EXIT_PARAMETER_ERROR) from None
         except OSError as exc:
             return self._error(f"cannot open light sensor device {self.device}: {exc.strerror}; "
                                f"no readings published, retrying every {self.reopen_period:g} s")
@@ -84,7 +110,8 @@ class SerialLuxNode(Node):
             except termios.error as exc:
                 os.close(fd)
                 return self._error(f"cannot configure {self.device} as a serial port: {exc}")
-        self.fd, self.partial = fd, b""
+        self.fd = fd
+        self.reader.restart()
         self.last_reading = self.get_clock().now()
         self.silent_reports = 0
         self.last_error = ""
@@ -127,15 +154,13 @@ class SerialLuxNode(Node):
                         f"nothing published", force=True)
 
     def _ingest(self, data: bytes) -> None:
-        lines = (self.partial + data).split(b"\n")
-        self.partial = lines.pop()[-MAX_LINE:]
-        for raw in lines:
-            text = raw.decode("ascii", errors="replace").strip()
-            if not text:
-                continue
-            value = parse_line(text)
-            if value is None:
-                self.get_logger().warning(f"skipped a line without a reading: {text[:60]!r}")
+        for value in self.reader.feed(data):
+            if isinstance(value, Skipped):
+                self.skipped[value.reason] += 1
+                self.get_logger().warning(
+                    f"skipped a line from {self.device} ({value.reason}, "
+                    f"{self.skipped[value.reason]} so far): {value.text!r}",
+                    throttle_duration_sec=SKIP_LOG_PERIOD_S)
                 continue
             now = self.get_clock().now()
             self.pub.publish(Illuminance(header=conversions.header(now.to_msg()),
