@@ -3,8 +3,8 @@
 Starts the field graph of ``lightplace_ros.field_graph`` (the same nodes and parameters as
 ``lightplace field`` and ``lightplace rehearse``): recorder, Turtlebot bridge (``odom`` in,
 ``commands/velocity`` out: the Kobuki driver's topics), serial lux driver, ingestion, belief,
-planner, placer and the final survey, all reading one params file (default: the package's
-params/field.yaml). Every start gets a run folder, printed at start: a new timestamped one under
+planner, placer and the final survey, all reading one params file (default: the field config
+folder's, where ``lightplace calibrate`` writes, else the package's params/field.yaml). Every start gets a run folder, printed at start: a new timestamped one under
 ``runs_dir``, or with ``resume:=<run folder>`` that run, continued from its checkpoints. The
 launch ends with exit 0 once the survey has written ``field_result.json``; a node that exits
 while the mission runs ends it with exit 1 (``lightplace_ros.launch_rules``).
@@ -16,15 +16,13 @@ the operator with stand-ins (``time_scale:=`` runs them faster; ``operator:=prom
 real prompt). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
 ``part:=robot`` starts only the robot laptop's nodes, ``part:=workstation`` the others.
 """
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch_ros.actions import Node
 
 from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions, field_nodes,
                                         node_parameters, prepare_run)
+from lightplace_ros.field_config import field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, run_rules
 
 _TRUE = ("true", "1", "yes")
@@ -36,7 +34,8 @@ def _graph(context):
                            survey=arg["survey"].lower() in _TRUE,
                            time_scale=float(arg["time_scale"]), operator=arg["operator"],
                            device=arg["device"])
-    run = prepare_run(arg["params_file"], options, arg["runs_dir"], arg["resume"] or None)
+    params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
+    run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
     specs = field_nodes(run.options, arg["part"])
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
                   output="screen", parameters=[str(run.params_file), node_parameters(run, node)])
@@ -48,10 +47,11 @@ def _graph(context):
 
 
 def generate_launch_description() -> LaunchDescription:
-    default_params = os.path.join(get_package_share_directory("lightplace_ros"), "params",
-                                  "field.yaml")
     arguments = (
-        ("params_file", default_params, "ROS params file with the field mission settings"),
+        ("params_file", "", "ROS params file of the field mission ('' = the config folder's "
+                            "field.yaml, else the package's params/field.yaml)"),
+        ("config_dir", "", "the field config folder `lightplace calibrate` writes ('' = "
+                           "$LIGHTPLACE_CONFIG_DIR, else ~/.config/lightplace)"),
         ("runs_dir", str(DEFAULT_RUNS_DIR), "where new run folders are made"),
         ("resume", "", "a run folder to continue (its own settings are used)"),
         ("survey", "true", "survey every free cell after the last step"),

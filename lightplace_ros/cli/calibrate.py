@@ -4,10 +4,13 @@ Take readings with the robot's sensor at measured distances from one configured 
 brightness (and, for the reflectivity, with a measured mirror path off a box or wall; see
 lightplace_ros/core/field/calibration.py for the CSV columns), then
 
-    lightplace calibrate readings.csv --params params/field.yaml --level-file params/levels/field.yaml
+    lightplace calibrate readings.csv
 
-prints the fit and writes ``sensor_intensity_constant`` into the params file and
-``reflectivity`` into the level file (comments and layout kept). Exit 1 on unusable readings.
+prints the fit and writes ``sensor_intensity_constant`` into the field params file and
+``reflectivity`` into the field level file (comments and layout kept) of the config folder
+(``lightplace_ros.field_config``: ``--config-dir``, default ``~/.config/lightplace``, made from
+the package's files on first use), which every field start reads, on a colcon install too.
+``--params``/``--level-file`` write other files instead. Exit 1 on unusable readings.
 """
 from __future__ import annotations
 
@@ -19,17 +22,24 @@ from lightplace_ros.cli import checks
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("readings", help="CSV: distance_m, reading[, brightness, reflected_distance_m]")
-    parser.add_argument("--params", help="ROS params file to write sensor_intensity_constant into")
-    parser.add_argument("--level-file", help="level YAML to write the fitted reflectivity into")
+    parser.add_argument("--config-dir", default=None,
+                        help="the field config folder to write into (default: "
+                             "$LIGHTPLACE_CONFIG_DIR, else ~/.config/lightplace)")
+    parser.add_argument("--params", help="write sensor_intensity_constant into this ROS params "
+                                         "file instead of the config folder's")
+    parser.add_argument("--level-file", help="write the fitted reflectivity into this level "
+                                             "YAML instead of the config folder's")
     parser.add_argument("--no-background", action="store_true",
                         help="fit no ambient-light offset (dark room)")
 
 
 def run(args) -> int:
     from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings, update_params_text
+    result = fit(load_readings(args.readings), fit_background=not args.no_background)
     targets = {flag: checks.input_file(flag, path, writable=True)
                for flag, path in (("--params", args.params), ("--level-file", args.level_file)) if path}
-    result = fit(load_readings(args.readings), fit_background=not args.no_background)
+    if not targets:
+        targets = _config_files(args.config_dir)
     print(result.summary())
     writes = [(targets.get("--params"), {"sensor_intensity_constant": result.intensity_constant})]
     if result.reflectivity is not None:
@@ -50,3 +60,17 @@ def run(args) -> int:
             raise CalibrationError(f"{path}: {exc}") from None
         print(f"wrote {', '.join(values)} to {path}")
     return 0
+
+
+def _config_files(config_dir: str | None) -> dict:
+    """The config folder's params and level files (made on first use), by flag."""
+    from lightplace_ros.cli.boundary import CommandFailed
+    from lightplace_ros.field_config import ensure_config
+    try:
+        params, level, made = ensure_config(config_dir)
+    except OSError as exc:
+        raise CommandFailed(f"cannot make the field config folder: {exc.strerror or exc} "
+                            f"({exc.filename or config_dir})") from None
+    if made:
+        print(f"made the field config folder {params.parent} from the package's files")
+    return {"--params": params, "--level-file": level}

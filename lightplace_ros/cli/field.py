@@ -31,8 +31,11 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags ``field`` and ``rehearse`` share."""
     from lightplace_ros.field_graph import DEFAULT_RUNS_DIR
     parser.add_argument("--params-file", default=None,
-                        help="ROS params file of the field mission (default: the package's "
-                             "params/field.yaml)")
+                        help="ROS params file of the field mission (default: the config "
+                             "folder's field.yaml, else the package's params/field.yaml)")
+    parser.add_argument("--config-dir", default=None,
+                        help="the field config folder `lightplace calibrate` writes (default: "
+                             "$LIGHTPLACE_CONFIG_DIR, else ~/.config/lightplace)")
     parser.add_argument("--runs-dir", default=str(DEFAULT_RUNS_DIR),
                         help="where the run folder is made")
     parser.add_argument("--resume", metavar="RUN_FOLDER", default=None,
@@ -68,7 +71,9 @@ def run_field(args: argparse.Namespace, options) -> int:
 
     if args.resume and args.steps is not None:
         raise UsageError("--steps cannot change a resumed run (it keeps its own settings)")
-    params_file = checks.yaml_mapping_file("--params-file", args.params_file or _packaged_params())
+    from lightplace_ros.field_config import field_params_file
+    params_file = checks.yaml_mapping_file("--params-file",
+                                           args.params_file or field_params_file(args.config_dir))
     runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
     try:
@@ -130,9 +135,3 @@ def print_field_summary(result: dict, folder: Path) -> None:
     if result.get("unreached"):
         print(f"unreached cells: {[u['cell'] for u in result['unreached']]}")
     print(f"result: {folder / 'field_result.json'} and {folder / 'field_result.png'}")
-
-
-def _packaged_params() -> Path:
-    """params/field.yaml of this package (source tree or installed share folder)."""
-    from lightplace_ros.core.params import params_file
-    return Path(params_file("field.yaml"))

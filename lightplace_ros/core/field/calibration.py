@@ -18,6 +18,7 @@ means the reading has no reflected path.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -155,13 +156,15 @@ def synthetic_readings(A: float, reflectivity: float, background: float, distanc
     return Readings(d, np.maximum(noisy, 0.0), np.ones_like(d), dr)
 
 
-def update_params_text(text: str, values: dict[str, float]) -> str:
-    """Set ``key: value`` lines in a YAML text in place, keeping comments and layout.
+def update_params_text(text: str, values: dict[str, float | str]) -> str:
+    """Set ``key: value`` lines in a YAML text in place, keeping comments and layout (numbers
+    rounded to 4 decimals, strings double-quoted).
 
     Raises CalibrationError naming a key that has no line in the text."""
     for key, value in values.items():
         pattern = re.compile(rf"^(\s*{re.escape(key)}:[ \t]*)([^#\n]*?)([ \t]*#.*)?$", re.M)
         if not pattern.search(text):
             raise CalibrationError(f"no '{key}:' line to update")
-        text = pattern.sub(lambda m: f"{m.group(1)}{round(float(value), 4)!r}{m.group(3) or ''}", text, count=1)
+        shown = json.dumps(value) if isinstance(value, str) else repr(round(float(value), 4))
+        text = pattern.sub(lambda m: f"{m.group(1)}{shown}{m.group(3) or ''}", text, count=1)
     return text

@@ -1,0 +1,57 @@
+"""The user's field settings live in one config folder (issue 27, "Where the field settings
+live"): ``lightplace calibrate`` writes it, and every field start reads it."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from lightplace_ros.core.light.scenario import make_scenario
+from lightplace_ros.field_config import ensure_config, field_params_file
+from lightplace_ros.field_graph import FieldOptions, prepare_run
+
+A = 2500.0   # the sensor of this test: 2500 units at 1 m from a light at full brightness
+
+
+def _readings(path):
+    """Readings exactly A / d^2 at a few distances: the fit must give back A."""
+    rows = ["distance_m,reading"] + [f"{d},{A / d**2}" for d in (0.5, 1.0, 1.5, 2.0, 3.0)
+                                      for _ in range(2)]
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_calibration_goes_to_the_config_folder_and_a_field_start_uses_it(tmp_path, monkeypatch):
+    config = tmp_path / "config"
+    monkeypatch.setenv("LIGHTPLACE_CONFIG_DIR", str(config))
+    packaged = field_params_file()
+    assert packaged.parent.name == "params"          # nothing made yet: the package's file
+    done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "calibrate",
+                           str(_readings(tmp_path / "r.csv")), "--no-background"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert f"made the field config folder {config}" in done.stdout
+    params = field_params_file()
+    assert params == config / "field.yaml"
+    data = yaml.safe_load(params.read_text())
+    constant = data["light_sensor"]["ros__parameters"]["sensor_intensity_constant"]
+    assert constant == pytest.approx(A, rel=1e-4)
+    # the copy keeps the package file's comments and names the folder's level file
+    assert "# `lightplace calibrate` writes this" in params.read_text()
+    level = data["/**"]["ros__parameters"]["level"]
+    assert level == str(config / "levels" / "field.yaml")
+    assert make_scenario(level, 1, 0).world.nx == 13
+    # a field start copies the config folder's settings into its run folder
+    run = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs")
+    assert run.node_setting("light_sensor", "sensor_intensity_constant") == pytest.approx(A, 1e-4)
+    assert run.node_setting("belief", "level") == level
+
+
+def test_config_folder_is_made_once_and_then_left_as_the_user_edited_it(tmp_path):
+    params, level, made = ensure_config(tmp_path)
+    assert made and params.is_file() and level.is_file()
+    params.write_text(params.read_text() + "# edited\n")
+    again, _, made_again = ensure_config(tmp_path)
+    assert again == params and not made_again and again.read_text().endswith("# edited\n")
