@@ -146,3 +146,132 @@ def test_open_device_turns_a_permission_error_into_access_denied(monkeypatch, co
     monkeypatch.undo()
     with pytest.raises(FileNotFoundError):     # a missing device is not denied: it is retried
         serial_lux_node.open_device("/dev/nonexistent_lux")
+
+
+# --- through the node, on pseudo-terminals ------------------------------------------------------
+def _connect(p, sensor, readings: list, line: str, watch) -> None:
+    """Write numbered lines (``line`` formats the number) until the last one written arrives,
+    then forget them: the driver has opened the device and its readings reach the probe."""
+    sensor.write("\r\n")                            # the first line after the open is whole
+    written = [1000.0]
+    sensor.write(line.format(written[-1]))
+    p.spin_until(lambda: readings or (written.append(written[-1] + 1)
+                                      or sensor.write(line.format(written[-1]))),
+                 60.0, "a first reading", watch)
+    last = written[-1]
+    p.spin_until(lambda: readings[-1] == last, 10.0, "the last numbered line", watch)
+    readings.clear()
+
+
+def _status(statuses: dict, node: str) -> dict:
+    return {v.key: v.value for v in statuses[node].values} if node in statuses else {}
+
+
+def test_node_reads_the_recorded_start_ups_and_counts_what_it_skipped(ros_isolation, tmp_path):
+    pytest.importorskip("rclpy")
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Illuminance
+    from lightplace_ros.launcher import NodeSpec
+    from lightplace_ros.nodes.qos import DIAGNOSTICS
+    from field_helpers import START_TIMEOUT, PtySensor, RosProbe, launcher
+
+    first, example = PtySensor(), PtySensor()
+    link = tmp_path / "ttyLUX0"                     # what udev names the sensor, replugged
+    link.symlink_to(first.device)
+    specs = [NodeSpec(name="serial_lux", module="lightplace_ros.nodes.serial_lux_node",
+                      parameters={"device": str(link), "reopen_period": 0.2}),
+             NodeSpec(name="serial_lux_example", module="lightplace_ros.nodes.serial_lux_node",
+                      parameters={"device": example.device, "line_format": EXAMPLE_FORMAT},
+                      remaps={"light_sensor/raw": "example/raw"})]
+    readings: list[float] = []
+    example_readings: list[float] = []
+    statuses: dict = {}
+    with launcher(ros_isolation, specs, "serial_lines") as run:
+        p = RosProbe("probe_serial_lines")
+        try:
+            p.node.create_subscription(Illuminance, "light_sensor/raw",
+                                       lambda m: readings.append(m.illuminance), 10)
+            p.node.create_subscription(Illuminance, "example/raw",
+                                       lambda m: example_readings.append(m.illuminance), 10)
+            p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: statuses.update(
+                {s.name: s for s in m.status}), DIAGNOSTICS)
+            p.spin_until(lambda: all("reading lux sensor on" in run.stderr(s.name) for s in specs),
+                         START_TIMEOUT, "drivers opened their ptys", [run])
+            _connect(p, first, readings, "{:g} lx\r\n", [run])
+            _connect(p, example, example_readings, "Light: {:.2f} lx\r\n", [run])
+            cut = START_UP.index(RECONNECT)
+            for chunk in START_UP[:cut]:
+                first.write(chunk.decode())
+            for chunk in EXAMPLE:
+                example.write(chunk.decode())
+            p.spin_until(lambda: len(readings) == 3 and len(example_readings) == 2, 10.0,
+                         "the readings before the reconnect", [run])
+            first.unplug()                           # with "414.0" of "414.00 lx" sent
+            link.unlink()
+            p.spin_until(lambda: "unplugged" in run.stderr("serial_lux")
+                         or "disappeared" in run.stderr("serial_lux"), 10.0, "unplug seen", [run])
+            second = PtySensor()
+            link.symlink_to(second.device)
+            p.spin_until(lambda: run.stderr("serial_lux").count("reading lux sensor on") == 2,
+                         10.0, "the driver reopened the sensor", [run])
+            for chunk in START_UP[cut + 1:]:
+                second.write(chunk.decode())
+            p.spin_until(lambda: _status(statuses, "serial_lux").get("dropped: no match") == "3",
+                         10.0, "the skipped lines on /diagnostics", [run])
+            assert readings == START_UP_READINGS
+            assert example_readings == [412.5, 7.5]
+            shown = _status(statuses, "serial_lux")
+            assert {k: shown[f"dropped: {k}"] for k in SKIP_REASONS} == {
+                "no match": "3", "not a number": "0", "too long": "0", "cut by open": "1"}
+            p.spin_until(lambda: _status(statuses, "serial_lux_example").get(
+                "dropped: not a number") == "1", 10.0, "the example's skips", [run])
+            assert _status(statuses, "serial_lux_example")["dropped: no match"] == "1"
+            log = run.stderr("serial_lux")
+            assert "(no match, 1 so far): 'BH1750 lux logger v1.2'" in log
+            assert log.count("skipped a line") == 1         # throttled: the rest came within 5 s
+            assert "Traceback" not in log
+        finally:
+            p.close()
+
+
+def _denied_path(tmp_path) -> str:
+    """A path whose open fails with EACCES for this user: a chmod 000 file, or for root (whom
+    chmod does not stop) a write-only sysfs attribute, which the kernel refuses to open for
+    reading whoever asks."""
+    locked = tmp_path / "ttyACM_locked"
+    locked.touch(mode=0o000)
+    for path in [str(locked), *sorted(glob("/sys/bus/*/uevent")), "/sys/bus/pci/rescan"]:
+        try:
+            os.close(os.open(path, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK))
+        except PermissionError:
+            return path
+        except OSError:
+            continue
+    pytest.skip("no path here refuses an open with EACCES")
+
+
+@pytest.mark.parametrize("case", ["permission", "two groups", "no compile"])
+def test_node_ends_with_one_line_for_a_denied_device_or_a_bad_line_format(ros_isolation,
+                                                                          tmp_path, case):
+    pytest.importorskip("rclpy")
+    from lightplace_ros.launcher import NodeSpec
+
+    device = _denied_path(tmp_path) if case == "permission" else "/dev/nonexistent_lux"
+    line_format = {"two groups": r"(\d+) (lx)", "no compile": "([0-9"}.get(case)
+    spec = NodeSpec(name="serial_lux", module="lightplace_ros.nodes.serial_lux_node",
+                    parameters={"device": device, **({"line_format": line_format}
+                                                     if line_format else {})})
+    done = subprocess.run(spec.argv(), env=ros_isolation.env, capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    if case == "permission":
+        assert lines[0].startswith(f"serial_lux: permission denied opening light sensor device "
+                                   f"{device} (Permission denied): add your user to the dialout "
+                                   f"group (sudo usermod -aG dialout $USER")
+        assert "udev rule" in lines[0]
+    else:
+        why = "has 2 capturing groups" if case == "two groups" else "does not compile"
+        assert lines[0].startswith(f"serial_lux: parameter error: line_format {why}")
+        assert repr(line_format) in lines[0]
