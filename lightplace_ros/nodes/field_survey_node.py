@@ -1,0 +1,250 @@
+"""Field survey node: ends a field run by measuring how well the final lights match the desired
+map, then ends the graph.
+
+The mission has ended when the node has the ``step_report`` of the last step (``steps``), the
+``belief`` of that step and its configuration, that ``light_configuration`` and the
+``robot_pose`` of the last step, the survey's start (all with history, so the node may start
+late). It then plans the survey (``core.field.survey.survey_route``: every free cell reachable
+from there, each once, on a short tour), publishes it on ``survey/route`` (nav_msgs/Path,
+latched), logs its length and sends one ``go_to_cell`` goal per stop, stop i with step
+``steps + 1 + i`` (the belief node ignores steps past the mission). The light sensor measures
+each new pose step once: the ``measurement`` of that step is the stop's. A goal that fails
+marks its stop unreached with the bridge's message and the survey goes on.
+
+When every stop is measured or unreached it writes ``result_file`` (JSON,
+``core.field.field_result.field_result``: per cell desired, measured and its spread, the
+belief's mean and std, the error; the summary statistics; the route, its timing and the
+configuration surveyed) and the figure beside it (same stem, ``.png``), logs the summary and
+exits 0, which ends the launch. ``survey: false`` writes the result without cells as soon as
+the mission has ended. ``simulated_truth: true`` (a rehearsal) adds the noise-free simulated
+light of the surveyed configuration per cell and its RMSE, so the survey itself can be judged.
+
+Restart: with ``checkpoint_file``, every stop's outcome is saved as it comes (its measurement,
+or why it was not reached), with the run (stamp of the step-0 ``robot_pose``). A restarted node
+with the file of this run keeps them, takes any later measurement from the light sensor's
+history and sends the next stop's goal again (the bridge answers a repeated step without
+moving). A file of another run is ignored with a warning. Stopping the node cancels the goal
+under way, so the robot stops with it.
+
+Parameters: the mission's (``declare_mission_parameters``), ``result_file`` (required),
+``survey`` (default true), ``simulated_truth`` (default false), ``checkpoint_file``,
+``goal_acceptance_timeout`` (s before an unaccepted goal is sent again, default 5).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+from nav_msgs.msg import Path as PathMsg
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from rclpy.time import Time
+
+from lightplace_msgs.action import GoToCell
+from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration, Measurement, StepReport
+
+from lightplace_ros import conversions
+from lightplace_ros.core.checkpoint import save_checkpoint
+from lightplace_ros.core.field.field_result import field_result, summary_line
+from lightplace_ros.core.field.survey import SurveyRoute, survey_route
+from lightplace_ros.core.mission import SimulatedEnvironment, configuration_dict
+from lightplace_ros.nodes._goals import ResentGoal
+from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
+from lightplace_ros.nodes.diagnostics import NodeDiagnostics
+from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
+                                                     declare_mission_parameters)
+from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
+
+PROGRESS_EVERY = 10
+NO_ROUTE = "no route over free cells from the survey's start"
+
+
+class FieldSurveyNode(Node):
+    def __init__(self, **node_options):
+        super().__init__("field_survey", **node_options)
+        self.settings, self.scenario = declare_mission_parameters(self)
+        self.world, self.steps = self.scenario.world, self.settings.steps
+        self.result_file = declare(self, "result_file", "", _in_a_directory,
+                                   "a file path in an existing directory (the result's JSON)")
+        self.survey = declare(self, "survey", True)
+        self.simulated_truth = declare(self, "simulated_truth", False)
+        self.acceptance_timeout = declare_double(
+            self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
+            "within this long (s)", 0.1)
+        self.checkpoint_file, self.saved = declare_checkpoint(self)
+        self.run: list[int] | None = None          # stamp of the step-0 pose: which run
+        self.last_report: StepReport | None = None
+        self.beliefs: dict[int, BeliefState] = {}  # config_id -> belief of the last step
+        self.configurations: dict[int, LightConfiguration] = {}
+        self.start_pose: CellPose | None = None
+        self.measured: dict[int, Measurement] = {}    # step -> survey measurement
+        self.unreached: dict[int, str] = {}           # step -> why its stop was not reached
+        self.route: SurveyRoute | None = None
+        self.goal: ResentGoal | None = None
+        self.goal_step = 0
+        self.route_pub = self.create_publisher(PathMsg, "survey/route", LATCHED)
+        self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
+        self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
+        self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
+        self.create_subscription(LightConfiguration, "light_configuration",
+                                 self.on_configuration, HISTORY)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
+        self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": max([self.steps, *self.measured, *self.unreached]) if self.route else -1,
+            "config_id": -1 if self.last_report is None else self.last_report.config_id})
+
+    # --- inputs -------------------------------------------------------------------------------
+    def on_report(self, msg: StepReport) -> None:
+        if msg.step == self.steps:
+            self.last_report = msg
+            self._advance()
+
+    def on_belief(self, msg: BeliefState) -> None:
+        if msg.step == self.steps:
+            conversions.check_belief_grid(self.world, msg)
+            self.beliefs[msg.config_id] = msg
+            self._advance()
+
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        self.configurations[msg.config_id] = msg
+        self._advance()
+
+    def on_pose(self, msg: CellPose) -> None:
+        if msg.step == 0:
+            self.run = [msg.header.stamp.sec, msg.header.stamp.nanosec]
+        elif msg.step == self.steps:
+            self.start_pose = msg
+        self._advance()
+
+    def on_measurement(self, msg: Measurement) -> None:
+        if msg.step > self.steps and msg.step not in self.measured:
+            self.measured[msg.step] = msg
+            self._save()
+            self._advance()
+
+    # --- the survey ---------------------------------------------------------------------------
+    def _advance(self) -> None:
+        if self.route is None and not self._start():
+            return
+        todo = [s for s in self._stop_steps() if s not in self.measured and s not in self.unreached]
+        if not todo:
+            self._finish()
+        if self.goal is None or self.goal_step != todo[0]:
+            done = len(self.route.stops) - len(todo)
+            if done and done % PROGRESS_EVERY == 0:
+                self.get_logger().info(f"survey: {done} of {len(self.route.stops)} stops done")
+            self._send_goal(todo[0])
+
+    def _start(self) -> bool:
+        """Once the mission has ended: finish at once without a survey, or plan it (and take
+        back what a previous process of this run saved). True when the survey is under way."""
+        report = self.last_report
+        if (report is None or report.config_id not in self.beliefs
+                or report.config_id not in self.configurations or self.start_pose is None
+                or (self.checkpoint_file and self.run is None)):
+            return False
+        if not self.survey:
+            self._finish()
+        self.route = survey_route(self.world, self.start_pose.cell)
+        self.route_pub.publish(conversions.path_to_msg(self.world, self.route.path,
+                                                       self.get_clock().now().to_msg()))
+        self.get_logger().info(
+            f"survey of configuration {report.config_id} from cell {self.route.start_cell}: "
+            f"{len(self.route.stops)} stops, {self.route.moves} moves, "
+            f"{self.route.length_m:.1f} m ({len(self.route.unreachable)} free cells unreachable)")
+        saved, self.saved = self.saved, None
+        if saved is not None and saved.get("run") != self.run:
+            self.get_logger().warning(f"{self.checkpoint_file} is from another run; ignored")
+        elif saved is not None:
+            for text in saved["measured"]:
+                msg = conversions.message_from_text(text, Measurement)
+                self.measured.setdefault(msg.step, msg)
+            self.unreached.update({int(step): why for step, why in saved["unreached"].items()})
+            self.get_logger().info(f"resuming the survey after {len(self.measured)} stops "
+                                   f"measured, {len(self.unreached)} unreached, from "
+                                   f"{self.checkpoint_file}")
+        return True
+
+    def _stop_steps(self) -> range:
+        return range(self.steps + 1, self.steps + 1 + len(self.route.stops))
+
+    def _send_goal(self, step: int) -> None:
+        cell = self.route.stops[step - self.steps - 1]
+        self.goal_step = step
+        self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=cell),
+                               f"survey goal of step {step}",
+                               lambda outcome: self._on_goal_done(step, outcome),
+                               lambda: self._unreached(step, "goal rejected"),
+                               self.acceptance_timeout)
+
+    def _on_goal_done(self, step: int, outcome) -> None:
+        if not outcome.result.success:
+            self._unreached(step, outcome.result.message or "goal failed")
+
+    def _unreached(self, step: int, why: str) -> None:
+        if step in self.measured or step in self.unreached:
+            return
+        cell = self.route.stops[step - self.steps - 1]
+        self.get_logger().warning(f"survey stop of step {step} (cell {cell}) not reached: "
+                                  f"{why}; going on with the next stop")
+        self.unreached[step] = why
+        self._save()
+        self._advance()
+
+    def _save(self) -> None:
+        if self.checkpoint_file and self.route is not None:
+            save_checkpoint(self.checkpoint_file, {
+                "run": self.run, "unreached": {str(s): why for s, why in self.unreached.items()},
+                "measured": [conversions.message_to_text(m) for m in self.measured.values()]})
+
+    def on_shutdown(self) -> list:
+        """Asked to stop (run_node): cancel a move under way, so the robot stops with us."""
+        return self.goal.cancel() if self.goal is not None else []
+
+    # --- the result ---------------------------------------------------------------------------
+    def _finish(self) -> None:
+        report = self.last_report
+        belief, light = self.beliefs[report.config_id], self.configurations[report.config_id]
+        configuration = conversions.configuration_from_msg(light)
+        truth = None
+        if self.simulated_truth:
+            env = SimulatedEnvironment(self.scenario, 0.0, self.settings.rng("unused"))
+            env.apply_configuration(configuration)
+            truth = env.true_total
+        steps = [] if self.route is None else self._stop_steps()
+        measured = [self.measured[s] for s in steps if s in self.measured]
+        unreached = [(self.route.stops[s - self.steps - 1], self.unreached[s])
+                     for s in steps if s in self.unreached]
+        unreached += [(cell, NO_ROUTE) for cell in (self.route.unreachable if self.route else ())]
+        seconds = 0.0
+        if measured:
+            seconds = (Time.from_msg(measured[-1].header.stamp)
+                       - Time.from_msg(self.start_pose.header.stamp)).nanoseconds * 1e-9
+        result = field_result(
+            self.world, desired=self.scenario.desired, belief_mean=belief.mean,
+            belief_std=belief.std, cells=[m.cell for m in measured],
+            measured=[m.value for m in measured], measured_variance=[m.variance for m in measured],
+            unreached=unreached, route=self.route, seconds=seconds,
+            configuration=configuration_dict(configuration), config_id=report.config_id,
+            settings=asdict(self.settings), truth=truth)
+        with open(self.result_file, "w", encoding="utf-8") as f:
+            json.dump(result, f, indent=1)
+        from lightplace_ros.field_figure import field_result_figure   # matplotlib: only now
+        field_result_figure(result, self.world, Path(self.result_file).with_suffix(".png"))
+        self.get_logger().info(summary_line(result))
+        self.get_logger().info(f"field result written to {self.result_file}")
+        raise NodeFinished(0)
+
+
+def _in_a_directory(path: str) -> bool:
+    return bool(path) and Path(path).resolve().parent.is_dir()
+
+
+def main(args=None):
+    return run_node(FieldSurveyNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
