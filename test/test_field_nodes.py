@@ -201,8 +201,9 @@ def test_serial_driver_publishes_lines_and_reports_silent_and_unplugged(ros_isol
             p.spin_until(lambda: len(readings) >= 3, 10.0, "three readings", [run])
             assert readings == [412.5, 300.0, 7.0]
             # its log line comes through the node's stderr pipe, maybe after the readings' DDS
-            p.spin_until(lambda: f"skipped a line from {sensor.device} (no match, 1 so far): "
-                         f"'lux: 7'" in run.stderr("serial_lux"), 10.0, "skipped line logged", [run])
+            skip = f"skipped a line from {sensor.device} (no match, 1 so far): 'lux: 7'"
+            p.spin_until(lambda: skip in run.stderr("serial_lux"), 10.0, "skipped line logged",
+                         [run])
             p.spin_until(lambda: "silent: no reading for" in run.stderr("serial_lux"), 10.0,
                          "silence reported", [run])
             sensor.unplug()
