@@ -10,6 +10,14 @@ on ``measurement`` only when
 The measurement topic keeps the whole mission's history (transient local), so a belief node that
 restarts receives every measurement again and rebuilds its state exactly.
 
+Restart: with ``checkpoint_file`` set, every measurement is saved there (with the run's
+identity, the stamp of the step-0 ``robot_pose``) before it is published, and nothing is
+published before that pose has come. A restarted light sensor with the file of this run
+publishes every saved measurement again (the topic's history died with the process) and goes
+on after the last one: a stop not measured yet is measured when its pose comes again from the
+pose history (and, in the sim, its reading from the sim's repeats). A file of another run is
+ignored (warning).
+
 Two modes:
 - ``buffer_size`` = 1 (default, the simulator graph): one reading = one measurement, as above.
 - ``buffer_size`` = N > 1 (field, a driver streaming readings): when the pose of a new step
@@ -33,12 +41,13 @@ from sensor_msgs.msg import Illuminance
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement
 
 from lightplace_ros import conversions
+from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
-from lightplace_ros.nodes.mission_parameters import declare_double
+from lightplace_ros.nodes.mission_parameters import declare_checkpoint, declare_double
 from lightplace_ros.nodes.trace import StepTrace
 
 
@@ -70,13 +79,17 @@ class LightSensorNode(Node):
         self.pending: Illuminance | None = None
         self.last_step = 0
         self.config_id: int | None = None
+        self.checkpoint_file, self.saved = declare_checkpoint(self)
+        self.run_pose: list[int] | None = None   # stamp of the robot's step-0 pose: the run
+        self.published: list[str] = []           # every measurement, as checkpoint text
         self.pub = self.create_publisher(Measurement, "measurement", HISTORY)
         self.trace = StepTrace(self)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.last_step, "config_id": -1 if self.config_id is None else self.config_id},
             self.dropped)
         self.create_subscription(Illuminance, "light_sensor/raw", self.on_reading, 10)
-        self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
+        # the whole history: a restarted node needs step 0's pose (the run), then the last
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,
                                  LATCHED)
         self.create_timer(0.1, self._expire_pending)
@@ -97,10 +110,9 @@ class LightSensorNode(Node):
         if self.silent_reports:
             self.get_logger().info(f"light sensor readings resumed; step {pose.step} measured")
             self.diagnostics.set(OK, f"readings resumed; step {pose.step} measured")
-        self.pub.publish(conversions.measurement_to_msg(
+        self._publish(conversions.measurement_to_msg(
             pose.step, self.config_id, pose.cell, buffer.median(), buffer.variance(),
             pose.header.stamp))
-        self.trace("measurement published", pose.step)
 
     def _check_silence(self) -> None:
         """While a stop's buffer is not full, report a silent sensor every buffer_timeout."""
@@ -119,6 +131,11 @@ class LightSensorNode(Node):
             f"{self.get_name()}: sensor silent", ERROR, message, {}))
 
     def on_pose(self, msg: CellPose) -> None:
+        if self.checkpoint_file and self.run_pose is None:
+            if msg.step != 0:
+                return   # the run comes first: step 0's pose, the first of the history
+            self.run_pose = [msg.header.stamp.sec, msg.header.stamp.nanosec]
+            self._restore()
         self.pose = msg
         if self.buffer_size > 1:
             if msg.step > self.last_step and (self.buffer_pose is None
@@ -165,11 +182,34 @@ class LightSensorNode(Node):
             return
         reading, self.pending = self.pending, None
         self.last_step = self.pose.step
-        self.pub.publish(conversions.measurement_to_msg(
+        self._publish(conversions.measurement_to_msg(
             self.pose.step, self.config_id, self.pose.cell, reading.illuminance * self.scale,
-            self.variance,
-            reading.header.stamp))
-        self.trace("measurement published", self.pose.step)
+            self.variance, reading.header.stamp))
+
+    def _publish(self, msg: Measurement) -> None:
+        """Save the measurement (with every earlier one), then publish it."""
+        if self.checkpoint_file:
+            self.published.append(conversions.message_to_text(msg))
+            save_checkpoint(self.checkpoint_file, {"run": self.run_pose,
+                                                   "measurements": self.published})
+        self.pub.publish(msg)
+        self.trace("measurement published", msg.step)
+
+    def _restore(self) -> None:
+        """The run is known: publish again what this run's checkpoint holds, if any."""
+        saved, self.saved = self.saved, None
+        if saved is None:
+            return
+        if saved.get("run") != self.run_pose:
+            self.get_logger().warning(f"{self.checkpoint_file} is from another run; ignored")
+            return
+        self.published = list(saved["measurements"])
+        for text in self.published:
+            msg = conversions.message_from_text(text, Measurement)
+            self.pub.publish(msg)
+            self.last_step = msg.step
+        self.get_logger().info(f"resuming after step {self.last_step}: {len(self.published)} "
+                               f"measurements published again from {self.checkpoint_file}")
 
     def _pose_is_fresh(self, reading: Illuminance) -> bool:
         if self.pose is None or self.pose.step <= self.last_step:

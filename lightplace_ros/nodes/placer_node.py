@@ -23,7 +23,8 @@ The decisions are ``core.mission.Reconfigurer``'s, the same object the in-proces
 A request not accepted within ``goal_acceptance_timeout`` is sent again (``nodes/_goals.py``).
 A request the server could not answer because it was stopped (the operator's Ctrl-C; result
 ``ask_again``) is asked again as soon as a server is back. Any other refusal, an operator abort
-or a prompt timeout pauses the mission (logged as an error).
+or a prompt timeout pauses the mission (logged as an error; ``nodes/_pause.py``: the reason on
+``~/paused``), until ``~/resume`` (std_srvs/Trigger) asks the same request again.
 
 Restart: with ``checkpoint_file`` set, the node saves its whole state after every change
 (``Reconfigurer.state()``: the trigger's history, the random stream, the active configuration;
@@ -49,6 +50,7 @@ from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
 from lightplace_ros.nodes._goals import ResentGoal
+from lightplace_ros.nodes._pause import Pause
 from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
@@ -90,6 +92,7 @@ class PlacerNode(Node):
         self._start_timer = self.create_timer(0.1, self._start)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.decided_step, "config_id": self.reconfigurer.config_id})
+        self.pause = Pause(self, self.diagnostics)
 
     # --- start and restart ------------------------------------------------------------------
     def on_pose(self, msg: CellPose) -> None:
@@ -150,16 +153,18 @@ class PlacerNode(Node):
         self._ask(step, conversions.configuration_to_msg(
             configuration, self.reconfigurer.config_id, step, self.get_clock().now().to_msg()))
 
-    def _ask(self, step: int, msg: LightConfiguration) -> None:
+    def _ask(self, step: int, msg: LightConfiguration) -> str:
         self.requested_pub.publish(msg)   # first: the belief prepares it while it is applied
         self.asked = (step, conversions.message_to_text(msg))
         self._save()
         self.request = ResentGoal(
             self, self.apply_client, ApplyConfiguration.Goal(configuration=msg),
             f"configuration {msg.config_id}", lambda outcome: self._on_applied(outcome, step, msg),
-            lambda: self.get_logger().error(f"configuration {msg.config_id} rejected by the "
-                                            f"apply_configuration server, mission paused"),
+            lambda: self.pause(f"configuration {msg.config_id} rejected by the "
+                               f"apply_configuration server, mission paused",
+                               lambda: self._ask(step, msg)),
             self.acceptance_timeout, feedback_callback=self._on_feedback)
+        return f"asked for configuration {msg.config_id} (step {step})"
 
     def _on_feedback(self, message) -> None:
         feedback = message.feedback
@@ -178,8 +183,9 @@ class PlacerNode(Node):
                                           f"({result.message}); asking again")
                 self._ask(step, asked)
                 return
-            self.get_logger().error(f"configuration not applied, mission paused: "
-                                    f"{result.message or 'goal ended without a result'}")
+            self.pause(f"configuration not applied, mission paused: "
+                       f"{result.message or 'goal ended without a result'}",
+                       lambda: self._ask(step, asked))
             return
         applied = result.applied
         self.asked = None

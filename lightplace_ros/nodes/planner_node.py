@@ -23,9 +23,22 @@ goal (the motion servers answer a repeated step without moving): the mission con
 same decisions, bit for bit. Earlier steps it can re-decide from the replayed history come out
 the same too, as they start from the same seed. A file of another run is ignored.
 A goal not accepted within ``goal_acceptance_timeout`` is sent again (``nodes/_goals.py``).
+
+The route starts where the robot stands: the cell of the step-0 ``robot_pose`` (the sim's start
+cell, or the real cell the Turtlebot bridge found), and nothing is planned before it is known.
+
+Pauses (``nodes/_pause.py``: ``~/paused``, ``~/resume``): a goal the server rejects pauses the
+mission, and so does a failed goal (the robot could not reach the cell) with ``on_blocked``
+"pause" (default); ``~/resume`` sends the same goal again. With ``on_blocked`` "avoid" the
+failed goal's cell is blocked for the rest of the run (``Navigator.block``: no plan moves into
+it again, and the checkpoint keeps it), the robot's cell becomes the one it stopped at (the
+result's ``cell``) and the same step's goal goes out to a cell planned from there, on the
+snapshot of the last decision; a robot that stopped in the goal's cell itself, or a re-plan
+that finds no move, pauses instead (``~/resume`` then tries again).
 """
 from __future__ import annotations
 
+from action_msgs.msg import GoalStatus
 from nav_msgs.msg import Path
 from rclpy.action import ActionClient
 from rclpy.node import Node
@@ -36,9 +49,11 @@ from lightplace_msgs.msg import BeliefSnapshot, CellPose, Plan, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import save_checkpoint
+from lightplace_ros.core.decision.planner import PlannerError
 from lightplace_ros.core.mission import Navigator, ProposedPlan
 from lightplace_ros.nodes._goals import ResentGoal
-from lightplace_ros.nodes._spin import events_executor, run_node
+from lightplace_ros.nodes._pause import Pause
+from lightplace_ros.nodes._spin import declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
@@ -53,9 +68,12 @@ class PlannerNode(Node):
         self.world = scenario.world
         self.steps = settings.steps
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))
-        self.cell = scenario.start_cell
-        self.route = conversions.path_to_msg(self.world, [self.cell],   # poses of steps 0, 1, ...
-                                             self.get_clock().now().to_msg())
+        self.on_blocked = declare(self, "on_blocked", "pause", lambda v: v in ("pause", "avoid"),
+                                  "'pause' (a failed goal pauses the mission) or 'avoid' (its "
+                                  "cell is blocked and the planner plans around it)")
+        self.cell: int | None = None   # the robot's, then the latest goal's: from step 0's pose
+        self.route: Path | None = None   # poses of steps 0, 1, ..., from step 0's pose on
+        self.snapshot: BeliefSnapshot | None = None   # of the latest decision
         self.beliefs: dict[tuple[int, int], BeliefSnapshot] = {}
         self.reports: dict[int, StepReport] = {}
         self.next_step = 0          # the step whose report we wait for
@@ -79,6 +97,7 @@ class PlannerNode(Node):
         self.trace = StepTrace(self)
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.next_step - 1, "config_id": self.config_id})
+        self.pause = Pause(self, self.diagnostics)
 
     def on_belief(self, msg: BeliefSnapshot) -> None:
         self.trace("snapshot received", msg.step)
@@ -96,11 +115,18 @@ class PlannerNode(Node):
             self._advance()
 
     def on_pose(self, msg: CellPose) -> None:
-        if msg.step == len(self.route.poses):
+        if msg.step == 0 and self.route is None:   # the mission starts where the robot stands
+            self.cell = int(msg.cell)
+            self.route = conversions.path_to_msg(self.world, [], msg.header.stamp)
+        if self.route is not None and msg.step == len(self.route.poses):
             self.route_pub.publish(conversions.extend_path(self.world, self.route, [msg.cell],
                                                            msg.header.stamp))
+        if msg.step == 0:
+            self._advance()
 
     def _advance(self) -> None:
+        if self.cell is None:
+            return   # the robot's start cell comes with step 0's pose
         if self.resume is not None and self.run_start is not None:
             if self.resume.get("run_start") != self.run_start:
                 self.get_logger().warning(f"{self.checkpoint_file} is from another run; ignored")
@@ -116,6 +142,7 @@ class PlannerNode(Node):
             return
         step = self.next_step
         self.config_id = report.config_id
+        self.snapshot = belief
         ahead, self.ahead = self.ahead, None
         self._pass(step)
         if step >= self.steps:
@@ -130,6 +157,11 @@ class PlannerNode(Node):
             self.navigator.update(self.cell, conversions.snapshot_from_msg(belief),
                                   report.reconfigured)
             self.trace("plan done", step)
+        self._go(step, replanned)
+
+    def _go(self, step: int, replanned: bool) -> None:
+        """Decided at ``step``: the next planned cell is the goal of step + 1. Save the
+        decision, send the goal, publish a new plan."""
         start, plan = self.cell, list(self.navigator.queue)
         self.cell = self.navigator.next_cell()
         if self.checkpoint_file:
@@ -170,25 +202,54 @@ class PlannerNode(Node):
         self.get_logger().info(f"resuming after the decision of step {step}")
         self.navigator.restore(saved["navigator"])
         self.cell = int(saved["cell"])
+        self.snapshot = self.beliefs.get((step, self.reports[step].config_id))
         self._pass(step)
         self._send_goal(step + 1, self.cell)
 
-    def _send_goal(self, step: int, cell: int) -> None:
+    def _send_goal(self, step: int, cell: int) -> str:
         self.trace("goal sent", step)
-        self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=int(cell)),
-                               f"goal of step {step}", lambda outcome: self._on_goal_done(outcome, step),
-                               lambda: self.get_logger().error(f"goal of step {step} rejected; "
-                                                               f"mission paused"),
-                               self.acceptance_timeout)
+        self.goal = ResentGoal(
+            self, self.goal_client, GoToCell.Goal(step=step, cell=int(cell)), f"goal of step {step}",
+            lambda outcome: self._on_goal_done(outcome, step, cell),
+            lambda: self.pause(f"goal of step {step} rejected; mission paused",
+                               lambda: self._send_goal(step, cell)),
+            self.acceptance_timeout)
+        return f"sent the goal of step {step} (cell {cell})"
 
     def on_shutdown(self) -> list:
         """Asked to stop (run_node): cancel a move under way, so the robot stops with us."""
         return self.goal.cancel() if self.goal is not None else []
 
-    def _on_goal_done(self, outcome, step: int) -> None:
-        if not outcome.result.success:
-            self.get_logger().error(f"goal of step {step} failed: {outcome.result.message}; "
-                                    f"mission paused")
+    def _on_goal_done(self, outcome, step: int, cell: int) -> None:
+        result = outcome.result
+        if result.success or outcome.status == GoalStatus.STATUS_CANCELED:
+            return   # arrived, or canceled by on_shutdown: the node is stopping
+        failed = f"goal of step {step} failed: {result.message}"
+        stopped = int(result.cell)
+        if (self.on_blocked == "avoid" and stopped != cell and 0 <= stopped < self.world.n_cells
+                and self.world.free_mask[stopped]):
+            self.navigator.block(cell)
+            self.cell = stopped
+            self.get_logger().warning(f"{failed}; cell {cell} blocked for the rest of the run, "
+                                      f"planning again from cell {stopped}")
+            self._replan(step)
+        else:
+            self.pause(f"{failed}; mission paused", lambda: self._send_goal(step, cell))
+
+    def _replan(self, step: int) -> str:
+        """Plan again from the robot's cell on the snapshot of the latest decision and send
+        the goal of ``step`` to the new plan's first cell (or pause: no plan)."""
+        start = self.cell
+        try:
+            if self.snapshot is None:
+                raise PlannerError(f"no belief snapshot of step {step - 1} to plan on")
+            self.navigator.update(start, conversions.snapshot_from_msg(self.snapshot), True)
+        except PlannerError as exc:
+            self.pause(f"goal of step {step}: no plan from cell {start} ({exc}); mission paused",
+                       lambda: self._replan(step))
+            return f"planning again from cell {start} failed"
+        self._go(step - 1, True)
+        return f"planned again from cell {start}; sent the goal of step {step} (cell {self.cell})"
 
 
 def main(args=None):
