@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from lightplace_msgs.action import GoToCell  # noqa: E402
 from lightplace_msgs.msg import (BeliefState, CellPose, LightConfiguration,  # noqa: E402
                                  Measurement, StepReport)
 
-from lightplace_ros import conversions  # noqa: E402
+from lightplace_ros import conversions, ros_env  # noqa: E402
 from lightplace_ros.core.checkpoint import save_checkpoint  # noqa: E402
 from lightplace_ros.core.field.survey import survey_route  # noqa: E402
 from lightplace_ros.core.light.lighting import LightConfiguration as Config  # noqa: E402
@@ -201,3 +202,16 @@ def _check_result(result: dict, truth) -> None:
         np.testing.assert_allclose([r["true"] for r in rows], truth[index])
         assert s["simulated_true_rmse"] == pytest.approx(
             np.sqrt(np.mean((truth[index] - desired) ** 2)))
+
+
+@pytest.mark.parametrize("parameters, message", [
+    ({}, "result_file must be a file path in an existing directory"),
+    ({"result_file": "/no/such/dir/r.json"}, "result_file must be a file path"),
+])
+def test_bad_parameters_end_with_one_line(ros_isolation, parameters, message):
+    spec = NodeSpec(name="field_survey", module="lightplace_ros.nodes.field_survey_node",
+                    parameters={"level": "field", **parameters})
+    done = subprocess.run(spec.argv(), env=ros_env.same_interpreter_env(ros_isolation.env),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert message in done.stderr and "Traceback" not in done.stderr
