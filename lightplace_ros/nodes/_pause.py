@@ -29,10 +29,11 @@ class Pause:
         self._retry: Callable[[], str] | None = None
         self._publisher = node.create_publisher(String, "~/paused", LATCHED)
         self._service = node.create_service(Trigger, "~/resume", self._on_resume)
+        self._name = node.resolve_service_name("~/resume")
         self._publisher.publish(String(data=""))
 
     def __call__(self, reason: str, retry: Callable[[], str]) -> None:
-        self._node.get_logger().error(f"{reason} (call {self._service.srv_name} to resume)")
+        self._node.get_logger().error(f"{reason} (call {self._name} to resume)")
         self.reason, self._retry = reason, retry
         self._publisher.publish(String(data=reason))
         self._diagnostics.set(ERROR, f"paused: {reason}")
