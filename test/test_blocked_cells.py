@@ -110,3 +110,55 @@ def test_navigator_never_returns_to_a_blocked_cell_and_keeps_it_across_a_restore
             copy._rng = np.random.default_rng(seed)
             copy.update(int(cell), snapshot_of(belief, int(cell), copy.depth), replan=True)
             assert target not in copy.queue
+
+
+@pytest.mark.timeout(300)
+def test_planner_avoids_the_cell_of_a_failed_goal(ros_isolation):
+    """A go_to_cell server in the probe fails every goal into one cell (the planner's choice at
+    step 2): with ``on_blocked`` "avoid" the planner sends step 2 elsewhere from where the robot
+    stopped, never names that cell again, keeps it in its checkpoint, and the mission ends."""
+    from dataclasses import replace
+
+    pytest.importorskip("rclpy")
+    from lightplace_msgs.action import GoToCell
+    from lightplace_msgs.msg import CellPose
+
+    from field_helpers import RosProbe, launcher
+    from goal_relay import GoalRelay, moved
+    from lightplace_ros.core.checkpoint import load_checkpoint
+    from lightplace_ros.core.mission import run_mission
+    from lightplace_ros.graph import checkpoint_file, sim_graph_specs
+    from lightplace_ros.nodes.qos import HISTORY
+
+    settings = MissionSettings(level="A", env_seed=1, seed=0, steps=8)
+    path = run_mission(settings).path
+    step = next(s for s in range(2, settings.steps) if path[s] not in path[:s])
+    target = path[step]   # a cell the mission would enter for the first time
+    result_file = ros_isolation.run_dir / "result.json"
+    specs = [replace(s, remaps={**s.remaps, **moved("go_to_cell")},
+                     parameters={**s.parameters, "on_blocked": "avoid"})
+             if s.name == "planner" else s for s in sim_graph_specs(settings, result_file)]
+    p = RosProbe("probe_blocked")
+    poses: list[CellPose] = []
+    try:
+        p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
+        relay = GoalRelay(p.node, GoToCell, "go_to_cell", fail=lambda g: GoToCell.Result(
+            success=False, cell=poses[-1].cell, message="blocked: a box") if g.cell == target
+            else None)
+        with launcher(ros_isolation, specs, "graph") as graph:
+            p.spin_until(lambda: graph.poll() is not None, 180.0, "the mission to end")
+        assert graph.result.ok, graph.result.message + "\n" + graph.result.stderr_tail
+    finally:
+        p.close()
+    goals = [(g.step, g.cell) for g in relay.received]
+    assert goals[:step - 1] == [(s, path[s]) for s in range(1, step)]   # as in-process so far
+    assert goals[step - 1] == (step, target) and goals[step][0] == step
+    assert target not in [cell for _, cell in goals[step:]]
+    assert [s for s, _ in goals[step:]] == list(range(step, settings.steps + 1))
+    route = json.loads(result_file.read_text(encoding="utf-8"))["path"]
+    assert target not in route and len(route) == settings.steps + 1
+    assert all(b in make_scenario("A", 1, 0).world.move_graph[a] for a, b in zip(route, route[1:]))
+    stderr = graph.stderr("planner")
+    assert f"cell {target} blocked for the rest of the run, planning again from cell " \
+           f"{path[step - 1]}" in stderr and "Traceback" not in stderr
+    assert load_checkpoint(checkpoint_file(result_file, "planner"))["navigator"]["blocked"] == [target]
