@@ -1,0 +1,208 @@
+"""Simulated lux sensor of a rehearsal: the sensor's USB-serial microcontroller behind a pty.
+
+Opens a pseudo-terminal and points the symlink ``device_link`` at it (a stale link is
+replaced; a path that exists and is not a symlink is refused), so the unchanged ``serial_lux``
+driver reads it with ``device`` = that link, in whichever order the two start. It writes what
+a lux sketch prints, ``412.53 lx`` lines at ``rate_hz`` x ``time_scale``, of the simulated
+truth of the seeded room (``core.mission.SimulatedEnvironment``: the newest configuration by
+config id on ``light_configuration``, before any the unknown light alone) at the cell of the
+newest ``robot_pose``, in sensor units (x ``sensor_intensity_constant`` /
+``INTENSITY_CONSTANT``). At a stop of step >= 1 it writes nothing before a configuration has
+come (every mission places one at step 0 first: the configuration history is still on its
+way), and nothing for ``settle_time`` after a pose or a configuration (the histories a
+restarted node receives come in bursts). The ``banner`` lines go out each time a driver opens the port (as a
+board that resets on open prints its banner; lines written before the driver opened it are
+flushed by the driver's own raw-mode set-up): the driver sees the pty's speed change from the
+marker ``MARK_SPEED`` this node leaves after each banner.
+
+Determinism (``core/field/simulated_sensor.py``): stop k's j-th line is its true light plus
+``stop_noise(k)[j % cycle]``, the same in every process, so with ``cycle`` = the light sensor's
+``buffer_size`` its median of any N consecutive lines is the same. From the moment odometry
+(``odom``) shows the robot leaving a stop nothing is written until the next pose. A line is
+written only while fewer than ``MAX_BACKLOG`` bytes wait unread in the pty (nobody reading)
+and j counts written lines, so what a driver reads of a stop is always consecutive lines.
+Not covered: this node or the driver restarted alone while the light sensor holds part of a
+stop's buffer (two cycles' starts are then mixed); a whole-graph resume restarts the light
+sensor too, and ``cycle`` = 1 (every line of a stop alike) covers any restart.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import struct
+import termios
+import time
+import tty
+from pathlib import Path
+
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from lightplace_msgs.msg import CellPose, LightConfiguration
+
+from lightplace_ros import conversions
+from lightplace_ros.core.field.simulated_sensor import COMPONENT, StopWatch, reading_line, stop_noise
+from lightplace_ros.core.mission import SimulatedEnvironment
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
+from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
+from lightplace_ros.nodes.qos import HISTORY
+
+#: the pty speed this node sets; a driver opening the port sets its own baud rate
+MARK_SPEED = termios.B1200
+#: bytes unread in the pty above which no line is written (no driver reading it)
+MAX_BACKLOG = 1024
+DEFAULT_BANNER = ["lux sensor ready", "mode: continuous high-res"]
+
+
+class SimulatedLuxNode(Node):
+    def __init__(self, **node_options):
+        super().__init__("simulated_lux", **node_options)
+        self.settings, scenario = declare_mission_parameters(self)
+        self.world = scenario.world
+        self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng(COMPONENT))
+        self.link = Path(declare(self, "device_link", "/tmp/lightplace_lux", bool, "a path"))
+        self.sensor_constant = declare_double(
+            self, "sensor_intensity_constant", 3070.811,
+            "sensor units at 1 m from a light at full brightness (params/field.yaml's)", 1e-9)
+        self.noise_std = declare_double(self, "noise_std", 1.0,
+                                        "std of each reading's noise (model units; 0 = none)")
+        self.cycle = declare(self, "cycle", 15, lambda v: v >= 1, ">= 1 (the light sensor's "
+                             "buffer_size: its median is then the same whichever lines it took)")
+        rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)
+        scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)", 1e-3)
+        settle = declare_double(self, "settle_time", 0.1, "odometry within this long after a "
+                                "pose is the base coming to rest, not leaving (s)")
+        self.banner = self._declare_banner()
+        self.watch = StopWatch(settle_time=settle)
+        self.config_id = -1
+        self.cell: int | None = None
+        self.noise = None
+        self.j = 0
+        self.written = 0
+        self.master, self.slave = self._open_pty()
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": -1 if self.watch.step is None else self.watch.step,
+            "config_id": self.config_id, "readings": self.written},
+            hardware_id=str(self.link))
+        self.create_subscription(LightConfiguration, "light_configuration",
+                                 self.on_configuration, HISTORY)
+        self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
+        self.create_subscription(Odometry, "odom", self.on_odom, 10)
+        self.create_timer(1.0 / (rate * scale), self.on_tick)
+        self.get_logger().info(f"simulated lux sensor on {self.link} -> {os.ttyname(self.slave)}: "
+                               f"level {scenario.level.name}, env {self.settings.env_seed}, "
+                               f"seed {self.settings.seed}, {rate * scale:g} readings/s")
+
+    def _declare_banner(self) -> list[str]:
+        value = self.declare_parameter("banner", DEFAULT_BANNER, ParameterDescriptor(
+            description="lines printed when a driver opens the port", dynamic_typing=True,
+            read_only=True)).value
+        if not isinstance(value, list) or not all(isinstance(v, str) and "\n" not in v
+                                                  for v in value):
+            raise ParameterError(f"banner must be a list of one-line strings, got {value!r}")
+        return value
+
+    # --- the device ---------------------------------------------------------------------------
+    def _open_pty(self) -> tuple[int, int]:
+        if self.link.exists() and not self.link.is_symlink() or not self.link.parent.is_dir():
+            raise ParameterError(f"device_link {str(self.link)!r} must be a symlink to replace "
+                                 f"or a new path in an existing folder")
+        master, slave = pty.openpty()   # the slave stays open: the device lives with the node
+        tty.setraw(slave)
+        self._mark(slave)
+        os.set_blocking(master, False)
+        temporary = self.link.with_name(f".{self.link.name}.{os.getpid()}")
+        temporary.unlink(missing_ok=True)
+        temporary.symlink_to(os.ttyname(slave))
+        os.replace(temporary, self.link)
+        return master, slave
+
+    @staticmethod
+    def _mark(fd: int) -> None:
+        attrs = termios.tcgetattr(fd)
+        attrs[4] = attrs[5] = MARK_SPEED
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+
+    def _write(self, text: str) -> bool:
+        """Write ``text`` whole, or nothing while the port's backlog is full."""
+        backlog = struct.unpack("i", fcntl.ioctl(self.slave, termios.FIONREAD, b"\0" * 4))[0]
+        if backlog + len(text) > MAX_BACKLOG:
+            return False
+        try:
+            return os.write(self.master, text.encode()) == len(text)
+        except BlockingIOError:
+            return False
+
+    def destroy_node(self) -> None:
+        """Unplug: the link goes (when it is still this node's) with the pty."""
+        if self.link.is_symlink() and os.readlink(self.link) == os.ttyname(self.slave):
+            self.link.unlink()
+        for fd in (self.master, self.slave):
+            os.close(fd)
+        super().destroy_node()
+
+    # --- inputs -------------------------------------------------------------------------------
+    def on_configuration(self, msg: LightConfiguration) -> None:
+        if msg.config_id <= self.config_id:
+            return
+        try:
+            self.env.apply_configuration(conversions.configuration_from_msg(msg))
+        except ValueError as exc:
+            self._error(f"configuration {msg.config_id} not simulated: {exc}")
+            return
+        self.config_id = msg.config_id
+        self.watch.hold(time.monotonic())
+        self.get_logger().info(f"configuration {msg.config_id} in place")
+
+    def on_pose(self, msg: CellPose) -> None:
+        if not self.watch.on_pose(msg.step, time.monotonic()):
+            return
+        try:
+            self.cell = self.world.require_free_cell(msg.cell)
+        except ValueError as exc:
+            self.cell = None
+            self._error(f"pose of step {msg.step}: {exc}; no readings")
+        self.noise = stop_noise(self.settings.env_seed, self.settings.seed, msg.step,
+                                self.cycle, self.noise_std)
+        self.j = 0
+
+    def on_odom(self, msg: Odometry) -> None:
+        twist = msg.twist.twist
+        moving = any(abs(v) > 1e-6 for v in (twist.linear.x, twist.linear.y, twist.linear.z,
+                                              twist.angular.x, twist.angular.y, twist.angular.z))
+        position = msg.pose.pose.position
+        if self.watch.on_odom(position.x, position.y, moving, time.monotonic()):
+            self.get_logger().info(f"robot left the stop of step {self.watch.step}: "
+                                   f"{self.j} readings written there; silent until the next pose")
+
+    # --- output -------------------------------------------------------------------------------
+    def on_tick(self) -> None:
+        if termios.tcgetattr(self.slave)[4] != MARK_SPEED:   # a driver opened the port
+            self._mark(self.slave)
+            for line in self.banner:
+                self._write(line + "\n")
+        if not self.watch.writing(time.monotonic()) or self.cell is None or (
+                self.config_id < 0 and self.watch.step > 0):
+            return
+        index = self.world.free_index[self.cell]
+        truth = (self.env.scenario.unknown if self.env.true_total is None
+                 else self.env.true_total)[index]
+        if self._write(reading_line(truth + self.noise[self.j % self.cycle],
+                                    self.sensor_constant)):
+            self.j += 1
+            self.written += 1
+
+    def _error(self, message: str) -> None:
+        self.get_logger().error(message)
+        self.diagnostics.set(ERROR, message)
+
+
+def main(args=None):
+    return run_node(SimulatedLuxNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,229 @@
+"""The rehearsal's stand-ins (issue 26): the simulated lux sensor behind a pty, read by the
+unchanged serial driver, and the scripted operator. Pure parts first, then the nodes, each in
+its own ROS domain, every wait on a condition."""
+from __future__ import annotations
+
+import os
+import signal
+import time
+import zlib
+
+import numpy as np
+import pytest
+
+from lightplace_ros.core.field.simulated_sensor import (StopWatch, reading_line, sensor_value,
+                                                         stop_noise)
+from lightplace_ros.core.field.sensor_buffer import StopBuffer
+from lightplace_ros.core.light.lighting import LightConfiguration as Config
+from lightplace_ros.core.light.scenario import make_scenario
+from lightplace_ros.core.mission import SimulatedEnvironment
+
+MISSION = {"level": "field", "env_seed": 1, "seed": 0, "steps": 4}
+SCENARIO = make_scenario("field", 1, 0)
+WORLD = SCENARIO.world
+SENSOR_A = 3070.811
+
+
+def _noise(step: int, cycle: int, std: float) -> np.ndarray:
+    """The stop's noise, derived here from first principles: numpy's generator seeded with
+    (env_seed, seed, step, crc32 of the component's name)."""
+    sequence = np.random.SeedSequence([1, 0, step, zlib.crc32(b"simulated_lux")])
+    return std * np.random.default_rng(sequence).standard_normal(cycle)
+
+
+# --- pure --------------------------------------------------------------------------------------
+def test_stop_noise_is_the_stops_own_stream():
+    table = stop_noise(1, 0, 7, 15, 2.5)
+    np.testing.assert_array_equal(table, _noise(7, 15, 2.5))
+    np.testing.assert_array_equal(stop_noise(1, 0, 7, 15, 2.5), table)     # any process
+    assert not np.array_equal(stop_noise(1, 0, 8, 15, 2.5), table)         # another stop
+    assert not np.array_equal(stop_noise(1, 1, 7, 15, 2.5), table)         # another run
+    np.testing.assert_array_equal(stop_noise(1, 0, 7, 5, 2.5), table[:5])  # a prefix
+    assert np.all(stop_noise(1, 0, 7, 15, 0.0) == 0.0)
+    for bad in ((0, 1.0), (2.5, 1.0), (15, -1.0)):
+        with pytest.raises(ValueError):
+            stop_noise(1, 0, 7, *bad)
+
+
+def test_any_cycle_of_consecutive_readings_has_the_same_median_and_variance():
+    """The light sensor's buffer of N = cycle readings, started at any line of the stop."""
+    truth, cycle = 40.0, 15
+    noise = stop_noise(1, 0, 3, cycle, 1.0)
+    lines = [float(reading_line(truth + noise[j % cycle], SENSOR_A).split()[0])
+             for j in range(4 * cycle)]
+    outcomes = set()
+    for start in range(2 * cycle):
+        buffer = StopBuffer(cycle, 0.0, variance_floor=0.0)
+        for value in lines[start:]:
+            buffer.add(value, 1.0)
+        outcomes.add((buffer.median(), round(buffer.variance(), 12)))
+    assert len(outcomes) == 1
+
+
+def test_reading_lines_as_a_sketch_prints_them():
+    assert reading_line(13.43, SENSOR_A) == f"{13.43 * SENSOR_A / 100:.2f} lx\n"
+    assert reading_line(13.43, SENSOR_A) == "412.41 lx\n"
+    assert reading_line(-0.5, SENSOR_A) == "0.00 lx\n"         # a lux sensor reads >= 0
+    assert sensor_value(100.0, 200.0) == 200.0
+
+
+def test_stopwatch_stop_departure_and_settling():
+    watch = StopWatch(settle_time=0.1, tolerance=0.001)
+    assert not watch.at_stop and not watch.on_odom(0.0, 0.0, True, 0.0)    # no pose yet
+    assert watch.on_pose(1, 10.0) and watch.at_stop
+    assert not watch.writing(10.05) and watch.writing(10.11)  # after the pose's burst
+    watch.hold(10.2)                                          # a configuration came
+    assert not watch.writing(10.25) and watch.writing(10.31)
+    # the base coming to rest: a moving tick and a last 4 mm within the settling time
+    assert not watch.on_odom(1.0, 1.0, True, 10.02)
+    assert not watch.on_odom(1.004, 1.0, False, 10.05)
+    assert not watch.on_odom(1.004, 1.0, False, 10.11)     # the stop's position from here
+    assert not watch.on_odom(1.0045, 1.0, False, 10.5)     # 0.5 mm: still there
+    assert watch.at_stop
+    assert watch.on_odom(1.0060, 1.0, False, 11.0)         # 2 mm: it left
+    assert not watch.at_stop
+    assert not watch.on_pose(1, 12.0) and not watch.at_stop    # the same pose again
+    assert watch.on_pose(2, 13.0) and watch.at_stop
+    assert not watch.on_odom(2.0, 1.0, False, 13.2)
+    assert watch.on_odom(2.0, 1.0, True, 13.3) and not watch.at_stop    # turning in place
+    assert not watch.on_pose(0, 14.0)                      # an older step starts nothing
+
+
+# --- nodes -------------------------------------------------------------------------------------
+rclpy = pytest.importorskip("rclpy")
+
+from action_msgs.msg import GoalStatus  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import Illuminance  # noqa: E402
+
+from lightplace_msgs.action import ApplyConfiguration  # noqa: E402
+from lightplace_msgs.msg import CellPose, LightConfiguration  # noqa: E402
+
+from lightplace_ros import conversions  # noqa: E402
+from lightplace_ros.launcher import NodeSpec  # noqa: E402
+from lightplace_ros.nodes.qos import DIAGNOSTICS, HISTORY  # noqa: E402
+
+from field_helpers import (START_TIMEOUT, RosProbe, goal_outcome, launcher,  # noqa: E402
+                           send_goal)
+
+LIGHTS = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
+CYCLE, STD = 5, 3.0
+
+
+def _expected(config: Config | None, step: int, cell: int) -> list[float]:
+    """Stop ``step``'s cycle of readings as the driver parses them, from the simulated truth."""
+    env = SimulatedEnvironment(SCENARIO, 0.0, np.random.default_rng(0))
+    if config is not None:
+        env.apply_configuration(config)
+    truth = (SCENARIO.unknown if config is None else env.true_total)[WORLD.free_index[cell]]
+    return [float(f"{max(0.0, (truth + n) * SENSOR_A / 100.0):.2f}")
+            for n in _noise(step, CYCLE, STD)]
+
+
+def _in_cycle(values: list[float], cycle: list[float]) -> bool:
+    """``values`` are consecutive lines of ``cycle`` (starting anywhere in it)."""
+    start = cycle.index(values[0])
+    return values == [cycle[(start + i) % len(cycle)] for i in range(len(values))]
+
+
+def _lux(link) -> NodeSpec:
+    return NodeSpec(name="simulated_lux", module="lightplace_ros.nodes.simulated_lux_node",
+                    parameters={**MISSION, "device_link": str(link), "cycle": CYCLE,
+                                "noise_std": STD, "rate_hz": 100.0})
+
+
+def test_simulated_lux_refuses_a_device_link_that_is_a_file(ros_isolation, tmp_path):
+    taken = tmp_path / "ttyACM0"
+    taken.write_text("not a link")
+    with launcher(ros_isolation, [_lux(taken)], "refused") as run:
+        run.wait_for(lambda: run.poll() is not None, START_TIMEOUT)
+        assert run.result.returncodes["simulated_lux"] == 2
+        assert f"device_link '{taken}' must be a symlink" in run.stderr("simulated_lux")
+    assert taken.read_text() == "not a link"
+
+
+def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
+    """Cyclic readings of the true light at each stop, none while moving, none from the
+    banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a
+    restarted process (kill -9)."""
+    link = tmp_path / "lux"
+    link.symlink_to(tmp_path / "gone")          # a stale link from an earlier run: replaced
+    readings: list[float] = []
+    odom = {"x": 2.0, "moving": False}
+    driver_status: dict[str, str] = {}
+    serial = NodeSpec(name="serial_lux", module="lightplace_ros.nodes.serial_lux_node",
+                      parameters={"device": str(link), "reopen_period": 0.2,
+                                  "silence_timeout": 0.5})
+    config = Config(positions=LIGHTS, brightness=np.ones(4))
+    cells = [int(WORLD.free_cells[3]), int(WORLD.free_cells[40])]
+    with launcher(ros_isolation, [serial], "driver") as driver:
+        lux = launcher(ros_isolation, [_lux(link)], "lux_1").start()
+        p = RosProbe("probe_lux")
+        try:
+            watch = [driver, lux]
+            p.node.create_subscription(Illuminance, "light_sensor/raw",
+                                       lambda m: readings.append(m.illuminance), 1000)
+            pose_pub = p.node.create_publisher(CellPose, "robot_pose", HISTORY)
+            config_pub = p.node.create_publisher(LightConfiguration, "light_configuration",
+                                                 HISTORY)
+            odom_pub = p.node.create_publisher(Odometry, "odom", 10)
+            p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: [
+                driver_status.update({v.key: v.value for v in s.values})
+                for s in m.status if s.name == "serial_lux"], DIAGNOSTICS)
+
+            def publish_odom():
+                msg = Odometry()
+                msg.pose.pose.position.x = odom["x"]
+                msg.twist.twist.linear.x = 0.2 if odom["moving"] else 0.0
+                odom_pub.publish(msg)
+            p.node.create_timer(0.02, publish_odom)
+
+            def skipped() -> int:
+                return int(driver_status.get("dropped inputs", 0))
+            p.spin_until(lambda: skipped() >= 2, START_TIMEOUT, "the banner skipped", watch)
+            assert "'lux sensor ready'" in driver.stderr("serial_lux")
+            assert readings == []                              # no pose yet: nothing written
+            config_pub.publish(conversions.configuration_to_msg(config, 0, 0))
+            p.spin_until(lambda: "configuration 0 in place" in lux.stderr("simulated_lux"),
+                         START_TIMEOUT, "the configuration at the sensor", watch)
+            # stop 1: its cycle, over and over
+            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[0], 1))
+            stop1 = _expected(config, 1, cells[0])
+            p.spin_until(lambda: len(readings) >= 3 * CYCLE, 20.0, "stop 1's readings", watch)
+            assert _in_cycle(readings, stop1), (readings, stop1)
+            # the robot leaves: nothing more, until the driver reports silence
+            silent = driver.stderr("serial_lux").count("silent: no reading")
+            odom["moving"] = True
+            p.spin_until(lambda: "robot left the stop of step 1" in lux.stderr("simulated_lux"),
+                         10.0, "departure seen", watch)
+            p.spin_until(lambda: driver.stderr("serial_lux").count("silent: no reading") > silent,
+                         10.0, "the driver's silence report", watch)
+            assert _in_cycle(readings, stop1)
+            # stop 2, the robot at rest elsewhere
+            odom.update(x=3.0, moving=False)
+            before = len(readings)
+            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[1], 2))
+            stop2 = _expected(config, 2, cells[1])
+            p.spin_until(lambda: len(readings) >= before + 3 * CYCLE, 20.0, "stop 2", watch)
+            assert _in_cycle(readings[before:], stop2), (readings[before:], stop2)
+            assert not set(stop1) & set(stop2)
+            # kill -9 and start again: same stop, same cycle, from the pose history
+            os.kill(lux.pid("simulated_lux"), signal.SIGKILL)
+            p.spin_until(lambda: "unplugged" in driver.stderr("serial_lux")
+                         or "disappeared" in driver.stderr("serial_lux"), 10.0, "unplug",
+                         [driver])
+            lux.stop()
+            killed = len(readings)
+            lux = launcher(ros_isolation, [_lux(link)], "lux_2").start()
+            watch = [driver, lux]
+            p.spin_until(lambda: skipped() >= 4, START_TIMEOUT, "the banner again", watch)
+            p.spin_until(lambda: len(readings) >= killed + 3 * CYCLE, 20.0, "after restart",
+                         watch)
+            after = readings[killed:]
+            assert _in_cycle(after, stop2)
+            assert "Traceback" not in lux.stderr("simulated_lux")
+        finally:
+            p.close()
+            lux.stop()
+    assert not link.exists() and not link.is_symlink()         # unplugged on a clean stop
