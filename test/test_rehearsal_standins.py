@@ -18,6 +18,7 @@ from lightplace_ros.core.light.lighting import LightConfiguration as Config
 from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.mission import SimulatedEnvironment
 
+pytestmark = pytest.mark.timeout(120)
 MISSION = {"level": "field", "env_seed": 1, "seed": 0, "steps": 4}
 SCENARIO = make_scenario("field", 1, 0)
 WORLD = SCENARIO.world
@@ -95,6 +96,7 @@ rclpy = pytest.importorskip("rclpy")
 from action_msgs.msg import GoalStatus  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import Illuminance  # noqa: E402
 
 from lightplace_msgs.action import ApplyConfiguration  # noqa: E402
@@ -227,3 +229,75 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
             p.close()
             lux.stop()
     assert not link.exists() and not link.is_symlink()         # unplugged on a clean stop
+
+
+def test_scripted_operator_confirms_aborts_once_refuses_and_cancels(ros_isolation):
+    spec = NodeSpec(name="operator", module="lightplace_ros.nodes.scripted_operator_node",
+                    parameters={**MISSION, "delay": 2.0, "time_scale": 2.0,
+                                "feedback_period": 0.5, "abort_once": [1]})
+    obstacle = WORLD.cell_centres[int(np.flatnonzero(~WORLD.free_mask)[0])]
+
+    def goal(config_id: int, step: int, lights=LIGHTS) -> ApplyConfiguration.Goal:
+        return ApplyConfiguration.Goal(configuration=conversions.configuration_to_msg(
+            Config(positions=lights, brightness=np.ones(len(lights))), config_id, step))
+
+    with launcher(ros_isolation, [spec], "operator") as run:
+        p = RosProbe("probe_scripted_operator")
+        try:
+            client = ActionClient(p.node, ApplyConfiguration, "apply_configuration")
+            feedback = []
+
+            def ask(config_id, step, lights=LIGHTS, timeout=10.0):
+                began = time.monotonic()
+                handle = send_goal(p, client, goal(config_id, step, lights), [run],
+                                   lambda m: feedback.append(m.feedback))
+                status, result = goal_outcome(p, handle, timeout, f"answer to {config_id}", [run])
+                return status, result, time.monotonic() - began
+            # confirmed as requested after delay / time_scale = 1 s, feedback every 0.25 s
+            status, result, took = ask(0, 0)
+            assert status == GoalStatus.STATUS_SUCCEEDED and result.accepted
+            assert result.message == "confirmed by the operator (scripted)"
+            assert result.applied == goal(0, 0).configuration
+            assert took >= 1.0
+            assert {f.state for f in feedback} == {"waiting for the operator (scripted)"}
+            assert len(feedback) >= 2 and [f.waited for f in feedback] == sorted(
+                f.waited for f in feedback) and feedback[-1].waited <= 2.0
+            # asked again (a restarted placer): the same answer at once
+            feedback.clear()
+            status, again, _ = ask(0, 0)
+            assert status == GoalStatus.STATUS_SUCCEEDED and again == result and not feedback
+            p.spin_until(lambda: "(answered again)" in run.stderr("operator"), 10.0, "log", [run])
+            # abort_once: the first request of configuration 1 pauses the mission, the next is
+            # confirmed
+            status, result, took = ask(1, 5)
+            assert status == GoalStatus.STATUS_ABORTED and not result.accepted
+            assert result.message == "aborted by the operator (scripted)"
+            assert not result.ask_again and took >= 1.0
+            status, result, _ = ask(1, 5)
+            assert status == GoalStatus.STATUS_SUCCEEDED and result.accepted
+            # a light inside an obstacle or outside the workspace: refused at once
+            status, result, _ = ask(2, 7, np.array([[0.5, 0.5], obstacle, [9.0, 0.5]]))
+            assert status == GoalStatus.STATUS_ABORTED and not result.accepted
+            assert result.message == ("configuration 2 refused: light 2 inside an obstacle; "
+                                      "light 3 outside the workspace [0, 4.55] x [0, 4.55]")
+            # one request at a time: another one meanwhile is refused; a cancelled goal ends
+            # canceled
+            handle = send_goal(p, client, goal(3, 9), [run])
+            other = client.send_goal_async(goal(4, 9))
+            p.spin_until(other.done, 10.0, "the other request accepted", [run])
+            status, result = goal_outcome(p, other.result(), 10.0, "the other's answer", [run])
+            assert status == GoalStatus.STATUS_ABORTED
+            assert result.message == ("configuration 4 refused: the operator is still placing "
+                                      "configuration 3")
+            cancel = handle.cancel_goal_async()
+            p.spin_until(cancel.done, 10.0, "cancel response", [run])
+            status, result = goal_outcome(p, handle, 10.0, "canceled result", [run])
+            assert status == GoalStatus.STATUS_CANCELED and not result.accepted
+            assert result.message == "withdrawn: the placer cancelled this request"
+            # one line per request and per answer
+            p.spin_until(lambda: run.stderr("operator").count("answer: configuration") == 7,
+                         10.0, "every answer logged", [run])
+            assert run.stderr("operator").count("request for configuration") == 7
+            assert "Traceback" not in run.stderr("operator")
+        finally:
+            p.close()
