@@ -2,7 +2,8 @@
 # Set up (or bring up to date) the project's virtualenv in .venv:
 #   1. create .venv if missing (python3 -m venv),
 #   2. pip install the pinned requirements/all.txt,
-#   3. build and install the interface package msg_defs/ (lightplace_msgs) into the venv,
+#   3. build and install the interface package msg_defs/ (lightplace_msgs) into the venv, and
+#      the pip path's kobuki_ros_interfaces and tf2_msgs from pip_interfaces/,
 #   4. pip install this package editable (console scripts: lightplace, one per node),
 #   5. for each EXTRA named on the command line (scripts/bootstrap.sh [EXTRA...], e.g. ray),
 #      pip install requirements/EXTRA.txt: an optional extra of setup.py, not in all.txt.
@@ -53,8 +54,18 @@ MSG_FILES=(msg_defs/CMakeLists.txt msg_defs/package.xml msg_defs/pyproject.toml
 MSG_HASH="$(hash_of "${MSG_FILES[@]}" requirements/ros*.txt <(echo "$VENV_ID"))"
 # A fresh CMake build each time: a kept build directory would still hold (and install) the
 # generated code of an interface file that has since been removed.
-build_msgs() { rm -rf msg_defs/build && "${PIP[@]}" install --no-build-isolation --no-deps ./msg_defs; }
-step lightplace_msgs "$MSG_HASH" build_msgs
+build_interfaces() { rm -rf "$1/build" && "${PIP[@]}" install --no-build-isolation --no-deps "./$1"; }
+step lightplace_msgs "$MSG_HASH" build_interfaces msg_defs
+
+# The pip path's kobuki_ros_interfaces and tf2_msgs (pip_interfaces/README.md: not among the
+# wheels), built the same way into the venv only; a full ROS install has the real packages.
+for pkg in pip_interfaces/*/; do
+    pkg="${pkg%/}"
+    PKG_FILES=("$pkg/CMakeLists.txt" "$pkg/package.xml" "$pkg/pyproject.toml" "$pkg"/msg/*
+               msg_defs/cmake/*.cmake)
+    step "$(basename "$pkg")" "$(hash_of "${PKG_FILES[@]}" requirements/ros*.txt <(echo "$VENV_ID"))" \
+        build_interfaces "$pkg"
+done
 
 # An editable install only needs redoing when the packaging metadata changes.
 PKG_HASH="$(hash_of setup.py setup.cfg package.xml <(echo "$VENV_ID"))"

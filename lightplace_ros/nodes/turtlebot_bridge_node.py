@@ -1,44 +1,80 @@
 """Turtlebot2 bridge: serves the simulator's motion interface on a real Kobuki base.
 
-- action ``go_to_cell`` (lightplace_msgs/GoToCell), as the sim node: drive to the centre of a
-  free grid cell with the rotate-then-drive controller of ``core.go_to_cell`` (tolerances, speed
-  limits, per-goal timeout, stall detection), then publish ``robot_pose`` (CellPose, history)
-  tagged with the goal's step, which is what the light-sensor ingestion waits for;
-- in: ``odom`` (nav_msgs/Odometry); out: ``commands/velocity`` (geometry_msgs/Twist): the Kobuki
-  ROS 2 driver's topics, remap them for another base;
-- the grid in the odometry frame: world point p is at ``grid_origin + Rot(grid_yaw) p`` in
-  ``odom_frame`` (put the robot at the grid origin, facing +x, when the driver starts and both
-  are 0).
-Failure outcomes (the goal is aborted, the robot stopped, the message says which): ``timeout``
-(not there within ``goal_timeout``), ``blocked`` (no progress for ``stall_timeout``: a box, a
-wall, stuck wheels), ``no odometry`` (none for ``odom_timeout``), a goal cell that is not free,
-or a goal while another one runs. The planner then pauses the mission with that message.
-A goal repeating a step already arrived at (a restarted planner re-sends its last goal)
-succeeds at once. Cancel: a cancelled goal stops the robot (a zero Twist on the next control
-tick) and ends canceled, its result naming the cell the robot stopped nearest to. Stopping the
-node (SIGINT/SIGTERM) sends a zero Twist first.
+- action ``go_to_cell`` (lightplace_msgs/GoToCell), as the sim node, for any free cell: the
+  bridge routes from the cell it stands in over free cells (``core.field.grid_route``: one-cell
+  moves clear of every obstacle and of the cells it found blocked) and drives the route cell
+  centre by cell centre with the rotate-then-drive controller of ``core.field.go_to_cell``
+  (tolerances, speed limits, ``goal_timeout`` per move, stall detection per cell), with the
+  distance left along the route as feedback; then it publishes ``robot_pose`` (CellPose,
+  history) tagged with the goal's step, which is what the light-sensor ingestion waits for;
+- the mission starts where the robot stands: the cell of its first pose is the step-0 pose. A
+  robot off the grid or in an obstacle cell is an error (logged, on ``/diagnostics``) and every
+  goal is aborted with it until the robot stands on a free cell;
+- pose: ``pose_source`` ``odom`` (nav_msgs/Odometry on ``odom``, frame ``odom_frame``),
+  ``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped on ``amcl_pose``, frame
+  ``map_frame``) or ``mocap`` (geometry_msgs/PoseStamped on ``pose``, frame ``map_frame``). The
+  grid sits in that frame: world point p is at ``grid_origin + Rot(grid_yaw) p``. Lightplace
+  messages are in the grid's own frame, ``grid``; the bridge publishes the static transform
+  pose frame -> ``grid`` on ``/tf_static`` (tf2_msgs/TFMessage, transient local, as tf2's
+  static broadcaster does), so RViz puts the grid under the robot. A pose that jumps farther
+  than ``pose_jump_threshold`` faster than ``pose_jump_speed`` (a driver restart resets
+  odometry; AMCL relocalises) stops the robot and aborts the goal (or the next one) saying so;
+- safety, from the Kobuki driver: ``events/bumper``, ``events/cliff``, ``events/wheel_drop``
+  (kobuki_ros_interfaces) stop the robot at once (a zero Twist from the event's callback),
+  abort the goal with the reason ("bumper: centre") and mark the cell it was driving into
+  blocked (routes avoid it; kept in the checkpoint; named in the result). After a bump only,
+  it backs straight up ``backoff_distance`` when the cell behind is free. Goals are refused
+  while a cliff is seen or a wheel is dropped. ``sensors/core`` (SensorState): a battery below
+  ``battery_warn_v`` is a WARN, below ``battery_critical_v`` the next goal is refused;
+- out: ``commands/velocity`` (geometry_msgs/Twist); every problem is on ``/diagnostics``.
+Failure outcomes (the goal is aborted, the robot stopped, the message says which): ``timeout``,
+``blocked`` (no progress for ``stall_timeout``), no pose (none for ``odom_timeout``), a safety
+event, a pose jump, a goal cell that is not free or blocked, no route, or a goal while another
+one runs. The planner then pauses the mission with that message. A goal repeating a step
+already arrived at succeeds at once. Cancel: the robot stops (a zero Twist on the next control
+tick) and the goal ends canceled, its result naming the cell the robot stopped nearest to.
+Stopping the node (SIGINT/SIGTERM) sends a zero Twist first.
+
+Restart: with ``checkpoint_file`` the bridge saves every pose it publishes (before publishing),
+the arrived steps and the blocked cells; a restarted bridge publishes the saved poses again
+with their original stamps (the step-0 pose's stamp names the run for every other node) and
+starts new goals from the cell its pose now shows.
 """
 from __future__ import annotations
 
 import math
 
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TransformStamped, Twist
+from kobuki_ros_interfaces.msg import BumperEvent, CliffEvent, SensorState, WheelDropEvent
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.task import Future
+from tf2_msgs.msg import TFMessage
 
 from lightplace_msgs.action import GoToCell
 from lightplace_msgs.msg import CellPose
 
 from lightplace_ros import conversions
-from lightplace_ros.core.field.go_to_cell import ControllerParams, GoToPointController, Outcome
+from lightplace_ros.core.checkpoint import save_checkpoint
+from lightplace_ros.core.field.go_to_cell import (Backoff, Command, ControllerParams, Outcome,
+                                                  RouteController)
+from lightplace_ros.core.field.grid_route import NoRoute, grid_path
+from lightplace_ros.core.field.pose_source import SOURCES, GridFrame, JumpDetector, yaw_of
+from lightplace_ros.core.field.safety import (Hazards, battery_volts, behind_is_free,
+                                              check_battery_limits)
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
-from lightplace_ros.nodes.diagnostics import NodeDiagnostics
-from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
-from lightplace_ros.nodes.qos import HISTORY
+from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
+from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
+                                                     declare_mission_parameters)
+from lightplace_ros.nodes.qos import HISTORY, LATCHED
+
+#: the frame lightplace messages are expressed in: the grid's (world coordinates)
+GRID_FRAME = "grid"
+KOBUKI_MAX_SPEED = 0.7     # m/s: a pose moving faster than this jumped
+EVENTS_QOS = 100           # the Kobuki driver's event publishers' depth
 
 
 class TurtlebotBridgeNode(Node):
@@ -46,11 +82,84 @@ class TurtlebotBridgeNode(Node):
         super().__init__("lightplace_turtlebot_bridge", **node_options)
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
-        self.start_cell = scenario.start_cell
-        self.origin = (float(declare(self, "grid_origin_x", 0.0)),
-                       float(declare(self, "grid_origin_y", 0.0)))
-        self.grid_yaw = float(declare(self, "grid_yaw", 0.0))
-        self.odom_frame = declare(self, "odom_frame", "odom")
+        self.frame = GridFrame(float(declare(self, "grid_origin_x", 0.0)),
+                               float(declare(self, "grid_origin_y", 0.0)),
+                               float(declare(self, "grid_yaw", 0.0)))
+        self.source = declare(self, "pose_source", "odom", lambda v: v in SOURCES,
+                              f"one of {', '.join(SOURCES)}")
+        odom_frame = declare(self, "odom_frame", "odom")
+        map_frame = declare(self, "map_frame", "map")
+        self.pose_frame = odom_frame if self.source == "odom" else map_frame
+        self.params = self._controller_params()
+        rate = declare_double(self, "control_rate_hz", 20.0, "control loop rate (Hz)")
+        self.pose_timeout = declare_double(self, "odom_timeout", 1.0,
+                                           "a pose older than this is stale (s)")
+        if rate <= 0 or self.pose_timeout <= 0:
+            raise ParameterError("control_rate_hz and odom_timeout must be > 0")
+        self.backoff_distance = declare_double(
+            self, "backoff_distance", 0.05, "after a bump, back up this far when the cell "
+            "behind is free (m); 0 = never", 0.0, 1.0)
+        self.backoff_speed = declare_double(self, "backoff_speed", 0.1,
+                                            "speed of the back-off (m/s)", 1e-3, 0.7)
+        self.battery_warn = declare_double(self, "battery_warn_v", 14.0,
+                                           "battery below this: WARN on /diagnostics (V)")
+        self.battery_critical = declare_double(self, "battery_critical_v", 13.2,
+                                               "battery below this: no new goal (V)")
+        try:
+            check_battery_limits(self.battery_warn, self.battery_critical)
+            self.jumps = JumpDetector(
+                declare_double(self, "pose_jump_threshold", 0.3,
+                               "a pose moving farther than this at once jumped (m)"),
+                declare_double(self, "pose_jump_speed", KOBUKI_MAX_SPEED,
+                               "... and faster than this (m/s; the base's top speed, times "
+                               "the stand-in's time_scale in a rehearsal)"))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        self.checkpoint_file, saved = declare_checkpoint(self)
+        saved = saved or {}
+        self.pose_texts: list[str] = list(saved.get("poses", []))   # published, in step order
+        self.arrived: dict[int, int] = {int(k): v for k, v in saved.get("arrived", {}).items()}
+        self.blocked: set[int] = set(saved.get("blocked", []))
+        self.pose: tuple[float, float, float] | None = None      # grid frame
+        self.pose_time = None
+        self.cell: int | None = None
+        self.start_error: str | None = None
+        self.hazards = Hazards()
+        self.battery: float | None = None
+        self.problem: str | None = None           # the last stop's reason, until an arrival
+        self.jump_message: str | None = None      # a jump no goal was aborted with yet
+        self.route: RouteController | None = None
+        self.backoff: Backoff | None = None
+        self.halt_message = ""
+        self.goal_handle = None
+        self.done: Future | None = None
+        self.cmd_pub = self.create_publisher(Twist, "commands/velocity", 10)
+        self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
+        self._subscribe_pose()
+        self.create_subscription(BumperEvent, "events/bumper", self.on_bumper, EVENTS_QOS)
+        self.create_subscription(CliffEvent, "events/cliff", self.on_cliff, EVENTS_QOS)
+        self.create_subscription(WheelDropEvent, "events/wheel_drop", self.on_wheel_drop,
+                                 EVENTS_QOS)
+        self.create_subscription(SensorState, "sensors/core", self.on_sensors, EVENTS_QOS)
+        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
+                                    cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
+        self.create_timer(1.0 / rate, self.on_control)
+        self.refused = {"goal": 0}    # goals aborted before the robot moved
+        self.diagnostics = NodeDiagnostics(self, lambda: {
+            "step": max(self.arrived, default=0), "cell": self.cell,
+            "blocked cells": " ".join(map(str, sorted(self.blocked))),
+            "battery (V)": self.battery}, self.refused)
+        self._publish_grid_transform()
+        for text in self.pose_texts:
+            self.pose_pub.publish(conversions.message_from_text(text, CellPose))
+        resumed = (f"; resumed from {self.checkpoint_file}: {len(self.pose_texts)} poses "
+                   f"published again" if self.pose_texts else "")
+        self.get_logger().info(
+            f"bridge for level {scenario.level.name}: pose from '{self.source}' in "
+            f"'{self.pose_frame}', grid origin ({self.frame.x}, {self.frame.y}) yaw "
+            f"{self.frame.yaw}; the mission starts at the robot's cell{resumed}")
+
+    def _controller_params(self) -> ControllerParams:
         defaults = ControllerParams()
         values = {}
         for name, description in (
@@ -65,117 +174,243 @@ class TurtlebotBridgeNode(Node):
                 ("stall_angle", "heading-error decrease that counts as progress (rad)")):
             values[name] = declare_double(self, name, getattr(defaults, name), description)
         values["timeout"] = declare_double(self, "goal_timeout", defaults.timeout,
-                                           "a goal not reached within this long fails (s)")
+                                           "a goal fails when not reached within this long "
+                                           "per move of its route (s)")
         try:
-            self.params = ControllerParams(**values).validate()
+            return ControllerParams(**values).validate()
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        rate = declare_double(self, "control_rate_hz", 20.0, "control loop rate (Hz)")
-        self.odom_timeout = declare_double(self, "odom_timeout", 1.0,
-                                           "odometry older than this is stale (s)")
-        if rate <= 0 or self.odom_timeout <= 0:
-            raise ParameterError("control_rate_hz and odom_timeout must be > 0")
-        self.odom: Odometry | None = None
-        self.odom_time = None
-        self.cell: int | None = None
-        self.arrived: dict[int, int] = {}     # step -> the cell its goal arrived at
-        self.controller: GoToPointController | None = None
-        self.goal_handle = None
-        self.done: Future | None = None
-        self.cmd_pub = self.create_publisher(Twist, "commands/velocity", 10)
-        self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
-        self.create_subscription(Odometry, "odom", self.on_odom, 10)
-        self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
-                                    cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
-        self.create_timer(1.0 / rate, self.on_control)
-        self.refused = {"goal": 0}    # goals aborted before the robot moved
-        self.diagnostics = NodeDiagnostics(self, lambda: {"step": max(self.arrived, default=0)},
-                                           self.refused)
-        self.get_logger().info(f"bridge for level {scenario.level.name}: grid origin {self.origin} "
-                               f"yaw {self.grid_yaw} in '{self.odom_frame}'; mission starts at "
-                               f"cell {self.start_cell}")
 
-    # --- frames ---------------------------------------------------------------------------
-    def to_odom(self, x: float, y: float) -> tuple[float, float]:
-        c, s = math.cos(self.grid_yaw), math.sin(self.grid_yaw)
-        return self.origin[0] + c * x - s * y, self.origin[1] + s * x + c * y
+    # --- frames and the pose ----------------------------------------------------------------
+    def _publish_grid_transform(self) -> None:
+        t = TransformStamped()
+        t.header.stamp = self.get_clock().now().to_msg()
+        t.header.frame_id, t.child_frame_id = self.pose_frame, GRID_FRAME
+        t.transform.translation.x, t.transform.translation.y = self.frame.x, self.frame.y
+        t.transform.rotation.z = math.sin(self.frame.yaw / 2.0)
+        t.transform.rotation.w = math.cos(self.frame.yaw / 2.0)
+        self.tf_pub = self.create_publisher(TFMessage, "/tf_static", LATCHED)
+        self.tf_pub.publish(TFMessage(transforms=[t]))
 
-    def to_world(self, x: float, y: float) -> tuple[float, float]:
-        c, s = math.cos(self.grid_yaw), math.sin(self.grid_yaw)
-        dx, dy = x - self.origin[0], y - self.origin[1]
-        return c * dx + s * dy, -s * dx + c * dy
-
-    def _pose(self) -> tuple[float, float, float]:
-        p = self.odom.pose.pose
-        yaw = 2.0 * math.atan2(p.orientation.z, p.orientation.w)
-        return p.position.x, p.position.y, yaw
+    def _subscribe_pose(self) -> None:
+        topic = SOURCES[self.source][0]
+        if self.source == "odom":
+            self.create_subscription(Odometry, topic,
+                                     lambda m: self.on_pose(m.header, m.pose.pose), 10)
+        elif self.source == "amcl_pose":
+            self.create_subscription(PoseWithCovarianceStamped, topic,
+                                     lambda m: self.on_pose(m.header, m.pose.pose), 10)
+        else:
+            self.create_subscription(PoseStamped, topic,
+                                     lambda m: self.on_pose(m.header, m.pose), 10)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    # --- odometry -------------------------------------------------------------------------
-    def on_odom(self, msg: Odometry) -> None:
-        if self.odom_frame and msg.header.frame_id and msg.header.frame_id != self.odom_frame:
-            self.get_logger().warning(f"odometry in frame '{msg.header.frame_id}', expected "
-                                      f"'{self.odom_frame}'", throttle_duration_sec=10.0)
-        first = self.odom is None
-        self.odom, self.odom_time = msg, self._now()
-        if first:
-            x, y, _ = self._pose()
-            self.cell = self.world.nearest_cell(self.to_world(x, y))
-            if self.cell != self.start_cell:
-                sx, sy = self.to_odom(*self.world.cell_centres[self.start_cell])
-                self.get_logger().warning(
-                    f"robot is at cell {self.cell}, the mission starts at cell {self.start_cell} "
-                    f"(x={sx:.2f}, y={sy:.2f} in '{self.odom_frame}'); it drives there with the "
-                    f"first goal")
-            self.pose_pub.publish(conversions.cell_pose_to_msg(
-                self.world, self.cell, 0, self.get_clock().now().to_msg()))
+    def on_pose(self, header, pose) -> None:
+        if header.frame_id and header.frame_id != self.pose_frame:
+            self.get_logger().warning(f"pose in frame '{header.frame_id}', expected "
+                                      f"'{self.pose_frame}'", throttle_duration_sec=10.0)
+        now = self._now()
+        stamp = header.stamp.sec + header.stamp.nanosec * 1e-9
+        self.pose = self.frame.to_grid(pose.position.x, pose.position.y,
+                                       yaw_of(pose.orientation.z, pose.orientation.w))
+        self.pose_time = now
+        jump = self.jumps.update(self.pose[0], self.pose[1], stamp or now)
+        if not self.pose_texts:
+            self._locate_start()
+        elif self.cell is None:
+            self.cell = self._nearest_cell()
+            self.get_logger().info(f"robot at cell {self.cell}")
+        if jump is not None:
+            self._on_jump(jump)
 
-    def _odom_stale(self) -> bool:
-        return self.odom is None or self._now() - self.odom_time > self.odom_timeout
+    def _nearest_cell(self) -> int:
+        return self.world.nearest_cell(self.pose[:2])
+
+    def _locate_start(self) -> None:
+        """The mission starts at the robot's cell: publish it as step 0 once it is free."""
+        x, y, _ = self.pose
+        cell = self._nearest_cell()
+        if not self.world.in_workspace((x, y)):
+            x0, y0, x1, y1 = self.world.bounds
+            problem = (f"the robot at ({x:.2f}, {y:.2f}) m in the grid frame is off the grid "
+                       f"({x0:g}..{x1:g} x {y0:g}..{y1:g} m): put it on a free cell or fix "
+                       f"grid_origin_x/y and grid_yaw")
+        elif not self.world.free_mask[cell]:
+            problem = (f"the robot stands in cell {cell}, inside an obstacle: put it on a free "
+                       f"cell")
+        else:
+            problem = None
+        if problem is not None:
+            if problem != self.start_error:
+                self.get_logger().error(problem)
+                self.start_error = problem
+                self._update_status()
+            return
+        self.cell, self.start_error = cell, None
+        self._publish_pose(cell, 0)
+        self._update_status()
+
+    def _publish_pose(self, cell: int, step: int) -> None:
+        pose = conversions.cell_pose_to_msg(self.world, cell, step,
+                                            self.get_clock().now().to_msg())
+        self.pose_texts.append(conversions.message_to_text(pose))
+        self._save()   # before it goes out: a restarted bridge publishes it again
+        self.pose_pub.publish(pose)
+
+    def _save(self) -> None:
+        if self.checkpoint_file:
+            save_checkpoint(self.checkpoint_file, {
+                "poses": self.pose_texts, "arrived": {str(k): v for k, v in self.arrived.items()},
+                "blocked": sorted(self.blocked)})
+
+    def _pose_stale(self) -> bool:
+        return self.pose is None or self._now() - self.pose_time > self.pose_timeout
+
+    def _on_jump(self, distance: float) -> None:
+        x, y, _ = self.pose
+        message = (f"pose jumped {distance:.2f} m: driver restart or relocalisation? The robot "
+                   f"is now taken to be at ({x:.2f}, {y:.2f}) m, cell {self._nearest_cell()}: "
+                   f"check it stands there before resuming")
+        self.get_logger().error(message)
+        if not self._halt(message, mark_blocked=False):
+            self.jump_message = message     # the next goal is aborted with it
+
+    # --- safety -----------------------------------------------------------------------------
+    def on_bumper(self, msg: BumperEvent) -> None:
+        reason = self.hazards.on_bumper(msg.bumper, msg.state == BumperEvent.PRESSED)
+        if reason is not None:
+            self._halt(reason, back_off=True)
+
+    def on_cliff(self, msg: CliffEvent) -> None:
+        self._on_latched(self.hazards.on_cliff(msg.sensor, msg.state == CliffEvent.CLIFF))
+
+    def on_wheel_drop(self, msg: WheelDropEvent) -> None:
+        self._on_latched(self.hazards.on_wheel_drop(msg.wheel, msg.state == WheelDropEvent.DROPPED))
+
+    def _on_latched(self, reason: str | None) -> None:
+        if reason is None:
+            self._update_status()      # cleared: goals are accepted again
+        else:
+            self._halt(reason)
+
+    def on_sensors(self, msg: SensorState) -> None:
+        volts = battery_volts(msg.battery)
+        before = self._battery_level()
+        self.battery = volts
+        if self._battery_level() != before:
+            self._update_status()
+
+    def _battery_level(self):
+        if self.battery is None or self.battery >= self.battery_warn:
+            return OK
+        return WARN if self.battery >= self.battery_critical else ERROR
+
+    def _halt(self, reason: str, back_off: bool = False, mark_blocked: bool = True) -> bool:
+        """Stop now; end the running goal with ``reason`` (after backing off from a bump where
+        safe). False when no goal was running."""
+        self.cmd_pub.publish(Twist())
+        self.problem = reason
+        self.get_logger().error(f"{reason}: robot stopped")
+        self._update_status()
+        route = self.route
+        if route is None or self.done is None or self.done.done() or self.backoff is not None:
+            return False
+        message = f"{reason}: stopped"
+        ahead = route.cell_ahead
+        if mark_blocked and ahead != self._nearest_cell() and ahead not in self.blocked:
+            self.blocked.add(ahead)
+            self._save()
+            message += f"; cell {ahead} marked blocked"
+        x, y, yaw = self.pose
+        if back_off and self.backoff_distance > 0 and behind_is_free(
+                self.world, x, y, yaw, self.backoff_distance, self.blocked):
+            self.backoff = Backoff(x, y, self.backoff_distance, self.backoff_speed, self._now())
+            self.halt_message = message
+        else:
+            self.done.set_result((False, message))
+        return True
+
+    def _update_status(self) -> None:
+        problems = []
+        if self.start_error:
+            problems.append((ERROR, self.start_error))
+        if self.hazards.refusal():
+            problems.append((ERROR, f"{self.hazards.refusal()}: no goals until it clears"))
+        if self.problem:
+            problems.append((ERROR, self.problem))
+        level = self._battery_level()
+        if level != OK:
+            problems.append((level, f"battery {'low' if level == WARN else 'critical'}: "
+                                    f"{self.battery:.1f} V"))
+        level = max((lv for lv, _ in problems), default=OK)
+        message = "; ".join(text for _, text in problems) or "running"
+        if (level, message) != (self.diagnostics.level, self.diagnostics.message):
+            self.diagnostics.set(level, message)
 
     # --- goals ----------------------------------------------------------------------------
     @staticmethod
     def on_cancel(_goal_handle) -> CancelResponse:
         return CancelResponse.ACCEPT     # on_control stops the robot and ends the goal
 
+    def _refusal(self, goal) -> str | None:
+        """Why ``goal`` cannot start (None: it can)."""
+        if self.start_error:
+            return self.start_error
+        if self._pose_stale():
+            return f"no pose on '{self.resolve_topic_name(SOURCES[self.source][0])}'"
+        if self.hazards.refusal():
+            return f"{self.hazards.refusal()}: the base is not safe to drive"
+        if self._battery_level() == ERROR:
+            return (f"battery critical: {self.battery:.1f} V < {self.battery_critical:g} V: "
+                    f"charge the base")
+        if self.jump_message:
+            message, self.jump_message = self.jump_message, None
+            return message
+        if not 0 <= goal.cell < self.world.n_cells or not self.world.free_mask[goal.cell]:
+            return f"cell {goal.cell} is not a free cell of the grid"
+        if goal.cell in self.blocked:
+            return f"cell {goal.cell} is blocked (the robot was stopped driving into it)"
+        if self.route is not None:
+            return "another goal is still running"
+        return None
+
     async def on_goal(self, goal_handle):
         goal = goal_handle.request
         result = GoToCell.Result(cell=-1 if self.cell is None else self.cell)
-        reason = None
         if self.arrived.get(goal.step) == goal.cell:
             # a restarted planner repeating a goal it sent before dying: already there
             result.success, result.cell = True, goal.cell
             result.message = f"step {goal.step} already done"
             goal_handle.succeed()
             return result
-        if self._odom_stale():
-            reason = f"no odometry on '{self.resolve_topic_name('odom')}'"
-        elif not 0 <= goal.cell < self.world.n_cells or not self.world.free_mask[goal.cell]:
-            reason = f"cell {goal.cell} is not a free cell of the grid"
-        elif self.controller is not None:
-            reason = "another goal is still running"
+        reason, path = self._refusal(goal), []
+        if reason is None:
+            try:
+                path = grid_path(self.world, self.cell, goal.cell, self.blocked - {self.cell})
+            except NoRoute as exc:
+                reason = f"{exc} (blocked cells: {sorted(self.blocked) or 'none'})"
         if reason is not None:
             result.message = reason
             self.get_logger().error(f"goal of step {goal.step} aborted: {reason}")
             self.refused["goal"] += 1
             goal_handle.abort()
             return result
-        gx, gy = self.to_odom(*self.world.cell_centres[goal.cell])
-        self.controller = GoToPointController(gx, gy, self._now(), self.params)
+        self.route = RouteController([tuple(self.world.cell_centres[c]) for c in path], path,
+                                     self._now(), self.params)
         self.goal_handle, self.done = goal_handle, Future()
-        message = await self.done
-        controller, self.controller, self.goal_handle = self.controller, None, None
-        x, y, _ = self._pose()
-        if controller.outcome is Outcome.ARRIVED:
+        success, message = await self.done
+        self.route = self.goal_handle = None
+        if success:
             self.cell = self.arrived[goal.step] = int(goal.cell)
-            self.pose_pub.publish(conversions.cell_pose_to_msg(
-                self.world, self.cell, goal.step, self.get_clock().now().to_msg()))
+            self.problem = None
+            self._publish_pose(self.cell, goal.step)
+            self._update_status()
             result.success, result.cell, result.message = True, self.cell, message
             goal_handle.succeed()
             return result
-        self.cell = self.world.nearest_cell(self.to_world(x, y))
+        self.cell = self._nearest_cell()
         result.cell, result.message = self.cell, message
         if goal_handle.is_cancel_requested:
             self.get_logger().info(f"goal of step {goal.step} (cell {goal.cell}) {message}")
@@ -192,29 +427,38 @@ class TurtlebotBridgeNode(Node):
         self.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
         return []
 
-    def on_control(self) -> None:
-        controller = self.controller
-        if controller is None or self.done is None or self.done.done():
-            return
-        if self.goal_handle.is_cancel_requested:
-            self.cmd_pub.publish(Twist())
-            self.done.set_result("canceled: robot stopped")
-            return
-        if self._odom_stale():
-            self.cmd_pub.publish(Twist())
-            controller.outcome = Outcome.BLOCKED
-            self.done.set_result(f"no odometry for {self.odom_timeout:g} s: stopped")
-            return
-        x, y, yaw = self._pose()
-        now = self._now()
-        command, outcome = controller.update(x, y, yaw, now)
+    def _send(self, command: Command) -> None:
         twist = Twist()
         twist.linear.x, twist.angular.z = command.linear, command.angular
         self.cmd_pub.publish(twist)
+
+    def on_control(self) -> None:
+        if self.done is None or self.done.done():
+            return
+        now = self._now()
+        if self.backoff is not None:
+            command = None if self._pose_stale() else self.backoff.update(*self.pose[:2], now)
+            self._send(command or Command())
+            if command is None:
+                self.done.set_result((False, f"{self.halt_message}; backed off "
+                                             f"{self.backoff.travelled:.2f} m"))
+                self.backoff = None
+            return
+        if self.goal_handle.is_cancel_requested:
+            self._send(Command())
+            self.done.set_result((False, "canceled: robot stopped"))
+            return
+        if self._pose_stale():
+            self._send(Command())
+            self.done.set_result((False, f"no pose for {self.pose_timeout:g} s: stopped"))
+            return
+        command, outcome = self.route.update(*self.pose, now)
+        self._send(command)
         if outcome is Outcome.RUNNING:
-            self.goal_handle.publish_feedback(GoToCell.Feedback(distance_remaining=controller.distance))
+            self.goal_handle.publish_feedback(
+                GoToCell.Feedback(distance_remaining=self.route.distance))
         else:
-            self.done.set_result(controller.describe(now))
+            self.done.set_result((outcome is Outcome.ARRIVED, self.route.describe(now)))
 
 
 def main(args=None):

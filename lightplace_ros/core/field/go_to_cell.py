@@ -13,12 +13,17 @@ Control law, one call at a time:
    correction; the speed is scaled down as cos(heading error) so it never drives sideways.
 Failure outcomes: TIMEOUT when the goal takes longer than ``timeout``; BLOCKED when neither the
 distance nor the heading error improved for ``stall_timeout`` (a wall, a box, stuck wheels).
+
+``RouteController`` drives a route (the cell centres of ``grid_route.grid_path``) waypoint by
+waypoint, one GoToPointController each (stall detection per waypoint), the whole route within
+``timeout`` per move; ``Backoff`` drives straight backwards a short distance (after a bump).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
+from typing import Sequence
 
 
 class Outcome(str, Enum):
@@ -132,16 +137,93 @@ class GoToPointController:
 
     def describe(self, now: float) -> str:
         """One line for the action result's message."""
-        elapsed = now - self.start_time
-        if self.outcome is Outcome.ARRIVED:
-            return f"arrived in {elapsed:.1f} s"
-        if self.outcome is Outcome.TIMEOUT:
-            return (f"timeout: goal not reached within {self.params.timeout:g} s "
-                    f"({self.distance:.2f} m to go)")
-        if self.outcome is Outcome.BLOCKED:
-            return (f"blocked: no progress for {self.params.stall_timeout:g} s "
-                    f"({self.distance:.2f} m to go)")
-        return f"running for {elapsed:.1f} s, {self.distance:.2f} m to go"
+        return _describe(self.outcome, now - self.start_time, self.params.timeout,
+                         self.params.stall_timeout, self.distance)
+
+
+class RouteController:
+    """One goal over a route: ``update(x, y, yaw, now)`` until the outcome is not RUNNING.
+
+    ``waypoints`` are the points to pass in order (the last is the goal), ``cells`` the cell
+    of each; the route may take ``params.timeout`` per move (``len(waypoints) - 1``, at least
+    one: a robot already in the goal cell still drives to its centre)."""
+
+    def __init__(self, waypoints: Sequence[tuple[float, float]], cells: Sequence[int],
+                 start_time: float, params: ControllerParams | None = None):
+        if not waypoints or len(waypoints) != len(cells):
+            raise ValueError("a route needs one cell per waypoint and at least one waypoint")
+        self.params = (params or ControllerParams()).validate()
+        self.waypoints = [(float(x), float(y)) for x, y in waypoints]
+        self.cells = [int(c) for c in cells]
+        self.moves = len(self.waypoints) - 1
+        self.timeout = self.params.timeout * max(1, self.moves)
+        self.start_time = float(start_time)
+        self.index = 0
+        self._leg = GoToPointController(*self.waypoints[0], start_time,
+                                        replace(self.params, timeout=math.inf))
+        self.outcome = Outcome.RUNNING
+
+    @property
+    def cell_ahead(self) -> int:
+        """The cell of the waypoint the robot is driving to."""
+        return self.cells[self.index]
+
+    @property
+    def distance(self) -> float:
+        """Distance left along the route (to the current waypoint, then leg by leg)."""
+        rest = sum(math.dist(a, b) for a, b in zip(self.waypoints[self.index:],
+                                                    self.waypoints[self.index + 1:]))
+        return self._leg.distance + rest
+
+    def update(self, x: float, y: float, yaw: float, now: float) -> tuple[Command, Outcome]:
+        if self.outcome is not Outcome.RUNNING:
+            return STOP, self.outcome
+        command, outcome = self._leg.update(x, y, yaw, now)
+        while outcome is Outcome.ARRIVED and self.index + 1 < len(self.waypoints):
+            self.index += 1
+            self._leg = GoToPointController(*self.waypoints[self.index], now, self._leg.params)
+            command, outcome = self._leg.update(x, y, yaw, now)
+        if outcome is Outcome.RUNNING and now - self.start_time > self.timeout:
+            command, outcome = STOP, Outcome.TIMEOUT
+        self.outcome = outcome
+        return command, outcome
+
+    def describe(self, now: float) -> str:
+        """One line for the action result's message."""
+        return _describe(self.outcome, now - self.start_time, self.timeout,
+                         self.params.stall_timeout, self.distance,
+                         f"{self.moves} move{'s' if self.moves != 1 else ''}",
+                         f" on the way to cell {self.cell_ahead}")
+
+
+class Backoff:
+    """Straight backwards ``distance`` metres at ``speed`` (m/s), measured on the pose; done
+    when there, or after twice the time it should take (a wall behind, stuck wheels)."""
+
+    def __init__(self, x: float, y: float, distance: float, speed: float, start_time: float):
+        self.start = (float(x), float(y))
+        self.distance, self.speed = float(distance), float(speed)
+        self.deadline = float(start_time) + 2.0 * self.distance / self.speed
+        self.travelled = 0.0
+
+    def update(self, x: float, y: float, now: float) -> Command | None:
+        """The command to send, or None once done."""
+        self.travelled = math.dist(self.start, (x, y))
+        if self.travelled >= self.distance or now > self.deadline:
+            return None
+        return Command(-self.speed, 0.0)
+
+
+def _describe(outcome: Outcome, elapsed: float, timeout: float, stall_timeout: float,
+              distance: float, moves: str = "", towards: str = "") -> str:
+    if outcome is Outcome.ARRIVED:
+        return f"arrived in {elapsed:.1f} s" + (f" ({moves})" if moves else "")
+    if outcome is Outcome.TIMEOUT:
+        return (f"timeout: goal not reached within {timeout:g} s "
+                f"({moves + ', ' if moves else ''}{distance:.2f} m to go)")
+    if outcome is Outcome.BLOCKED:
+        return f"blocked: no progress for {stall_timeout:g} s{towards} ({distance:.2f} m to go)"
+    return f"running for {elapsed:.1f} s, {distance:.2f} m to go"
 
 
 def integrate_unicycle(x: float, y: float, yaw: float, command: Command, dt: float
