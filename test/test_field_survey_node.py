@@ -15,14 +15,15 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
-from rclpy.action import ActionServer  # noqa: E402
+from rclpy.action import ActionServer, CancelResponse  # noqa: E402
+from rclpy.task import Future  # noqa: E402
 
 from lightplace_msgs.action import GoToCell  # noqa: E402
 from lightplace_msgs.msg import (BeliefState, CellPose, LightConfiguration,  # noqa: E402
                                  Measurement, StepReport)
 
 from lightplace_ros import conversions, ros_env  # noqa: E402
-from lightplace_ros.core.checkpoint import save_checkpoint  # noqa: E402
+from lightplace_ros.core.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
 from lightplace_ros.core.field.survey import survey_route  # noqa: E402
 from lightplace_ros.core.light.lighting import LightConfiguration as Config  # noqa: E402
 from lightplace_ros.core.light.scenario import make_scenario  # noqa: E402
@@ -55,9 +56,10 @@ LIGHTS = {k: Config(positions=WORLD.cell_centres[WORLD.free_cells[cells]],
 class FakeGraph:
     """The mission's end, latched, and a base with a light sensor behind ``go_to_cell``."""
 
-    def __init__(self, p: RosProbe):
+    def __init__(self, p: RosProbe, hold: bool = False):
         node, now = p.node, p.node.get_clock().now().to_msg()
         self.node = node
+        self.cancelled: list[int] = []        # with ``hold``: goals never end, unless cancelled
         self.served: dict[int, int] = {}      # step -> cell measured
         self.goals: list[int] = []            # steps of every goal received
         self.routes: list[PathMsg] = []
@@ -81,7 +83,20 @@ class FakeGraph:
                 mean=conversions.float64_field(BELIEF_MEAN + shift),
                 std=conversions.float64_field(BELIEF_STD)))
         node.create_subscription(PathMsg, "survey/route", self.routes.append, LATCHED)
-        self.server = ActionServer(node, GoToCell, "go_to_cell", self.on_goal)
+        self.server = ActionServer(node, GoToCell, "go_to_cell",
+                                   self.hold_goal if hold else self.on_goal,
+                                   cancel_callback=self.on_cancel)
+
+    def on_cancel(self, handle) -> CancelResponse:
+        self.cancelled.append(handle.request.step)
+        return CancelResponse.ACCEPT
+
+    async def hold_goal(self, handle):
+        self.goals.append(handle.request.step)
+        while not handle.is_cancel_requested:
+            await _later(self.node, 0.05)
+        handle.canceled()
+        return GoToCell.Result(success=False, cell=-1, message="cancelled")
 
     def on_goal(self, handle):
         goal = handle.request
@@ -98,6 +113,14 @@ class FakeGraph:
                 goal.step, 1, goal.cell, value, variance, now))
         handle.succeed()
         return GoToCell.Result(success=True, cell=goal.cell, message="")
+
+
+async def _later(node, seconds: float) -> None:
+    """Wait ``seconds`` inside a coroutine the probe's executor runs."""
+    future = Future()
+    timer = node.create_timer(seconds, lambda: future.done() or future.set_result(None))
+    await future
+    node.destroy_timer(timer)
 
 
 def _survey(iso, name: str, result_file, **parameters) -> NodeSpec:
@@ -202,6 +225,27 @@ def _check_result(result: dict, truth) -> None:
         np.testing.assert_allclose([r["true"] for r in rows], truth[index])
         assert s["simulated_true_rmse"] == pytest.approx(
             np.sqrt(np.mean((truth[index] - desired) ** 2)))
+
+
+def test_stopping_the_node_cancels_the_goal_under_way(ros_isolation, tmp_path):
+    p = RosProbe("probe_survey_stop")
+    try:
+        graph = FakeGraph(p, hold=True)
+        checkpoint = tmp_path / "survey.json"
+        spec = _survey(ros_isolation, "field_survey", tmp_path / "r.json",
+                       checkpoint_file=str(checkpoint))
+        with launcher(ros_isolation, [spec], "stop") as run:
+            p.spin_until(lambda: graph.goals, START_TIMEOUT, "the first survey goal", [run])
+            run.signal("field_survey", signal.SIGINT)
+            p.spin_until(lambda: graph.cancelled, 10.0, "the goal's cancel request")
+            p.spin_until(lambda: not run.running()["field_survey"], 10.0, "the node's exit")
+            assert run.poll().returncodes == {"field_survey": 0}
+        assert graph.cancelled == [STEPS + 1] and not (tmp_path / "r.json").exists()
+        assert graph.goals == [STEPS + 1]          # nothing started after the stop
+        saved = load_checkpoint(checkpoint)        # the cancelled stop is still to survey
+        assert saved is None or saved["unreached"] == {}
+    finally:
+        p.close()
 
 
 @pytest.mark.parametrize("parameters, message", [

@@ -36,9 +36,11 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+from action_msgs.msg import GoalStatus
 from nav_msgs.msg import Path as PathMsg
 from rclpy.action import ActionClient
 from rclpy.node import Node
+from rclpy.task import Future
 from rclpy.time import Time
 
 from lightplace_msgs.action import GoToCell
@@ -57,6 +59,7 @@ from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 
 PROGRESS_EVERY = 10
+ACCEPTANCE_GRACE_S = 0.5
 NO_ROUTE = "no route over free cells from the survey's start"
 
 
@@ -83,6 +86,7 @@ class FieldSurveyNode(Node):
         self.route: SurveyRoute | None = None
         self.goal: ResentGoal | None = None
         self.goal_step = 0
+        self.stopping = False
         self.route_pub = self.create_publisher(PathMsg, "survey/route", LATCHED)
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
@@ -126,7 +130,7 @@ class FieldSurveyNode(Node):
 
     # --- the survey ---------------------------------------------------------------------------
     def _advance(self) -> None:
-        if self.route is None and not self._start():
+        if self.stopping or (self.route is None and not self._start()):
             return
         todo = [s for s in self._stop_steps() if s not in self.measured and s not in self.unreached]
         if not todo:
@@ -180,7 +184,8 @@ class FieldSurveyNode(Node):
                                self.acceptance_timeout)
 
     def _on_goal_done(self, step: int, outcome) -> None:
-        if not outcome.result.success:
+        # cancelled: by on_shutdown, the stop is still to be surveyed
+        if not outcome.result.success and outcome.status != GoalStatus.STATUS_CANCELED:
             self._unreached(step, outcome.result.message or "goal failed")
 
     def _unreached(self, step: int, why: str) -> None:
@@ -200,8 +205,20 @@ class FieldSurveyNode(Node):
                 "measured": [conversions.message_to_text(m) for m in self.measured.values()]})
 
     def on_shutdown(self) -> list:
-        """Asked to stop (run_node): cancel a move under way, so the robot stops with us."""
-        return self.goal.cancel() if self.goal is not None else []
+        """Asked to stop (run_node): cancel a move under way, so the robot stops with us, and
+        start nothing more. A goal whose acceptance has not come yet is cancelled when it comes
+        (``ResentGoal`` cancels a copy accepted after it was stopped): the node spins up to
+        ``ACCEPTANCE_GRACE_S`` longer for it."""
+        self.stopping = True
+        if self.goal is None:
+            return []
+        unanswered = self.goal.handle is None and not self.goal.finished
+        pending = self.goal.cancel()
+        if unanswered:
+            grace = Future()
+            self.create_timer(ACCEPTANCE_GRACE_S, lambda: grace.done() or grace.set_result(None))
+            pending.append(grace)
+        return pending
 
     # --- the result ---------------------------------------------------------------------------
     def _finish(self) -> None:
