@@ -249,8 +249,8 @@ def test_stopping_the_node_cancels_the_goal_under_way(ros_isolation, tmp_path):
 
 
 @pytest.mark.parametrize("parameters, message", [
-    ({}, "result_file must be a file path in an existing directory"),
-    ({"result_file": "/no/such/dir/r.json"}, "result_file must be a file path"),
+    ({}, "result_file must be a .json file path in an existing, writable folder"),
+    ({"result_file": "/no/such/dir/r.json"}, "result_file must be a .json file path"),
 ])
 def test_bad_parameters_end_with_one_line(ros_isolation, parameters, message):
     spec = NodeSpec(name="field_survey", module="lightplace_ros.nodes.field_survey_node",

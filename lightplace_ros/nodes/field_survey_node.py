@@ -33,6 +33,7 @@ Parameters: the mission's (``declare_mission_parameters``), ``result_file`` (req
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -68,8 +69,8 @@ class FieldSurveyNode(Node):
         super().__init__("field_survey", **node_options)
         self.settings, self.scenario = declare_mission_parameters(self)
         self.world, self.steps = self.scenario.world, self.settings.steps
-        self.result_file = declare(self, "result_file", "", _in_a_directory,
-                                   "a file path in an existing directory (the result's JSON)")
+        self.result_file = declare(self, "result_file", "", _writable_json,
+                                   "a .json file path in an existing, writable folder")
         self.survey = declare(self, "survey", True)
         self.simulated_truth = declare(self, "simulated_truth", False)
         self.acceptance_timeout = declare_double(
@@ -255,8 +256,10 @@ class FieldSurveyNode(Node):
         raise NodeFinished(0)
 
 
-def _in_a_directory(path: str) -> bool:
-    return bool(path) and Path(path).resolve().parent.is_dir()
+def _writable_json(path: str) -> bool:
+    """Checked at start, not found out after the survey."""
+    folder = Path(path).resolve().parent
+    return path.endswith(".json") and folder.is_dir() and os.access(folder, os.W_OK)
 
 
 def main(args=None):
