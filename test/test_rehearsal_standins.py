@@ -113,14 +113,15 @@ LIGHTS = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
 CYCLE, STD = 5, 3.0
 
 
-def _expected(config: Config | None, step: int, cell: int) -> list[float]:
+def _expected_cycle(config: Config | None, step: int, cell: int, cycle: int = CYCLE,
+                    std: float = STD) -> list[float]:
     """Stop ``step``'s cycle of readings as the driver parses them, from the simulated truth."""
     env = SimulatedEnvironment(SCENARIO, 0.0, np.random.default_rng(0))
     if config is not None:
         env.apply_configuration(config)
     truth = (SCENARIO.unknown if config is None else env.true_total)[WORLD.free_index[cell]]
     return [float(f"{max(0.0, (truth + n) * SENSOR_A / 100.0):.2f}")
-            for n in _noise(step, CYCLE, STD)]
+            for n in _noise(step, cycle, std)]
 
 
 def _in_cycle(values: list[float], cycle: list[float]) -> bool:
@@ -191,7 +192,7 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
                          START_TIMEOUT, "the configuration at the sensor", watch)
             # stop 1: its cycle, over and over
             pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[0], 1))
-            stop1 = _expected(config, 1, cells[0])
+            stop1 = _expected_cycle(config, 1, cells[0])
             p.spin_until(lambda: len(readings) >= 3 * CYCLE, 20.0, "stop 1's readings", watch)
             assert _in_cycle(readings, stop1), (readings, stop1)
             # the robot leaves: nothing more, until the driver reports silence
@@ -206,7 +207,7 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
             odom.update(x=3.0, moving=False)
             before = len(readings)
             pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[1], 2))
-            stop2 = _expected(config, 2, cells[1])
+            stop2 = _expected_cycle(config, 2, cells[1])
             p.spin_until(lambda: len(readings) >= before + 3 * CYCLE, 20.0, "stop 2", watch)
             assert _in_cycle(readings[before:], stop2), (readings[before:], stop2)
             assert not set(stop1) & set(stop2)
@@ -301,3 +302,52 @@ def test_scripted_operator_confirms_aborts_once_refuses_and_cancels(ros_isolatio
             assert "Traceback" not in run.stderr("operator")
         finally:
             p.close()
+
+
+def test_light_sensor_measures_the_median_of_each_stops_cycle(ros_isolation, tmp_path):
+    """With the real bridge driving the Kobuki stand-in and the field's buffered ingestion
+    (15 readings a stop): each stop's measurement is the median of its cycle, so no reading
+    of a past stop or of the drive got into a buffer."""
+    from lightplace_msgs.action import GoToCell
+    from lightplace_msgs.msg import Measurement
+
+    from field_helpers import field_params
+    link = tmp_path / "lux"
+    params = field_params(tmp_path / "params", **{
+        "/**": MISSION, "serial_lux": {"device": str(link)},
+        "turtlebot_bridge": {"max_linear": 0.5, "max_angular": 2.0, "control_rate_hz": 50.0}})
+    x, y = WORLD.cell_centres[SCENARIO.start_cell]
+    specs = [NodeSpec(name="kobuki", module="lightplace_ros.nodes.kobuki_standin_node",
+                      parameters={"x": float(x), "y": float(y), "time_scale": 3.0})]
+    specs += [NodeSpec(name=name, module=f"lightplace_ros.nodes.{name}_node", params_file=params)
+              for name in ("turtlebot_bridge", "serial_lux", "light_sensor")]
+    specs.append(NodeSpec(name="simulated_lux", module="lightplace_ros.nodes.simulated_lux_node",
+                          params_file=params, parameters={"device_link": str(link),
+                                                          "noise_std": 1.0, "cycle": 15}))
+    config = Config(positions=LIGHTS, brightness=np.ones(4))
+    route = [SCENARIO.start_cell]
+    for _ in range(3):
+        route.append(next(c for c in WORLD.move_graph[route[-1]] if c not in route))
+    measurements: dict[int, Measurement] = {}
+    with launcher(ros_isolation, specs, "stops") as run:
+        p = RosProbe("probe_stops")
+        try:
+            config_pub = p.node.create_publisher(LightConfiguration, "light_configuration",
+                                                 HISTORY)
+            config_pub.publish(conversions.configuration_to_msg(config, 0, 0))
+            p.node.create_subscription(Measurement, "measurement",
+                                       lambda m: measurements.setdefault(m.step, m), HISTORY)
+            client = ActionClient(p.node, GoToCell, "go_to_cell")
+            for step, cell in enumerate(route[1:], start=1):
+                handle = send_goal(p, client, GoToCell.Goal(step=step, cell=cell), [run])
+                status, result = goal_outcome(p, handle, 40.0, f"step {step}", [run])
+                assert result.success, result.message
+                p.spin_until(lambda: step in measurements, 20.0, f"measurement {step}", [run])
+        finally:
+            p.close()
+    for step, cell in enumerate(route[1:], start=1):
+        cycle = np.array(_expected_cycle(config, step, cell, 15, 1.0)) * 100.0 / SENSOR_A
+        assert measurements[step].cell == cell
+        assert measurements[step].value == float(np.median(cycle)), step
+        assert measurements[step].variance == pytest.approx(
+            max(1.0, 0.5 * np.pi * np.var(cycle, ddof=1) / 15), rel=1e-12)
