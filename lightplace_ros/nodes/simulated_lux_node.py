@@ -10,10 +10,10 @@ newest ``robot_pose``, in sensor units (x ``sensor_intensity_constant`` /
 ``INTENSITY_CONSTANT``). At a stop of step >= 1 it writes nothing before a configuration has
 come (every mission places one at step 0 first: the configuration history is still on its
 way), and nothing for ``settle_time`` after a pose or a configuration (the histories a
-restarted node receives come in bursts). The ``banner`` lines go out each time a driver opens the port (as a
-board that resets on open prints its banner; lines written before the driver opened it are
-flushed by the driver's own raw-mode set-up): the driver sees the pty's speed change from the
-marker ``MARK_SPEED`` this node leaves after each banner.
+restarted node receives come in bursts). The ``banner`` lines go out each time a driver opens
+the port, as a board that resets on open prints its banner (lines written before the driver
+opened it are flushed by the driver's own raw-mode set-up); an open shows as the pty's speed
+changing from ``MARK_SPEED``, which this node sets again after each banner.
 
 Determinism (``core/field/simulated_sensor.py``): stop k's j-th line is its true light plus
 ``stop_noise(k)[j % cycle]``, the same in every process, so with ``cycle`` = the light sensor's
