@@ -72,3 +72,60 @@ def test_light_sensor_killed_publishes_every_measurement_again(ros_isolation):
     result = json.loads(result_file.read_text(encoding="utf-8"))
     assert result["path"] == oracle["path"]
     assert result["rmse_per_step"] == pytest.approx(oracle["rmse_per_step"], abs=1e-9)
+
+
+def test_buffered_light_sensor_restarted_goes_on_after_its_last_measurement(ros_isolation):
+    """The field's mode (a median of ``buffer_size`` readings per stop): the restarted node
+    publishes step 1 again, does not measure it a second time from the replayed poses, and
+    measures step 2 when its pose comes."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from sensor_msgs.msg import Illuminance
+
+    from lightplace_msgs.msg import CellPose, LightConfiguration
+    from lightplace_ros import conversions
+    from lightplace_ros.core.light.lighting import LightConfiguration as Config
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.launcher import NodeSpec
+
+    world = make_scenario("A", 1, 0).world
+    checkpoint = ros_isolation.run_dir / "light_sensor.json"
+    spec = NodeSpec(name="light_sensor", module="lightplace_ros.nodes.light_sensor_node",
+                    parameters={"buffer_size": 3, "checkpoint_file": str(checkpoint)})
+    got: list[Measurement] = []
+    p = RosProbe("probe_buffered_checkpoint")
+    try:
+        p.node.create_subscription(Measurement, "measurement", got.append, HISTORY)
+        raw = p.node.create_publisher(Illuminance, "light_sensor/raw", 10)
+        poses = p.node.create_publisher(CellPose, "robot_pose", HISTORY)
+        configs = p.node.create_publisher(LightConfiguration, "light_configuration", QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        now = lambda: p.node.get_clock().now().to_msg()  # noqa: E731
+
+        def measure(step: int, value: float, watch) -> None:
+            poses.publish(conversions.cell_pose_to_msg(world, int(world.free_cells[step]), step,
+                                                       now()))
+
+            def measured() -> bool:
+                raw.publish(Illuminance(header=conversions.header(now()), illuminance=value))
+                return any(m.step == step for m in got)
+            p.spin_until(measured, 30.0, f"the measurement of step {step}", watch)
+
+        first = launcher(ros_isolation, [spec], "sensor_1")
+        with first:
+            p.spin_until(lambda: raw.get_subscription_count() and poses.get_subscription_count()
+                         and configs.get_subscription_count(), START_TIMEOUT, "the light sensor",
+                         [first])
+            configs.publish(conversions.configuration_to_msg(Config(
+                positions=world.cell_centres[world.free_cells[:1]], brightness=[0.5]), 0, 0, now()))
+            poses.publish(conversions.cell_pose_to_msg(world, int(world.free_cells[0]), 0, now()))
+            measure(1, 10.0, [first])
+            os.kill(first.pid("light_sensor"), signal.SIGKILL)
+        with launcher(ros_isolation, [spec], "sensor_2") as second:
+            p.spin_until(lambda: [m.step for m in got] == [1, 1], START_TIMEOUT,
+                         "step 1 published again", [second])
+            measure(2, 20.0, [second])
+            stderr = second.stderr("light_sensor")
+    finally:
+        p.close()
+    assert [(m.step, m.value) for m in got] == [(1, 10.0), (1, 10.0), (2, 20.0)]
+    assert "resuming after step 1: 1 measurements published again" in stderr
