@@ -43,7 +43,8 @@ from rclpy.node import Node
 from lightplace_msgs.msg import CellPose, LightConfiguration
 
 from lightplace_ros import conversions
-from lightplace_ros.core.field.simulated_sensor import COMPONENT, StopWatch, reading_line, stop_noise
+from lightplace_ros.core.field.simulated_sensor import (COMPONENT, StopWatch, reading_line,
+                                                         stop_noise)
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
