@@ -9,7 +9,7 @@ is cancelled. The servers answer a repeated goal (the same step, the same config
 without acting twice, so a copy that did get through unseen does no harm.
 
 Not covered: a server that dies after accepting a goal; its result never comes (the mission
-waits, as for any unanswered goal).
+waits, as for any unanswered goal). A field run is resumed then (``lightplace_ros.field_graph``).
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from typing import Callable
 
 from rclpy.action import ActionClient
 from rclpy.node import Node
+from rclpy.task import Future
 
 CHECK_PERIOD_S = 0.1
 #: seconds an action server keeps a finished goal (rclpy's default: 900). Every status message
@@ -45,6 +46,8 @@ class ResentGoal:
         self.finished = False       # result received, or refused
         self._sent_at: float | None = None
         self._copies = 0
+        self._sent: list = []       # the send requests' futures (acceptance responses)
+        self._stopped = False       # cancel() was called
         self._timer = node.create_timer(CHECK_PERIOD_S, self._check)
         self._check()
 
@@ -61,6 +64,7 @@ class ResentGoal:
             self._sent_at = time.monotonic()
             future = self._client.send_goal_async(self._goal,
                                                   feedback_callback=self._feedback_callback)
+            self._sent.append(future)
             future.add_done_callback(self._guarded(self._on_response))
 
     def _guarded(self, callback: Callable) -> Callable:
@@ -79,6 +83,8 @@ class ResentGoal:
 
     def _on_response(self, future) -> None:
         handle = future.result()
+        if self._stopped:
+            return   # cancel() takes care of a copy answered after it
         if self.handle is not None or self.finished:
             if handle.accepted:
                 handle.cancel_goal_async()   # a late copy of a goal already under way
@@ -96,12 +102,30 @@ class ResentGoal:
         self._on_result(future.result())
 
     def cancel(self) -> list:
-        """Stop sending; cancel the goal if it is under way. Returns the futures to await."""
+        """Stop sending; cancel the goal if it is under way, and any copy still waiting for
+        its acceptance once that comes (a node stopping right after sending must not leave a
+        goal running). Returns the futures to await."""
         self._stop_timer()
-        if self.handle is None or self.finished:
-            self.finished = True
-            return []
-        return [self.handle.cancel_goal_async()]
+        self._stopped = True
+        if self.handle is not None and not self.finished:
+            return [self.handle.cancel_goal_async()]
+        self.finished = True
+        waits = []
+        for sent in self._sent:
+            if not sent.done():
+                settled = Future()
+                sent.add_done_callback(lambda f, s=settled: self._cancel_late(f, s))
+                waits.append(settled)
+        return waits
+
+    @staticmethod
+    def _cancel_late(sent, settled: Future) -> None:
+        """A copy answered after cancel(): cancel it if it was accepted, then ``settled``."""
+        handle = sent.result()
+        if handle is None or not handle.accepted:
+            settled.set_result(None)
+            return
+        handle.cancel_goal_async().add_done_callback(lambda _: settled.set_result(None))
 
     def _stop_timer(self) -> None:
         if self._timer is not None:

@@ -41,7 +41,6 @@ from action_msgs.msg import GoalStatus
 from nav_msgs.msg import Path as PathMsg
 from rclpy.action import ActionClient
 from rclpy.node import Node
-from rclpy.task import Future
 from rclpy.time import Time
 
 from lightplace_msgs.action import GoToCell
@@ -60,7 +59,6 @@ from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 
 PROGRESS_EVERY = 10
-ACCEPTANCE_GRACE_S = 0.5
 NO_ROUTE = "no route over free cells from the survey's start"
 
 
@@ -206,20 +204,11 @@ class FieldSurveyNode(Node):
                 "measured": [conversions.message_to_text(m) for m in self.measured.values()]})
 
     def on_shutdown(self) -> list:
-        """Asked to stop (run_node): cancel a move under way, so the robot stops with us, and
-        start nothing more. A goal whose acceptance has not come yet is cancelled when it comes
-        (``ResentGoal`` cancels a copy accepted after it was stopped): the node spins up to
-        ``ACCEPTANCE_GRACE_S`` longer for it."""
+        """Asked to stop (run_node): cancel a move under way (also one whose acceptance has
+        not come yet: ``ResentGoal.cancel``), so the robot stops with us, and start nothing
+        more."""
         self.stopping = True
-        if self.goal is None:
-            return []
-        unanswered = self.goal.handle is None and not self.goal.finished
-        pending = self.goal.cancel()
-        if unanswered:
-            grace = Future()
-            self.create_timer(ACCEPTANCE_GRACE_S, lambda: grace.done() or grace.set_result(None))
-            pending.append(grace)
-        return pending
+        return [] if self.goal is None else self.goal.cancel()
 
     # --- the result ---------------------------------------------------------------------------
     def _finish(self) -> None:
