@@ -141,3 +141,15 @@ def test_planner_depth_setting():
     scenario = make_scenario("A", 1, 0)
     nav = Navigator(scenario, MissionSettings(planner_depth=7), np.random.default_rng(0))
     assert nav._planner.params.depth == 7
+
+
+def test_stop_buffer_result_does_not_depend_on_the_order_of_the_readings():
+    """A stop measured again after a restart sees the same readings from another start."""
+    values = np.random.default_rng(3).normal(100.0, 5.0, 15)
+    results = set()
+    for shift in range(15):
+        buffer = StopBuffer(15, 0.0, variance_floor=0.0)
+        for v in np.roll(values, shift):
+            buffer.add(float(v), 1.0)
+        results.add((buffer.median(), buffer.variance()))
+    assert len(results) == 1

@@ -43,6 +43,9 @@ class StopBuffer:
         return float(np.median(self.values))
 
     def variance(self) -> float:
+        """The variance of the median, from the readings' spread; a function of the set of
+        readings alone (summed in sorted order: the same readings taken in another order give
+        the same bits, so a stop measured again after a restart gives the same value)."""
         n = len(self.values)
-        spread = float(np.var(self.values, ddof=1)) if n > 1 else 0.0
+        spread = float(np.var(np.sort(self.values), ddof=1)) if n > 1 else 0.0
         return max(self.variance_floor, 0.5 * math.pi * spread / n)
