@@ -117,67 +117,30 @@ def test_controller_converges_at_a_time_scale_with_a_fast_enough_control_rate(
 # --- on the stand-in ---------------------------------------------------------------------------
 rclpy = pytest.importorskip("rclpy")
 
-from geometry_msgs.msg import Twist  # noqa: E402
-from lightplace_msgs.action import GoToCell  # noqa: E402
-from lightplace_msgs.msg import CellPose  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
-
 from lightplace_ros.core.checkpoint import load_checkpoint  # noqa: E402
-from lightplace_ros.launcher import NodeSpec  # noqa: E402
-from lightplace_ros.nodes.qos import HISTORY  # noqa: E402
 
-from field_helpers import (START_TIMEOUT, RosProbe, field_params, goal_outcome,  # noqa: E402
-                           launcher, send_goal)
+from bridge_helpers import ORIGIN, BridgeProbe, bridge, grid_xy, standin  # noqa: E402
+from field_helpers import START_TIMEOUT, launcher  # noqa: E402
 
-MISSION = {"level": "field", "env_seed": 1, "seed": 0, "steps": 4}
-ORIGIN = (1.0, -0.5)      # the grid's corner in the odom frame
-
-
-def standin(cell: int, **params) -> NodeSpec:
-    x, y = WORLD.cell_centres[cell]
-    return NodeSpec(name="kobuki", module="lightplace_ros.nodes.kobuki_standin_node",
-                    parameters={"x": float(x) + ORIGIN[0], "y": float(y) + ORIGIN[1],
-                                "time_scale": 4.0, **params})
-
-
-def bridge(iso, **params) -> NodeSpec:
-    return NodeSpec(name="turtlebot_bridge", module="lightplace_ros.nodes.turtlebot_bridge_node",
-                    params_file=field_params(iso.run_dir.parent, **{
-                        "/**": MISSION, "turtlebot_bridge": {
-                            "grid_origin_x": ORIGIN[0], "grid_origin_y": ORIGIN[1],
-                            "control_rate_hz": 50.0, "pose_jump_speed": 0.7 * 4, **params}}))
-
-
-def goal(p: RosProbe, client, step: int, cell: int, watch, feedback=None):
-    handle = send_goal(p, client, GoToCell.Goal(step=step, cell=cell), watch, feedback)
-    return goal_outcome(p, handle, 60.0, f"result of step {step}", watch)[1]
-
-
-def _grid_xy(odom: Odometry) -> tuple[float, float]:
-    return odom.pose.pose.position.x - ORIGIN[0], odom.pose.pose.position.y - ORIGIN[1]
+pytestmark = pytest.mark.timeout(120)
 
 
 def test_mission_starts_at_the_robots_cell_and_routes_around_an_obstacle(ros_isolation):
     start, target = _detour()
-    poses, odoms, feedback = [], [], []
+    feedback = []
     with launcher(ros_isolation, [standin(start), bridge(ros_isolation)], "route") as run:
-        p = RosProbe("probe_route")
+        p = BridgeProbe("probe_route")
         try:
-            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
-            p.node.create_subscription(Odometry, "odom", odoms.append, 100)
-            client = ActionClient(p.node, GoToCell, "go_to_cell")
-            p.spin_until(lambda: poses, START_TIMEOUT, "step-0 pose", [run])
-            assert (poses[0].step, poses[0].cell) == (0, start) != (0, SCENARIO.start_cell)
-            result = goal(p, client, 1, target, [run], lambda m: feedback.append(
+            p.spin_until(lambda: p.poses, START_TIMEOUT, "step-0 pose", [run])
+            assert (p.poses[0].step, p.poses[0].cell) == (0, start) != (0, SCENARIO.start_cell)
+            result = p.goal(1, target, [run], lambda m: feedback.append(
                 m.feedback.distance_remaining))
             assert result.success and result.cell == target, result.message
             moves = len(grid_path(WORLD, start, target)) - 1
             assert result.message.startswith("arrived in") and f"({moves} moves)" in result.message
-            p.spin_until(lambda: len(poses) == 2, 10.0, "the arrival pose", [run])
-            assert (poses[1].step, poses[1].cell) == (1, target)
-            path = np.array([_grid_xy(m) for m in odoms])
-            assert not WORLD.in_obstacle(path).any()
+            p.spin_until(lambda: len(p.poses) == 2, 10.0, "the arrival pose", [run])
+            assert (p.poses[1].step, p.poses[1].cell) == (1, target)
+            assert not WORLD.in_obstacle(np.array([grid_xy(m) for m in p.odoms])).any()
             assert feedback and max(feedback) > np.linalg.norm(
                 WORLD.cell_centres[target] - WORLD.cell_centres[start]) + 0.1   # along the route
         finally:
@@ -186,19 +149,18 @@ def test_mission_starts_at_the_robots_cell_and_routes_around_an_obstacle(ros_iso
 
 def test_a_robot_in_an_obstacle_cell_is_an_error_and_goals_are_aborted(ros_isolation):
     inside = int(np.flatnonzero(~WORLD.free_mask)[0])
-    poses = []
     with launcher(ros_isolation, [standin(inside), bridge(ros_isolation)], "inside") as run:
-        p = RosProbe("probe_inside")
+        p = BridgeProbe("probe_inside")
         try:
-            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
-            client = ActionClient(p.node, GoToCell, "go_to_cell")
             p.spin_until(lambda: "inside an obstacle" in run.stderr("turtlebot_bridge"),
                          START_TIMEOUT, "the start error", [run])
-            result = goal(p, client, 1, SCENARIO.start_cell, [run])
+            result = p.goal(1, SCENARIO.start_cell, [run])
             assert not result.success
             assert result.message == (f"the robot stands in cell {inside}, inside an obstacle: "
                                       "put it on a free cell")
-            assert poses == [] and "Traceback" not in run.stderr("turtlebot_bridge")
+            p.spin_until(lambda: p.status_with("inside an obstacle"), 10.0, "ERROR status", [run])
+            assert p.status_with("inside an obstacle").level == b"\x02"
+            assert p.poses == [] and "Traceback" not in run.stderr("turtlebot_bridge")
         finally:
             p.close()
 
@@ -214,55 +176,48 @@ def test_a_sigkilled_bridge_and_base_resume_with_the_same_poses(ros_isolation):
     start = SCENARIO.start_cell
     first = WORLD.move_graph[start][0]
     far = next(c for c in WORLD.free_cells if len(grid_path(WORLD, first, c)) == 8)
-    poses, odoms = [], []
     with launcher(ros_isolation, [standin(start, **base)], "base1") as base_run, \
             launcher(ros_isolation, [bridge(ros_isolation, **files)], "bridge1") as bridge_run:
         watch = [base_run, bridge_run]
-        p = RosProbe("probe_kill")
+        p = BridgeProbe("probe_kill")
         try:
-            p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
-            p.node.create_subscription(Odometry, "odom", odoms.append, 10)
-            client = ActionClient(p.node, GoToCell, "go_to_cell")
-            p.spin_until(lambda: poses, START_TIMEOUT, "step-0 pose", watch)
-            assert goal(p, client, 1, first, watch).success
-            p.spin_until(lambda: len(poses) == 2, 10.0, "the arrival pose", watch)
-            send_goal(p, client, GoToCell.Goal(step=2, cell=int(far)), watch)
-            moved = _grid_xy(odoms[-1])
-            p.spin_until(lambda: np.hypot(*np.subtract(_grid_xy(odoms[-1]), moved)) > 0.3, 30.0,
-                         "the robot on its way", watch)
+            p.spin_until(lambda: p.poses, START_TIMEOUT, "step-0 pose", watch)
+            assert p.goal(1, first, watch).success
+            p.spin_until(lambda: len(p.poses) == 2, 10.0, "the arrival pose", watch)
+            p.send(2, far, watch)
+            moved = grid_xy(p.odoms[-1])
+            p.spin_until(lambda: np.hypot(*np.subtract(grid_xy(p.odoms[-1]), moved)) > 0.3,
+                         30.0, "the robot on its way", watch)
             for run, name in ((bridge_run, "turtlebot_bridge"), (base_run, "kobuki")):
                 os.kill(run.pid(name), signal.SIGKILL)
             p.spin_until(lambda: base_run.poll() is not None and bridge_run.poll() is not None,
                          10.0, "both processes gone")
+            poses, killed_at = p.poses, grid_xy(p.odoms[-1])
         finally:
             p.close()
     saved = load_checkpoint(checkpoints / "kobuki.json")["pose"]
-    killed_at = _grid_xy(odoms[-1])
-    assert np.hypot(saved[0] - ORIGIN[0] - killed_at[0], saved[1] - ORIGIN[1] - killed_at[1]) < 0.1
+    saved = (saved[0] - ORIGIN[0], saved[1] - ORIGIN[1])
+    assert np.hypot(*np.subtract(saved, killed_at)) < 0.1
     before = [(m.step, m.cell, m.header.stamp.sec, m.header.stamp.nanosec) for m in poses]
-    again, odoms = [], []
     with launcher(ros_isolation, [standin(start, **base)], "base2") as base_run, \
             launcher(ros_isolation, [bridge(ros_isolation, **files)], "bridge2") as bridge_run:
         watch = [base_run, bridge_run]
-        p = RosProbe("probe_resume")
+        p = BridgeProbe("probe_resume")
         try:
-            p.node.create_subscription(CellPose, "robot_pose", again.append, HISTORY)
-            p.node.create_subscription(Odometry, "odom", odoms.append, 10)
-            client = ActionClient(p.node, GoToCell, "go_to_cell")
-            p.spin_until(lambda: len(again) == 2 and odoms, START_TIMEOUT, "poses again", watch)
+            p.spin_until(lambda: len(p.poses) == 2 and p.odoms, START_TIMEOUT, "poses again",
+                         watch)
             assert [(m.step, m.cell, m.header.stamp.sec, m.header.stamp.nanosec)
-                    for m in again] == before
-            resumed_at = _grid_xy(odoms[0])          # the stand-in continued where it was
-            assert np.hypot(resumed_at[0] - saved[0] + ORIGIN[0],
-                            resumed_at[1] - saved[1] + ORIGIN[1]) < 1e-9
-            repeat = goal(p, client, 1, first, watch)
+                    for m in p.poses] == before
+            resumed_at = grid_xy(p.odoms[0])          # the stand-in continued where it was
+            assert np.hypot(*np.subtract(resumed_at, saved)) < 1e-9
+            repeat = p.goal(1, first, watch)
             assert repeat.success and repeat.message == "step 1 already done"
-            result = goal(p, client, 2, int(far), watch)
+            result = p.goal(2, far, watch)
             assert result.success, result.message
             moves = len(grid_path(WORLD, WORLD.nearest_cell(resumed_at), far)) - 1
             assert f"({moves} moves)" in result.message
-            p.spin_until(lambda: len(again) == 3, 10.0, "step 2's pose", watch)
-            assert (again[2].step, again[2].cell) == (2, far)
-            assert again[:2] == poses[:2]
+            p.spin_until(lambda: len(p.poses) == 3, 10.0, "step 2's pose", watch)
+            assert (p.poses[2].step, p.poses[2].cell) == (2, far)
+            assert p.poses[:2] == poses[:2]
         finally:
             p.close()

@@ -168,21 +168,21 @@ class KobukiStandinNode(Node):
             self._save()
 
     def _move(self, x: float, y: float, yaw: float) -> None:
-        """Move to (x, y, yaw) unless that pushes into a box; bumper events as they change."""
+        """Move to (x, y, yaw) unless that pushes into a box (the box does not give way: only
+        the turn happens); bumper events as the contact starts and ends."""
         here, _, _ = kobuki_model.nearest_contact(self.x, self.y, self.boxes)
         there, _, _ = kobuki_model.nearest_contact(x, y, self.boxes)
+        pressed = kobuki_model.pressed_bumper(x, y, yaw, self.boxes)
         if there < kobuki_model.RADIUS and there < here:
-            x, y = self.x, self.y       # the box does not give way: only the turn happens
+            x, y, there = self.x, self.y, here
         self._moved_since_save |= (x, y, yaw) != (self.x, self.y, self.yaw)
         self.x, self.y, self.yaw = x, y, yaw
-        pressed = kobuki_model.pressed_bumper(x, y, yaw, self.boxes)
-        if pressed is None and there > kobuki_model.RADIUS + 0.005:
-            if self.bumper is not None:
-                self.bumper_pub.publish(BumperEvent(bumper=self.bumper, state=BumperEvent.RELEASED))
-                self.bumper = None
-        elif pressed is not None and self.bumper is None:
+        if pressed is not None and self.bumper is None:
             self.bumper = pressed
             self.bumper_pub.publish(BumperEvent(bumper=pressed, state=BumperEvent.PRESSED))
+        elif pressed is None and self.bumper is not None and there > kobuki_model.RADIUS + 0.005:
+            self.bumper_pub.publish(BumperEvent(bumper=self.bumper, state=BumperEvent.RELEASED))
+            self.bumper = None
 
     @staticmethod
     def _header(stamp, frame: str):
