@@ -32,8 +32,9 @@ SIM_GRAPH = (
     ("placer", "lightplace_ros.nodes.placer_node"),
 )
 
-#: the nodes that checkpoint their state (the others rebuild theirs from topic history)
-CHECKPOINTED = ("sim", "planner", "placer")
+#: the nodes that checkpoint their state (the others rebuild theirs from topic history; the
+#: light sensor's measurements then survive its death)
+CHECKPOINTED = ("sim", "light_sensor", "planner", "placer")
 
 
 #: on a 2-CPU machine the belief and the planner share one CPU and every other node the other

@@ -113,6 +113,9 @@ class LightSensorNode(Node):
         self._publish(conversions.measurement_to_msg(
             pose.step, self.config_id, pose.cell, buffer.median(), buffer.variance(),
             pose.header.stamp))
+        # one line a stop (a stop takes seconds in the field): `lightplace field` follows it
+        self.get_logger().info(f"measured step {pose.step} at cell {pose.cell}: "
+                               f"{buffer.median():.3f} (median of {len(buffer.values)})")
 
     def _check_silence(self) -> None:
         """While a stop's buffer is not full, report a silent sensor every buffer_timeout."""
