@@ -25,8 +25,10 @@ from lightplace_ros.core.decision.planner import BeliefSnapshot
 from lightplace_ros.core.decision.trigger_statistic import BeliefMaps
 from lightplace_ros.core.light.world import World
 
-#: the fixed frame every message is expressed in
-FRAME_ID = "map"
+#: the frame every lightplace message is expressed in: the grid's (world (0, 0) is the corner
+#: of cell 0, x along the rows). The field bridge publishes its static transform into the
+#: pose's frame (``odom`` or ``map``) on ``/tf_static``, so RViz puts the maps under the robot
+FRAME_ID = "grid"
 
 
 def header(stamp=None) -> Header:

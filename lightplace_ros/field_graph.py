@@ -36,6 +36,8 @@ OPTIONS_FILE = "run.yaml"
 #: the symlink the simulated lux sensor makes to its pseudo-terminal (rehearsal)
 LUX_LINK = "lux_sensor"
 OPERATORS = ("scripted", "prompt")
+#: the bridge's control loop runs at up to 100 Hz and converges at >= 5 x the time scale
+MAX_TIME_SCALE = 20.0
 
 
 class FieldRunError(ValueError):
@@ -93,8 +95,9 @@ class FieldOptions:
     sensor_noise_std: float = 1.0
 
     def validate(self) -> "FieldOptions":
-        if not self.time_scale > 0 or self.time_scale > 100:
-            raise FieldRunError(f"time_scale must be in (0, 100], got {self.time_scale}")
+        if not 0 < self.time_scale <= MAX_TIME_SCALE:
+            raise FieldRunError(f"time_scale must be in (0, {MAX_TIME_SCALE:g}], got "
+                                f"{self.time_scale}")
         if self.time_scale != 1.0 and not self.rehearsal:
             raise FieldRunError("time_scale applies to rehearsals only: a real robot runs in "
                                 "real time")
@@ -231,7 +234,9 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
         elif options.device:
             values["device"] = options.device
     elif node.name == "turtlebot_bridge" and options.rehearsal:
-        values["control_rate_hz"] = min(100.0, 20.0 * scale)
+        # the controller converges with a rate >= 5 x the time scale (test_bridge_routes); a
+        # robot driving time_scale times faster is no pose jump
+        values.update(control_rate_hz=min(100.0, 20.0 * scale), pose_jump_speed=0.7 * scale)
     elif node.name == "kobuki":
         x, y = _start_position(run)
         values.update(x=x, y=y, time_scale=scale)

@@ -185,3 +185,52 @@ def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
     assert run.returncode == 0, out
     assert "escalating to 'SIGTERM'" not in out and "process has died" not in out, out
     assert out.count("process has finished cleanly") == 6, out
+
+
+def _short_field_params(path: Path) -> Path:
+    """params/field.yaml with a 3-step mission (the launch tests need an end, not a field day)."""
+    import yaml
+    params = yaml.safe_load((REPO / "params" / "field.yaml").read_text())
+    params["/**"]["ros__parameters"]["steps"] = 3
+    path.write_text(yaml.safe_dump(params))
+    return path
+
+
+def test_calibration_reaches_a_field_run_from_a_plain_install(workspace, ros_isolation, tmp_path):
+    """``lightplace calibrate`` from install/ writes the config folder, and a field start from
+    install/ (a rehearsal: the same graph) runs on the calibrated constants."""
+    import yaml
+    env = strip_wheels_bootstrap(dict(os.environ))
+    config, runs = tmp_path / "config", tmp_path / "runs"
+    readings = tmp_path / "readings.csv"
+    readings.write_text("distance_m,reading\n" + "".join(
+        f"{d},{2500.0 / d**2}\n" for d in (0.5, 1.0, 1.5, 2.0, 3.0) for _ in range(2)))
+    calibrate = _in_workspace(workspace, f"{workspace / COMMAND} calibrate {readings} "
+                                         f"--config-dir {config} --no-background", tmp_path, env)
+    assert calibrate.returncode == 0, calibrate.stderr
+    rehearse = _in_workspace(workspace, f"{workspace / COMMAND} rehearse --config-dir {config} "
+                                        f"--steps 3 --no-survey --time-scale 5 --runs-dir {runs} "
+                                        f"--domain-id {ros_isolation.domain_id} -q", tmp_path, env)
+    assert rehearse.returncode == 0, rehearse.stderr[-3000:]
+    (folder,) = runs.iterdir()
+    used = yaml.safe_load((folder / "params.yaml").read_text())
+    assert used["light_sensor"]["ros__parameters"]["sensor_intensity_constant"] == \
+        pytest.approx(2500.0, rel=1e-4)
+    assert used["/**"]["ros__parameters"]["level"] == str(config / "levels" / "field.yaml")
+    assert json.loads((folder / "field_result.json").read_text())["survey"] is False
+
+
+def test_field_launch_rehearsal_ends_by_itself_with_exit_0(ros2_launch, tmp_path):
+    """``ros2 launch lightplace_ros field.launch.py rehearsal:=true``: the field graph against
+    the stand-ins, mission and survey, ends with 0 once the result is written."""
+    params = _short_field_params(tmp_path / "field.yaml")
+    runs = tmp_path / "runs"
+    arguments = (f"params_file:={params}", "rehearsal:=true", "time_scale:=5",
+                 f"runs_dir:={runs}")
+    done = ros2_launch("field.launch.py", *arguments)
+    out, _ = done.communicate(timeout=500)
+    assert done.returncode == 0, out[-5000:]
+    (folder,) = runs.iterdir()
+    assert f"field run folder (new): {folder}" in out
+    result = json.loads((folder / "field_result.json").read_text())
+    assert result["summary"]["n_cells"] >= 150

@@ -25,7 +25,7 @@ from lightplace_ros.nodes._spin import command_line_parameters  # noqa: E402
 from field_helpers import START_TIMEOUT, RosProbe  # noqa: E402
 
 pytestmark = pytest.mark.timeout(600)
-#: thirteen node processes start at once (imports, scenarios) on a shared 2-core machine
+#: sixteen node processes start at once (imports, scenarios) on a shared 2-core machine
 STARTUP_TIMEOUT = 5 * START_TIMEOUT
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,6 +44,11 @@ CASES = {
     "kobuki_standin_node": ("rate_hz", 50.0, 40.0, {}),
     "serial_lux_node": ("silence_timeout", 2.0, 3.0, {"device": "/nonexistent/ttyACM9"}),
     "operator_prompt": ("response_timeout", 600.0, 5.0, {}),
+    "field_survey_node": ("goal_acceptance_timeout", 5.0, 3.0,
+                          {"result_file": "/tmp/lightplace_precedence_result.json"}),
+    "simulated_lux_node": ("rate_hz", 50.0, 40.0,
+                           {"device_link": "/tmp/lightplace_precedence_lux"}),
+    "scripted_operator_node": ("delay", 2.0, 3.0, {}),
 }
 
 

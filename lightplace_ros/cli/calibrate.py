@@ -35,10 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings, update_params_text
-    result = fit(load_readings(args.readings), fit_background=not args.no_background)
     targets = {flag: checks.input_file(flag, path, writable=True)
                for flag, path in (("--params", args.params), ("--level-file", args.level_file)) if path}
-    if not targets:
+    result = fit(load_readings(args.readings), fit_background=not args.no_background)
+    if not targets:   # made only for a fit that worked
         targets = _config_files(args.config_dir)
     print(result.summary())
     writes = [(targets.get("--params"), {"sensor_intensity_constant": result.intensity_constant})]

@@ -20,7 +20,7 @@ from lightplace_ros.cli.boundary import CommandFailed, UsageError
 from lightplace_ros.cli.console import progress_bar, status
 
 #: the lines of the nodes' logs the progress bar follows
-_PROGRESS = re.compile(r"^\[(light_sensor|field_survey)\] .*(?:measured step|survey stop) (\d+)")
+_PROGRESS = re.compile(r"^\[light_sensor\] .*measured step (\d+)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -92,8 +92,8 @@ def run_field(args: argparse.Namespace, options) -> int:
     echo = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     with progress_bar(args, steps, "field", "step") as bar:
         def watch(line: str) -> None:
-            if (found := _PROGRESS.match(line)) and int(found.group(2)) > bar.n:
-                bar.update(int(found.group(2)) - bar.n)
+            if (found := _PROGRESS.match(line)) and int(found.group(1)) > bar.n:
+                bar.update(min(int(found.group(1)), steps) - bar.n)
             if echo is not None:
                 echo(line)
         launcher = Launcher(field_specs(field_run, args.part), domain_id=domain_id,

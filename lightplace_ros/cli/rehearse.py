@@ -17,7 +17,7 @@ from lightplace_ros.cli.field import add_field_arguments, run_field
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_field_arguments(parser)
     parser.add_argument("--time-scale", type=checks.positive_float, default=1.0,
-                        help="stand-ins run this many times faster than real time (<= 100)")
+                        help="stand-ins run this many times faster than real time (<= 20)")
     parser.add_argument("--operator", choices=("scripted", "prompt"), default="scripted",
                         help="who places the lights: the scripted operator or the real prompt "
                              "(`lightplace operator` in another terminal)")
@@ -26,7 +26,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lightplace_ros.field_graph import FieldOptions
+    from lightplace_ros.cli.boundary import UsageError
+    from lightplace_ros.field_graph import MAX_TIME_SCALE, FieldOptions
+    if args.time_scale > MAX_TIME_SCALE:
+        raise UsageError(f"argument --time-scale: must be <= {MAX_TIME_SCALE:g} (the bridge's "
+                         f"control loop keeps up to that), got {args.time_scale:g}")
     return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
                                         time_scale=args.time_scale, operator=args.operator,
                                         device=args.device, sensor_noise_std=args.sensor_noise))

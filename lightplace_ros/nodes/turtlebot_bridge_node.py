@@ -72,7 +72,6 @@ from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 
 #: the frame lightplace messages are expressed in: the grid's (world coordinates)
-GRID_FRAME = "grid"
 KOBUKI_MAX_SPEED = 0.7     # m/s: a pose moving faster than this jumped
 EVENTS_QOS = 100           # the Kobuki driver's event publishers' depth
 
@@ -185,7 +184,7 @@ class TurtlebotBridgeNode(Node):
     def _publish_grid_transform(self) -> None:
         t = TransformStamped()
         t.header.stamp = self.get_clock().now().to_msg()
-        t.header.frame_id, t.child_frame_id = self.pose_frame, GRID_FRAME
+        t.header.frame_id, t.child_frame_id = self.pose_frame, conversions.FRAME_ID
         t.transform.translation.x, t.transform.translation.y = self.frame.x, self.frame.y
         t.transform.rotation.z = math.sin(self.frame.yaw / 2.0)
         t.transform.rotation.w = math.cos(self.frame.yaw / 2.0)

@@ -1,0 +1,187 @@
+"""The field run end to end, as a person rehearses it the day before (issue 26): ``lightplace
+rehearse`` starts the field graph against the stand-ins, the mission ends, the survey measures
+every free cell, the run folder holds the bag, checkpoints, settings and result, and a run
+killed with SIGKILL anywhere resumes to the same result as an uninterrupted one."""
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+
+from field_helpers import FIELD_PARAMS, field_params  # noqa: E402
+from rehearsal_helpers import (bag_messages, kill_all, kill_node,  # noqa: E402
+                               start_rehearsal, wait_for_log)
+
+pytestmark = pytest.mark.timeout(1500)
+
+#: the stand-ins' speed-up: a 70-step mission plus a 158-cell survey in a few minutes
+TIME_SCALE = "5"
+#: the simulated lux sensor's noise (model units) and the light sensor's readings per stop
+NOISE_STD = 1.0
+FIELD = yaml.safe_load(FIELD_PARAMS.read_text())
+BUFFER = FIELD["light_sensor"]["ros__parameters"]["buffer_size"]
+#: a stop's error is the median of BUFFER noise draws; its std is about 1.2533 sigma / sqrt(N)
+MEDIAN_STD = 1.2533 * NOISE_STD / math.sqrt(BUFFER)
+
+
+def _result(run) -> dict:
+    return json.loads((run.folder / "field_result.json").read_text())
+
+
+def test_seventy_step_rehearsal_and_survey_end_by_themselves_and_judge_the_light(ros_isolation,
+                                                                                  tmp_path):
+    everyone = FIELD["/**"]["ros__parameters"]
+    most, apart = everyone["max_reconfigurations"], everyone["min_steps_between_reconfigurations"]
+    run = start_rehearsal(ros_isolation, tmp_path / "runs", "--params-file", str(FIELD_PARAMS),
+                          "--time-scale", TIME_SCALE,
+                          "--sensor-noise", str(NOISE_STD), "--json")
+    assert run.wait(1300) == 0, run.stderr()[-4000:]
+    printed = json.loads(run.stdout())
+    folder = run.folder
+    result = _result(run)
+    assert printed == result
+    # the run folder holds everything the day leaves
+    for name in ("params.yaml", "run.yaml", "bag_1.mcap", "field_result.json", "field_result.png"):
+        assert (folder / name).is_file(), name
+    for node in ("turtlebot_bridge", "light_sensor", "planner", "placer", "field_survey", "kobuki"):
+        assert list((folder / "checkpoints").glob(f"{node}.json.*")), node
+    assert yaml.safe_load((folder / "params.yaml").read_text()) == FIELD
+    # every free cell the robot can reach was surveyed once, from the final configuration
+    summary = result["summary"]
+    cells = result["cells"]
+    assert len({c["cell"] for c in cells}) == len(cells) == summary["n_cells"]
+    assert summary["n_cells"] + len(result["unreached"]) == result["route"]["stops"]
+    assert summary["n_cells"] >= 150
+    # the survey measures what is there: each cell's error against the simulated truth is the
+    # median of one stop's sensor noise, and the RMSE is within the noise band of the true one
+    for c in cells:
+        assert abs(c["measured"] - c["true"]) <= 5 * MEDIAN_STD, c
+    assert abs(summary["rmse"] - summary["simulated_true_rmse"]) <= 3 * MEDIAN_STD
+    assert summary["predicted_rmse"] > 0
+    # the bag rebuilds the final belief, and the run kept the re-placement budget
+    from lightplace_ros.bag.rebuild import rebuild
+    rebuilt = rebuild(folder / "bag_1.mcap")
+    assert rebuilt["final_step"] == 70 and rebuilt["compared"] > 70
+    assert rebuilt["max_mean_diff"] <= 1e-9 and rebuilt["max_std_diff"] <= 1e-9
+    recorded = bag_messages(folder, "/step_report", "/measurement", "/odom",
+                            "/commands/velocity", "/light_sensor/raw", "/diagnostics")
+    assert all(recorded[topic] for topic in recorded), {t: len(m) for t, m in recorded.items()}
+    reports = {r.step: r for r in recorded["/step_report"]}
+    assert sorted(reports) == list(range(71))
+    placed = sorted(s for s, r in reports.items() if r.reconfigured)
+    assert placed[0] == 0 and 1 < len(placed) <= most + 1
+    assert all(b - a >= apart for a, b in zip(placed, placed[1:]))
+    assert [reports[s].reconfigurations_left for s in placed] == [most - n for n in
+                                                                   range(len(placed))]
+    assert result["config_id"] == reports[70].config_id
+    steps = [m.step for m in recorded["/measurement"]]
+    assert steps == sorted(set(steps)) and steps[:70] == list(range(1, 71))
+
+
+# --- resume after SIGKILL -------------------------------------------------------------------
+#: a short mission that re-places the lights twice, so a prompt can be killed mid-mission
+SHORT = {"/**": {"steps": 12, "max_reconfigurations": 2, "min_steps_between_reconfigurations": 4},
+         "operator": {"delay": 10.0}}
+
+
+def _outcome(run) -> dict:
+    """What must not differ between an uninterrupted and a resumed run."""
+    recorded = bag_messages(run.folder, "/measurement", "/light_configuration")
+    result = _result(run)
+    return {
+        "measurements": [(m.step, m.config_id, m.cell, m.value, m.variance)
+                         for m in recorded["/measurement"]],
+        "configurations": [(c.config_id, c.step, [(p.x, p.y) for p in c.positions],
+                            list(c.brightness)) for c in recorded["/light_configuration"]],
+        "survey": [(c["cell"], c["measured"], c["measured_std"], c["belief_mean"], c["belief_std"])
+                   for c in result["cells"]],
+        "summary": {k: v for k, v in result["summary"].items()},
+        "route": result["route"]["cells"],
+    }
+
+
+@pytest.fixture(scope="module")
+def short_params(tmp_path_factory):
+    return field_params(tmp_path_factory.mktemp("params"), **SHORT)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory, short_params):
+    from lightplace_ros import ros_env
+    from conftest import RosTestEnv
+    base = tmp_path_factory.mktemp("uninterrupted")
+    domain = ros_env.pick_domain_id()
+    iso = RosTestEnv(domain, base / "ros", ros_env.isolated_env(base / "ros", domain))
+    run = start_rehearsal(iso, base / "runs", "--params-file", short_params, "--time-scale",
+                          TIME_SCALE, "-q")
+    assert run.wait(900) == 0, run.stderr()[-4000:]
+    return _outcome(run)
+
+
+#: where the whole rehearsal is killed: (node whose log names the moment, the line)
+KILL_POINTS = {
+    "mid-mission": ("light_sensor", r"measured step 6\b"),
+    "operator prompt": ("operator", r"request .*configuration 1\b"),
+    "mid-survey": ("field_survey", r"survey: 20 of"),
+}
+
+
+@pytest.mark.parametrize("point", list(KILL_POINTS))
+def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
+        ros_isolation, tmp_path, short_params, uninterrupted, point):
+    runs = tmp_path / "runs"
+    first = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
+                            TIME_SCALE, "-q", name="first")
+    node, line = KILL_POINTS[point]
+    wait_for_log(first, node, line, 600)
+    kill_all(first)
+    folder = first.folder
+    assert not (folder / "field_result.json").exists()
+    second = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q", name="second")
+    assert second.wait(900) == 0, second.stderr()[-4000:]
+    assert second.folder == folder and (folder / "bag_2.mcap").is_file()
+    assert _outcome(second) == uninterrupted
+    measured = [int(s) for s in re.findall(r"measured step (\d+)", second.log("light_sensor"))]
+    assert len(measured) == len(set(measured)), "a step was measured twice"
+
+
+#: each field node killed alone, in turn, in one rehearsal: (victim module, after this log line)
+ONE_AT_A_TIME = (
+    ("turtlebot_bridge_node", "light_sensor", r"measured step 2\b"),
+    ("scripted_operator_node", "operator", r"request .*configuration 1\b"),
+    ("light_sensor_node", "light_sensor", r"measured step 5\b"),
+    ("belief_node", "light_sensor", r"measured step 7\b"),
+    ("planner_node", "light_sensor", r"measured step 9\b"),
+    ("placer_node", "light_sensor", r"measured step 10\b"),
+    ("serial_lux_node", "light_sensor", r"measured step 11\b"),
+    ("recorder_node", "field_survey", r"survey: 10 of"),
+    ("field_survey_node", "field_survey", r"survey: 20 of"),
+    ("kobuki_standin_node", "field_survey", r"survey: 30 of"),
+    ("simulated_lux_node", "field_survey", r"survey: 40 of"),
+)
+
+
+def test_each_field_node_killed_alone_ends_the_run_and_resume_continues_it(
+        ros_isolation, tmp_path, short_params, uninterrupted):
+    """A node that dies ends the run (exit 1, the others stopped cleanly); ``--resume`` picks
+    it up from the checkpoints, however often, and the result is the uninterrupted one."""
+    runs = tmp_path / "runs"
+    run = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
+                          TIME_SCALE, "-q", name="start_1")
+    folder = None
+    for n, (victim, node, line) in enumerate(ONE_AT_A_TIME, start=2):
+        wait_for_log(run, node, line, 600)
+        kill_node(run, victim)
+        assert run.wait(120) == 1, run.stderr()[-3000:]
+        assert "continue with --resume" in run.stderr()
+        folder = run.folder
+        run = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q",
+                              name=f"start_{n}")
+    assert run.wait(900) == 0, run.stderr()[-4000:]
+    assert len(list(folder.glob("bag_*.mcap"))) == len(ONE_AT_A_TIME) + 1
+    assert _outcome(run) == uninterrupted
