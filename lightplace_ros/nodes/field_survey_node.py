@@ -6,7 +6,8 @@ The mission has ended when the node has the ``step_report`` of the last step (``
 ``robot_pose`` of the last step, the survey's start (all with history, so the node may start
 late). It then plans the survey (``core.field.survey.survey_route``: every free cell reachable
 from there, each once, on a short tour), publishes it on ``survey/route`` (nav_msgs/Path,
-latched), logs its length and sends one ``go_to_cell`` goal per stop, stop i with step
+latched; the field graph's ``desired_map`` too, from the start), logs its length and sends
+one ``go_to_cell`` goal per stop, stop i with step
 ``steps + 1 + i`` (the belief node ignores steps past the mission). The light sensor measures
 each new pose step once: the ``measurement`` of that step is the stop's. A goal that fails
 marks its stop unreached with the bridge's message and the survey goes on.
@@ -38,6 +39,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from action_msgs.msg import GoalStatus
+from nav_msgs.msg import OccupancyGrid
 from nav_msgs.msg import Path as PathMsg
 from rclpy.action import ActionClient
 from rclpy.node import Node
@@ -87,6 +89,11 @@ class FieldSurveyNode(Node):
         self.goal_step = 0
         self.stopping = False
         self.route_pub = self.create_publisher(PathMsg, "survey/route", LATCHED)
+        # the field has no simulator to publish it: the map the run is judged against
+        desired = self.scenario.desired
+        self.create_publisher(OccupancyGrid, "desired_map", LATCHED).publish(
+            conversions.grid_to_msg(self.world, desired, float(desired.max()) * 1.5,
+                                    self.get_clock().now().to_msg()))
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
         self.create_subscription(BeliefState, "belief", self.on_belief, BELIEF)
