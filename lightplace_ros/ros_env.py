@@ -82,12 +82,69 @@ def requested_domain_id(explicit: int | None = None,
     ValueError naming the value when it is not an integer in 0..232."""
     environ = os.environ if environ is None else environ
     if explicit is None and environ.get("ROS_DOMAIN_ID", "").strip():
-        text = environ["ROS_DOMAIN_ID"].strip()
-        try:
-            explicit = int(text)
-        except ValueError:
-            raise ValueError(f"ROS_DOMAIN_ID must be an integer in 0..232, not {text!r}") from None
+        explicit = _domain_from_env(environ)
     return pick_domain_id() if explicit is None else _checked_domain(explicit)
+
+
+#: what ROS reads from the environment that this check covers, and the values it accepts
+DISCOVERY_RANGES = ("OFF", "LOCALHOST", "SUBNET", "SYSTEM_DEFAULT")
+#: rmw libraries that are helpers of an implementation, not one
+_RMW_HELPERS = ("rmw_dds_common", "rmw_fastrtps_shared_cpp", "rmw_implementation")
+
+
+def _library_dirs(environ: Mapping[str, str]) -> list[Path]:
+    """Where rmw_implementation looks for ``librmw_*.so``: the library path, this
+    interpreter's prefix and every prefix on AMENT_PREFIX_PATH."""
+    dirs = [Path(p) for p in environ.get("LD_LIBRARY_PATH", "").split(os.pathsep) if p]
+    dirs.append(Path(sys.prefix) / "lib")
+    dirs += [Path(p) / "lib" for p in environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return dirs
+
+
+def installed_rmw_implementations(environ: Mapping[str, str] | None = None) -> list[str]:
+    """The RMW_IMPLEMENTATION values this machine can load (``librmw_<x>.so`` found)."""
+    environ = os.environ if environ is None else environ
+    found = set()
+    for folder in _library_dirs(environ):
+        for library in folder.glob("librmw_*.so"):
+            name = library.name[len("lib"):-len(".so")]
+            if not name.startswith(_RMW_HELPERS) and "__" not in name:
+                found.add(name)
+    return sorted(found)
+
+
+def environment_problem(environ: Mapping[str, str] | None = None,
+                        domain_from_flag: bool = False) -> str | None:
+    """What in the environment would make ROS fail at start (a Fast DDS or rcutils dump, an
+    internal error or exit 102 instead of one line), as one sentence; None when it is fine.
+    ``domain_from_flag``: the run's domain comes from ``--domain-id``, not ROS_DOMAIN_ID."""
+    environ = os.environ if environ is None else environ
+    if not domain_from_flag and environ.get("ROS_DOMAIN_ID", "").strip():
+        try:
+            _checked_domain(_domain_from_env(environ))
+        except ValueError as exc:
+            return str(exc)
+    rmw = environ.get("RMW_IMPLEMENTATION", "").strip()
+    if rmw:
+        installed = installed_rmw_implementations(environ)
+        if rmw not in installed:
+            return (f"RMW_IMPLEMENTATION={rmw!r} is not installed here (installed: "
+                    f"{', '.join(installed) or 'none'}); unset it or choose one of those")
+    discovery = environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").strip()
+    if discovery and discovery not in DISCOVERY_RANGES:
+        return (f"ROS_AUTOMATIC_DISCOVERY_RANGE={discovery!r} must be one of "
+                f"{', '.join(DISCOVERY_RANGES)}")
+    if not environ.get("HOME") and not (environ.get("ROS_LOG_DIR") or environ.get("ROS_HOME")):
+        return "HOME is not set, and ROS needs it (or ROS_LOG_DIR) for its log folder; set HOME"
+    return None
+
+
+def _domain_from_env(environ: Mapping[str, str]) -> int:
+    text = environ["ROS_DOMAIN_ID"].strip()
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"ROS_DOMAIN_ID must be an integer in 0..232, not {text!r}") from None
 
 
 def _checked_domain(domain_id: int) -> int:

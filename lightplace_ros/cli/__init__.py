@@ -12,7 +12,7 @@ import importlib
 import importlib.metadata
 import sys
 
-from lightplace_ros.cli.boundary import Parser, run_guarded
+from lightplace_ros.cli.boundary import Parser, UsageError, run_guarded
 
 #: subcommand name -> (module under lightplace_ros.cli, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -32,6 +32,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "resume": ("resume", "resume a paused mission (calls the nodes' resume services)"),
     "experiment": ("experiment", "reproduce the paper's experiments: runs, CSV, figures, summary"),
 }
+#: the subcommands that start ROS (rclpy in this process, or node processes): their
+#: environment is checked once, before they run (``ros_env.environment_problem``)
+ROS_COMMANDS = ("graph", "launch", "smoke", "record", "replay", "operator", "field", "rehearse",
+                "resume")
 
 
 def version() -> str:
@@ -70,7 +74,18 @@ def _parse_and_run(argv: list[str], prog: list[str]) -> int:
     args.debug = args.debug or common.debug
     args.verbose = args.verbose + common.verbose
     args.quiet = args.quiet or common.quiet
+    if common.command in ROS_COMMANDS and not getattr(args, "rebuild_belief", False):
+        check_ros_environment(args)
     return module.run(args)
+
+
+def check_ros_environment(args) -> None:
+    """UsageError (one line, exit 2) for an environment ROS cannot start in; the ROS_DOMAIN_ID
+    variable is not looked at when ``--domain-id`` replaces it."""
+    from lightplace_ros.ros_env import environment_problem
+    problem = environment_problem(domain_from_flag=getattr(args, "domain_id", None) is not None)
+    if problem:
+        raise UsageError(problem)
 
 
 def main(argv: list[str] | None = None) -> int:

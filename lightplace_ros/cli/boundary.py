@@ -4,8 +4,8 @@ An expected error is one line on stderr, ``lightplace <command>: <message>``, th
 bad value and what is allowed, and the exit code says whose fault it was: 2 for a usage error
 (a flag, a level file, a graph file: fix the input and run again), 1 for a runtime error (a
 node died, a bag is corrupt, a file could not be written). A traceback appears only with
-``--debug``. Ctrl-C (and SIGTERM) run the clean-up of whatever was running, then exit 130
-(143) with one line. A pipe closed early (``lightplace bag-info x | head -1``) ends quietly.
+``--debug``. Ctrl-C (and SIGTERM, SIGHUP: a closed terminal) run the clean-up of whatever was
+running, then exit 130 (143, 129) with one line. A pipe closed early (``lightplace bag-info x | head -1``) ends quietly.
 
 The exception classes are named as strings so that this module imports nothing heavy: the
 boundary must not pay for numpy or rclpy before the command that needs them runs.
@@ -22,8 +22,11 @@ import traceback
 EXIT_RUNTIME = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 128 + signal.SIGINT
-EXIT_TERMINATED = 128 + signal.SIGTERM
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+#: signals that stop a command as Ctrl-C does (its clean-up runs), each with its exit line
+STOP_SIGNALS = {signal.SIGTERM: "terminated", signal.SIGHUP: "hung up"}
+#: an error line longer than this is cut (a value quoted from a huge input file)
+MAX_MESSAGE_CHARS = 500
 
 #: expected errors (``module.Class``, subclasses included) -> exit code
 EXPECTED_ERRORS = {
@@ -49,7 +52,11 @@ class CommandFailed(RuntimeError):
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the program is so that clean-up runs as for Ctrl-C."""
+    """SIGTERM or SIGHUP, raised where the program is so that clean-up runs as for Ctrl-C."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
 
 
 class Parser(argparse.ArgumentParser):
@@ -92,19 +99,20 @@ def _message(exc: BaseException) -> str:
 
 
 @contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises Terminated (a KeyboardInterrupt) while the command runs."""
+def _stop_signals_as_interrupt():
+    """SIGTERM and SIGHUP raise Terminated (a KeyboardInterrupt) while the command runs."""
     def handler(signum, frame):
-        raise Terminated
+        raise Terminated(signum)
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
+        previous = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
     except ValueError:   # not the main thread (e.g. called from a test's worker thread)
         yield
         return
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler_before in previous.items():
+            signal.signal(signum, handler_before)
 
 
 def _silence_stdout() -> None:
@@ -123,17 +131,19 @@ def run_guarded(prog: list[str], body, debug: bool) -> int:
     def fail(message: str, code: int) -> int:
         if debug:
             traceback.print_exc()
+        if len(message) > MAX_MESSAGE_CHARS:
+            message = message[:MAX_MESSAGE_CHARS] + " ..."
         print(f"{prog[0]}: {message}", file=sys.stderr, flush=True)
         return code
 
     try:
-        with _sigterm_as_interrupt():
+        with _stop_signals_as_interrupt():
             return int(body() or 0)
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
-    except Terminated:
-        return fail("terminated", EXIT_TERMINATED)
+    except Terminated as stop:
+        return fail(STOP_SIGNALS[stop.signum], 128 + stop.signum)
     except KeyboardInterrupt:
         return fail("interrupted", EXIT_INTERRUPTED)
     except MemoryError:
