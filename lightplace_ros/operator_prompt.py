@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import os
 import select
+import signal
 import sys
 import termios
 import time
@@ -42,21 +43,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from lightplace_ros.core.light.world import World
+from lightplace_ros.operator_request import Outcome, Placement, light_problem
+
+__all__ = ["Outcome", "Prompt", "Terminal", "light_problem", "main"]
 
 HELP = ("y ID = every light stands as shown (ID: the configuration id) | m N X Y = light N really "
         "stands at X Y (metres) | a = abort (mission pauses)")
-
-
-def light_problem(world: World, position) -> str:
-    """Why a light cannot stand at ``position`` ('' when it can): the rule ``m`` and confirming
-    share, the simulator's (``LightConfiguration.validate``)."""
-    point = np.asarray(position, dtype=float).reshape(1, 2)
-    if not world.in_workspace(point)[0]:
-        x0, y0, x1, y1 = world.bounds
-        return f"outside the workspace [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
-    if world.in_obstacle(point)[0]:
-        return "inside an obstacle"
-    return ""
 
 
 def render_map(world: World, positions: np.ndarray, robot_cell: int | None = None) -> str:
@@ -131,14 +123,6 @@ def parse_answer(line: str, n_lights: int, config_id: int) -> Answer:
     return Answer("invalid", error=f"unknown answer {line.strip()!r}; {HELP}")
 
 
-@dataclass
-class Outcome:
-    accepted: bool
-    positions: np.ndarray
-    message: str
-    ask_again: bool = False
-
-
 class Terminal:
     """The operator's input, read without blocking."""
 
@@ -164,40 +148,34 @@ class Terminal:
 
 
 class Prompt:
-    """The interaction for one request, driven by its caller: the constructor discards earlier
-    input and shows the request, each ``poll`` handles what the operator typed since the last
-    one (never blocks) and returns the :class:`Outcome` once there is one; ``withdraw`` and
-    ``stop`` end it early (a cancelled request, the prompt being stopped)."""
+    """The interaction for one request in a terminal, driven by its caller: the constructor
+    discards earlier input and shows the request, each ``poll`` handles what the operator typed
+    since the last one (never blocks) and returns the :class:`Outcome` once there is one;
+    ``withdraw`` and ``stop`` end it early (a cancelled request, the prompt being stopped)."""
 
-    def __init__(self, world: World, positions, brightness, timeout: float, config_id: int,
-                 robot_cell=None, terminal: Terminal | None = None, stdout=None, title: str = "",
-                 now: float | None = None):
-        self.world = world
+    def __init__(self, placement: Placement, robot_cell=None, terminal: Terminal | None = None,
+                 stdout=None, title: str = ""):
+        self.placement = placement
+        self.world = placement.world
         self.terminal = terminal or Terminal()
         self.stdout = stdout or sys.stdout
-        self.positions = np.array(positions, dtype=float).reshape(-1, 2)
-        self.requested = self.positions.copy()
-        self.brightness = None if brightness is None else np.asarray(brightness, dtype=float)
-        self.config_id = config_id
         self.robot_cell = robot_cell
-        self.timeout = timeout
-        self.started = time.monotonic() if now is None else now
-        self.deadline = self.started + timeout
         self._pending = ""
         self.terminal.discard()
         self._say(f"\n=== {title} ===" if title else "")
-        self._show(self.started)
+        self._show(placement.started)
 
     def _say(self, text: str) -> None:
         self.stdout.write(text + "\n")
         self.stdout.flush()
 
     def _show(self, now: float) -> None:
-        self._say(render_map(self.world, self.positions, self.robot_cell))
-        self._say(describe_lights(self.world, self.positions, self.brightness))
+        pl = self.placement
+        self._say(render_map(self.world, pl.positions, self.robot_cell))
+        self._say(describe_lights(self.world, pl.positions, pl.brightness))
         self._say(HELP)
-        self.stdout.write(f"confirm configuration {self.config_id}? [y {self.config_id} / "
-                          f"m N X Y / a] ({max(0.0, self.deadline - now):.0f} s left): ")
+        self.stdout.write(f"confirm configuration {pl.config_id}? [y {pl.config_id} / "
+                          f"m N X Y / a] ({max(0.0, pl.deadline - now):.0f} s left): ")
         self.stdout.flush()
 
     def poll(self, now: float | None = None) -> Outcome | None:
@@ -210,62 +188,97 @@ class Prompt:
                 return outcome
         if self.terminal.closed:
             self._say("\ninput closed: the configuration is NOT applied")
-            return Outcome(False, self.requested, "operator input closed")
-        if now >= self.deadline:
+            return Outcome(False, self.placement.requested, "operator input closed")
+        outcome = self.placement.timed_out(now)
+        if outcome is not None:
             self._say("\ntimeout: no confirmation, the configuration is NOT applied")
-            return Outcome(False, self.requested, f"operator did not confirm within {self.timeout:g} s")
-        return None
+        return outcome
 
     def withdraw(self, reason: str) -> Outcome:
         self._say(f"\nwithdrawn: {reason}; do NOT place these lights (the configuration is "
                   f"NOT applied)")
-        return Outcome(False, self.requested, f"withdrawn: {reason}")
+        return self.placement.withdraw(reason)
 
     def stop(self, reason: str) -> Outcome:
         """The prompt itself is stopped before an answer: the placer may ask again."""
-        self._say(f"\nstopped ({reason}): configuration {self.config_id} is NOT applied; the "
-                  f"placer asks again when a prompt is back")
-        return Outcome(False, self.requested, f"operator prompt stopped ({reason}) before an "
-                                              f"answer", ask_again=True)
+        self._say(f"\nstopped ({reason}): configuration {self.placement.config_id} is NOT "
+                  f"applied; the placer asks again when a prompt is back")
+        return self.placement.stop(reason)
 
     def _answer(self, line: str, now: float) -> Outcome | None:
-        answer = parse_answer(line, len(self.positions), self.config_id)
+        pl = self.placement
+        answer = parse_answer(line, len(pl.positions), pl.config_id)
         if answer.kind == "confirm":
-            problems = [f"light {n} {light_problem(self.world, p)}"
-                        for n, p in enumerate(self.positions, 1) if light_problem(self.world, p)]
+            problems = pl.problems()
             if problems:
                 self._say(f"cannot confirm: {'; '.join(problems)}. Report where it really "
                           f"stands (m N X Y) or abort (a)")
                 self._show(now)
                 return None
-            moved = [f"light {n} moved to ({p[0]:.2f}, {p[1]:.2f})"
-                     for n, p in enumerate(self.positions, 1)
-                     if not np.array_equal(p, self.requested[n - 1])]
-            self._say("confirmed" + (": " + "; ".join(moved) if moved else ""))
-            return Outcome(True, self.positions, "confirmed by the operator"
-                           + (": " + "; ".join(moved) if moved else ""))
+            outcome = pl.confirm()
+            self._say("confirmed" + outcome.message[len("confirmed by the operator"):])
+            return outcome
         if answer.kind == "abort":
             self._say("aborted: the configuration is NOT applied, the mission pauses")
-            return Outcome(False, self.requested, "aborted by the operator")
+            return pl.abort()
         if answer.kind == "invalid":
             self._say(answer.error)
         else:
-            problem = light_problem(self.world, (answer.x, answer.y))
-            if problem:
-                self._say(f"not accepted: light {answer.light} at ({answer.x:.2f}, "
-                          f"{answer.y:.2f}) would be {problem}")
-            else:
-                self.positions[answer.light - 1] = (answer.x, answer.y)
-                self._say(f"light {answer.light} now at ({answer.x:.2f}, {answer.y:.2f})")
+            refused = pl.move(answer.light, answer.x, answer.y)
+            self._say(refused or f"light {answer.light} now at ({answer.x:.2f}, {answer.y:.2f})")
         self._show(now)
         return None
 
 
+class TerminalFront:
+    """The terminal as the operator node's front end: one :class:`Prompt` per request; input
+    typed while none is open is discarded, and said so."""
+
+    def __init__(self, terminal: Terminal | None = None):
+        self.terminal = terminal or Terminal()
+
+    def open(self, placement: Placement, robot_cell, title: str) -> Prompt:
+        return Prompt(placement, robot_cell, self.terminal, title=title)
+
+    def idle(self) -> None:
+        ignored = self.terminal.read().strip()
+        if ignored:
+            print(f"no configuration to confirm now: ignored {ignored!r}", flush=True)
+
+
 # --- the ROS node --------------------------------------------------------------------------
 POLL_PERIOD_S = 0.1     # how often the node reads the terminal, checks cancel and the timeout
+DISCOVERY_S = 1.0       # how long a starting operator looks for another one's action server
+#: the signals that stopped the node (``lightplace operator`` exits 128 + the first)
+STOP_SIGNALS: list[int] = []
 
 
-def _make_node(**node_options):
+def record_stop_signals() -> None:
+    """Note in STOP_SIGNALS each SIGINT/SIGTERM, then pass it to the handler already set
+    (``run_node``'s, which stops the node)."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if callable(handler):
+            signal.signal(signum, lambda number, frame, h=handler: (STOP_SIGNALS.append(number),
+                                                                    h(number, frame)))
+
+
+def another_operator(node) -> bool:
+    """Whether an ``apply_configuration`` action server already runs in the graph (looked for
+    during DISCOVERY_S)."""
+    status = node.resolve_topic_name("apply_configuration") + "/_action/status"
+    deadline = time.monotonic() + DISCOVERY_S
+    while True:
+        if node.count_publishers(status):   # every action server publishes its goals' status
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+
+
+def _make_node(front_factory=None, **node_options):
+    """The operator node; ``front_factory(node)`` gives its front end (default: this
+    terminal, :class:`TerminalFront`; the operator page: ``operator_web.server.WebFront``)."""
     from rclpy.action import ActionServer, CancelResponse, GoalResponse
     from rclpy.node import Node
     from rclpy.task import Future
@@ -278,6 +291,7 @@ def _make_node(**node_options):
     from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
     from lightplace_ros.nodes.qos import LATCHED
     from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
+    from lightplace_ros.nodes._spin import NodeFinished
 
     class OperatorPromptNode(Node):
         def __init__(self, **node_options):
@@ -290,7 +304,6 @@ def _make_node(**node_options):
                 self, "feedback_period", 1.0, "publish action feedback this often while the "
                 "operator works (s)", POLL_PERIOD_S)
             self.fixed_brightness = settings.fixed_brightness   # the placer plans with it too
-            self.terminal = Terminal()
             self.robot_cell: int | None = None
             self.prompt: Prompt | None = None
             self.prompt_key: tuple[int, int] | None = None    # (config id, step) on screen
@@ -301,6 +314,13 @@ def _make_node(**node_options):
             self.replied = Future()               # done once a stopped prompt's goal ended
             self.last_feedback = 0.0
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
+            record_stop_signals()
+            if another_operator(self):
+                print(f"{self.get_name()}: another operator already serves "
+                      f"{self.resolve_topic_name('apply_configuration')}; stop it first (one "
+                      f"operator at a time)", file=sys.stderr, flush=True)
+                raise NodeFinished(1)
+            self.front = (front_factory or (lambda _node: TerminalFront()))(self)
             self._action = ActionServer(self, ApplyConfiguration, "apply_configuration",
                                         self.on_goal, goal_callback=self.on_goal_request,
                                         cancel_callback=self.on_cancel,
@@ -340,12 +360,14 @@ def _make_node(**node_options):
             fixed = self.fixed_brightness > 0
             if self.prompt is None:
                 self.goal_handle, self.done, self.prompt_key = goal_handle, Future(), key
-                self.prompt = Prompt(
-                    self.world, requested.positions, None if fixed else requested.brightness,
-                    self.timeout, config.config_id, self.robot_cell, self.terminal,
+                placement = Placement(self.world, requested.positions,
+                                      None if fixed else requested.brightness, config.config_id,
+                                      config.step, self.timeout, time.monotonic())
+                self.prompt = self.front.open(
+                    placement, self.robot_cell,
                     title=f"configuration {config.config_id} (step {config.step}): place "
                           f"{len(requested.positions)} lights")
-                self.last_feedback = self.prompt.started
+                self.last_feedback = placement.started
             outcome = await self.done   # a copy of the request on screen shares its answer
             self.prompt = self.goal_handle = self.prompt_key = None
             result.accepted, result.message = outcome.accepted, outcome.message
@@ -381,9 +403,7 @@ def _make_node(**node_options):
         def on_poll(self) -> None:
             prompt, done = self.prompt, self.done
             if prompt is None or done is None or done.done():
-                ignored = self.terminal.read().strip()
-                if ignored:
-                    print(f"no configuration to confirm now: ignored {ignored!r}", flush=True)
+                self.front.idle()
                 return
             now = time.monotonic()
             if self.goal_handle.is_cancel_requested:
@@ -395,7 +415,7 @@ def _make_node(**node_options):
             elif now - self.last_feedback >= self.feedback_period:
                 self.last_feedback = now
                 self.goal_handle.publish_feedback(ApplyConfiguration.Feedback(
-                    state="waiting for the operator", waited=now - prompt.started))
+                    state="waiting for the operator", waited=now - prompt.placement.started))
 
     return OperatorPromptNode(**node_options)
 
