@@ -62,8 +62,57 @@ def _environment_cases() -> list[Case]:
             for label, (env, unset, names) in BAD_ENVIRONMENTS.items()]
 
 
+BIG = "2147483648"   # one more than the nodes' int32 range
+#: integer flags of the mission commands -> the bad values each is tried with
+INTEGER_FLAGS = {"--env-seed": ("-1", BIG, "1.5", "abc", ""), "--seed": ("-3", BIG, "1e3", "x"),
+                 "--steps": ("0", "-1", BIG, "2.0", "many")}
+MISSION_ONLY_INTEGER_FLAGS = {"--max-reconfigurations": ("-1", BIG, "x"),
+                              "--min-steps-between-reconfigurations": ("-2", BIG, "0.5")}
+CHOICE_FLAGS = {"--model": "kalman", "--trigger": "sometimes", "--placer": "random-walk",
+                "--planner": "astar", "--system": "best", "--trigger-statistic": "median"}
+
+
+def _flag_cases() -> list[Case]:
+    cases = []
+    for command in ("mission", "graph", "scenario"):
+        flags = dict(INTEGER_FLAGS) if command != "scenario" else {
+            k: v for k, v in INTEGER_FLAGS.items() if k != "--steps"}
+        if command != "scenario":
+            flags.update(MISSION_ONLY_INTEGER_FLAGS)
+        for flag, values in flags.items():
+            for i, value in enumerate(values):
+                cases.append(Case(f"{command}{flag}-{i}", [command, flag, value], USAGE,
+                                  f"{flag}: must be an integer in"))
+    for command in ("mission", "graph"):
+        cases += [Case(f"{command}{flag}", [command, flag, value], USAGE, repr(value))
+                  for flag, value in CHOICE_FLAGS.items()]
+        cases += [
+            Case(f"{command}-regime", [command, "--regime", "bright"], USAGE, "'bright'"),
+            Case(f"{command}-trigger-param-nan", [command, "--trigger-param", "nan"], USAGE, "'nan'"),
+            Case(f"{command}-trigger-param-inf", [command, "--trigger-param", "inf"], USAGE, "'inf'"),
+            Case(f"{command}-trigger-param-text", [command, "--trigger-param", "x"], USAGE, "'x'"),
+            Case(f"{command}-logprob-below-one", [command, "--trigger-param", "0.9"], USAGE, "0.9"),
+            Case(f"{command}-every-zero", [command, "--trigger", "every", "--trigger-param", "0"],
+                 USAGE, "got 0"),
+            Case(f"{command}-every-fraction", [command, "--trigger", "every", "--trigger-param",
+                                               "2.5"], USAGE, "2.5"),
+            Case(f"{command}-first-with-param", [command, "--trigger", "first", "--trigger-param",
+                                                 "3"], USAGE, "--trigger-param 3"),
+            Case(f"{command}-baseline-last-param", [command, "--system", "baseline", "--trigger",
+                                                    "last", "--trigger-param", "3"], USAGE, "'last'"),
+            Case(f"{command}-brightness-big", [command, "--fixed-brightness", "1.5"], USAGE, "1.5"),
+            Case(f"{command}-brightness-negative", [command, "--fixed-brightness", "-0.1"], USAGE, "'-0.1'"),
+            Case(f"{command}-brightness-nan", [command, "--fixed-brightness", "nan"], USAGE, "'nan'"),
+            Case(f"{command}-level-unknown", [command, "--level", "Z"], USAGE, "'Z'"),
+            Case(f"{command}-flag-unknown", [command, "--speed", "3"], USAGE, "--speed"),
+            Case(f"{command}-steps-missing-value", [command, "--steps"], USAGE, "--steps"),
+        ]
+    return cases
+
+
 CASES: list[Case] = [
     *_environment_cases(),
+    *_flag_cases(),
 ]
 
 

@@ -1,7 +1,7 @@
 """Checks made before any work starts: flag values, output paths, input files, grid size.
 
 The argparse types (``non_negative_int``, ``positive_float``, ...) make a bad value an error
-that names the flag (``argument --env-seed: must be an integer >= 0, got '-3'``); the other
+that names the flag (``argument --env-seed: must be an integer in 0..2147483647, got '-3'``); the other
 checks raise UsageError with the flag and the value. All of them are cheap, so a mistake costs
 a second, not a mission.
 """
@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 
 from lightplace_ros.cli.boundary import UsageError
+from lightplace_ros.core.settings import INT32_MAX
 
 FIGURE_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".tif", ".tiff", ".webp")
 BAG_EXTENSIONS = (".mcap",)
@@ -38,8 +39,9 @@ def _finite(test):
     return lambda value: math.isfinite(value) and test(value)
 
 
-non_negative_int = _number_type(int, lambda v: v >= 0, "an integer >= 0")
-positive_int = _number_type(int, lambda v: v >= 1, "an integer >= 1")
+#: counts and seeds: the nodes take them as ROS integers, at most INT32_MAX
+non_negative_int = _number_type(int, lambda v: 0 <= v <= INT32_MAX, f"an integer in 0..{INT32_MAX}")
+positive_int = _number_type(int, lambda v: 1 <= v <= INT32_MAX, f"an integer in 1..{INT32_MAX}")
 domain_id = _number_type(int, lambda v: v in DOMAIN_IDS,
                          f"an integer in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}")
 #: timeouts, rates, periods

@@ -85,6 +85,10 @@ def with_evaluation(result: dict) -> dict:
             "metrics": run_metrics(result["rmse_per_step"], result["placement_steps"], refs)}
 
 
+def _percent(value: float | None) -> str:
+    return "undefined" if value is None else f"{100 * value:.1f} %"
+
+
 def print_summary(result: dict) -> None:
     """The human-readable end of a mission (a ``with_evaluation`` object)."""
     from lightplace_ros.core.evaluation import ORACLE_MAX_FREE_CELLS
@@ -96,8 +100,11 @@ def print_summary(result: dict) -> None:
               f"no oracle above {ORACLE_MAX_FREE_CELLS} free cells")
     else:
         print(f"reference points: all lights off {refs['all_off']:.1f}, floor {refs['floor']:.1f}, "
-              f"oracle {refs['oracle']:.1f}; gap closed {100 * metrics['gap_closed']:.1f} %, "
-              f"regret {100 * metrics['regret']:.1f} %")
+              f"oracle {refs['oracle']:.1f}; gap closed {_percent(metrics['gap_closed'])}, "
+              f"regret {_percent(metrics['regret'])}")
+        for name, reason in metrics.get("undefined", {}).items():
+            if not name.startswith("mean_"):
+                print(f"  {name.replace('_', ' ')} undefined: {reason}")
     print(f"{metrics['reconfigurations']} re-configurations, at steps "
           f"{abbreviated(metrics['reconfiguration_steps'])}")
     most = result["settings"]["max_reconfigurations"]

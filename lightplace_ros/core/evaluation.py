@@ -16,7 +16,9 @@ true 5-reflection light, true unknown light L^u):
   model's own unit maps; the lowest true RMSE wins. An upper bound on the true optimum.
 
 and per-run metrics: RMSE at fixed steps and averaged over steps (the anytime view), gap closed
-``(all_off - x) / (all_off - oracle)`` and regret ``(x - oracle) / oracle``.
+``(all_off - x) / (all_off - oracle)`` and regret ``(x - oracle) / oracle``. A metric whose
+denominator is zero (a level where no placement helps: oracle = all off; an oracle of RMSE 0)
+is undefined: ``None``, and ``run_metrics`` says why under ``undefined``.
 """
 from __future__ import annotations
 
@@ -97,13 +99,37 @@ def rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def gap_closed(rmse: float, refs: ReferencePoints) -> float:
-    """Share of the reducible gap (all off -> oracle) a result closes; 1 = as good as the oracle."""
+#: a denominator at most this share of all_off counts as zero (the metric is undefined)
+ZERO_DENOMINATOR = 1e-9
+
+
+def why_undefined(refs: ReferencePoints) -> dict[str, str]:
+    """The metrics that ``refs`` leave undefined, each with the reason (empty when none)."""
+    if refs.oracle is None:
+        return {}
+    tiny = ZERO_DENOMINATOR * max(refs.all_off, 1.0)
+    reasons = {}
+    if refs.all_off - refs.oracle <= tiny:
+        reasons["gap_closed"] = ("no placement does better than all lights off (oracle = all "
+                                 "off): there is no gap to close")
+    if refs.oracle <= tiny:
+        reasons["regret"] = "the oracle's RMSE is 0: a relative excess over it is undefined"
+    return reasons
+
+
+def gap_closed(rmse: float, refs: ReferencePoints) -> float | None:
+    """Share of the reducible gap (all off -> oracle) a result closes; 1 = as good as the
+    oracle; None when there is no gap (``why_undefined``)."""
+    if "gap_closed" in why_undefined(refs):
+        return None
     return float((refs.all_off - rmse) / (refs.all_off - refs.oracle))
 
 
-def regret(rmse: float, refs: ReferencePoints) -> float:
-    """Relative excess RMSE over the oracle; 0 = as good as the oracle."""
+def regret(rmse: float, refs: ReferencePoints) -> float | None:
+    """Relative excess RMSE over the oracle; 0 = as good as the oracle; None for an oracle
+    of RMSE 0."""
+    if "regret" in why_undefined(refs):
+        return None
     return float((rmse - refs.oracle) / refs.oracle)
 
 
@@ -119,4 +145,8 @@ def run_metrics(rmse_per_step: list[float], placement_steps: list[int],
     if refs is not None and refs.oracle is not None:
         metrics.update(gap_closed=gap_closed(rmses[-1], refs), regret=regret(rmses[-1], refs),
                        mean_gap_closed=gap_closed(mean, refs), mean_regret=regret(mean, refs))
+        undefined = why_undefined(refs)
+        if undefined:
+            metrics["undefined"] = {f"{prefix}{name}": reason for name, reason in undefined.items()
+                                    for prefix in ("", "mean_")}
     return metrics

@@ -16,6 +16,12 @@ SYSTEMS = {
     "proposed": ("factor-graph", "logprob", 1.07),
     "baseline": ("gp", "every", 10),
 }
+#: the parameter a trigger takes when the system's is for another trigger (Logprob alpha,
+#: Every-n period; first and last take none)
+TRIGGER_DEFAULT_PARAMS = {"logprob": 1.07, "every": 10, "first": 0.0, "last": 0.0}
+#: the largest integer setting: the nodes declare them as ROS integers in 0..2^31-1
+#: (nodes/mission_parameters.py), so a larger one would pass here and stop every node
+INT32_MAX = 2**31 - 1
 MODELS = ("factor-graph", "gp")
 TRIGGERS = ("logprob", "every", "first", "last")
 PLACERS = ("nelder-mead", "improved")
@@ -54,6 +60,9 @@ class MissionSettings:
         if system not in SYSTEMS:
             raise MissionError(f"unknown system {system!r}; choose one of {sorted(SYSTEMS)}")
         model, trigger, param = SYSTEMS[system]
+        if overrides.get("trigger") not in (None, trigger):
+            trigger = overrides["trigger"]
+            param = TRIGGER_DEFAULT_PARAMS.get(trigger, param)
         base = cls(model=model, trigger=trigger, trigger_param=param)
         return replace(base, **{k: v for k, v in overrides.items() if v is not None})
 
@@ -64,12 +73,11 @@ class MissionSettings:
                                      ("planner", self.planner, PLANNERS)):
             if value not in choices:
                 raise MissionError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
-        for name in ("env_seed", "seed"):
+        for name, low in (("env_seed", 0), ("seed", 0), ("steps", 1), ("planner_depth", 0),
+                          ("max_reconfigurations", 0), ("min_steps_between_reconfigurations", 0)):
             value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or value < 0:
-                raise MissionError(f"{name} must be an integer >= 0, got {value}")
-        if int(self.steps) != self.steps or self.steps < 1:
-            raise MissionError(f"steps must be a positive integer, got {self.steps}")
+            if isinstance(value, bool) or int(value) != value or not low <= value <= INT32_MAX:
+                raise MissionError(f"{name} must be an integer in {low}..{INT32_MAX}, got {value}")
         if self.trigger == "every" and (int(self.trigger_param) != self.trigger_param
                                         or self.trigger_param < 1):
             raise MissionError(f"the Every-n period (trigger_param) must be a positive integer, "
@@ -77,14 +85,8 @@ class MissionSettings:
         if self.trigger == "logprob" and not 1.0 <= self.trigger_param < float("inf"):
             raise MissionError(f"the Logprob alpha (trigger_param) must be a finite number >= 1, "
                                f"got {self.trigger_param}")
-        if int(self.planner_depth) != self.planner_depth or self.planner_depth < 0:
-            raise MissionError(f"planner_depth must be an integer >= 0, got {self.planner_depth}")
         if not self.sensor_noise_std >= 0:
             raise MissionError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
-        for name in ("max_reconfigurations", "min_steps_between_reconfigurations"):
-            value = getattr(self, name)
-            if int(value) != value or value < 0:
-                raise MissionError(f"{name} must be an integer >= 0 (0 = unlimited), got {value}")
         if not 0.0 <= self.fixed_brightness <= 1.0:
             raise MissionError("fixed_brightness must be in [0, 1] (0 = dimmable lights), got "
                                f"{self.fixed_brightness}")

@@ -65,7 +65,8 @@ def result_row(result: MissionResult, refs: ReferencePoints) -> dict:
     settings = MissionSettings(**result.settings)
     row = {"key": run_key(settings), **{k: result.settings[k] for k in SETTING_FIELDS}}
     metrics = run_metrics(result.rmse_per_step, result.placement_steps, refs)
-    row.update({k: metrics.get(k, float("nan")) for k in METRIC_COLUMNS})
+    # an undefined metric (None: core/evaluation.why_undefined) is NaN in the CSV
+    row.update({k: float("nan") if metrics.get(k) is None else metrics[k] for k in METRIC_COLUMNS})
     row.update(refs.to_dict())
     row.update(final_rmse=result.final_rmse, n_placements=len(result.placement_steps),
                placement_steps=result.placement_steps, rmse_per_step=result.rmse_per_step,
