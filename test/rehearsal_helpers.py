@@ -42,7 +42,7 @@ class Rehearsal:
         try:
             return self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            kill_all(self.proc)
+            kill_all(self)
             pytest.fail(f"rehearsal still running after {timeout:g} s; logs in {self.folder}")
 
     def stdout(self) -> str:
@@ -86,8 +86,9 @@ def _children(pid: int) -> list[int]:
     return [int(c) for c in text.split()]
 
 
-def kill_all(proc: subprocess.Popen) -> None:
+def kill_all(run: Rehearsal) -> None:
     """SIGKILL the node processes, then the command itself: nothing gets to clean up."""
+    proc = run.proc
     for child in _children(proc.pid):
         try:
             os.kill(child, signal.SIGKILL)

@@ -120,7 +120,7 @@ rclpy = pytest.importorskip("rclpy")
 from lightplace_ros.core.checkpoint import load_checkpoint  # noqa: E402
 
 from bridge_helpers import ORIGIN, BridgeProbe, bridge, grid_xy, standin  # noqa: E402
-from field_helpers import START_TIMEOUT, launcher  # noqa: E402
+from field_helpers import START_TIMEOUT, goal_outcome, launcher, send_goal  # noqa: E402
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -143,6 +143,28 @@ def test_mission_starts_at_the_robots_cell_and_routes_around_an_obstacle(ros_iso
             assert not WORLD.in_obstacle(np.array([grid_xy(m) for m in p.odoms])).any()
             assert feedback and max(feedback) > np.linalg.norm(
                 WORLD.cell_centres[target] - WORLD.cell_centres[start]) + 0.1   # along the route
+        finally:
+            p.close()
+
+
+def test_a_goal_repeated_while_it_runs_gets_the_outcome_of_that_drive(ros_isolation):
+    """A planner or survey restarted mid-move sends its goal again: the second copy is not
+    refused as 'another goal', both end with the one drive's outcome, and one pose goes out."""
+    from rclpy.action import ActionClient
+    from lightplace_msgs.action import GoToCell
+    start, target = _detour()
+    with launcher(ros_isolation, [standin(start), bridge(ros_isolation)], "repeat") as run:
+        p = BridgeProbe("probe_repeat")
+        try:
+            p.spin_until(lambda: p.poses, START_TIMEOUT, "step-0 pose", [run])
+            first = p.send(1, target, [run])
+            again = send_goal(p, ActionClient(p.node, GoToCell, "go_to_cell"),
+                              GoToCell.Goal(step=1, cell=int(target)), [run])
+            for handle in (again, first):
+                status, result = goal_outcome(p, handle, 60.0, "the drive's end", [run])
+                assert result.success and result.cell == target, result.message
+            p.spin_until(lambda: len(p.poses) == 2, 10.0, "the arrival pose", [run])
+            assert [(m.step, m.cell) for m in p.poses] == [(0, start), (1, target)]
         finally:
             p.close()
 

@@ -31,7 +31,8 @@ Failure outcomes (the goal is aborted, the robot stopped, the message says which
 ``blocked`` (no progress for ``stall_timeout``), no pose (none for ``odom_timeout``), a safety
 event, a pose jump, a goal cell that is not free or blocked, no route, or a goal while another
 one runs. The planner then pauses the mission with that message. A goal repeating a step
-already arrived at succeeds at once. Cancel: the robot stops (a zero Twist on the next control
+already arrived at succeeds at once; one repeating the goal under way (its client restarted)
+gets the outcome of that drive. Cancel: the robot stops (a zero Twist on the next control
 tick) and the goal ends canceled, its result naming the cell the robot stopped nearest to.
 Stopping the node (SIGINT/SIGTERM) sends a zero Twist first.
 
@@ -383,6 +384,15 @@ class TurtlebotBridgeNode(Node):
             result.success, result.cell = True, goal.cell
             result.message = f"step {goal.step} already done"
             goal_handle.succeed()
+            return result
+        running = self.goal_handle
+        if running is not None and (running.request.step, running.request.cell) == \
+                (goal.step, goal.cell):
+            # a restarted planner or survey repeating the goal under way: the drive answers both
+            success, message = await self.done
+            result.success, result.message = success, message
+            result.cell = int(goal.cell) if success else self._nearest_cell()
+            goal_handle.succeed() if success else goal_handle.abort()
             return result
         reason, path = self._refusal(goal), []
         if reason is None:
