@@ -48,6 +48,9 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py") + glob("launch/*.yaml")),
         (f"share/{PACKAGE}/params", glob("params/*.xml") + glob("params/*.yaml")),
         (f"share/{PACKAGE}/params/levels", glob("params/levels/*.yaml")),
+        (f"share/{PACKAGE}/rviz", glob("rviz/*.rviz")),
+        (f"share/{PACKAGE}/foxglove", glob("foxglove/*.json")),
+        (f"share/{PACKAGE}/operator_web/static", glob(f"{PACKAGE}/operator_web/static/*")),
     ],
     entry_points={"console_scripts": ["lightplace = lightplace_ros.cli:main"]
                   + [f"{name} = {target}" for name, target in NODES.items()]},

@@ -1,18 +1,25 @@
 """``lightplace operator``: the operator placement prompt, in this terminal (see
-lightplace_ros/operator_prompt.py). Start it in its own terminal on the robot laptop:
+lightplace_ros/operator_prompt.py), or with ``--web`` as a page for a phone
+(lightplace_ros/operator_web/server.py). Start it in its own terminal on the robot laptop:
 
     lightplace operator --params-file params/field.yaml
+    lightplace operator --web --bind 0.0.0.0 --params-file params/field.yaml
+
+Stopped by Ctrl-C (SIGTERM) it exits 130 (143), as every command does, once the open request
+was ended (aborted with ``ask_again``: the placer asks again when an operator is back).
 """
 from __future__ import annotations
 
 import argparse
 import re
+import signal
 
 from lightplace_ros.cli import checks
-from lightplace_ros.cli.boundary import UsageError
+from lightplace_ros.cli.boundary import EXIT_INTERRUPTED, EXIT_TERMINATED, UsageError
 
 _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _PARAMETER = re.compile(r"^[A-Za-z][A-Za-z0-9_.]*:=.*$")
+EXIT_STOPPED = {signal.SIGINT: EXIT_INTERRUPTED, signal.SIGTERM: EXIT_TERMINATED}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,6 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="one parameter, e.g. -p response_timeout:=300.0 (repeatable)")
     parser.add_argument("--name", default="operator", help="node name")
+    parser.add_argument("--web", action="store_true",
+                        help="serve the operator page instead of prompting in this terminal")
+    parser.add_argument("--bind", default=None, metavar="HOST",
+                        help="with --web: the address to serve on (default 127.0.0.1, this "
+                             "machine only; any other needs the printed token)")
+    parser.add_argument("--port", type=int, default=None, metavar="N",
+                        help="with --web: the TCP port (default 8642; 0: any free one)")
     parser.add_argument("ros_args", nargs=argparse.REMAINDER,
                         help="anything after is passed to ROS as is (e.g. --ros-args -r ...)")
 
@@ -34,8 +48,21 @@ def run(args) -> int:
         if not _PARAMETER.match(p):
             raise UsageError(f"-p {p!r}: expected NAME:=VALUE, e.g. -p response_timeout:=300.0")
         ros += ["-p", p]
-    from lightplace_ros.operator_prompt import main
+    if not args.web and (args.bind is not None or args.port is not None):
+        raise UsageError("--bind and --port serve the operator page: add --web")
+    if args.port is not None and not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be 0..65535, got {args.port}")
+    from lightplace_ros import operator_prompt
     extra = list(args.ros_args)
     if extra and extra[0] == "--ros-args":
         extra = extra[1:]
-    return main(["lightplace-operator", *ros, *extra])
+    argv = ["lightplace-operator", *ros, *extra]
+    if args.web:
+        from lightplace_ros.operator_web import server
+        code = server.main(argv, args.bind or server.DEFAULT_BIND,
+                           server.DEFAULT_PORT if args.port is None else args.port)
+    else:
+        code = operator_prompt.main(argv)
+    if code == 0 and operator_prompt.STOP_SIGNALS:
+        return EXIT_STOPPED[operator_prompt.STOP_SIGNALS[0]]
+    return code

@@ -1,0 +1,1 @@
+"""The operator page (``lightplace operator --web``): see ``server.py``."""
