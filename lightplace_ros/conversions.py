@@ -170,21 +170,68 @@ def step_report_to_msg(step: int, config_id: int, reconfigured: bool, log_likeli
 
 
 # --- visualisation ---------------------------------------------------------------------------
-def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp) -> OccupancyGrid:
-    """A free-cell map as an OccupancyGrid (0..100 = 0..scale_max; obstacles 100, unknown -1).
+#: the maps' codes in an OccupancyGrid (``grid_to_msg``): light 0..LIGHT_MAX, linear on a fixed
+#: scale, values above it saturate at LIGHT_MAX; OBSTACLE for an obstacle cell (never a light
+#: value); UNKNOWN (-1) for a free cell without a value. With RViz's "costmap" colour scheme
+#: light runs blue to red and obstacles stand out in their own colour.
+LIGHT_MAX = 98
+OBSTACLE = 100
+UNKNOWN = -1
+#: the std maps' scale, as a fraction of the light maps' scale (``light_scale``): fixed, so a
+#: colour means the same std at every step of every run of a level
+STD_SCALE_FRACTION = 0.5
 
-    OccupancyGrid is what every ROS viewer draws; the scale is in the message's frame-less
-    ``info`` only implicitly, so viewers show relative intensity.
-    """
+
+def light_scale(desired: np.ndarray) -> float:
+    """The fixed light scale of the desired, true, mean and error maps: 1.5 x the desired map's
+    maximum is LIGHT_MAX; the std maps use STD_SCALE_FRACTION of it."""
+    return float(np.max(desired)) * 1.5
+
+
+def _grid_msg(world: World, data: np.ndarray, stamp) -> OccupancyGrid:
     msg = OccupancyGrid(header=header(stamp))
     msg.info.resolution = float(world.spacing)
     msg.info.width, msg.info.height = world.nx, world.ny
     msg.info.origin.position.x, msg.info.origin.position.y = world.origin
     msg.info.origin.orientation.w = 1.0
-    data = np.full(world.n_cells, 100, dtype=np.int8)
-    scaled = np.clip(np.asarray(values) / max(scale_max, 1e-12) * 100.0, 0, 100)
-    data[world.free_cells] = np.where(np.isfinite(scaled), np.round(scaled), -1).astype(np.int8)
-    msg.data = array.array("b", data.tobytes())
+    msg.data = array.array("b", data.astype(np.int8).tobytes())
+    return msg
+
+
+def grid_to_msg(world: World, values: np.ndarray, scale_max: float, stamp) -> OccupancyGrid:
+    """A free-cell map as an OccupancyGrid: 0..LIGHT_MAX = 0..scale_max (above: LIGHT_MAX),
+    obstacles OBSTACLE, a non-finite value UNKNOWN. Pass a fixed ``scale_max``
+    (``light_scale``), never the map's own maximum, so that colours compare across steps."""
+    data = np.full(world.n_cells, OBSTACLE, dtype=np.int8)
+    scaled = np.clip(np.asarray(values) / max(scale_max, 1e-12) * LIGHT_MAX, 0, LIGHT_MAX)
+    data[world.free_cells] = np.where(np.isfinite(scaled), np.round(scaled), UNKNOWN)
+    return _grid_msg(world, data, stamp)
+
+
+def obstacles_to_msg(world: World, stamp) -> OccupancyGrid:
+    """The obstacles as a layer of their own: OBSTACLE in obstacle cells, 0 in free ones."""
+    data = np.where(world.free_mask, 0, OBSTACLE).astype(np.int8)
+    return _grid_msg(world, data, stamp)
+
+
+def measured_cells_to_markers(world: World, cells, stamp) -> MarkerArray:
+    """The measured cells as one marker (a small cube at each cell's centre, once per cell)."""
+    m = Marker(header=header(stamp), ns="measured_cells", id=0, type=Marker.CUBE_LIST,
+               action=Marker.ADD)
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = world.spacing * 0.3
+    m.scale.z = 0.02
+    m.color = ColorRGBA(r=0.1, g=0.4, b=1.0, a=0.9)
+    m.points = [Point(x=float(x), y=float(y), z=0.01)
+                for x, y in world.cell_centres[sorted(set(int(c) for c in cells))]]
+    return MarkerArray(markers=[m])
+
+
+def pose_stamped_to_msg(x: float, y: float, yaw: float, stamp) -> PoseStamped:
+    """The robot's live pose in the grid frame (x, y in metres, yaw in radians)."""
+    msg = PoseStamped(header=header(stamp))
+    msg.pose.position.x, msg.pose.position.y = float(x), float(y)
+    msg.pose.orientation.z, msg.pose.orientation.w = float(np.sin(yaw / 2)), float(np.cos(yaw / 2))
     return msg
 
 

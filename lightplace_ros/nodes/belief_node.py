@@ -4,8 +4,11 @@ Consumes ``light_configuration`` and ``measurement``, publishes after every even
 ``belief/snapshot`` (lightplace_msgs/BeliefSnapshot: what the planner scores hypothetical
 measurements with, the covariance rows of the cells within its depth of the robot's cell) and
 ``belief`` (lightplace_msgs/BeliefState: mean/std of L, L^u, L^s and the log-likelihood of the
-desired map, for the trigger and viewers), plus ``belief/mean_map`` and ``belief/std_map``
-(nav_msgs/OccupancyGrid) for viewers.
+desired map, for the trigger and viewers), plus for viewers ``belief/mean_map``,
+``belief/std_map`` and ``belief/error_map`` (|mean - desired|) as nav_msgs/OccupancyGrid on the
+fixed scales of ``conversions.grid_to_msg`` (the same colour is the same value at every step),
+``measured_cells`` (visualization_msgs/MarkerArray, after each measurement) and, once at start,
+``obstacles`` (OccupancyGrid: 100 obstacle, 0 free), all latched.
 
 A re-configuration (~10 ms at 13x13, a dense covariance inversion) is computed ahead from the
 placer's announcement on ``light_configuration/requested``, while the sim or the operator
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
+from visualization_msgs.msg import MarkerArray
 
 from lightplace_msgs.msg import (BeliefSnapshot, BeliefState, CellPose, LightConfiguration,
                                  Measurement)
@@ -68,7 +72,12 @@ class BeliefNode(Node):
         self.pub = self.create_publisher(BeliefState, "belief", BELIEF)
         self.mean_pub = self.create_publisher(OccupancyGrid, "belief/mean_map", LATCHED)
         self.std_pub = self.create_publisher(OccupancyGrid, "belief/std_map", LATCHED)
-        self._scale = float(self.desired.max()) * 1.5
+        self.error_pub = self.create_publisher(OccupancyGrid, "belief/error_map", LATCHED)
+        self.measured_pub = self.create_publisher(MarkerArray, "measured_cells", LATCHED)
+        self.measured: list[int] = []
+        self._scale = conversions.light_scale(self.desired)
+        self.create_publisher(OccupancyGrid, "obstacles", LATCHED).publish(
+            conversions.obstacles_to_msg(self.world, self.get_clock().now().to_msg()))
         self.create_subscription(LightConfiguration, "light_configuration",
                                  self.on_configuration, HISTORY)
         self.create_subscription(Measurement, "measurement", self.on_measurement, HISTORY)
@@ -131,9 +140,10 @@ class BeliefNode(Node):
                     continue
                 self.step = msg.step
                 self.robot_cell = msg.cell
-            self._publish()
+                self.measured.append(msg.cell)
+            self._publish(measured=kind != "configuration")
 
-    def _publish(self) -> None:
+    def _publish(self, measured: bool = False) -> None:
         stamp = self.get_clock().now().to_msg()
         # first: the planner waits for it; the rest is for the trigger and viewers
         snapshot = snapshot_of(self.belief, self.robot_cell, self.planner_depth)
@@ -147,7 +157,13 @@ class BeliefNode(Node):
                                                    mean=mean, std=std))
         self.trace("belief published", self.step)
         self.mean_pub.publish(conversions.grid_to_msg(self.world, mean, self._scale, stamp))
-        self.std_pub.publish(conversions.grid_to_msg(self.world, std, float(std.max()), stamp))
+        self.std_pub.publish(conversions.grid_to_msg(
+            self.world, std, self._scale * conversions.STD_SCALE_FRACTION, stamp))
+        self.error_pub.publish(conversions.grid_to_msg(
+            self.world, abs(mean - self.desired), self._scale, stamp))
+        if measured:
+            self.measured_pub.publish(conversions.measured_cells_to_markers(
+                self.world, self.measured, stamp))
 
 
 def _key(msg: LightConfiguration) -> tuple:

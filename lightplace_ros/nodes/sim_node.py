@@ -2,7 +2,8 @@
 
 Serves the same interfaces a real robot does:
 - action ``go_to_cell`` (lightplace_msgs/GoToCell): the robot "drives" to a neighbouring cell
-  instantly, then publishes its pose (``robot_pose``, latched) and one raw reading
+  instantly, then publishes its pose (``robot_pose``, latched; ``robot/pose``, a
+  geometry_msgs/PoseStamped in the grid frame, for viewers) and one raw reading
   (``light_sensor/raw``, sensor_msgs/Illuminance) stamped like the pose; a cancel is accepted
   only for a goal that has not run yet (it is instant) and ends it canceled; a goal repeating
   a step already done (a restarted planner re-sends its last goal) succeeds without moving;
@@ -35,6 +36,7 @@ from sensor_msgs.msg import Illuminance
 
 from lightplace_msgs.action import ApplyConfiguration, GoToCell
 from lightplace_msgs.msg import CellPose, LightConfiguration, Measurement, StepReport
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 
 from lightplace_ros import conversions
@@ -82,13 +84,14 @@ class SimNode(Node):
         self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
         self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
+        self.live_pose_pub = self.create_publisher(PoseStamped, "robot/pose", LATCHED)
         self._apply_action = ActionServer(self, ApplyConfiguration, "apply_configuration",
                                           self.on_apply, goal_callback=self.on_apply_request,
                                           result_timeout=RESULT_TIMEOUT_S)
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
                                     goal_callback=self.on_goal_request,
                                     cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
-        self._scale = float(scenario.desired.max()) * 1.5
+        self._scale = conversions.light_scale(scenario.desired)
         self.desired_pub.publish(conversions.grid_to_msg(self.world, scenario.desired, self._scale,
                                                          self.get_clock().now().to_msg()))
         self.create_subscription(StepReport, "step_report", lambda m: self.on_report(m, saved),
@@ -123,6 +126,7 @@ class SimNode(Node):
                                    f"from {self.checkpoint_file}")
         for pose in self.poses:
             self.pose_pub.publish(pose)
+        self._publish_live_pose(self.poses[-1])
         self.ready.set_result(True)
 
     def _warn_still_waiting(self) -> None:
@@ -168,6 +172,10 @@ class SimNode(Node):
             "run": self.run_start, "environment": self.env.state(),
             "poses": self.pose_texts,
             "reading": None if self.reading is None else conversions.message_to_text(self.reading)})
+
+    def _publish_live_pose(self, pose: CellPose) -> None:
+        x, y = self.world.cell_centres[pose.cell]
+        self.live_pose_pub.publish(conversions.pose_stamped_to_msg(x, y, 0.0, pose.header.stamp))
 
     # --- the current stop's reading -----------------------------------------------------------
     def on_measurement(self, msg: Measurement) -> None:
@@ -254,6 +262,7 @@ class SimNode(Node):
             self.pose_pub.publish(pose)
             self._publish_reading()
             self.trace("reading published", goal.step)
+            self._publish_live_pose(pose)
             result.success, result.cell, result.message = True, self.cell, "arrived"
             goal_handle.succeed()
             return result

@@ -7,6 +7,8 @@
   (tolerances, speed limits, ``goal_timeout`` per move, stall detection per cell), with the
   distance left along the route as feedback; then it publishes ``robot_pose`` (CellPose,
   history) tagged with the goal's step, which is what the light-sensor ingestion waits for;
+  every pose it receives goes out at once on ``robot/pose`` (geometry_msgs/PoseStamped in the
+  grid frame, for viewers);
 - the mission starts where the robot stands: the cell of its first pose is the step-0 pose. A
   robot off the grid or in an obstacle cell is an error (logged, on ``/diagnostics``) and every
   goal is aborted with it until the robot stands on a free cell;
@@ -135,6 +137,7 @@ class TurtlebotBridgeNode(Node):
         self.done: Future | None = None
         self.cmd_pub = self.create_publisher(Twist, "commands/velocity", 10)
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
+        self.live_pose_pub = self.create_publisher(PoseStamped, "robot/pose", 10)
         self._subscribe_pose()
         self.create_subscription(BumperEvent, "events/bumper", self.on_bumper, EVENTS_QOS)
         self.create_subscription(CliffEvent, "events/cliff", self.on_cliff, EVENTS_QOS)
@@ -216,6 +219,7 @@ class TurtlebotBridgeNode(Node):
         self.pose = self.frame.to_grid(pose.position.x, pose.position.y,
                                        yaw_of(pose.orientation.z, pose.orientation.w))
         self.pose_time = now
+        self.live_pose_pub.publish(conversions.pose_stamped_to_msg(*self.pose, header.stamp))
         jump = self.jumps.update(self.pose[0], self.pose[1], stamp or now)
         if not self.pose_texts:
             self._locate_start()
