@@ -73,11 +73,40 @@ class NodeSpec:
             if not isinstance(getattr(self, key), Mapping):
                 raise GraphError(f"node {self.name!r}: {key} must be a mapping of name: value, "
                                  f"got {getattr(self, key)!r}")
-        if self.params_file is not None and not Path(self.params_file).is_file():
-            raise GraphError(f"node {self.name!r}: params_file {str(self.params_file)!r}: no such file")
+        self._check_texts()
+        if self.params_file is not None:
+            from lightplace_ros.core.params import read_yaml
+            try:
+                read_yaml(self.params_file)
+            except ValueError as exc:
+                raise GraphError(f"node {self.name!r}: params_file {exc}") from None
         if self.on_exit not in ON_EXIT:
             raise GraphError(f"node {self.name!r}: on_exit must be one of {ON_EXIT}, "
                              f"not {self.on_exit!r}")
+
+    def _check_texts(self) -> None:
+        """GraphError unless what becomes argv and environment is text: a module name, the
+        command's words, remaps, env values (``env: {N: 1}`` must be ``{N: '1'}``) and
+        parameters of a ROS type (no mappings)."""
+        def text(what: str, value) -> None:
+            if not isinstance(value, str) or "\0" in value:
+                raise GraphError(f"node {self.name!r}: {what} must be a string, got {value!r}"
+                                 + (" (quote it)" if isinstance(value, (int, float)) else ""))
+        if self.module is not None:
+            text("module", self.module)
+        if isinstance(self.command, str):
+            raise GraphError(f"node {self.name!r}: command must be a list of words or one string")
+        for word in self.command:
+            text("each word of command", word)
+        for key in ("remaps", "env"):
+            for name, value in getattr(self, key).items():
+                text(f"the {key} key", name)
+                text(f"{key} {name!r}", value)
+        for name, value in self.parameters.items():
+            text("a parameter name", name)
+            if isinstance(value, Mapping) or value is None:
+                raise GraphError(f"node {self.name!r}: parameter {name!r} must be a number, "
+                                 f"string, boolean or list, got {value!r}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], base_dir: Path | None = None) -> "NodeSpec":
@@ -93,7 +122,11 @@ class NodeSpec:
             raise GraphError(f"node {dict(data)!r}: needs a 'name' (letters, digits and '_')")
         values = dict(data)
         if isinstance(values.get("command"), str):
-            values["command"] = shlex.split(values["command"])
+            try:
+                values["command"] = shlex.split(values["command"])
+            except ValueError as exc:   # an unbalanced quote
+                raise GraphError(f"node {data.get('name')!r}: command {values['command']!r}: "
+                                 f"{exc}") from None
         params_file = values.get("params_file")
         if params_file and base_dir is not None and not Path(params_file).is_absolute():
             values["params_file"] = str(base_dir / params_file)

@@ -32,6 +32,57 @@ FILES = {
     "graph.yaml": "nodes:\n  - {name: a, module: lightplace_ros.nodes.smoke_talker}\n",
     "plain.txt": "text\n",
 }
+_BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
+    f"*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}]\n" for i in range(8))
+#: level files -> what the error line names
+LEVEL_FILES = {
+    "grid_int": (_LEVEL + "grid: 13\n", "grid"),
+    "grid_text": (_LEVEL + "grid: [13, x]\n", "'x'"),
+    "grid_fraction": (_LEVEL + "grid: [13.5, 13]\n", "13.5"),
+    "grid_one": (_LEVEL + "grid: [1, 13]\n", "grid"),
+    "grid_three": (_LEVEL + "grid: [13, 13, 13]\n", "grid"),
+    "grid_huge": (_LEVEL + "grid: [400, 400]\n", "400x400"),
+    "grid_nan": (_LEVEL + "grid: [.nan, 13]\n", "grid"),
+    "spacing_text": (_LEVEL + "spacing: abc\n", "'abc'"),
+    "spacing_zero": (_LEVEL + "spacing: 0\n", "spacing"),
+    "spacing_negative": (_LEVEL + "spacing: -0.35\n", "spacing"),
+    "unknown_field": (_LEVEL + "colour: red\n", "colour"),
+    "missing_field": ("n_obstacles: 2\n", "n_target_lights"),
+    "negative_count": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: -2"), "-2"),
+    "fraction_count": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: 2.5"), "2.5"),
+    "bool_count": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: true"), "True"),
+    "billion_obstacles": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: 1000000000"), "1000000000"),
+    "many_unknown": (_LEVEL.replace("n_unknown_lights: 3", "n_unknown_lights: 200000000"), "200000000"),
+    "many_targets": (_LEVEL.replace("n_target_lights: 2", "n_target_lights: 170"), "170"),
+    "many_configured": (_LEVEL.replace("n_configured_lights: 2", "n_configured_lights: 999"), "999"),
+    "no_targets": (_LEVEL.replace("n_target_lights: 2", "n_target_lights: 0"), "target"),
+    "brightness_big": (_LEVEL + "unknown_brightness: 2\n", "unknown_brightness"),
+    "reflectivity_big": (_LEVEL + "reflectivity: 1.5\n", "reflectivity"),
+    "clip_big": (_LEVEL + "clip_distance: 1.0\n", "clip_distance"),
+    "objective": (_LEVEL + "placement_objective: l3\n", "'l3'"),
+    "side_range": (_LEVEL + "obstacle_side_range: [0.7, 0.3]\n", "obstacle_side_range"),
+    "side_range_big": (_LEVEL + "obstacle_side_range: [0.3, 9.0]\n", "do not fit"),
+    "empty": ("", "empty"),
+    "list": ("- 1\n- 2\n", "mapping"),
+    "scalar": ("42\n", "mapping"),
+    "broken": ("grid: [13, 13\n", "YAML"),
+    "tab": ("n_obstacles:\t2\n\tx: 1\n", "YAML"),
+    "duplicate_key": (_LEVEL + "n_obstacles: 5\n", "'n_obstacles' is given twice"),
+    "alias_bomb": (_LEVEL + _BOMB, "aliases"),
+    "alias_small": (_LEVEL + "x: &x 2\nn_extra: *x\n", "aliases"),
+    "obstacle_outside": (_LEVEL + "obstacles:\n  - {box: [50, 1, 0.5, 0.5]}\n  - {box: [1, 1, 0.5, 0.5]}\n",
+                         "entry 1"),
+    "obstacle_shape": (_LEVEL + "obstacles:\n  - {triangle: [1, 1, 1]}\n  - {box: [1, 1, 0.5, 0.5]}\n",
+                       "entry 1"),
+    "obstacles_count": (_LEVEL + "obstacles:\n  - {box: [1, 1, 0.5, 0.5]}\n", "n_obstacles is 2"),
+    "obstacles_not_list": (_LEVEL + "obstacles: 3\n", "obstacles must be a list"),
+    "target_outside": (_LEVEL + "target_lights: [[1, 1], [99, 1]]\n", "entry 2"),
+    "target_text": (_LEVEL + "target_lights: [[1, 1], [a, 1]]\n", "entry 2"),
+    "unknown_brightness_entry": (_LEVEL + "unknown_lights: [[1, 1, 3], [2, 2], [3, 3]]\n", "brightness"),
+    "light_in_obstacle": (_LEVEL + "obstacles:\n  - {box: [1, 1, 1, 1]}\n  - {box: [3, 3, 0.5, 0.5]}\n"
+                          "target_lights: [[1, 1], [2.5, 2.5]]\n", "inside obstacles entry 1"),
+}
 
 #: every command that starts ROS, with arguments that would otherwise pass the checks
 ROS_COMMAND_LINES = {
@@ -61,6 +112,42 @@ def _environment_cases() -> list[Case]:
             for command, argv in ROS_COMMAND_LINES.items()
             for label, (env, unset, names) in BAD_ENVIRONMENTS.items()]
 
+
+_NODE = "nodes:\n  - {name: a, module: lightplace_ros.nodes.smoke_talker, "
+#: graph files -> what the error line names
+GRAPH_FILES = {
+    "no_name": ("nodes:\n  - {module: lightplace_ros.nodes.smoke_talker}\n", "name"),
+    "string_node": ("nodes:\n  - talker\n", "'talker'"),
+    "unknown_key": (_NODE + "colour: red}\n", "colour"),
+    "no_module": ("nodes:\n  - {name: a}\n", "'a'"),
+    "both": (_NODE + "command: prog}\n", "exactly one"),
+    "bad_name": ("nodes:\n  - {name: 'my node', module: m}\n", "'my node'"),
+    "int_name": ("nodes:\n  - {name: 3, module: m}\n", "name"),
+    "no_params_file": (_NODE + "params_file: nowhere.yaml}\n", "nowhere.yaml"),
+    "params_file_folder": (_NODE + "params_file: a_folder.yaml}\n", "is a folder"),
+    "params_file_fifo": (_NODE + "params_file: fifo}\n", "not a regular file"),
+    "params_file_duplicate": (_NODE + "params_file: duplicate_params.yaml}\n", "given twice"),
+    "parameters_int": (_NODE + "parameters: 3}\n", "parameters"),
+    "parameters_mapping": (_NODE + "parameters: {rate: {a: 1}}}\n", "'rate'"),
+    "parameters_null": (_NODE + "parameters: {rate: null}}\n", "'rate'"),
+    "remaps_list": (_NODE + "remaps: [a, b]}\n", "remaps"),
+    "remap_int": (_NODE + "remaps: {a: 3}}\n", "remaps 'a'"),
+    "env_int": (_NODE + "env: {RATE: 10}}\n", "env 'RATE'"),
+    "env_bool": (_NODE + "env: {DEBUG: true}}\n", "env 'DEBUG'"),
+    "env_list": (_NODE + "env: [A]}\n", "env"),
+    "on_exit": (_NODE + "on_exit: restart}\n", "'restart'"),
+    "command_quote": ("nodes:\n  - {name: a, command: \"prog 'unbalanced\"}\n", "quotation"),
+    "command_int_word": ("nodes:\n  - {name: a, command: [prog, 3]}\n", "command"),
+    "module_int": ("nodes:\n  - {name: a, module: 3}\n", "module"),
+    "empty_nodes": ("nodes: []\n", "nodes"),
+    "nodes_missing": ("graph: {}\n", "nodes"),
+    "nodes_string": ("nodes: abc\n", "'a'"),
+    "broken": ("nodes: [\n", "YAML"),
+    "twice": ("nodes:\n  - {name: a, module: m}\n  - {name: a, module: m}\n", "unique"),
+    "duplicate_key": ("nodes:\n  - {name: a, module: m, name: b}\n", "'name' is given twice"),
+    "alias_bomb": ("nodes: []\n" + _BOMB, "aliases"),
+    "empty": ("", "nodes"),
+}
 
 BIG = "2147483648"   # one more than the nodes' int32 range
 #: integer flags of the mission commands -> the bad values each is tried with
@@ -110,10 +197,106 @@ def _flag_cases() -> list[Case]:
     return cases
 
 
+def _file_cases() -> list[Case]:
+    cases = []
+    specials = {"fifo": (FIFO, "not a regular file"), "folder": ("a_folder.yaml", "is a folder"),
+                "binary": (BINARY, "not a text file"), "missing": ("nowhere.yaml", "nowhere.yaml")}
+    for command in ("mission", "graph", "scenario"):
+        for label, (name, names) in {**{k: (f"level_{k}.yaml", v[1])
+                                        for k, v in LEVEL_FILES.items()}, **specials}.items():
+            cases.append(Case(f"{command}-level-{label}", [command, "--level", f"{{folder}}/{name}"],
+                              USAGE, names))
+    for label, (_, names) in {**{k: (None, v[1]) for k, v in GRAPH_FILES.items()},
+                              **{k: v for k, v in specials.items()}}.items():
+        name = f"graph_{label}.yaml" if label in GRAPH_FILES else specials[label][0]
+        cases.append(Case(f"launch-{label}", ["launch", f"{{folder}}/{name}"], USAGE, names))
+    return cases
+
+
+#: damaged or foreign bags -> (commands, exit code, what the line names)
+BAGS = {
+    "corrupt_schema": (("bag-info",), RUNTIME, "definition of lightplace_msgs/msg/StepReport is damaged"),
+    "garbage_payload": (("bag-info",), RUNTIME, "does not decode"),
+    "no_schema": (("bag-info",), RUNTIME, "without a schema"),
+    "bad_metadata": (("replay --rebuild-belief",), RUNTIME, "steps 'many' is not a number"),
+    "negative_metadata": (("replay --rebuild-belief",), RUNTIME, "env_seed"),
+    "empty_metadata": (("replay --rebuild-belief",), RUNTIME, "no mission settings"),
+    "foreign_type": (("replay --fast",), USAGE, "'foo_msgs/msg/Bar', which is not installed"),
+    "flipped_length": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "is corrupt"),
+    "flipped_text": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "is corrupt"),
+    "truncated": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "truncated"),
+    "magic_only": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "truncated"),
+    "empty": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "empty.mcap"),
+    "binary": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "not an MCAP bag"),
+    "a_folder": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "is a folder"),
+    "fifo": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "not a regular file"),
+    "nowhere": (("bag-info", "replay --rebuild-belief", "replay --fast"), RUNTIME, "nowhere.mcap"),
+}
+
+
+def _bag_cases() -> list[Case]:
+    cases = []
+    for label, (commands, code, names) in BAGS.items():
+        name = {"binary": BINARY, "fifo": FIFO}.get(label, f"{label}.mcap")
+        for command in commands:
+            words = command.split()
+            cases.append(Case(f"{'-'.join(words)}-{label}".replace("--", ""),
+                              [*words, f"{{folder}}/{name}"], code, names))
+    return cases
+
+
 CASES: list[Case] = [
     *_environment_cases(),
     *_flag_cases(),
+    *_file_cases(),
+    *_bag_cases(),
 ]
+
+
+def _write_bag(path: Path, schema_name: str, schema_text: str, payload: bytes,
+               metadata: dict[str, str] | None = None, topic: str = "/step_report",
+               with_schema: bool = True) -> None:
+    """A one-message MCAP bag, damaged as the arguments say."""
+    from mcap.writer import Writer
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="test")
+        schema_id = writer.register_schema(schema_name, "ros2msg", schema_text.encode()) \
+            if with_schema else 0
+        channel = writer.register_channel(topic, "cdr", schema_id)
+        writer.add_message(channel, log_time=1, data=payload, publish_time=1)
+        if metadata is not None:
+            writer.add_metadata("lightplace_mission", metadata)
+        writer.finish()
+
+
+def _flipped_summary(byte: int) -> bytes:
+    """The sample bag with one byte of its summary section (after the data) flipped."""
+    import struct
+    data = bytearray(Path(SAMPLE_BAG).read_bytes())
+    summary_start = struct.unpack("<Q", data[-8 - 20:-8 - 12])[0]
+    data[summary_start + byte] ^= 0xFF
+    return bytes(data)
+
+
+def _write_bags(folder: Path) -> None:
+    from lightplace_ros.bag.schema import schema_text
+    report = "lightplace_msgs/msg/StepReport"
+    _write_bag(folder / "corrupt_schema.mcap", report, "int32 step\n%%% not a field ###\n[[", b"\0" * 8)
+    _write_bag(folder / "garbage_payload.mcap", report, schema_text(report), b"\x07garbage")
+    _write_bag(folder / "no_schema.mcap", report, "", b"\0" * 16, with_schema=False)
+    _write_bag(folder / "foreign_type.mcap", "foo_msgs/msg/Bar", "int32 x\n", b"\0\1\0\0\7\0\0\0",
+               topic="/bar")
+    for name, metadata in (("bad_metadata", {"level": "A", "steps": "many"}),
+                           ("negative_metadata", {"level": "A", "env_seed": "-4"}),
+                           ("empty_metadata", {})):
+        _write_bag(folder / f"{name}.mcap", report, schema_text(report), b"", metadata,
+                   topic="/light_configuration")
+    (folder / "flipped_length.mcap").write_bytes(_flipped_summary(1))
+    (folder / "flipped_text.mcap").write_bytes(_flipped_summary(20))
+    (folder / "truncated.mcap").write_bytes(Path(SAMPLE_BAG).read_bytes()[:100_000])
+    (folder / "magic_only.mcap").write_bytes(b"\x89MCAP0\r\n")
+    (folder / "empty.mcap").write_bytes(b"")
 
 
 def write_inputs(folder: Path) -> Path:
@@ -122,4 +305,12 @@ def write_inputs(folder: Path) -> Path:
         (folder / name).write_text(text, encoding="utf-8")
     (folder / BINARY).write_bytes(bytes(range(256)) * 4)
     os.mkfifo(folder / FIFO)
+    for name, (text, _) in LEVEL_FILES.items():
+        (folder / f"level_{name}.yaml").write_text(text, encoding="utf-8")
+    for name, (text, _) in GRAPH_FILES.items():
+        (folder / f"graph_{name}.yaml").write_text(text, encoding="utf-8")
+    (folder / "duplicate_params.yaml").write_text("a:\n  ros__parameters: {x: 1, x: 2}\n")
+    (folder / "a_folder.yaml").mkdir()
+    (folder / "a_folder.mcap").mkdir()
+    _write_bags(folder)
     return folder

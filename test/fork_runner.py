@@ -25,7 +25,8 @@ WORKERS = 3
 #: what every command imports before it can fail (so a case costs a fork, not the imports)
 PRELOAD = ("numpy", "scipy.linalg", "yaml", "mcap.stream_reader", "lightplace_ros.cli",
            "lightplace_ros.cli.mission", "lightplace_ros.core.light.scenario",
-           "lightplace_ros.core.evaluation", "lightplace_ros.bag.rebuild", "lightplace_ros.launcher")
+           "lightplace_ros.core.evaluation", "lightplace_ros.core.mission", "lightplace_ros.bag.rebuild",
+           "lightplace_ros.launcher")
 
 
 def _child(case: dict, out: Path, err: Path) -> None:

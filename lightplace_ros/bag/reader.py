@@ -1,6 +1,9 @@
 """Read MCAP bags record by record (so a bag cut off by a crash reads up to its last chunk).
 
-Errors become :class:`BagError` with one line saying what is wrong with which file.
+Errors become :class:`BagError` with one line saying what is wrong with which file: this module
+and ``decode`` are the damage boundary of every bag command (not a regular file, not MCAP,
+truncated, a checksum, a damaged record, a channel without a schema, a payload that does not
+decode).
 """
 from __future__ import annotations
 
@@ -46,6 +49,10 @@ def read_messages(path: str | Path, topics=None, allow_truncated: bool = False,
     wanted = None if topics is None else {_absolute(t) for t in topics}
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
+    from lightplace_ros.core.params import not_a_regular_file
+    problem = not_a_regular_file(path)
+    if problem:
+        raise BagError(f"cannot open bag {path}: {problem}")
     try:
         stream = open(path, "rb")
     except OSError as exc:

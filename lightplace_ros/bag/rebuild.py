@@ -25,27 +25,41 @@ def mission_settings(metadata: dict[str, dict[str, str]], overrides: dict | None
     for f in fields(MissionSettings):
         if f.name in record:
             default = getattr(MissionSettings, f.name)
-            values[f.name] = type(default)(float(record[f.name])) if isinstance(default, (int, float)) \
-                and not isinstance(default, bool) else record[f.name]
+            text = record[f.name]
+            if isinstance(default, (int, float)) and not isinstance(default, bool):
+                try:
+                    values[f.name] = type(default)(float(text))
+                except (ValueError, OverflowError):
+                    raise BagError(f"the bag's mission settings ({MISSION}): {f.name} {text!r} "
+                                   "is not a number") from None
+            else:
+                values[f.name] = text
     settings = MissionSettings(**values)
-    settings.validate()
+    try:
+        settings.validate()
+    except ValueError as exc:
+        raise BagError(f"the bag's mission settings ({MISSION}) cannot run: {exc}") from None
     return settings
 
 
 def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bool = False) -> dict:
     """Replay the recorded events through a fresh belief; return max |mean|/|std| differences
     against the recorded beliefs of the same (step, config_id), and how many were compared."""
-    from lightplace_ros.core.belief.event_order import EventSequencer
-    from lightplace_ros.core.light.lighting import LightConfiguration
-    from lightplace_ros.core.mission import make_belief
-    from lightplace_ros.core.light.scenario import make_scenario
-
     contents = BagContents()
     wanted = ("/light_configuration", "/measurement", "/belief")
     messages = sorted(read_messages(path, topics=wanted, allow_truncated=allow_truncated,
                                     contents=contents), key=lambda m: m.log_time_ns)
-    settings = mission_settings(contents.metadata, overrides)
-    decoder = Decoder(contents.schemas)
+    # after the bag is read: a damaged one fails before seconds of imports
+    from lightplace_ros.core.belief.event_order import EventSequencer
+    from lightplace_ros.core.light.lighting import LightConfiguration
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.core.mission import make_belief
+
+    try:
+        settings = mission_settings(contents.metadata, overrides)
+    except BagError as exc:
+        raise BagError(f"bag {path}: {exc}") from None
+    decoder = Decoder(contents.schemas, path)
     scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
                              settings.regime)
     world = scenario.world

@@ -151,6 +151,16 @@ def parse_qos_yaml(text: str) -> list[dict]:
     return out
 
 
+def installed(type_name: str) -> bool:
+    """Whether this install has the Python message class of ``type_name`` (pkg/msg/Type)."""
+    import importlib
+    try:
+        pkg, name = _split(type_name)
+        return hasattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, ValueError):
+        return False
+
+
 def same_layout(type_name: str, recorded: str) -> bool:
     """Whether a bag's embedded definition of ``type_name`` (its first section) declares the
     fields this install's does, comments and spacing aside: payloads of another layout would be

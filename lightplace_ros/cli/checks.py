@@ -99,9 +99,11 @@ def output_folder(flag: str, path: str | Path) -> Path:
 
 def input_file(flag: str, path: str | Path, writable: bool = False) -> Path:
     """An existing regular file (that this run may rewrite in place when ``writable``)."""
+    from lightplace_ros.core.params import not_a_regular_file
     path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"{flag} {str(path)!r}: " + ("is not a file" if path.exists() else "no such file"))
+    problem = not_a_regular_file(path)
+    if problem:
+        raise UsageError(f"{flag} {str(path)!r}: {problem}")
     mode = os.R_OK | (os.W_OK if writable else 0)
     if not os.access(path, mode):
         raise UsageError(f"{flag} {str(path)!r} is not {'writable' if writable else 'readable'}")

@@ -104,9 +104,14 @@ def _replay(args) -> int:
 
 
 def _check_layouts(bag: str, contents, topics: set[str]) -> None:
-    """UsageError naming the topics whose lightplace_msgs type was recorded with another
-    definition than this install's: replayed, their payloads would be misread."""
-    from lightplace_ros.bag.schema import same_layout
+    """UsageError naming the topics whose type this install lacks, or whose lightplace_msgs
+    type was recorded with another definition than this install's: replayed, their payloads
+    would be misread."""
+    from lightplace_ros.bag.schema import installed, same_layout
+    missing = sorted(topic for topic in topics if not installed(contents.types[topic]))
+    if missing:
+        raise UsageError(f"{bag}: {missing[0]} has type {contents.types[missing[0]] or '(none)'!r}, "
+                         "which is not installed here; leave it out with --topics")
     stale = sorted(topic for topic in topics if contents.types[topic].startswith("lightplace_msgs/")
                    and not same_layout(contents.types[topic],
                                        contents.schemas.get(contents.types[topic], "")))

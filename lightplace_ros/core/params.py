@@ -51,13 +51,35 @@ def params_file(name: str) -> Path:
     return share_file(f"params/{name}")
 
 
+def not_a_regular_file(path: str | Path) -> str | None:
+    """Why ``path`` cannot be read as an input file (``no such file``, ``is a folder``, ``is
+    not a regular file``: a FIFO or device would block or never end), or None. Checked
+    before opening: opening a FIFO waits for a writer."""
+    import stat
+    try:
+        mode = Path(path).stat().st_mode
+    except FileNotFoundError:
+        return "no such file"
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if stat.S_ISDIR(mode):
+        return "is a folder, not a file"
+    if not stat.S_ISREG(mode):
+        return "is not a regular file (a FIFO, socket or device)"
+    return None
+
+
 def read_yaml(path: str | Path):
-    """The YAML data of a text file. ValueError with one line saying what is wrong and where
-    (missing, unreadable, not text, not YAML: ``line 4, column 1: found character ...``)."""
+    """The YAML data of a regular text file. ValueError with one line saying what is wrong
+    and where (missing, a folder or FIFO, unreadable, not text, not YAML: ``line 4, column 1:
+    found character ...``, a key given twice, an alias)."""
     import yaml
     path = Path(path)
+    problem = not_a_regular_file(path)
+    if problem:
+        raise ValueError(f"{path}: {problem}")
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
+        return yaml.load(path.read_text(encoding="utf-8"), Loader=_strict_loader())
     except OSError as exc:
         raise ValueError(f"{path}: {exc.strerror}") from None
     except UnicodeDecodeError:
@@ -66,3 +88,32 @@ def read_yaml(path: str | Path):
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         raise ValueError(f"{path}: not valid YAML ({where}{getattr(exc, 'problem', None) or exc})") from None
+
+
+def _strict_loader():
+    """PyYAML's safe loader, refusing what a params, level or graph file never needs and
+    what would silently change it: a key given twice (the last one would win) and aliases
+    (``*name``: a few lines of them expand to gigabytes)."""
+    import yaml
+
+    class StrictLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            if self.check_event(yaml.AliasEvent):
+                raise yaml.composer.ComposerError(
+                    None, None, "aliases (*name) are not allowed; write the value out",
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} is given twice", key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep)
+
+    return StrictLoader

@@ -99,7 +99,9 @@ class TaskLevel:
             if not _is_number(getattr(self, name)):
                 raise ScenarioError(f"level {self.name!r}: {name} must be a number, got {getattr(self, name)!r}")
         object.__setattr__(self, "obstacle_side_range", tuple(float(v) for v in self.obstacle_side_range))
-        object.__setattr__(self, "grid", tuple(self.grid))
+        # a whole number written 13.0 is the integer 13 (the grid sizes arrays)
+        object.__setattr__(self, "grid", tuple(int(n) if float(n).is_integer() else n
+                                               for n in self.grid))
         for name in ("n_obstacles", "n_unknown_lights", "n_target_lights", "n_configured_lights"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
@@ -117,6 +119,11 @@ class TaskLevel:
             raise ScenarioError(f"level {self.name!r}: reflectivity must be in [0, 1], got {self.reflectivity}")
         if len(self.grid) != 2 or any(int(n) != n or n < 2 for n in self.grid):
             raise ScenarioError(f"level {self.name!r}: grid must be two integers >= 2, got {self.grid}")
+        cells = self.grid[0] * self.grid[1]
+        for name in ("n_obstacles", "n_unknown_lights", "n_target_lights", "n_configured_lights"):
+            if getattr(self, name) > cells:
+                raise ScenarioError(f"level {self.name!r}: {name} {getattr(self, name)} is more than "
+                                    f"the {cells} cells of the {self.grid[0]}x{self.grid[1]} grid")
         if not self.spacing > 0:
             raise ScenarioError(f"level {self.name!r}: spacing must be positive, got {self.spacing}")
         if not 0.0 < self.clip_distance < self.spacing:
@@ -172,9 +179,9 @@ def load_level(path_or_name: str | Path) -> TaskLevel:
     if str(path_or_name) in LEVELS:
         return LEVELS[str(path_or_name)]
     path = Path(path_or_name)
-    if not path.is_file() and (LEVEL_DIR / f"{path_or_name}.yaml").is_file():
+    if not path.exists() and (LEVEL_DIR / f"{path_or_name}.yaml").is_file():
         path = LEVEL_DIR / f"{path_or_name}.yaml"
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(f"no level named {path_or_name!r} (built-in: {', '.join(LEVELS)}) and no such file")
     try:
         data = read_yaml(path)
