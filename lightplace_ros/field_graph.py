@@ -229,8 +229,7 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
                       simulated_truth=options.rehearsal)
     elif node.name == "serial_lux":
         if options.rehearsal:
-            # the stand-in writes nothing while the robot drives: a long move is no silence
-            values.update(device=str(run.folder / LUX_LINK), silence_timeout=30.0 / scale)
+            values["device"] = str(run.folder / LUX_LINK)
         elif options.device:
             values["device"] = options.device
     elif node.name == "turtlebot_bridge" and options.rehearsal:

@@ -15,6 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LIGHTPLACE = [sys.executable, "-m", "lightplace_ros.cli"]
+#: every rehearsal started, so a failed test leaves none running (``kill_leftovers``)
+_STARTED: list = []
 
 
 @dataclass
@@ -61,7 +63,17 @@ def start_rehearsal(iso, runs_dir: Path, *args: str, name: str = "rehearse") -> 
     with open(out, "w") as stdout, open(err, "w") as stderr:
         proc = subprocess.Popen(argv, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL,
                                 env=iso.env, cwd=ROOT, start_new_session=True)
-    return Rehearsal(proc, runs_dir, out, err)
+    run = Rehearsal(proc, runs_dir, out, err)
+    _STARTED.append(run)
+    return run
+
+
+def kill_leftovers() -> None:
+    """SIGKILL every rehearsal a test started and left running (it failed half-way)."""
+    while _STARTED:
+        run = _STARTED.pop()
+        if run.proc.poll() is None:
+            kill_all(run)
 
 
 def wait_for_log(run: Rehearsal, node: str, pattern: str, timeout: float) -> re.Match:

@@ -14,8 +14,8 @@ import yaml
 pytest.importorskip("rclpy")
 
 from field_helpers import FIELD_PARAMS, field_params  # noqa: E402
-from rehearsal_helpers import (bag_messages, kill_all, kill_node,  # noqa: E402
-                               start_rehearsal, wait_for_log)
+from rehearsal_helpers import (bag_messages, kill_all, kill_leftovers,  # noqa: E402
+                               kill_node, start_rehearsal, wait_for_log)
 
 pytestmark = pytest.mark.timeout(1500)
 
@@ -27,6 +27,12 @@ FIELD = yaml.safe_load(FIELD_PARAMS.read_text())
 BUFFER = FIELD["light_sensor"]["ros__parameters"]["buffer_size"]
 #: a stop's error is the median of BUFFER noise draws; its std is about 1.2533 sigma / sqrt(N)
 MEDIAN_STD = 1.2533 * NOISE_STD / math.sqrt(BUFFER)
+
+
+@pytest.fixture(autouse=True)
+def _no_rehearsal_left_running():
+    yield
+    kill_leftovers()
 
 
 def _result(run) -> dict:

@@ -68,26 +68,16 @@ def test_reading_lines_as_a_sketch_prints_them():
     assert sensor_value(100.0, 200.0) == 200.0
 
 
-def test_stopwatch_stop_departure_and_settling():
-    watch = StopWatch(settle_time=0.1, tolerance=0.001)
-    assert not watch.at_stop and not watch.on_odom(0.0, 0.0, True, 0.0)    # no pose yet
-    assert watch.on_pose(1, 10.0) and watch.at_stop
+def test_stopwatch_stops_and_settling():
+    watch = StopWatch(settle_time=0.1)
+    assert not watch.writing(0.0)                              # no pose yet
+    assert watch.on_pose(1, 10.0)
     assert not watch.writing(10.05) and watch.writing(10.11)  # after the pose's burst
     watch.hold(10.2)                                          # a configuration came
     assert not watch.writing(10.25) and watch.writing(10.31)
-    # the base coming to rest: a moving tick and a last 4 mm within the settling time
-    assert not watch.on_odom(1.0, 1.0, True, 10.02)
-    assert not watch.on_odom(1.004, 1.0, False, 10.05)
-    assert not watch.on_odom(1.004, 1.0, False, 10.11)     # the stop's position from here
-    assert not watch.on_odom(1.0045, 1.0, False, 10.5)     # 0.5 mm: still there
-    assert watch.at_stop
-    assert watch.on_odom(1.0060, 1.0, False, 11.0)         # 2 mm: it left
-    assert not watch.at_stop
-    assert not watch.on_pose(1, 12.0) and not watch.at_stop    # the same pose again
-    assert watch.on_pose(2, 13.0) and watch.at_stop
-    assert not watch.on_odom(2.0, 1.0, False, 13.2)
-    assert watch.on_odom(2.0, 1.0, True, 13.3) and not watch.at_stop    # turning in place
-    assert not watch.on_pose(0, 14.0)                      # an older step starts nothing
+    assert not watch.on_pose(1, 12.0) and watch.step == 1     # the same pose again
+    assert watch.on_pose(2, 13.0) and not watch.writing(13.05) and watch.writing(13.2)
+    assert not watch.on_pose(0, 14.0) and watch.step == 2     # an older step starts nothing
 
 
 # --- nodes -------------------------------------------------------------------------------------
@@ -95,7 +85,6 @@ rclpy = pytest.importorskip("rclpy")
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import Illuminance  # noqa: E402
 
@@ -126,6 +115,10 @@ def _expected_cycle(config: Config | None, step: int, cell: int, cycle: int = CY
 
 def _in_cycle(values: list[float], cycle: list[float]) -> bool:
     """``values`` are consecutive lines of ``cycle`` (starting anywhere in it)."""
+    if not values:
+        return True
+    if values[0] not in cycle:
+        return False
     start = cycle.index(values[0])
     return values == [cycle[(start + i) % len(cycle)] for i in range(len(values))]
 
@@ -147,13 +140,11 @@ def test_simulated_lux_refuses_a_device_link_that_is_a_file(ros_isolation, tmp_p
 
 
 def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
-    """Cyclic readings of the true light at each stop, none while moving, none from the
-    banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a
+    """Cyclic readings of the true light at each stop, none from the banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a
     restarted process (kill -9)."""
     link = tmp_path / "lux"
     link.symlink_to(tmp_path / "gone")          # a stale link from an earlier run: replaced
     readings: list[float] = []
-    odom = {"x": 2.0, "moving": False}
     driver_status: dict[str, str] = {}
     serial = NodeSpec(name="serial_lux", module="lightplace_ros.nodes.serial_lux_node",
                       parameters={"device": str(link), "reopen_period": 0.2,
@@ -170,17 +161,9 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
             pose_pub = p.node.create_publisher(CellPose, "robot_pose", HISTORY)
             config_pub = p.node.create_publisher(LightConfiguration, "light_configuration",
                                                  HISTORY)
-            odom_pub = p.node.create_publisher(Odometry, "odom", 10)
             p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: [
                 driver_status.update({v.key: v.value for v in s.values})
                 for s in m.status if s.name == "serial_lux"], DIAGNOSTICS)
-
-            def publish_odom():
-                msg = Odometry()
-                msg.pose.pose.position.x = odom["x"]
-                msg.twist.twist.linear.x = 0.2 if odom["moving"] else 0.0
-                odom_pub.publish(msg)
-            p.node.create_timer(0.02, publish_odom)
 
             def skipped() -> int:
                 return int(driver_status.get("dropped inputs", 0))
@@ -195,21 +178,14 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
             stop1 = _expected_cycle(config, 1, cells[0])
             p.spin_until(lambda: len(readings) >= 3 * CYCLE, 20.0, "stop 1's readings", watch)
             assert _in_cycle(readings, stop1), (readings, stop1)
-            # the robot leaves: nothing more, until the driver reports silence
-            silent = driver.stderr("serial_lux").count("silent: no reading")
-            odom["moving"] = True
-            p.spin_until(lambda: "robot left the stop of step 1" in lux.stderr("simulated_lux"),
-                         10.0, "departure seen", watch)
-            p.spin_until(lambda: driver.stderr("serial_lux").count("silent: no reading") > silent,
-                         10.0, "the driver's silence report", watch)
-            assert _in_cycle(readings, stop1)
-            # stop 2, the robot at rest elsewhere
-            odom.update(x=3.0, moving=False)
+            # stop 2, elsewhere: its own cycle, once the pose is in
             before = len(readings)
             pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[1], 2))
             stop2 = _expected_cycle(config, 2, cells[1])
             p.spin_until(lambda: len(readings) >= before + 3 * CYCLE, 20.0, "stop 2", watch)
-            assert _in_cycle(readings[before:], stop2), (readings[before:], stop2)
+            started = next(i for i in range(before, len(readings)) if _in_cycle(readings[i:], stop2))
+            assert _in_cycle(readings[before:started], stop1)     # stop 1's until then
+            assert _in_cycle(readings[started:], stop2), (readings[started:], stop2)
             assert not set(stop1) & set(stop2)
             # kill -9 and start again: same stop, same cycle, from the pose history
             os.kill(lux.pid("simulated_lux"), signal.SIGKILL)

@@ -21,11 +21,13 @@ ignored (warning).
 Two modes:
 - ``buffer_size`` = 1 (default, the simulator graph): one reading = one measurement, as above.
 - ``buffer_size`` = N > 1 (field, a driver streaming readings): when the pose of a new step
-  arrives (the robot stopped), the next N valid readings stamped at or after the stop are
-  buffered and their median is the measurement, with the variance of a median
-  (``core.sensor_buffer``, floored at ``measurement_variance``). Readings taken while moving are
-  ignored. A sensor that stays silent for ``buffer_timeout`` seconds is reported (error log,
-  ERROR on ``/diagnostics``) and nothing is published: the mission pauses until readings resume.
+  arrives (the robot stopped), the next N valid readings stamped ``settle_time`` (0.2 s) or
+  more after the stop are buffered (a BH1750 integrates light over 120-180 ms: a reading taken
+  sooner still holds light from the move) and their median is the measurement, with the
+  variance of a median (``core.sensor_buffer``, floored at ``measurement_variance``). Readings
+  taken while moving are ignored. A sensor that stays silent for ``buffer_timeout`` seconds is
+  reported (error log, ERROR on ``/diagnostics``) and nothing is published: the mission pauses
+  until readings resume.
 ``sensor_intensity_constant`` (> 0, from ``lightplace calibrate``) converts sensor units into
 the model's units (x INTENSITY_CONSTANT / sensor_intensity_constant); 0 = readings are already in
 model units (the simulator).
@@ -62,6 +64,9 @@ class LightSensorNode(Node):
         self.pose_timeout = declare_double(self, "pose_timeout", 1.0,
                                            "a pose older than this (s) is not fresh", 0.0)
         self.buffer_size = declare(self, "buffer_size", 1, lambda v: v >= 1, ">= 1")
+        self.settle_time = declare_double(
+            self, "settle_time", 0.2, "buffered mode: readings taken this long after the stop "
+            "count, earlier ones were still integrating light from the move (s)", 0.0, 10.0)
         self.buffer_timeout = declare_double(
             self, "buffer_timeout", 5.0, "report a silent sensor after this long at a stop (s)", 0.0)
         sensor_constant = declare_double(
@@ -144,7 +149,8 @@ class LightSensorNode(Node):
             if msg.step > self.last_step and (self.buffer_pose is None
                                               or self.buffer_pose.step != msg.step):
                 self.buffer_pose = msg
-                self.buffer = StopBuffer(self.buffer_size, _seconds(msg.header.stamp),
+                self.buffer = StopBuffer(self.buffer_size,
+                                         _seconds(msg.header.stamp) + self.settle_time,
                                          self.variance)
                 self.buffer_started = self.get_clock().now()
                 self.silent_reports = 0

@@ -17,8 +17,9 @@ changing from ``MARK_SPEED``, which this node sets again after each banner.
 
 Determinism (``core/field/simulated_sensor.py``): stop k's j-th line is its true light plus
 ``stop_noise(k)[j % cycle]``, the same in every process, so with ``cycle`` = the light sensor's
-``buffer_size`` its median of any N consecutive lines is the same. From the moment odometry
-(``odom``) shows the robot leaving a stop nothing is written until the next pose. A line is
+``buffer_size`` its median of any N consecutive lines is the same. Lines of stop k written
+while the robot drives to stop k+1 (until this node has its pose) are stamped before the light
+sensor's ``settle_time`` after that pose, so none of them is taken for stop k+1. A line is
 written only while fewer than ``MAX_BACKLOG`` bytes wait unread in the pty (nobody reading)
 and j counts written lines, so what a driver reads of a stop is always consecutive lines.
 Not covered: this node or the driver restarted alone while the light sensor holds part of a
@@ -36,7 +37,6 @@ import time
 import tty
 from pathlib import Path
 
-from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
@@ -74,8 +74,9 @@ class SimulatedLuxNode(Node):
                              "buffer_size: its median is then the same whichever lines it took)")
         rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)
         scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)", 1e-3)
-        settle = declare_double(self, "settle_time", 0.1, "odometry within this long after a "
-                                "pose is the base coming to rest, not leaving (s)")
+        settle = declare_double(self, "settle_time", 0.1, "nothing is written for this long "
+                                "after a pose or a configuration: their histories come in "
+                                "bursts after a restart (s)")
         self.banner = self._declare_banner()
         self.watch = StopWatch(settle_time=settle)
         self.config_id = -1
@@ -91,7 +92,6 @@ class SimulatedLuxNode(Node):
         self.create_subscription(LightConfiguration, "light_configuration",
                                  self.on_configuration, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
-        self.create_subscription(Odometry, "odom", self.on_odom, 10)
         self.create_timer(1.0 / (rate * scale), self.on_tick)
         self.get_logger().info(f"simulated lux sensor on {self.link} -> {os.ttyname(self.slave)}: "
                                f"level {scenario.level.name}, env {self.settings.env_seed}, "
@@ -169,15 +169,6 @@ class SimulatedLuxNode(Node):
         self.noise = stop_noise(self.settings.env_seed, self.settings.seed, msg.step,
                                 self.cycle, self.noise_std)
         self.j = 0
-
-    def on_odom(self, msg: Odometry) -> None:
-        twist = msg.twist.twist
-        moving = any(abs(v) > 1e-6 for v in (twist.linear.x, twist.linear.y, twist.linear.z,
-                                              twist.angular.x, twist.angular.y, twist.angular.z))
-        position = msg.pose.pose.position
-        if self.watch.on_odom(position.x, position.y, moving, time.monotonic()):
-            self.get_logger().info(f"robot left the stop of step {self.watch.step}: "
-                                   f"{self.j} readings written there; silent until the next pose")
 
     # --- output -------------------------------------------------------------------------------
     def on_tick(self) -> None:

@@ -17,7 +17,6 @@ would be of a past stop or light.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,47 +50,28 @@ def reading_line(model_value: float, sensor_constant: float) -> str:
 
 @dataclass
 class StopWatch:
-    """Whether the robot is at a stop. A pose of a later step than any seen starts stop
-    ``step``; odometry received ``settle_time`` seconds or more after that pose that shows a
-    non-zero twist, or a position more than ``tolerance`` metres from the first such odometry,
-    ends it (the robot left) until the next pose. Odometry within ``settle_time`` of the pose
-    is the base coming to rest (a tick sent before the stop command reached it, a message on
-    its way), not a departure. ``writing``: at a stop, and ``settle_time`` has passed since
-    its pose and since the last ``hold`` (a configuration came). Times are the receiver's
-    (seconds, any monotonic clock)."""
+    """Which stop the readings are of, and whether to write now. A pose of a later step than
+    any seen starts stop ``step``. ``writing``: at a stop, and ``settle_time`` has passed since
+    its pose and since the last ``hold`` (a configuration came). The robot leaving needs no
+    rule: it moves only once the stop is measured, and readings taken on the way are stamped
+    before the next stop, which the light sensor takes only from ``settle_time`` after its
+    pose. Times are the receiver's (seconds, any monotonic clock)."""
 
     settle_time: float = 0.1
-    tolerance: float = 0.001
     step: int | None = None
     since: float = 0.0
     held: float = float("-inf")
-    reference: tuple[float, float] | None = None
-    departed: bool = False
 
     def on_pose(self, step: int, now: float) -> bool:
         """A pose; True when it starts a new stop."""
         if self.step is not None and step <= self.step:
             return False
-        self.step, self.since, self.reference, self.departed = int(step), now, None, False
+        self.step, self.since = int(step), now
         return True
-
-    def on_odom(self, x: float, y: float, moving: bool, now: float) -> bool:
-        """Odometry (``moving``: its twist is not zero); True when it ends the stop."""
-        if self.step is None or self.departed or now - self.since < self.settle_time:
-            return False
-        if self.reference is None:
-            self.reference = (x, y)
-        if moving or math.hypot(x - self.reference[0], y - self.reference[1]) > self.tolerance:
-            self.departed = True
-        return self.departed
 
     def hold(self, now: float) -> None:
         """An input changed (a configuration): no readings for ``settle_time``."""
         self.held = now
 
-    @property
-    def at_stop(self) -> bool:
-        return self.step is not None and not self.departed
-
     def writing(self, now: float) -> bool:
-        return self.at_stop and now - max(self.since, self.held) >= self.settle_time
+        return self.step is not None and now - max(self.since, self.held) >= self.settle_time
