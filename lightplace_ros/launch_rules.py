@@ -16,6 +16,7 @@ or ``workstation`` starts every node, the robot's, or the others.
 from __future__ import annotations
 
 import signal
+from pathlib import Path
 
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.conditions import IfCondition
@@ -40,14 +41,18 @@ class NodeExited(RuntimeError):
     """A node of the graph exited while the graph was running: the launch fails with it."""
 
 
-def run_rules(nodes, finisher=None) -> list:
+def run_rules(nodes, finisher=None, result_file=None) -> list:
     """Event handlers to append to a LaunchDescription holding ``nodes`` (launch_ros Node
-    actions); ``finisher``, one of them or None, is the node whose exit 0 ends the run."""
+    actions); ``finisher``, one of them or None, is the node whose exit 0 ends the run.
+    ``result_file`` (a path or substitution, e.g. ``LaunchConfiguration("result_file")``):
+    the finisher's exit 0 counts as the run's end only once that file exists; without it a
+    finisher stopped by a signal before its work was done (exit 0) would end the launch as
+    a success."""
     rules = [RegisterEventHandler(OnShutdown(on_shutdown=_forward_sigint))]
     for node in nodes:
         rules.append(RegisterEventHandler(OnProcessExit(
             target_action=node, on_exit=lambda event, context, node=node: _on_exit(
-                event, context, node is finisher))))
+                event, context, node is finisher, result_file if node is finisher else None))))
     return rules
 
 
@@ -58,13 +63,21 @@ def _forward_sigint(event, _context):
     return None
 
 
-def _on_exit(event, context, finishes: bool):
+def _on_exit(event, context, finishes: bool, result_file=None):
     if context.is_shutdown:
         return None      # stopped by the shutdown: a requested stop is no failure
-    if finishes and event.returncode == 0:
+    missing = result_file is not None and not Path(_resolved(context, result_file)).is_file()
+    if finishes and event.returncode == 0 and not missing:
         return [EmitEvent(event=Shutdown(reason=f"{event.process_name} finished"))]
 
     def fail(_context):
-        raise NodeExited(f"node '{event.process_name}' exited with code {event.returncode} "
-                         f"while the graph was running")
+        why = (f"without writing {_resolved(context, result_file)}" if event.returncode == 0
+               else f"with code {event.returncode}")
+        raise NodeExited(f"node '{event.process_name}' exited {why} while the graph was running")
     return [OpaqueFunction(function=fail)]
+
+
+def _resolved(context, value) -> str:
+    """A path given as text or as a launch substitution, as text."""
+    from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions
+    return perform_substitutions(context, normalize_to_list_of_substitutions(value))

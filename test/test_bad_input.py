@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -146,3 +149,96 @@ def test_a_trigger_chosen_alone_takes_its_own_default_parameter(system, trigger,
     settings.validate()
     assert settings.trigger_param == param
     assert MissionSettings.for_system(system, trigger=trigger, trigger_param=3.0).trigger_param == 3.0
+
+
+@pytest.mark.parametrize("written, code, ends", [(True, 0, "finished"), (False, 0, "fails"),
+                                                 (True, 1, "fails")])
+def test_the_finisher_ends_the_launch_only_with_its_result(tmp_path, written, code, ends):
+    """sim.launch.py's run rules: the monitor's exit 0 ends the launch as finished only when
+    its result file exists (stopped by SIGTERM before it wrote it, it is a failure)."""
+    pytest.importorskip("launch.actions", reason="needs the launch package of a full ROS install")
+    from types import SimpleNamespace
+
+    from launch import LaunchContext
+    from launch.actions import EmitEvent, OpaqueFunction
+
+    from lightplace_ros.launch_rules import NodeExited, _on_exit
+    result = tmp_path / "result.json"
+    if written:
+        result.write_text("{}")
+    event = SimpleNamespace(returncode=code, process_name="mission_monitor-6")
+    context = LaunchContext()
+    actions = _on_exit(event, context, True, str(result))
+    if ends == "finished":
+        assert isinstance(actions[0], EmitEvent)
+        return
+    assert isinstance(actions[0], OpaqueFunction)
+    with pytest.raises(NodeExited, match="without writing" if code == 0 else "with code 1"):
+        actions[0].execute(context)
+
+
+def test_a_stopped_monitor_fails_and_a_misspelt_parameter_is_warned_about(ros_isolation):
+    """The mission monitor stopped (SIGTERM) before it wrote its result exits 1, not 0, and
+    removed an earlier run's result at start; a node warns once about a parameter it does not
+    declare (here a misspelt one), not about the graph's ``/**`` parameters."""
+    import signal
+
+    from lightplace_ros.launcher import Launcher, NodeSpec
+    result = ros_isolation.run_dir / "result.json"
+    ros_isolation.run_dir.mkdir(parents=True, exist_ok=True)
+    result.write_text("{\"stale\": true}")
+    params = ros_isolation.run_dir / "params.yaml"
+    params.write_text("/**:\n  ros__parameters: {not_mine: 1}\n"
+                      "mission_monitor:\n  ros__parameters: {stepz: 3}\n")
+    spec = NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
+                    params_file=str(params),
+                    parameters={"steps": 2, "result_file": str(result), "levle": "A"})
+    with Launcher([spec], domain_id=ros_isolation.domain_id,
+                  run_dir=ros_isolation.run_dir) as run:
+        run.wait_for(lambda: "does not have" in run.stderr("mission_monitor"), timeout=60)
+        assert not result.exists()
+        run.signal("mission_monitor", signal.SIGTERM)
+        run.wait_for(lambda: not run.running()["mission_monitor"], timeout=30)
+    assert run.result.returncodes["mission_monitor"] == 1
+    err = run.stderr("mission_monitor")
+    assert "levle, stepz (misspelt?)" in err and "not_mine" not in err
+    assert err.count("does not have") == 1 and "no result written" in err
+
+
+def _started(argv: list[str], wait_for: str, timeout: float = 60.0) -> tuple[subprocess.Popen, str]:
+    """``lightplace argv`` started, once ``wait_for`` is on its stderr; what it printed."""
+    import select
+    proc = subprocess.Popen([str(Path(sys.executable).parent / "lightplace"), *argv],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    shown = b""
+    deadline = time.monotonic() + timeout
+    while wait_for.encode() not in shown or not shown.endswith(b"\n"):
+        ready, _, _ = select.select([proc.stderr], [], [], max(0.0, deadline - time.monotonic()))
+        chunk = os.read(proc.stderr.fileno(), 4096) if ready else b""
+        if not chunk:
+            proc.kill()
+            raise AssertionError(f"{wait_for!r} not shown: {shown!r}")
+        shown += chunk
+    return proc, shown.decode()
+
+
+def test_ctrl_c_on_smoke_before_its_check_is_no_success():
+    proc, _ = _started(["smoke"], "nodes, ROS_DOMAIN_ID")
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "worked" not in out and err.strip().splitlines()[-1] == "lightplace smoke: interrupted"
+
+
+def test_sighup_to_graph_removes_its_run_folder():
+    proc, shown = _started(["graph", "--steps", "50", "--figure", ""], "run folder")
+    run_dir = Path(re.search(r"run folder (\S+)", shown).group(1))
+    assert run_dir.is_dir()
+    proc.send_signal(signal.SIGHUP)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 129, err
+    assert err.strip().splitlines()[-1] == "lightplace graph: hung up" and "Traceback" not in err
+    assert not run_dir.exists()
+    nodes = subprocess.run(["pgrep", "-f", f"result_file:={run_dir}"], capture_output=True)
+    assert nodes.returncode == 1, "no node of the run is left"

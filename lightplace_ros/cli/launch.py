@@ -56,20 +56,24 @@ def started_graph(graph, args: argparse.Namespace):
                 folder.failed()
 
 
-def execute(launcher: Launcher, timeout: float | None) -> RunResult:
-    """Run to the end; Ctrl-C stops the graph cleanly and counts as a normal stop."""
+def execute(launcher: Launcher, timeout: float | None, interrupt_stops: bool = True) -> RunResult:
+    """Run to the end; Ctrl-C stops the graph cleanly and counts as a normal stop, unless not
+    ``interrupt_stops`` (a graph whose end is its result: then Ctrl-C is an interruption,
+    exit 130, after ``started_graph`` stopped it)."""
     try:
         return launcher.run(timeout=timeout)
     except KeyboardInterrupt:
+        if not interrupt_stops:
+            raise
         return launcher.stop()
     except NodeFailed as exc:
         return exc.result
 
 
-def report(result: RunResult) -> int:
+def report(result: RunResult, command: str = "launch") -> int:
     """Print the one-line outcome (plus the failed node's stderr tail); the exit code."""
     stream = sys.stdout if result.ok else sys.stderr
-    print(f"lightplace launch: {result.message} ({result.duration_s:.1f} s)", file=stream)
+    print(f"lightplace {command}: {result.message} ({result.duration_s:.1f} s)", file=stream)
     if result.stderr_tail:
         print("  " + result.stderr_tail.replace("\n", "\n  "), file=stream)
     return 0 if result.ok else 1

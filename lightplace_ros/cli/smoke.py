@@ -22,10 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     with started_graph(load_graph(ros_env.share_file(GRAPH)), args) as launcher:
-        result = execute(launcher, args.timeout)
+        result = execute(launcher, args.timeout, interrupt_stops=False)
         if result.ok:
             print("smoke: talker -> listener Measurement and listener -> talker "
                   "ApplyConfiguration both worked:")
             for line in launcher.stdout("listener").splitlines():
                 print(f"  {line}")
-        return report(result)
+        return report(result, "smoke")

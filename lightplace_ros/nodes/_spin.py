@@ -101,6 +101,7 @@ def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = Non
     executor = executor_factory()
     try:
         node = node_factory(parameter_overrides=command_line_parameters(argv))
+        warn_undeclared(node, argv)
         executor.add_node(node)
         # the world, basis and imports built so far live as long as the node: out of the
         # collector's reach, a collection during a step scans only what the steps create
@@ -109,7 +110,8 @@ def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = Non
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
         if stop_requested and rclpy.ok():
             _finish(executor, node)
-        return 0
+        # a node whose work has a result says whether it was stopped before writing it
+        return getattr(node, "stopped_exit_code", 0) if stop_requested else 0
     except NodeFinished as finished:
         return finished.code
     except ParameterError as exc:
@@ -141,6 +143,37 @@ def command_line_parameters(argv: Sequence[str]) -> list[Parameter]:
             if sep and ":" not in name:
                 values[name] = yaml.safe_load(text)
     return [Parameter(name, value=value) for name, value in values.items()]
+
+
+def requested_parameters(argv: Sequence[str], node_name: str) -> set[str]:
+    """The parameter names the command line asks this node for: ``-p name:=value`` and the
+    entries of a ``--params-file`` section for this node by name. The ``/**`` section is
+    left out: it holds parameters for every node of a graph (the mission's), not all of
+    which each node declares."""
+    from lightplace_ros.core.params import read_yaml
+    names = {p.name for p in command_line_parameters(argv)}
+    words = list(argv)
+    for flag, path in zip(words, words[1:]):
+        if flag != "--params-file":
+            continue
+        try:
+            data = read_yaml(path)
+        except ValueError:
+            continue   # rcl reports a file it cannot read
+        for section, body in (data.items() if isinstance(data, dict) else ()):
+            if str(section).strip("/") == node_name and isinstance(body, dict):
+                names |= set(body.get("ros__parameters") or {})
+    return names
+
+
+def warn_undeclared(node: Node, argv: Sequence[str]) -> None:
+    """Warn once about parameters given for this node that it does not declare (a misspelt
+    ``-p respone_timeout:=5.0`` would otherwise be ignored without a word)."""
+    unknown = sorted(name for name in requested_parameters(argv, node.get_name())
+                     if not node.has_parameter(name))
+    if unknown:
+        node.get_logger().warning(f"ignoring parameter(s) this node does not have: "
+                                  f"{', '.join(unknown)} (misspelt?)")
 
 
 def _finish(executor: Executor, node: Node) -> None:

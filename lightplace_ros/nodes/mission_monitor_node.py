@@ -19,6 +19,7 @@ import json
 import os
 import time
 from dataclasses import asdict
+from pathlib import Path
 
 from rclpy.node import Node
 
@@ -44,6 +45,10 @@ class MissionMonitorNode(Node):
         self.result_file = self.declare_parameter("result_file", "").value
         if not self.result_file:
             raise ParameterError("parameter 'result_file' must name the file to write the result to")
+        # a result left by an earlier run must not pass for this one's (launch_rules.run_rules
+        # counts the monitor's exit as the mission's end only when the file exists)
+        Path(self.result_file).unlink(missing_ok=True)
+        self.written = False
         self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng("unused"))
         self.start_cell = scenario.start_cell
         self.reports: dict[int, StepReport] = {}
@@ -110,10 +115,20 @@ class MissionMonitorNode(Node):
             log_likelihood_per_step=lls, placement_objectives=objectives,
             final_configuration=configuration_dict(final),
             wall_seconds=time.perf_counter() - self.started, component_seconds={})
-        with open(self.result_file, "w", encoding="utf-8") as f:
-            json.dump(result.to_json_dict(), f)
+        # whole or not at all: a reader never sees half a result
+        partial = Path(f"{self.result_file}.partial")
+        partial.write_text(json.dumps(result.to_json_dict()), encoding="utf-8")
+        partial.replace(self.result_file)
+        self.written = True
         self.get_logger().info(f"mission result written to {self.result_file}")
         raise NodeFinished(0)
+
+    @property
+    def stopped_exit_code(self) -> int:
+        """Stopped (SIGINT, SIGTERM) before the result was written: exit 1, not a success."""
+        if not self.written:
+            self.get_logger().error("stopped before the mission ended: no result written")
+        return 0 if self.written else 1
 
 
 def main(args=None):
