@@ -32,6 +32,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-aiohttp</exec_depend>
+  <exec_depend>python3-segno</exec_depend>
   <!-- No rosdep key installs these on noble (see the data file above for what was looked for):
        the README's pip step installs them into a venv made by `python3 -m venv` with its
        system-site-packages option on the ROS Python (PEP 668 refuses pip on the system one).
@@ -42,6 +44,7 @@
        no-key: threadpoolctl (threadpoolctl): no key
        no-key: ray (ray): no key; optional, only the ray engine of lightplace experiment
        no-key: rosbags (rosbags): tests only; its key python3-rosbags-pip resolves to pip only
+       no-key: foxglove (foxglove-sdk): no key; the live Foxglove view
   -->
 
   <test_depend>python3-pytest</test_depend>

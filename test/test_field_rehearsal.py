@@ -20,7 +20,7 @@ from rehearsal_helpers import (bag_messages, kill_all, kill_leftovers,  # noqa: 
 pytestmark = pytest.mark.timeout(1500)
 
 #: the stand-ins' speed-up: a 70-step mission plus a 158-cell survey in a few minutes
-TIME_SCALE = "5"
+TIME_SCALE = "10"
 #: the simulated lux sensor's noise (model units) and the light sensor's readings per stop
 NOISE_STD = 1.0
 FIELD = yaml.safe_load(FIELD_PARAMS.read_text())

@@ -18,7 +18,8 @@ DEPEND_TAGS = ("depend", "build_depend", "build_export_depend", "buildtool_depen
                "buildtool_export_depend", "exec_depend", "test_depend", "doc_depend")
 #: the rosdep key of a Python module whose key is not its name (a ROS package's is its name)
 PYTHON_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm"}
+               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm",
+               "aiohttp": "python3-aiohttp", "segno": "python3-segno"}
 RUN_CODE = [*sorted((ROOT / "lightplace_ros").rglob("*.py")),
             *sorted((ROOT / "launch").glob("*.py"))]
 

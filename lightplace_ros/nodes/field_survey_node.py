@@ -92,7 +92,7 @@ class FieldSurveyNode(Node):
         # the field has no simulator to publish it: the map the run is judged against
         desired = self.scenario.desired
         self.create_publisher(OccupancyGrid, "desired_map", LATCHED).publish(
-            conversions.grid_to_msg(self.world, desired, float(desired.max()) * 1.5,
+            conversions.grid_to_msg(self.world, desired, conversions.light_scale(desired),
                                     self.get_clock().now().to_msg()))
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)
