@@ -70,7 +70,15 @@ def _parse_and_run(argv: list[str], prog: list[str]) -> int:
     command_parser = Parser(prog=prog[0], description=module.__doc__ or help_text)
     module.add_arguments(command_parser)
     add_common_arguments(command_parser)
+    # ROS's own arguments go to a command that takes them (``ros_args``) as they are:
+    # argparse would read ``--ros-args -r ...`` as unknown flags of ours
+    rest, ros_args = (rest, []) if "--ros-args" not in rest else \
+        (rest[:rest.index("--ros-args")], rest[rest.index("--ros-args"):])
     args = command_parser.parse_args(rest)
+    if ros_args:
+        if not hasattr(args, "ros_args"):
+            raise UsageError("takes no ROS arguments (--ros-args ...)")
+        args.ros_args = ros_args
     args.debug = args.debug or common.debug
     args.verbose = args.verbose + common.verbose
     args.quiet = args.quiet or common.quiet
