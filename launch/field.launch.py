@@ -13,7 +13,8 @@ Not started here: the Kobuki driver (``ros2 launch kobuki_node kobuki_node-launc
 operator prompt, which needs a terminal (``ros2 run lightplace_ros lightplace operator
 --params-file <run folder>/params.yaml``). ``rehearsal:=true`` replaces the driver, the sensor and
 the operator with stand-ins (``time_scale:=`` runs them faster; ``operator:=prompt`` keeps the
-real prompt). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
+real prompt). ``operator:=web`` serves the operator page from the launch (for a phone; with
+``web_bind:=0.0.0.0`` its URL and token are in the operator's output). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
 ``part:=robot`` starts only the robot laptop's nodes, ``part:=workstation`` the others.
 """
 from launch import LaunchDescription
@@ -30,15 +31,18 @@ _TRUE = ("true", "1", "yes")
 
 def _graph(context):
     arg = context.launch_configurations
-    options = FieldOptions(rehearsal=arg["rehearsal"].lower() in _TRUE,
-                           survey=arg["survey"].lower() in _TRUE,
-                           time_scale=float(arg["time_scale"]), operator=arg["operator"],
+    rehearsal = arg["rehearsal"].lower() in _TRUE
+    options = FieldOptions(rehearsal=rehearsal, survey=arg["survey"].lower() in _TRUE,
+                           time_scale=float(arg["time_scale"]),
+                           operator=arg["operator"] or ("scripted" if rehearsal else "prompt"),
+                           web_bind=arg["web_bind"], web_port=int(arg["web_port"]),
                            device=arg["device"])
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
     run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
     specs = field_nodes(run.options, arg["part"])
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
-                  output="screen", parameters=[str(run.params_file), node_parameters(run, node)])
+                  arguments=list(node.arguments), output="screen",
+                  parameters=[str(run.params_file), node_parameters(run, node)])
              for node in specs]
     finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
     verb = "resuming" if run.resumed else "new"
@@ -57,7 +61,11 @@ def generate_launch_description() -> LaunchDescription:
         ("survey", "true", "survey every free cell after the last step"),
         ("rehearsal", "false", "stand-ins for the base, the lux sensor and the operator"),
         ("time_scale", "1.0", "rehearsal: stand-ins run this many times faster"),
-        ("operator", "scripted", "rehearsal: scripted, or prompt (run `lightplace operator`)"),
+        ("operator", "", "who answers the light requests: prompt (run `lightplace operator`; "
+                         "a real run's default), web (the operator page, served here) or "
+                         "scripted (a rehearsal's default)"),
+        ("web_bind", "127.0.0.1", "operator:=web: the page's address (another needs its token)"),
+        ("web_port", "8642", "operator:=web: the page's TCP port"),
         ("device", "", "serial device of the lux sensor ('' = the params file's)"),
     )
     return LaunchDescription([

@@ -12,6 +12,10 @@ three stand-ins:
 - the person placing the lights -> ``operator`` (``scripted_operator_node``), unless the real
   prompt is wanted (``operator="prompt"``: start ``lightplace operator`` in a terminal).
 
+With ``operator="web"`` (a real run or a rehearsal) the graph also serves the operator page
+(``lightplace operator --web``) on ``web_bind``:``web_port``, for the phone of the person
+placing the lights; its URL (with the token off localhost) is in the operator's log.
+
 A run folder (:func:`prepare_run`) holds everything one field run leaves: ``params.yaml`` (the
 settings used: the params file as it was when the run started), ``run.yaml`` (the run's
 options), ``checkpoints/`` (every stateful node's), ``bag_N.mcap`` (one bag per start: a
@@ -23,6 +27,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import shutil
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -35,7 +40,7 @@ PARAMS_FILE = "params.yaml"
 OPTIONS_FILE = "run.yaml"
 #: the symlink the simulated lux sensor makes to its pseudo-terminal (rehearsal)
 LUX_LINK = "lux_sensor"
-OPERATORS = ("scripted", "prompt")
+OPERATORS = ("scripted", "prompt", "web")
 #: the bridge's control loop runs at up to 100 Hz and converges at >= 5 x the time scale
 MAX_TIME_SCALE = 20.0
 
@@ -47,12 +52,14 @@ class FieldRunError(ValueError):
 @dataclass(frozen=True)
 class FieldNode:
     """One node of the field graph: its name, console script (``ros2 run``), module
-    (``python -m``), the host that runs it and whether it keeps a checkpoint."""
+    (``python -m``), the host that runs it, whether it keeps a checkpoint, and the command
+    line arguments before the ROS ones."""
     name: str
     executable: str
     module: str
     robot: bool
     checkpointed: bool = False
+    arguments: tuple[str, ...] = ()
 
 
 def _node(name: str, stem: str, robot: bool, checkpointed: bool = False,
@@ -89,7 +96,11 @@ class FieldOptions:
     survey: bool = True
     #: stand-ins run this many times faster than real time (rehearsal only)
     time_scale: float = 1.0
-    operator: str = "scripted"     # rehearsal: the scripted operator or the real prompt
+    #: who answers the light requests: the scripted operator (rehearsal only), the terminal
+    #: prompt started by hand, or the operator page served by the graph
+    operator: str = "prompt"
+    web_bind: str = "127.0.0.1"    # the operator page's address (another one needs its token)
+    web_port: int = 8642
     device: str = ""               # the lux sensor's serial device; '' = the params file's
     #: the simulated sensor's noise (model units; rehearsal only)
     sensor_noise_std: float = 1.0
@@ -104,6 +115,11 @@ class FieldOptions:
         if self.operator not in OPERATORS:
             raise FieldRunError(f"operator must be one of {', '.join(OPERATORS)}, "
                                 f"got {self.operator!r}")
+        if self.operator == "scripted" and not self.rehearsal:
+            raise FieldRunError("the scripted operator is a rehearsal's: a real run is "
+                                "answered by the prompt or the operator page (operator web)")
+        if not 0 <= int(self.web_port) <= 65535:
+            raise FieldRunError(f"web_port must be 0..65535, got {self.web_port}")
         if not self.sensor_noise_std >= 0:
             raise FieldRunError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
         return self
@@ -209,8 +225,12 @@ def field_nodes(options: FieldOptions, part: str = "all") -> list[FieldNode]:
     nodes = list(FIELD_GRAPH)
     if options.rehearsal:
         nodes[1:1] = STAND_INS      # before the bridge and the driver that read them
-        if options.operator == "scripted":
-            nodes.append(SCRIPTED_OPERATOR)
+    if options.operator == "scripted":
+        nodes.append(SCRIPTED_OPERATOR)
+    elif options.operator == "web":
+        nodes.append(FieldNode("operator", "lightplace", "lightplace_ros.cli", robot=False,
+                               arguments=("operator", "--web", "--bind", options.web_bind,
+                                          "--port", str(options.web_port))))
     if part == "all":
         return nodes
     return [node for node in nodes if node.robot == (part == "robot")]
@@ -245,7 +265,7 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
                       cycle=int(run.node_setting("light_sensor", "buffer_size", 15)),
                       sensor_intensity_constant=float(run.node_setting(
                           "light_sensor", "sensor_intensity_constant", 3070.811)))
-    elif node.name == "operator":
+    elif node.name == "operator" and options.operator == "scripted":
         values["time_scale"] = scale
     return values
 
@@ -263,8 +283,10 @@ def _start_position(run: FieldRun) -> tuple[float, float]:
 def field_specs(run: FieldRun, part: str = "all") -> list[NodeSpec]:
     """The pip launcher's node specs of the run: every node reads the run's params file,
     then its own parameters; the survey's exit 0 ends the run."""
-    return [NodeSpec(name=node.name, module=node.module, params_file=str(run.params_file),
+    return [NodeSpec(name=node.name, params_file=str(run.params_file),
                      parameters=node_parameters(run, node),
-                     on_exit="shutdown" if node.name == FINISHER else "fail")
+                     on_exit="shutdown" if node.name == FINISHER else "fail",
+                     **({"command": [sys.executable, "-m", node.module, *node.arguments]}
+                        if node.arguments else {"module": node.module}))
             for node in field_nodes(run.options, part)]
 

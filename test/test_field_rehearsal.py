@@ -191,3 +191,62 @@ def test_each_field_node_killed_alone_ends_the_run_and_resume_continues_it(
     assert run.wait(900) == 0, run.stderr()[-4000:]
     assert len(list(folder.glob("bag_*.mcap"))) == len(ONE_AT_A_TIME) + 1
     assert _outcome(run) == uninterrupted
+
+
+def test_a_rehearsal_is_operated_from_the_operator_page_to_the_end(ros_isolation, tmp_path,
+                                                                   short_params):
+    """Issue 28: the graph serves the operator page (``--operator web``); a client of the
+    page's own HTTP interface (what its buttons send) confirms every request shown, and the
+    run ends by itself."""
+    import socket
+    import threading
+    import urllib.request
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    run = start_rehearsal(ros_isolation, tmp_path / "runs", "--params-file", short_params,
+                          "--time-scale", TIME_SCALE, "--operator", "web", "--web-port",
+                          str(port), "--no-survey", name="web")
+    page = f"http://127.0.0.1:{port}"
+    confirmed: list[int] = []
+    done = threading.Event()
+
+    def operator() -> None:
+        """Read the page's live state; confirm each new request by the id it shows."""
+        while not done.is_set():
+            try:
+                with urllib.request.urlopen(f"{page}/events", timeout=30) as events:
+                    for raw in events:
+                        line = raw.decode().strip()
+                        if not line.startswith("data:"):
+                            continue
+                        request = json.loads(line[5:])["request"]
+                        if request is None or request["config_id"] in confirmed:
+                            continue
+                        body = json.dumps({"action": "confirm", **{
+                            k: request[k] for k in ("config_id", "step")}}).encode()
+                        html = urllib.request.urlopen(page, timeout=10).read().decode()
+                        token = re.search(r'name="lightplace-token" content="([^"]*)"', html)
+                        answer = urllib.request.Request(f"{page}/answer", data=body, headers={
+                            "Content-Type": "application/json",
+                            "X-Lightplace-Token": token.group(1)})
+                        with urllib.request.urlopen(answer, timeout=10) as reply:
+                            assert json.loads(reply.read())["taken"]
+                        confirmed.append(request["config_id"])
+            except OSError:
+                if run.proc.poll() is not None:
+                    return
+                done.wait(0.2)           # the page is not up yet, or restarted
+
+    thread = threading.Thread(target=operator, daemon=True)
+    thread.start()
+    try:
+        assert run.wait(600) == 0, run.stderr()[-4000:]
+    finally:
+        done.set()
+    result = _result(run)
+    reports = {r.step: r for r in bag_messages(run.folder, "/step_report")["/step_report"]}
+    placed = [s for s, r in sorted(reports.items()) if r.reconfigured]
+    assert confirmed == list(range(len(placed))) and len(placed) >= 2
+    assert result["survey"] is False and result["config_id"] == reports[12].config_id
+    assert f"operator page: http://127.0.0.1:{port}/" in run.stderr()

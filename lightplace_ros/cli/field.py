@@ -23,10 +23,6 @@ from lightplace_ros.cli.console import progress_bar, status
 _PROGRESS = re.compile(r"^\[light_sensor\] .*measured step (\d+)")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_field_arguments(parser)
-
-
 def add_field_arguments(parser: argparse.ArgumentParser) -> None:
     """The flags ``field`` and ``rehearse`` share."""
     from lightplace_ros.field_graph import DEFAULT_RUNS_DIR
@@ -56,12 +52,27 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET for a robot + workstation)")
     parser.add_argument("--timeout", type=checks.positive_float, default=None,
                         help="stop and fail after this many seconds")
+    parser.add_argument("--web-bind", default="127.0.0.1", metavar="HOST",
+                        help="with --operator web: the page's address (another than localhost "
+                             "needs the token printed at start)")
+    parser.add_argument("--web-port", type=checks.non_negative_int, default=8642, metavar="N",
+                        help="with --operator web: the page's TCP port")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_field_arguments(parser)
+    parser.add_argument("--operator", choices=("prompt", "web"), default="prompt",
+                        help="who answers the light requests: the prompt (`lightplace "
+                             "operator` in another terminal) or the operator page, served by "
+                             "this graph")
 
 
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.field_graph import FieldOptions
-    return run_field(args, FieldOptions(survey=not args.no_survey, device=args.device))
+    return run_field(args, FieldOptions(survey=not args.no_survey, device=args.device,
+                                        operator=args.operator, web_bind=args.web_bind,
+                                        web_port=args.web_port))
 
 
 def run_field(args: argparse.Namespace, options) -> int:
@@ -85,7 +96,7 @@ def run_field(args: argparse.Namespace, options) -> int:
     status(args, f"ROS_DOMAIN_ID={domain_id}; resume after a stop with: lightplace "
                  f"{'rehearse' if field_run.options.rehearsal else 'field'} --resume "
                  f"{field_run.folder}")
-    if field_run.options.rehearsal and field_run.options.operator == "prompt":
+    if field_run.options.operator == "prompt":
         status(args, f"operator: in another terminal, ROS_DOMAIN_ID={domain_id} lightplace "
                      f"operator --params-file {field_run.params_file}")
     steps = int(field_run.node_setting("planner", "steps", 70))
@@ -96,6 +107,8 @@ def run_field(args: argparse.Namespace, options) -> int:
                 bar.update(min(int(found.group(1)), steps) - bar.n)
             if echo is not None:
                 echo(line)
+            elif line.startswith("[operator] operator page:"):
+                status(args, line.removeprefix("[operator] "))   # where the phone goes
         launcher = Launcher(field_specs(field_run, args.part), domain_id=domain_id,
                             run_dir=field_run.log_dir, discovery_range=args.discovery, echo=watch)
         try:

@@ -18,9 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_field_arguments(parser)
     parser.add_argument("--time-scale", type=checks.positive_float, default=1.0,
                         help="stand-ins run this many times faster than real time (<= 20)")
-    parser.add_argument("--operator", choices=("scripted", "prompt"), default="scripted",
-                        help="who places the lights: the scripted operator or the real prompt "
-                             "(`lightplace operator` in another terminal)")
+    parser.add_argument("--operator", choices=("scripted", "prompt", "web"), default="scripted",
+                        help="who places the lights: the scripted operator, the real prompt "
+                             "(`lightplace operator` in another terminal) or the operator page "
+                             "served by this graph")
     parser.add_argument("--sensor-noise", type=checks.non_negative_float, default=1.0,
                         help="the simulated lux sensor's noise std (model units)")
 
@@ -33,4 +34,5 @@ def run(args: argparse.Namespace) -> int:
                          f"control loop keeps up to that), got {args.time_scale:g}")
     return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
                                         time_scale=args.time_scale, operator=args.operator,
+                                        web_bind=args.web_bind, web_port=args.web_port,
                                         device=args.device, sensor_noise_std=args.sensor_noise))
