@@ -245,7 +245,65 @@ def _bag_cases() -> list[Case]:
     return cases
 
 
+_EXP = ["experiment", "model", "--out"]
+#: other commands' bad input: (name, argv, code, what the line names)
+OTHER = [
+    ("experiment-huge-panel", [*_EXP, "{folder}/exp_huge", "--envs", "100000", "--seeds", "100000",
+                               "--report-only"], USAGE, "40000000000 missions"),
+    ("experiment-report-empty", [*_EXP, "{folder}/exp_empty", "--report-only", "--quick"], USAGE,
+     "no finished run"),
+    ("experiment-report-corrupt", [*_EXP, "{folder}/exp_corrupt", "--report-only", "--quick"], USAGE,
+     "no finished run"),
+    ("experiment-report-half", [*_EXP, "{folder}/exp_half", "--report-only", "--quick"], USAGE,
+     "no finished run"),
+    ("experiment-out-fifo", [*_EXP, "{folder}/fifo"], USAGE, "is a file, not a folder"),
+    ("experiment-address-local", [*_EXP, "{folder}/exp_x", "--address", "h:1"], USAGE, "--engine ray"),
+    ("experiment-envs-big", [*_EXP, "{folder}/exp_x", "--envs", BIG], USAGE, "--envs"),
+    ("experiment-regime", [*_EXP, "{folder}/exp_x", "--regime", "bright"], USAGE, "'bright'"),
+    ("replay-topics-then-nothing", ["replay", "--topics", "/a"], USAGE, "bag"),
+    ("replay-topics-only-bag", ["replay", "--topics", SAMPLE_BAG], USAGE, "--topics"),
+    ("replay-topics-none-recorded", ["replay", "--topics", "/nothing", SAMPLE_BAG, "--fast"], RUNTIME,
+     "/nothing"),
+    ("replay-rebuild-with-topics", ["replay", "--rebuild-belief", "--topics", "/a", SAMPLE_BAG], USAGE,
+     "--topics"),
+    ("replay-rate-negative", ["replay", SAMPLE_BAG, "--rate", "-2"], USAGE, "--rate"),
+    ("replay-rate-and-fast", ["replay", SAMPLE_BAG, "--rate", "2", "--fast"], USAGE, "--fast"),
+    ("replay-linger-nan", ["replay", SAMPLE_BAG, "--linger", "nan"], USAGE, "--linger"),
+    ("replay-seed-big", ["replay", SAMPLE_BAG, "--rebuild-belief", "--seed", BIG], USAGE, "--seed"),
+    ("record-exists", ["record", "-o", "{folder}/existing.mcap"], USAGE, "--force"),
+    ("record-folder", ["record", "-o", "{folder}/a_folder.mcap"], USAGE, "is a folder"),
+    ("record-extension", ["record", "-o", "{folder}/run.bag"], USAGE, "run.bag"),
+    ("record-flush-nan", ["record", "-o", "{folder}/r.mcap", "--flush-period", "nan"], USAGE, "'nan'"),
+    ("graph-json-figure-extension", ["graph", "--json", "--figure", "{folder}/f.txt"], USAGE, "f.txt"),
+    ("graph-record-exists-folder", ["graph", "--record", "{folder}/a_folder.mcap"], USAGE, "is a folder"),
+    ("graph-run-dir-fifo", ["graph", "--run-dir", "{folder}/fifo"], USAGE, "is a file, not a folder"),
+    ("graph-timeout-nan", ["graph", "--timeout", "nan"], USAGE, "'nan'"),
+    ("graph-domain-id-text", ["graph", "--domain-id", "x"], USAGE, "'x'"),
+    ("launch-timeout-negative", ["launch", "{folder}/graph.yaml", "--timeout", "-1"], USAGE, "'-1'"),
+    ("launch-discovery", ["launch", "{folder}/graph.yaml", "--discovery", "WIDE"], USAGE, "'WIDE'"),
+    ("smoke-timeout-inf", ["smoke", "--timeout", "inf"], USAGE, "'inf'"),
+    ("smoke-domain-id", ["smoke", "--domain-id", "233"], USAGE, "'233'"),
+    ("bench-only", ["bench", "--only", "gpu"], USAGE, "'gpu'"),
+    ("bench-flag", ["bench", "--fast"], USAGE, "--fast"),
+    ("bag-info-no-bag", ["bag-info"], USAGE, "bag"),
+    ("calibrate-fifo", ["calibrate", "{folder}/fifo"], USAGE, "not a regular file"),
+    ("calibrate-folder", ["calibrate", "{folder}/a_folder.yaml"], USAGE, "is a folder"),
+    ("calibrate-params-fifo", ["calibrate", "{folder}/plain.txt", "--params", "{folder}/fifo"], USAGE,
+     "not a regular file"),
+    ("calibrate-level-folder", ["calibrate", "{folder}/plain.txt", "--level-file", "{folder}/a_folder.yaml"],
+     USAGE, "is a folder"),
+    ("operator-params-fifo", ["operator", "--params-file", "{folder}/fifo"], USAGE, "not a regular file"),
+    ("operator-params-duplicate", ["operator", "--params-file", "{folder}/duplicate_params.yaml"], USAGE,
+     "given twice"),
+    ("field-params-folder", ["field", "--params-file", "{folder}/a_folder.yaml"], USAGE, "is a folder"),
+    ("field-params-bomb", ["field", "--params-file", "{folder}/level_alias_bomb.yaml"], USAGE, "aliases"),
+    ("rehearse-steps", ["rehearse", "--steps", "0"], USAGE, "--steps"),
+    ("resume-timeout-nan", ["resume", "--timeout", "nan"], USAGE, "'nan'"),
+    ("scenario-output-folder", ["scenario", "-o", "{folder}/a_folder.mcap"], USAGE, "a_folder.mcap"),
+]
+
 CASES: list[Case] = [
+    *[Case(name, argv, code, names) for name, argv, code, names in OTHER],
     *_environment_cases(),
     *_flag_cases(),
     *_file_cases(),
@@ -311,6 +369,10 @@ def write_inputs(folder: Path) -> Path:
         (folder / f"graph_{name}.yaml").write_text(text, encoding="utf-8")
     (folder / "duplicate_params.yaml").write_text("a:\n  ros__parameters: {x: 1, x: 2}\n")
     (folder / "a_folder.yaml").mkdir()
+    (folder / "existing.mcap").write_bytes(b"")
+    for name, text in (("exp_corrupt", "garbage,\x00\n1,2,3\n"), ("exp_half", "key,level\nabc,A")):
+        (folder / name).mkdir()
+        (folder / name / "runs.csv").write_text(text)
     (folder / "a_folder.mcap").mkdir()
     _write_bags(folder)
     return folder

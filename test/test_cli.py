@@ -154,7 +154,7 @@ CASES = [
     ("bag-info-binary", ["bag-info", "{folder}/" + BINARY], RUNTIME, BINARY),
     ("bag-info-folder", ["bag-info", "{folder}"], RUNTIME, "{folder}"),
     # calibrate
-    ("calibrate-missing", ["calibrate", "{folder}/nowhere.csv"], RUNTIME, "nowhere.csv"),
+    ("calibrate-missing", ["calibrate", "{folder}/nowhere.csv"], USAGE, "nowhere.csv"),
     ("calibrate-empty", ["calibrate", "{folder}/readings_empty.csv"], RUNTIME, "no readings"),
     ("calibrate-columns", ["calibrate", "{folder}/readings_columns.csv"], RUNTIME, "distance_m"),
     ("calibrate-text-value", ["calibrate", "{folder}/readings_text.csv"], RUNTIME, "'bright'"),
@@ -255,7 +255,7 @@ def test_version_and_defaults_in_help():
     graph = run_lightplace(["graph", "--help"])
     assert graph.returncode == 0
     help_text = " ".join(graph.stdout.split())
-    for default in ("(default: A)", "(default: 1)", "(default: 100)", "(default: mission.png)",
+    for default in ("(default: A)", "(default: 1)", "(default: 100)", "(default: mission.png",
                     "(default: 3600.0)", "-v, --verbose", "-q, --quiet", "--keep-run-dir"):
         assert default in help_text
 

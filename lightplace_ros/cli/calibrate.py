@@ -19,7 +19,6 @@ import argparse
 from lightplace_ros.cli import checks
 
 
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("readings", help="CSV: distance_m, reading[, brightness, reflected_distance_m]")
     parser.add_argument("--config-dir", default=None,
@@ -34,10 +33,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings, update_params_text
+    from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings
     targets = {flag: checks.input_file(flag, path, writable=True)
                for flag, path in (("--params", args.params), ("--level-file", args.level_file)) if path}
-    result = fit(load_readings(args.readings), fit_background=not args.no_background)
+    readings = load_readings(checks.input_file("readings", args.readings))
+    if (readings.reflected_distance < 0).any():
+        raise CalibrationError(f"{args.readings}: a reflected_distance_m is negative; a path "
+                               "length is >= 0 (leave it empty for a direct reading)")
+    result = fit(readings, fit_background=not args.no_background)
     if not targets:   # made only for a fit that worked
         targets = _config_files(args.config_dir)
     print(result.summary())
@@ -47,19 +50,23 @@ def run(args) -> int:
             raise CalibrationError(f"fitted reflectivity {result.reflectivity:.3f} is outside "
                                    "[0, 1]: check the reflected path lengths")
         writes.append((targets.get("--level-file"), {"reflectivity": result.reflectivity}))
-    for path, values in writes:
-        if path is None:
-            continue
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            raise CalibrationError(f"{path}: not a text file") from None
-        try:
-            path.write_text(update_params_text(text, values), encoding="utf-8")
-        except CalibrationError as exc:
-            raise CalibrationError(f"{path}: {exc}") from None
+    # all or nothing: every new text is made before the first file is written
+    texts = [(path, values, _updated(path, values)) for path, values in writes if path is not None]
+    for path, values, text in texts:
+        path.write_text(text, encoding="utf-8")
         print(f"wrote {', '.join(values)} to {path}")
     return 0
+
+
+def _updated(path, values: dict) -> str:
+    """The text of ``path`` with ``values`` written in (CalibrationError naming the file)."""
+    from lightplace_ros.core.field.calibration import CalibrationError, update_params_text
+    try:
+        return update_params_text(path.read_text(encoding="utf-8"), values)
+    except UnicodeDecodeError:
+        raise CalibrationError(f"{path}: not a text file") from None
+    except CalibrationError as exc:
+        raise CalibrationError(f"{path}: {exc}") from None
 
 
 def _config_files(config_dir: str | None) -> dict:

@@ -21,6 +21,8 @@ from lightplace_ros.experiments.studies import REGIMES
 QUICK = {"envs": 1, "seeds": 1, "steps": 20}
 #: the full preset: the paper's 5 environments x 5 seeds (timing: RESULTS.md)
 FULL = {"envs": 5, "seeds": 5, "steps": 100}
+#: the most missions one experiment may hold (the full panel of every study has a few hundred)
+MAX_MISSIONS = 100_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,9 +68,15 @@ def run(args: argparse.Namespace) -> int:
     else:
         engine = LocalEngine(args.workers)
     arms = study_arms([args.study], args.regime or REGIMES)
+    size = len(arms) * panel.envs * panel.seeds
+    if size > MAX_MISSIONS:   # before the list of runs is built (10^10 of them would hang)
+        raise UsageError(f"--envs {panel.envs} x --seeds {panel.seeds} x {len(arms)} arms is "
+                         f"{size} missions; at most {MAX_MISSIONS} per experiment")
     runs = all_runs(arms, panel)
     out = checks.output_folder("--out", args.out)
     results = ResultsFile(out / "runs.csv")
+    if args.report_only and not results.load():   # empty, corrupt or cut off: nothing to show
+        raise UsageError(f"--report-only: {results.path} holds no finished run to report on")
     print(f"lightplace experiment {args.study}: {len(arms)} arms (over "
           f"{len(args.regime or REGIMES)} regimes) x {panel.envs} envs x "
           f"{panel.seeds} seeds, {panel.steps} steps -> {len(runs)} distinct missions; "

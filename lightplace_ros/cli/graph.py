@@ -21,8 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_mission_arguments(parser)
     parser.add_argument("--timeout", type=checks.positive_float, default=3600.0,
                         help="give up after this many seconds")
-    parser.add_argument("--figure", default="mission.png",
-                        help="write the result picture here (not with --json); '' for none")
+    parser.add_argument("--figure", default=None,
+                        help="write the result picture here; '' for none (default: mission.png, "
+                             "none with --json; --json --figure F writes both)")
     parser.add_argument("--domain-id", type=checks.domain_id, default=None,
                         help="ROS_DOMAIN_ID of the nodes (default: $ROS_DOMAIN_ID when set, "
                              "else a free-looking random one)")
@@ -40,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from lightplace_ros.graph import run_graph
 
     settings = settings_from_args(args)
-    figure = args.figure and not args.json and checks.output_file("--figure", args.figure,
-                                                                   checks.FIGURE_EXTENSIONS)
+    figure = ("" if args.json else "mission.png") if args.figure is None else args.figure
+    figure = figure and checks.output_file("--figure", figure, checks.FIGURE_EXTENSIONS)
     record = args.record and checks.output_file("--record", args.record, checks.BAG_EXTENSIONS)
     if args.run_dir:
         checks.output_folder("--run-dir", args.run_dir)
@@ -69,10 +70,10 @@ def run(args: argparse.Namespace) -> int:
     result = with_evaluation(result)
     if args.json:
         print(json.dumps(result))
-        return 0
-    print_summary(result)
+    else:
+        print_summary(result)
     if figure:
         from lightplace_ros.plots import mission_figure
         mission_figure(result, figure)
-        print(f"picture of the result: {figure}")
+        print(f"picture of the result: {figure}", file=sys.stderr if args.json else sys.stdout)
     return 0

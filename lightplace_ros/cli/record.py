@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 
 from lightplace_ros.cli import checks
+from lightplace_ros.cli.boundary import UsageError
 from lightplace_ros.cli.console import status
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("topics", nargs="*", help="topics to record (default: all discovered)")
     parser.add_argument("-o", "--output", required=True, help="the .mcap file to write")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing bag")
     parser.add_argument("--flush-period", type=checks.positive_float, default=1.0,
                         help="write the open chunk out after this many seconds (crash safety)")
     parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args",
@@ -19,6 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     output = checks.output_file("-o", args.output, checks.BAG_EXTENSIONS)
+    if output.exists() and not args.force:
+        raise UsageError(f"-o {str(output)!r} exists; --force overwrites it")
     from lightplace_ros.nodes import recorder_node
     topics = "[" + ", ".join(f"'{t}'" for t in args.topics) + "]" if args.topics else "['']"
     ros_args = ["--ros-args", "-p", f"output:={output}", "-p", f"topics:={topics}",

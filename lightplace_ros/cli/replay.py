@@ -20,7 +20,7 @@ OVERRIDES = {"--level": ("level", str), "--env-seed": ("env_seed", checks.non_ne
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from lightplace_ros.core.settings import MODELS
-    parser.add_argument("bag", help="an .mcap bag")
+    parser.add_argument("bag", nargs="?", help="an .mcap bag (may also follow --topics)")
     speed = parser.add_mutually_exclusive_group()
     speed.add_argument("--rate", type=checks.positive_float, default=None,
                        help="playback speed factor (default: 1)")
@@ -38,7 +38,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             help="override the mission setting recorded in the bag (--rebuild-belief)")
 
 
+def _bag_after_topics(args: argparse.Namespace) -> None:
+    """``replay --topics /a /b run.mcap``: ``--topics`` took the bag too. A topic name has no
+    dot, so a last word ending in ``.mcap`` is the bag."""
+    if args.bag is None and args.topics and args.topics[-1].lower().endswith(".mcap"):
+        args.bag = args.topics.pop()
+    if args.bag is None:
+        raise UsageError("the following arguments are required: bag")
+    if args.topics == []:
+        raise UsageError("--topics needs at least one topic before the bag")
+
+
 def run(args: argparse.Namespace) -> int:
+    _bag_after_topics(args)
     if args.rebuild_belief:
         playback = [flag for flag, given in (("--rate", args.rate is not None), ("--fast", args.fast),
                                              ("--topics", args.topics is not None)) if given]
