@@ -14,6 +14,7 @@ refusal line and how long the command took to give it; one whose mission does no
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import resource
 import subprocess
@@ -37,33 +38,38 @@ BUDGETS = {40: {"step": 0.100, "placement": 5.0, "memory": 2 * 2**30}}
 STEP_COMPONENTS = ("belief", "trigger", "snapshot", "planning")
 
 
-def level_for(size: int) -> str:
+@contextlib.contextmanager
+def level_for(size: int):
     """The level of a size: a built-in name or level file, else a scaled level written to a
-    temporary file (the mission settings name levels by name or path)."""
+    temporary file (the mission settings name levels by name or path), removed on leaving."""
     from lightplace_ros.core.light.scenario import LEVELS, scaled_level
-    if size == 13:
-        return "A"
-    if size == 40:
-        return "warehouse40"
+    if size in (13, 40):
+        yield "A" if size == 13 else "warehouse40"
+        return
     level = scaled_level(LEVELS["A"], (size, size))
     data = {f.name: getattr(level, f.name) for f in fields(level)
             if f.name != "source" and getattr(level, f.name) is not None}
     data = {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
     path = Path(tempfile.gettempdir()) / f"lightplace_bench_level_{size}.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    return str(path)
+    try:
+        yield str(path)
+    finally:
+        path.unlink(missing_ok=True)
 
 
 def measure(size: int, steps: int) -> dict:
     """Run the mission of one size in this process; its costs as plain data."""
     from lightplace_ros.core.mission import MissionSettings, run_mission
-    result = run_mission(MissionSettings(level=level_for(size), steps=steps))
+    with level_for(size) as level:
+        result = run_mission(MissionSettings(level=level, steps=steps))
+        free_cells = _free_cells(level)
     per_step = result.step_seconds
     plain = [s for s in per_step if "placement" not in s]
     placements = [s["placement"] for s in per_step if "placement" in s]
     initial = result.component_seconds.get("placement", 0.0) - sum(placements)
     return {
-        "free_cells": _free_cells(result.settings["level"]),
+        "free_cells": free_cells,
         "steps": steps,
         "step": float(np.median([sum(s.values()) for s in per_step])),
         "components": {c: float(np.median([s.get(c, 0.0) for s in plain] or [0.0]))
@@ -98,10 +104,10 @@ def _refused(size: int) -> str | None:
     """The line ``lightplace mission`` refuses this size with, and how long that took, or
     None when it runs."""
     import time
-    level = level_for(size)
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--level", level],
-                          capture_output=True, text=True) if _grid_refused(level) else None
+    with level_for(size) as level:
+        done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--level",
+                               level], capture_output=True, text=True) if _grid_refused(level) else None
     if done is None:
         return None
     return (f"refused in {time.perf_counter() - start:.2f} s (exit {done.returncode}): "
