@@ -20,7 +20,7 @@ def summarize(path: str | Path, allow_truncated: bool = False) -> dict:
         last = msg.log_time_ns if last is None else max(last, msg.log_time_ns)
         if msg.topic in raw:
             raw[msg.topic].append(msg.data)
-    decoder = Decoder(contents.schemas)
+    decoder = Decoder(contents.schemas, path)
     steps = [decoder.decode(contents.types["/step_report"], d).step for d in raw["/step_report"]]
     configurations = []
     for data in raw["/light_configuration"]:
