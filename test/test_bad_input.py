@@ -118,7 +118,7 @@ def test_undefined_metrics_are_null_with_a_reason(tmp_path):
     """On a level where no placement beats all lights off (oracle = all off) the mission still
     prints its result: gap closed null, with the reason."""
     level = tmp_path / "all_off.yaml"
-    level.write_text("n_obstacles: 0\nn_unknown_lights: 60\nn_target_lights: 1\n"
+    level.write_text("n_obstacles: 0\nn_unknown_lights: 25\nn_target_lights: 1\n"
                      "n_configured_lights: 1\nunknown_brightness: 1.0\ngrid: [5, 5]\n")
     proc = run_lightplace(["mission", "--level", str(level), "--steps", "2", "--json"])
     assert proc.returncode == 0, proc.stderr
@@ -232,7 +232,7 @@ def test_ctrl_c_on_smoke_before_its_check_is_no_success():
 
 
 def test_sighup_to_graph_removes_its_run_folder():
-    proc, shown = _started(["graph", "--steps", "50", "--figure", ""], "run folder")
+    proc, shown = _started(["graph", "--steps", "50", "--figure", "", "-v"], "measured step 1 ")
     run_dir = Path(re.search(r"run folder (\S+)", shown).group(1))
     assert run_dir.is_dir()
     proc.send_signal(signal.SIGHUP)
