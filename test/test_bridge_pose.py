@@ -40,6 +40,8 @@ JUMPS = {"odom": "odom_reset", "amcl_pose": "jump 1.0 0.5", "mocap": "jump 1.0 0
 
 @pytest.mark.parametrize("source", sorted(JUMPS))
 def test_a_mission_with_each_pose_source_and_a_jump_stops_it(ros_isolation, source):
+    """The stand-in publishes amcl_pose every 2 s only, as AMCL does: the bridge drives on
+    odometry corrected by it, and a relocalisation jump still stops the goal."""
     start = SCENARIO.start_cell
     route = [start, WORLD.move_graph[start][0]]
     route.append(next(c for c in WORLD.move_graph[route[1]] if c != start))
@@ -73,8 +75,11 @@ def test_a_mission_with_each_pose_source_and_a_jump_stops_it(ros_isolation, sour
             assert not result.success
             assert result.message.startswith("pose jumped "), result.message
             assert "driver restart or relocalisation?" in result.message
-            if source != "odom":
+            if source == "mocap":
                 assert result.message.startswith(f"pose jumped {math.hypot(1.0, 0.5):.2f} m")
+            elif source == "amcl_pose":   # corrected odometry: the robot moved meanwhile
+                jumped = float(result.message.split()[2])
+                assert jumped == pytest.approx(math.hypot(1.0, 0.5), abs=0.15)
             p.spin_until(lambda: p.status_with("pose jumped"), 10.0, "ERROR status", [run])
             assert p.status_with("pose jumped").level == b"\x02"
             assert p.commands[-1].linear.x == 0.0 and p.commands[-1].angular.z == 0.0

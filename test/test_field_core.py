@@ -153,3 +153,22 @@ def test_stop_buffer_result_does_not_depend_on_the_order_of_the_readings():
             buffer.add(float(v), 1.0)
         results.add((buffer.median(), buffer.variance()))
     assert len(results) == 1
+
+
+def test_odometry_correction_gives_the_map_pose_between_seldom_localiser_poses():
+    """AMCL's pose once, then odometry alone: the corrected pose is where the robot is in the
+    map, computed here independently from the two frames' offset."""
+    from lightplace_ros.core.field.pose_source import OdometryCorrection, compose, inverse
+    offset = (1.5, -0.5, 0.7)                       # the map -> odom transform, unknown to it
+    fused = OdometryCorrection()
+    assert fused.on_odom((0.0, 0.0, 0.0)) is None   # no map pose yet: no pose at all
+    robot_in_odom = (0.3, 0.2, 0.1)
+    fused.on_odom(robot_in_odom)
+    fused.on_map_pose(compose(offset, robot_in_odom))
+    for odom in ((0.6, 0.25, 0.3), (1.0, 1.0, -2.0)):
+        x, y, yaw = fused.on_odom(odom)
+        c, s = math.cos(offset[2]), math.sin(offset[2])
+        assert (x, y) == pytest.approx((offset[0] + c * odom[0] - s * odom[1],
+                                        offset[1] + s * odom[0] + c * odom[1]))
+        assert math.cos(yaw - (offset[2] + odom[2])) == pytest.approx(1.0)
+    assert compose(offset, inverse(offset)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)

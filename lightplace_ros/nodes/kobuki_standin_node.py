@@ -13,7 +13,8 @@ of a whole field run fits in minutes.
 
 The robot's true pose is in the frame ``map``; odometry starts there (frame ``odom`` = ``map``)
 until a driver restart is simulated. ``publish_map_pose`` adds the true pose as AMCL's
-``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped) and a motion capture's ``pose``
+``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped, every ``amcl_period`` s as AMCL
+updates seldom) and a motion capture's ``pose``
 (geometry_msgs/PoseStamped), both in ``map``. ``boxes`` ([x_min, y_min, x_max, y_max, ...] in
 ``map``) are obstacles the round base cannot enter: touching one presses a bumper (and stops
 that motion) until the robot backs away. Commands on ``standin/trigger`` (std_msgs/String)
@@ -76,6 +77,10 @@ class KobukiStandinNode(Node):
                                          "the robot moves this many times faster", 0.0)
         self.battery = declare_double(self, "battery_v", 16.0, "battery voltage (V)", 0.0, 25.5)
         self.map_pose = bool(declare(self, "publish_map_pose", False))
+        self.amcl_period = declare_double(
+            self, "amcl_period", 2.0, "seconds between amcl_pose messages: AMCL updates its "
+            "pose seldom (after some travel), unlike odometry and motion capture", 0.0)
+        self.amcl_sent = float("-inf")
         try:
             boxes = self.declare_parameter("boxes", Parameter.Type.DOUBLE_ARRAY).value
             self.boxes = kobuki_model.boxes_from_flat(boxes or [])
@@ -199,9 +204,12 @@ class KobukiStandinNode(Node):
         if not self.map_pose:
             return
         mx, my = self.x + self.shift[0], self.y + self.shift[1]
-        amcl = PoseWithCovarianceStamped(header=self._header(stamp, "map"))
-        _set_pose(amcl.pose.pose, mx, my, self.yaw)
-        self.amcl_pub.publish(amcl)
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now - self.amcl_sent >= self.amcl_period:
+            self.amcl_sent = now
+            amcl = PoseWithCovarianceStamped(header=self._header(stamp, "map"))
+            _set_pose(amcl.pose.pose, mx, my, self.yaw)
+            self.amcl_pub.publish(amcl)
         mocap = PoseStamped(header=self._header(stamp, "map"))
         _set_pose(mocap.pose, mx, my, self.yaw)
         self.mocap_pub.publish(mocap)

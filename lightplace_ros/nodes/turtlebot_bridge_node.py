@@ -14,7 +14,8 @@
   goal is aborted with it until the robot stands on a free cell;
 - pose: ``pose_source`` ``odom`` (nav_msgs/Odometry on ``odom``, frame ``odom_frame``),
   ``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped on ``amcl_pose``, frame
-  ``map_frame``) or ``mocap`` (geometry_msgs/PoseStamped on ``pose``, frame ``map_frame``). The
+  ``map_frame``; AMCL publishes seldom, so odometry carries the pose between its corrections,
+  ``core.field.pose_source.OdometryCorrection``) or ``mocap`` (geometry_msgs/PoseStamped on ``pose``, frame ``map_frame``). The
   grid sits in that frame: world point p is at ``grid_origin + Rot(grid_yaw) p``. Lightplace
   messages are in the grid's own frame, ``grid``; the bridge publishes the static transform
   pose frame -> ``grid`` on ``/tf_static`` (tf2_msgs/TFMessage, transient local, as tf2's
@@ -64,7 +65,8 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field.go_to_cell import (Backoff, Command, ControllerParams, Outcome,
                                                   RouteController)
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path
-from lightplace_ros.core.field.pose_source import SOURCES, GridFrame, JumpDetector, yaw_of
+from lightplace_ros.core.field.pose_source import (SOURCES, GridFrame, JumpDetector,
+                                                  OdometryCorrection, yaw_of)
 from lightplace_ros.core.field.safety import (Hazards, battery_volts, behind_is_free,
                                               check_battery_limits)
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
@@ -201,8 +203,12 @@ class TurtlebotBridgeNode(Node):
             self.create_subscription(Odometry, topic,
                                      lambda m: self.on_pose(m.header, m.pose.pose), 10)
         elif self.source == "amcl_pose":
+            # AMCL publishes seldom: odometry carries the pose between its corrections
+            fused = OdometryCorrection()
             self.create_subscription(PoseWithCovarianceStamped, topic,
-                                     lambda m: self.on_pose(m.header, m.pose.pose), 10)
+                                     lambda m: fused.on_map_pose(_planar(m.pose.pose)), 10)
+            self.create_subscription(Odometry, "odom", lambda m: self._on_corrected(
+                m.header.stamp, fused.on_odom(_planar(m.pose.pose))), 10)
         else:
             self.create_subscription(PoseStamped, topic,
                                      lambda m: self.on_pose(m.header, m.pose), 10)
@@ -214,12 +220,20 @@ class TurtlebotBridgeNode(Node):
         if header.frame_id and header.frame_id != self.pose_frame:
             self.get_logger().warning(f"pose in frame '{header.frame_id}', expected "
                                       f"'{self.pose_frame}'", throttle_duration_sec=10.0)
+        self._on_planar_pose(header.stamp, _planar(pose))
+
+    def _on_corrected(self, stamp, pose: tuple[float, float, float] | None) -> None:
+        """An odometry pose corrected into the map frame (None: no AMCL pose yet)."""
+        if pose is not None:
+            self._on_planar_pose(stamp, pose)
+
+    def _on_planar_pose(self, stamp, pose: tuple[float, float, float]) -> None:
+        """A pose (x, y, yaw) of the pose frame, stamped ``stamp``."""
         now = self._now()
-        stamp = header.stamp.sec + header.stamp.nanosec * 1e-9
-        self.pose = self.frame.to_grid(pose.position.x, pose.position.y,
-                                       yaw_of(pose.orientation.z, pose.orientation.w))
+        self.pose = self.frame.to_grid(*pose)
         self.pose_time = now
-        self.live_pose_pub.publish(conversions.pose_stamped_to_msg(*self.pose, header.stamp))
+        self.live_pose_pub.publish(conversions.pose_stamped_to_msg(*self.pose, stamp))
+        stamp = stamp.sec + stamp.nanosec * 1e-9
         jump = self.jumps.update(self.pose[0], self.pose[1], stamp or now)
         if not self.pose_texts:
             self._locate_start()
@@ -472,6 +486,11 @@ class TurtlebotBridgeNode(Node):
                 GoToCell.Feedback(distance_remaining=self.route.distance))
         else:
             self.done.set_result((outcome is Outcome.ARRIVED, self.route.describe(now)))
+
+
+def _planar(pose) -> tuple[float, float, float]:
+    """(x, y, yaw) of a geometry_msgs/Pose."""
+    return pose.position.x, pose.position.y, yaw_of(pose.orientation.z, pose.orientation.w)
 
 
 def main(args=None):

@@ -60,3 +60,38 @@ class JumpDetector:
         if distance > self.threshold and distance > self.max_speed * max(t - last[2], 0.0):
             return distance
         return None
+
+
+def compose(a: tuple[float, float, float], b: tuple[float, float, float]
+            ) -> tuple[float, float, float]:
+    """The planar pose ``b`` (x, y, yaw) given in frame ``a``, expressed where ``a`` is."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2])
+
+
+def inverse(a: tuple[float, float, float]) -> tuple[float, float, float]:
+    """The planar transform undoing ``a``: ``compose(a, inverse(a))`` is the identity."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2])
+
+
+class OdometryCorrection:
+    """A map pose at odometry's rate, from a localiser that publishes seldom (AMCL updates
+    ``amcl_pose`` only after the robot moved or turned some way, a few times a minute at rest,
+    so on its own it is stale within a second). As AMCL's own map -> odom transform: each map
+    pose fixes the correction ``map_pose o odom_pose^-1`` with the odometry of that moment,
+    and every odometry pose after it is corrected with it. A relocalisation changes the
+    correction, so the corrected pose jumps and the bridge's jump check sees it."""
+
+    def __init__(self):
+        self.correction: tuple[float, float, float] | None = None
+        self.odom: tuple[float, float, float] | None = None
+
+    def on_map_pose(self, pose: tuple[float, float, float]) -> None:
+        if self.odom is not None:
+            self.correction = compose(pose, inverse(self.odom))
+
+    def on_odom(self, pose: tuple[float, float, float]) -> tuple[float, float, float] | None:
+        """The map pose of this odometry pose; None before the first map pose."""
+        self.odom = pose
+        return None if self.correction is None else compose(self.correction, pose)
