@@ -47,7 +47,7 @@ def _graph(context):
     finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
     verb = "resuming" if run.resumed else "new"
     return [LogInfo(msg=f"field run folder ({verb}): {run.folder}"), *nodes,
-            *run_rules(nodes, finisher)]
+            *run_rules(nodes, finisher, result_file=str(run.result_file))]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -39,5 +39,6 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("result_file", default_value="/tmp/lightplace_result.json",
                               description="where the mission monitor writes the result JSON"),
         PART_ARGUMENT,
-        *nodes, monitor, *run_rules([*nodes, monitor], finisher=monitor),
+        *nodes, monitor, *run_rules([*nodes, monitor], finisher=monitor,
+                             result_file=LaunchConfiguration("result_file")),
     ])

@@ -282,7 +282,8 @@ class Launcher:
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> "Launcher":
         """Start every node, in order. A node that cannot be started (e.g. no such
-        program) stops the ones already running and raises NodeFailed."""
+        program) stops the ones already running and raises NodeFailed; so does a signal
+        (KeyboardInterrupt) half-way, which is raised again."""
         self._started = time.monotonic()
         for spec in self.nodes:
             env = ros_env.same_interpreter_env(self.env) if spec.module else self.env
@@ -292,6 +293,9 @@ class Launcher:
             except OSError as exc:
                 raise NodeFailed(self._finish(False, f"node '{spec.name}' could not start: "
                                                      f"{exc}")) from None
+            except BaseException:
+                self.stop()   # a signal half-way: no node left running into a removed folder
+                raise
         return self
 
     def __enter__(self) -> "Launcher":

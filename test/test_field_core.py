@@ -172,3 +172,12 @@ def test_odometry_correction_gives_the_map_pose_between_seldom_localiser_poses()
                                         offset[1] + s * odom[0] + c * odom[1]))
         assert math.cos(yaw - (offset[2] + odom[2])) == pytest.approx(1.0)
     assert compose(offset, inverse(offset)) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+
+
+def test_calibration_csv_as_a_spreadsheet_writes_it(tmp_path):
+    """A UTF-8 byte-order mark and a space after each comma, as spreadsheets save CSVs."""
+    path = tmp_path / "sheet.csv"
+    path.write_bytes(b"\xef\xbb\xbfdistance_m, reading\r\n1.0, 100\r\n2.0, 25\r\n")
+    readings = calibration.load_readings(path)
+    np.testing.assert_array_equal(readings.distance, [1.0, 2.0])
+    np.testing.assert_array_equal(readings.reading, [100.0, 25.0])

@@ -14,6 +14,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 
 from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint
 from lightplace_ros.core.mission import MissionError, MissionSettings
+from lightplace_ros.core.settings import INT32_MAX
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.nodes._spin import ParameterError
 
@@ -55,7 +56,7 @@ def declare_mission_parameters(node) -> tuple[MissionSettings, Scenario]:
         if isinstance(default, int):
             descriptor.type = ParameterType.PARAMETER_INTEGER
             descriptor.integer_range = [IntegerRange(from_value=_INTEGER_MIN.get(f.name, 0),
-                                                     to_value=2**31 - 1, step=1)]
+                                                     to_value=INT32_MAX, step=1)]
         elif isinstance(default, float):
             descriptor.type = ParameterType.PARAMETER_DOUBLE
             if f.name in _DOUBLE_RANGE:

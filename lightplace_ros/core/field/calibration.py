@@ -76,8 +76,12 @@ def load_readings(path: str | Path) -> Readings:
     """Read the calibration CSV (see the module doc)."""
     path = Path(path)
     try:
-        with path.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
+        # utf-8-sig: a spreadsheet's byte-order mark is no part of the first column's name;
+        # "distance_m, reading" (a space after the comma) names the same columns
+        with path.open(newline="", encoding="utf-8-sig") as f:
+            reader = csv.DictReader(f, skipinitialspace=True)
+            reader.fieldnames = [name.strip() for name in reader.fieldnames or []]
+            rows = list(reader)
     except OSError as exc:
         raise CalibrationError(f"{path}: {exc.strerror}") from None
     except (UnicodeDecodeError, csv.Error) as exc:
