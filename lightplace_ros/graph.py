@@ -69,7 +69,8 @@ def checkpoint_file(result_file: Path, node: str) -> Path:
 def sim_graph_specs(settings: MissionSettings, result_file: Path,
                     record: str | Path | None = None,
                     trace_file: str | Path | None = None,
-                    cpus: set[int] | None = None) -> list[NodeSpec]:
+                    cpus: set[int] | None = None,
+                    foxglove: int | None = None) -> list[NodeSpec]:
     """The five mission nodes plus the monitor that writes the result and ends the run;
     with ``record``, first a recorder writing every topic (and the settings) to that bag; with
     ``trace_file``, the five append their step events there (``nodes/trace.py``); with
@@ -93,6 +94,9 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},
                           on_exit="shutdown"))
+    if foxglove is not None:   # the live view on this port (``foxglove_view``)
+        from lightplace_ros.foxglove_view import foxglove_spec
+        specs.append(foxglove_spec(foxglove))
     layout = cpu_layout([spec.name for spec in specs], cpus or set())
     return [replace(spec, env={**spec.env, CPUS_ENV: ",".join(map(str, sorted(layout[spec.name])))})
             if spec.name in layout else spec for spec in specs]
@@ -102,7 +106,8 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
               run_dir: str | Path | None = None, domain_id: int | None = None,
               record: str | Path | None = None,
               progress: Callable[[int], None] | None = None,
-              trace_file: str | Path | None = None, pin_cpus: bool = True) -> dict:
+              trace_file: str | Path | None = None, pin_cpus: bool = True,
+              foxglove: int | None = None) -> dict:
     """Run a simulated mission through the node graph; return the result JSON object.
     ``record``: also record the whole mission to this MCAP bag (closed when this returns).
     ``echo(line)`` gets every output line of every node; ``progress(step)`` is called when
@@ -127,7 +132,7 @@ def run_graph(settings: MissionSettings, timeout: float = 3600.0, echo=None,
             echo(line)
 
     cpus = os.sched_getaffinity(0) if pin_cpus else None
-    specs = sim_graph_specs(settings, result_file, record, trace_file, cpus)
+    specs = sim_graph_specs(settings, result_file, record, trace_file, cpus, foxglove)
     launcher = Launcher(specs, run_dir=run_dir,
                         echo=watch if echo or progress else None, domain_id=domain_id)
     with launcher:

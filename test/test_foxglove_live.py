@@ -1,13 +1,12 @@
 """The graph live in Foxglove (issue 28, "Done means" 3): an independent client written here on
-``websockets``, speaking ``foxglove.websocket.v1`` to the Foxglove bridge node beside a running
-``lightplace graph``, subscribes to ``/step_report`` and a map and decodes them with the schemas
+``websockets``, speaking ``foxglove.websocket.v1`` to the Foxglove bridge node of
+``lightplace graph --foxglove PORT``, subscribes to ``/step_report`` and a map and decodes them with the schemas
 the server advertised (the bag's CDR decoder): the values equal what the graph published."""
 from __future__ import annotations
 
 import contextlib
 import json
 import os
-import re
 import struct
 import subprocess
 import sys
@@ -25,14 +24,14 @@ from websockets.sync.client import connect  # noqa: E402
 from lightplace_msgs.msg import StepReport  # noqa: E402
 
 from lightplace_ros.bag.decode import Decoder  # noqa: E402
-from lightplace_ros.foxglove_view import foxglove_spec  # noqa: E402
 from lightplace_ros.nodes.qos import HISTORY  # noqa: E402
 from lightplace_ros.ros_env import strip_wheels_bootstrap  # noqa: E402
 
 from field_helpers import START_TIMEOUT, RosProbe  # noqa: E402
 
 pytestmark = pytest.mark.timeout(200)
-STEPS = 3
+#: long enough for the client to subscribe before the graph ends (a few seconds)
+STEPS = 30
 WANTED = ("/step_report", "/belief/mean_map")
 #: the protocol's name, and the one the Foxglove SDK (0.30) negotiates for it: the same
 #: messages (serverInfo, advertise, subscribe, binary message data), renamed
@@ -86,13 +85,12 @@ class FoxgloveClient:
 
 
 def test_foxglove_client_decodes_the_graphs_topics(ros_isolation):
+    """``lightplace graph --foxglove PORT``: the live view is a node of the graph."""
+    import socket
     env = strip_wheels_bootstrap(dict(os.environ))
-    env["ROS_DOMAIN_ID"] = str(ros_isolation.domain_id)
-    spec = foxglove_spec(port=0)
-    log = ros_isolation.run_dir / "foxglove.log"
-    ros_isolation.run_dir.mkdir(parents=True, exist_ok=True)
-    with open(log, "w") as out:
-        bridge = subprocess.Popen(spec.argv(), env=env, stdout=out, stderr=subprocess.STDOUT)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
     p = RosProbe("foxglove_probe")
     reports: dict[int, StepReport] = {}
     maps: list[OccupancyGrid] = []
@@ -100,25 +98,31 @@ def test_foxglove_client_decodes_the_graphs_topics(ros_isolation):
                                HISTORY)
     p.node.create_subscription(OccupancyGrid, "belief/mean_map", maps.append, QoSProfile(
         depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    graph = client = None
+    client = None
+    graph = subprocess.Popen([sys.executable, "-m", "lightplace_ros.cli", "graph", "--steps",
+                              str(STEPS), "--timeout", "150", "--foxglove", str(port),
+                              "--domain-id", str(ros_isolation.domain_id), "--figure", ""],
+                             env=env, text=True, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, cwd=ros_isolation.run_dir.parent)
     try:
-        p.spin_until(lambda: "Foxglove WebSocket on" in log.read_text() or bridge.poll() is not None,
-                     START_TIMEOUT, "the Foxglove server")
-        assert bridge.poll() is None, log.read_text()
-        client = FoxgloveClient(re.search(r"(ws://\S+)", log.read_text()).group(1))
-        graph = subprocess.Popen([sys.executable, "-m", "lightplace_ros.cli", "graph", "--steps",
-                                  str(STEPS), "--timeout", "150"], env=env, text=True,
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                 cwd=ros_isolation.run_dir.parent)
+        def connected() -> bool:
+            nonlocal client
+            try:
+                client = FoxgloveClient(f"ws://127.0.0.1:{port}")
+            except OSError:
+                assert graph.poll() is None, graph.communicate()
+                return False
+            return True
+        p.spin_until(connected, START_TIMEOUT, "the graph's Foxglove server")
         p.spin_until(lambda: len(reports) == STEPS + 1 and maps
                      and len(client.decoded("/step_report")) == STEPS + 1
                      and client.decoded("/belief/mean_map"), 180.0, "the messages in Foxglove")
-        graph.communicate(timeout=60)
+        out, err = graph.communicate(timeout=60)
+        assert graph.returncode == 0, err
     finally:
-        for proc in (graph, bridge):
-            if proc is not None and proc.poll() is None:
-                proc.terminate()
-                proc.wait(timeout=20)
+        if graph.poll() is None:
+            graph.terminate()
+            graph.wait(timeout=20)
         if client is not None:
             client.stack.close()
         p.close()

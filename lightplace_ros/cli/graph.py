@@ -29,6 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "else a free-looking random one)")
     parser.add_argument("--record", metavar="BAG.mcap", default=None,
                         help="record the whole mission to this rosbag2-compatible MCAP bag")
+    parser.add_argument("--foxglove", nargs="?", type=checks.non_negative_int, const=8765,
+                        default=None, metavar="PORT",
+                        help="serve the graph's topics to the Foxglove app on "
+                             "ws://127.0.0.1:PORT (default port 8765)")
     parser.add_argument("--no-cpu-pinning", action="store_true",
                         help="leave the node processes to the scheduler (on a 2-CPU machine "
                              "they are pinned: belief and planner on one CPU, the rest on the "
@@ -63,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             result = run_graph(settings, timeout=args.timeout, echo=echo, run_dir=folder.path,
                                record=record, progress=progress, domain_id=domain_id,
-                               pin_cpus=not args.no_cpu_pinning)
+                               pin_cpus=not args.no_cpu_pinning, foxglove=args.foxglove)
         except RuntimeError as exc:
             folder.failed()
             raise CommandFailed(str(exc)) from None

@@ -46,7 +46,7 @@ from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
-from lightplace_ros.nodes.qos import HISTORY, LATCHED
+from lightplace_ros.nodes.qos import HISTORY, LATCHED, READINGS
 from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_checkpoint, declare_double
@@ -92,7 +92,7 @@ class LightSensorNode(Node):
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": self.last_step, "config_id": -1 if self.config_id is None else self.config_id},
             self.dropped)
-        self.create_subscription(Illuminance, "light_sensor/raw", self.on_reading, 10)
+        self.create_subscription(Illuminance, "light_sensor/raw", self.on_reading, READINGS)
         # the whole history: a restarted node needs step 0's pose (the run), then the last
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(LightConfiguration, "light_configuration", self.on_configuration,

@@ -36,6 +36,7 @@ from lightplace_ros.nodes._spin import (EXIT_PARAMETER_ERROR, NodeFinished, Para
                                         run_node)
 from lightplace_ros.nodes.mission_parameters import declare_double
 from lightplace_ros.nodes.diagnostics import ERROR, OK, NodeDiagnostics
+from lightplace_ros.nodes.qos import READINGS
 
 _BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400)
           if hasattr(termios, f"B{b}")}
@@ -78,7 +79,7 @@ class SerialLuxNode(Node):
             self.reader = LineReader(compile_line_format(line_format))
         except ValueError as exc:
             raise ParameterError(f"line_format {exc}, got {line_format!r}") from None
-        self.pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
+        self.pub = self.create_publisher(Illuminance, "light_sensor/raw", READINGS)
         self.fd: int | None = None
         self.count = 0
         self.skipped = dict.fromkeys(SKIP_REASONS, 0)

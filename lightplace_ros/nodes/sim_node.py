@@ -47,7 +47,7 @@ from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
-from lightplace_ros.nodes.qos import HISTORY, LATCHED
+from lightplace_ros.nodes.qos import HISTORY, LATCHED, READINGS
 from lightplace_ros.nodes.trace import StepTrace
 
 
@@ -81,7 +81,7 @@ class SimNode(Node):
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": len(self.poses) - 1, "config_id": self.config_id}, self.refused)
         self.pose_pub = self.create_publisher(CellPose, "robot_pose", HISTORY)
-        self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", 10)
+        self.raw_pub = self.create_publisher(Illuminance, "light_sensor/raw", READINGS)
         self.true_map_pub = self.create_publisher(OccupancyGrid, "sim/true_map", LATCHED)
         self.desired_pub = self.create_publisher(OccupancyGrid, "desired_map", LATCHED)
         self.live_pose_pub = self.create_publisher(PoseStamped, "robot/pose", LATCHED)
