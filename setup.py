@@ -32,6 +32,7 @@ NODES = {
     "lightplace_field_survey": "lightplace_ros.nodes.field_survey_node:main",
     "lightplace_simulated_lux": "lightplace_ros.nodes.simulated_lux_node:main",
     "lightplace_scripted_operator": "lightplace_ros.nodes.scripted_operator_node:main",
+    "lightplace_foxglove_bridge": "lightplace_ros.nodes.foxglove_bridge_node:main",
 }
 
 setup(

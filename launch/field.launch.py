@@ -36,6 +36,8 @@ def _graph(context):
                            time_scale=float(arg["time_scale"]),
                            operator=arg["operator"] or ("scripted" if rehearsal else "prompt"),
                            web_bind=arg["web_bind"], web_port=int(arg["web_port"]),
+                           foxglove_port=int(arg["foxglove_port"]) if arg["foxglove_port"]
+                           else None,
                            device=arg["device"])
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
     run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
@@ -66,6 +68,8 @@ def generate_launch_description() -> LaunchDescription:
                          "scripted (a rehearsal's default)"),
         ("web_bind", "127.0.0.1", "operator:=web: the page's address (another needs its token)"),
         ("web_port", "8642", "operator:=web: the page's TCP port"),
+        ("foxglove_port", "", "serve every topic live to the Foxglove app on this port ('' = "
+                              "no; a full ROS install can run foxglove_bridge instead)"),
         ("device", "", "serial device of the lux sensor ('' = the params file's)"),
     )
     return LaunchDescription([

@@ -14,7 +14,9 @@ three stand-ins:
 
 With ``operator="web"`` (a real run or a rehearsal) the graph also serves the operator page
 (``lightplace operator --web``) on ``web_bind``:``web_port``, for the phone of the person
-placing the lights; its URL (with the token off localhost) is in the operator's log.
+placing the lights; its URL (with the token off localhost) is in the operator's log. With
+``foxglove_port`` the graph serves every topic live to the Foxglove app
+(``nodes/foxglove_bridge_node.py``; a full ROS install can run foxglove_bridge instead).
 
 A run folder (:func:`prepare_run`) holds everything one field run leaves: ``params.yaml`` (the
 settings used: the params file as it was when the run started), ``run.yaml`` (the run's
@@ -101,6 +103,8 @@ class FieldOptions:
     operator: str = "prompt"
     web_bind: str = "127.0.0.1"    # the operator page's address (another one needs its token)
     web_port: int = 8642
+    #: serve every topic live to the Foxglove app on this port (None: no live view)
+    foxglove_port: int | None = None
     device: str = ""               # the lux sensor's serial device; '' = the params file's
     #: the simulated sensor's noise (model units; rehearsal only)
     sensor_noise_std: float = 1.0
@@ -231,6 +235,8 @@ def field_nodes(options: FieldOptions, part: str = "all") -> list[FieldNode]:
         nodes.append(FieldNode("operator", "lightplace", "lightplace_ros.cli", robot=False,
                                arguments=("operator", "--web", "--bind", options.web_bind,
                                           "--port", str(options.web_port))))
+    if options.foxglove_port is not None:
+        nodes.append(_node("foxglove_bridge", "foxglove_bridge", robot=False))
     if part == "all":
         return nodes
     return [node for node in nodes if node.robot == (part == "robot")]
@@ -267,6 +273,8 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
                           "light_sensor", "sensor_intensity_constant", 3070.811)))
     elif node.name == "operator" and options.operator == "scripted":
         values["time_scale"] = scale
+    elif node.name == "foxglove_bridge":
+        values.update(host="127.0.0.1", port=int(options.foxglove_port))
     return values
 
 

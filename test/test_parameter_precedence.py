@@ -25,7 +25,7 @@ from lightplace_ros.nodes._spin import command_line_parameters  # noqa: E402
 from field_helpers import START_TIMEOUT, RosProbe  # noqa: E402
 
 pytestmark = pytest.mark.timeout(600)
-#: sixteen node processes start at once (imports, scenarios) on a shared 2-core machine
+#: seventeen node processes start at once (imports, scenarios) on a shared 2-core machine
 STARTUP_TIMEOUT = 5 * START_TIMEOUT
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,6 +49,7 @@ CASES = {
     "simulated_lux_node": ("rate_hz", 50.0, 40.0,
                            {"device_link": "/tmp/lightplace_precedence_lux"}),
     "scripted_operator_node": ("delay", 2.0, 3.0, {}),
+    "foxglove_bridge_node": ("port", 8765, 0, {}),
 }
 
 

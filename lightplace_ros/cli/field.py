@@ -57,6 +57,10 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                              "needs the token printed at start)")
     parser.add_argument("--web-port", type=checks.non_negative_int, default=8642, metavar="N",
                         help="with --operator web: the page's TCP port")
+    parser.add_argument("--foxglove", nargs="?", type=checks.non_negative_int, const=8765,
+                        default=None, metavar="PORT",
+                        help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT "
+                             "(default port 8765)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
@@ -72,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     from lightplace_ros.field_graph import FieldOptions
     return run_field(args, FieldOptions(survey=not args.no_survey, device=args.device,
                                         operator=args.operator, web_bind=args.web_bind,
-                                        web_port=args.web_port))
+                                        web_port=args.web_port, foxglove_port=args.foxglove))
 
 
 def run_field(args: argparse.Namespace, options) -> int:

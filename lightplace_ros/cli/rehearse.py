@@ -35,4 +35,5 @@ def run(args: argparse.Namespace) -> int:
     return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
                                         time_scale=args.time_scale, operator=args.operator,
                                         web_bind=args.web_bind, web_port=args.web_port,
+                                        foxglove_port=args.foxglove,
                                         device=args.device, sensor_noise_std=args.sensor_noise))
