@@ -266,6 +266,7 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
         x, y = _start_position(run)
         values.update(x=x, y=y, time_scale=scale)
     elif node.name == "simulated_lux":
+        values.update(_grid_frame(run))
         values.update(device_link=str(run.folder / LUX_LINK), time_scale=scale,
                       noise_std=float(options.sensor_noise_std),
                       cycle=int(run.node_setting("light_sensor", "buffer_size", 15)),
@@ -278,13 +279,22 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
     return values
 
 
+def _grid_frame(run: FieldRun) -> dict:
+    """The bridge's grid transform (where the grid's corner is in the odometry frame)."""
+    return {name: float(run.node_setting("turtlebot_bridge", name, 0.0))
+            for name in ("grid_origin_x", "grid_origin_y", "grid_yaw")}
+
+
 def _start_position(run: FieldRun) -> tuple[float, float]:
-    """Where the rehearsal's robot stands at the start: the seeded start cell's centre."""
+    """Where the rehearsal's robot stands at the start, in the odometry frame: the seeded start
+    cell's centre, through the bridge's grid transform."""
+    from lightplace_ros.core.field.pose_source import GridFrame
     from lightplace_ros.core.light.scenario import make_scenario
     setting = lambda name, default: run.node_setting("kobuki", name, default)  # noqa: E731
     scenario = make_scenario(setting("level", "field"), int(setting("env_seed", 1)),
                              int(setting("seed", 0)), setting("regime", "default"))
-    x, y = scenario.world.cell_centres[scenario.start_cell]
+    frame = GridFrame(*_grid_frame(run).values())
+    x, y = frame.from_grid(*scenario.world.cell_centres[scenario.start_cell])
     return float(x), float(y)
 
 

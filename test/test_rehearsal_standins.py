@@ -11,8 +11,8 @@ import zlib
 import numpy as np
 import pytest
 
-from lightplace_ros.core.field.simulated_sensor import (StopWatch, reading_line, sensor_value,
-                                                         stop_noise)
+from lightplace_ros.core.field.simulated_sensor import (Dwell, dwell_noise, reading_line,
+                                                         sensor_value)
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.core.light.lighting import LightConfiguration as Config
 from lightplace_ros.core.light.scenario import make_scenario
@@ -25,31 +25,32 @@ WORLD = SCENARIO.world
 SENSOR_A = 3070.811
 
 
-def _noise(step: int, cycle: int, std: float) -> np.ndarray:
-    """The stop's noise, derived here from first principles: numpy's generator seeded with
-    (env_seed, seed, step, crc32 of the component's name)."""
-    sequence = np.random.SeedSequence([1, 0, step, zlib.crc32(b"simulated_lux")])
+def _noise(cell: int, config_id: int, cycle: int, std: float) -> np.ndarray:
+    """A dwell's noise, derived here from first principles: numpy's generator seeded with
+    (env_seed, seed, cell, config_id + 1, crc32 of the component's name)."""
+    sequence = np.random.SeedSequence([1, 0, cell, config_id + 1, zlib.crc32(b"simulated_lux")])
     return std * np.random.default_rng(sequence).standard_normal(cycle)
 
 
 # --- pure --------------------------------------------------------------------------------------
-def test_stop_noise_is_the_stops_own_stream():
-    table = stop_noise(1, 0, 7, 15, 2.5)
-    np.testing.assert_array_equal(table, _noise(7, 15, 2.5))
-    np.testing.assert_array_equal(stop_noise(1, 0, 7, 15, 2.5), table)     # any process
-    assert not np.array_equal(stop_noise(1, 0, 8, 15, 2.5), table)         # another stop
-    assert not np.array_equal(stop_noise(1, 1, 7, 15, 2.5), table)         # another run
-    np.testing.assert_array_equal(stop_noise(1, 0, 7, 5, 2.5), table[:5])  # a prefix
-    assert np.all(stop_noise(1, 0, 7, 15, 0.0) == 0.0)
+def test_dwell_noise_is_the_dwells_own_stream():
+    table = dwell_noise(1, 0, 7, 2, 15, 2.5)
+    np.testing.assert_array_equal(table, _noise(7, 2, 15, 2.5))
+    np.testing.assert_array_equal(dwell_noise(1, 0, 7, 2, 15, 2.5), table)     # any process
+    assert not np.array_equal(dwell_noise(1, 0, 8, 2, 15, 2.5), table)         # another cell
+    assert not np.array_equal(dwell_noise(1, 0, 7, 3, 15, 2.5), table)         # other lights
+    assert not np.array_equal(dwell_noise(1, 1, 7, 2, 15, 2.5), table)         # another run
+    np.testing.assert_array_equal(dwell_noise(1, 0, 7, 2, 5, 2.5), table[:5])  # a prefix
+    assert np.all(dwell_noise(1, 0, 7, 2, 15, 0.0) == 0.0)
     for bad in ((0, 1.0), (2.5, 1.0), (15, -1.0)):
         with pytest.raises(ValueError):
-            stop_noise(1, 0, 7, *bad)
+            dwell_noise(1, 0, 7, 2, *bad)
 
 
 def test_any_cycle_of_consecutive_readings_has_the_same_median_and_variance():
     """The light sensor's buffer of N = cycle readings, started at any line of the stop."""
     truth, cycle = 40.0, 15
-    noise = stop_noise(1, 0, 3, cycle, 1.0)
+    noise = dwell_noise(1, 0, 3, 0, cycle, 1.0)
     lines = [float(reading_line(truth + noise[j % cycle], SENSOR_A).split()[0])
              for j in range(4 * cycle)]
     outcomes = set()
@@ -68,16 +69,17 @@ def test_reading_lines_as_a_sketch_prints_them():
     assert sensor_value(100.0, 200.0) == 200.0
 
 
-def test_stopwatch_stops_and_settling():
-    watch = StopWatch(settle_time=0.1)
-    assert not watch.writing(0.0)                              # no pose yet
-    assert watch.on_pose(1, 10.0)
-    assert not watch.writing(10.05) and watch.writing(10.11)  # after the pose's burst
-    watch.hold(10.2)                                          # a configuration came
-    assert not watch.writing(10.25) and watch.writing(10.31)
-    assert not watch.on_pose(1, 12.0) and watch.step == 1     # the same pose again
-    assert watch.on_pose(2, 13.0) and not watch.writing(13.05) and watch.writing(13.2)
-    assert not watch.on_pose(0, 14.0) and watch.step == 2     # an older step starts nothing
+def test_dwell_changes_with_the_cell_and_the_lights_and_settles():
+    dwell = Dwell(settle_time=0.1)
+    assert not dwell.writing(0.0)                                   # no cell yet
+    assert dwell.on_cell(4, 10.0) and not dwell.on_cell(4, 10.05)   # the same cell again
+    assert not dwell.writing(10.05) and dwell.writing(10.11)
+    dwell.j = 7
+    assert dwell.on_configuration(0, 10.2) and dwell.j == 0         # the lights changed
+    assert not dwell.writing(10.25) and dwell.writing(10.31)
+    assert not dwell.on_configuration(0, 10.4) and dwell.writing(10.4)
+    dwell.j = 3
+    assert dwell.on_cell(5, 11.0) and dwell.j == 0 and (dwell.cell, dwell.config_id) == (5, 0)
 
 
 # --- nodes -------------------------------------------------------------------------------------
@@ -85,11 +87,12 @@ rclpy = pytest.importorskip("rclpy")
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import Illuminance  # noqa: E402
 
 from lightplace_msgs.action import ApplyConfiguration  # noqa: E402
-from lightplace_msgs.msg import CellPose, LightConfiguration  # noqa: E402
+from lightplace_msgs.msg import LightConfiguration  # noqa: E402
 
 from lightplace_ros import conversions  # noqa: E402
 from lightplace_ros.launcher import NodeSpec  # noqa: E402
@@ -102,15 +105,16 @@ LIGHTS = np.array([[0.5, 0.5], [1.2, 3.0], [3.5, 3.5], [4.0, 0.6]])
 CYCLE, STD = 5, 3.0
 
 
-def _expected_cycle(config: Config | None, step: int, cell: int, cycle: int = CYCLE,
+def _expected_cycle(config: Config | None, config_id: int, cell: int, cycle: int = CYCLE,
                     std: float = STD) -> list[float]:
-    """Stop ``step``'s cycle of readings as the driver parses them, from the simulated truth."""
+    """The cycle of readings in ``cell`` under configuration ``config_id`` as the driver parses
+    them, from the simulated truth."""
     env = SimulatedEnvironment(SCENARIO, 0.0, np.random.default_rng(0))
     if config is not None:
         env.apply_configuration(config)
     truth = (SCENARIO.unknown if config is None else env.true_total)[WORLD.free_index[cell]]
     return [float(f"{max(0.0, (truth + n) * SENSOR_A / 100.0):.2f}")
-            for n in _noise(step, cycle, std)]
+            for n in _noise(cell, config_id, cycle, std)]
 
 
 def _in_cycle(values: list[float], cycle: list[float]) -> bool:
@@ -140,7 +144,8 @@ def test_simulated_lux_refuses_a_device_link_that_is_a_file(ros_isolation, tmp_p
 
 
 def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
-    """Cyclic readings of the true light at each stop, none from the banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a
+    """Cyclic readings of the true light in the robot's cell (from odometry), none from the
+    banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a
     restarted process (kill -9)."""
     link = tmp_path / "lux"
     link.symlink_to(tmp_path / "gone")          # a stale link from an earlier run: replaced
@@ -158,7 +163,16 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
             watch = [driver, lux]
             p.node.create_subscription(Illuminance, "light_sensor/raw",
                                        lambda m: readings.append(m.illuminance), 1000)
-            pose_pub = p.node.create_publisher(CellPose, "robot_pose", HISTORY)
+            odom_pub = p.node.create_publisher(Odometry, "odom", 10)
+            robot = {"cell": cells[0]}
+
+            def publish_odom() -> None:
+                """The robot at its cell's centre (the grid is the odometry frame here)."""
+                msg = Odometry()
+                (msg.pose.pose.position.x, msg.pose.pose.position.y) = \
+                    WORLD.cell_centres[robot["cell"]]
+                odom_pub.publish(msg)
+            p.node.create_timer(0.02, publish_odom)
             config_pub = p.node.create_publisher(LightConfiguration, "light_configuration",
                                                  HISTORY)
             p.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: [
@@ -169,25 +183,24 @@ def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
                 return int(driver_status.get("dropped inputs", 0))
             p.spin_until(lambda: skipped() >= 2, START_TIMEOUT, "the banner skipped", watch)
             assert "'lux sensor ready'" in driver.stderr("serial_lux")
-            assert readings == []                              # no pose yet: nothing written
+            assert readings == []                      # no lights, no step-0 pose: nothing
             config_pub.publish(conversions.configuration_to_msg(config, 0, 0))
             p.spin_until(lambda: "configuration 0 in place" in lux.stderr("simulated_lux"),
                          START_TIMEOUT, "the configuration at the sensor", watch)
-            # stop 1: its cycle, over and over
-            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[0], 1))
-            stop1 = _expected_cycle(config, 1, cells[0])
+            # the first cell: its cycle, over and over
+            stop1 = _expected_cycle(config, 0, cells[0])
             p.spin_until(lambda: len(readings) >= 3 * CYCLE, 20.0, "stop 1's readings", watch)
             assert _in_cycle(readings, stop1), (readings, stop1)
-            # stop 2, elsewhere: its own cycle, once the pose is in
+            # another cell: its own cycle, once odometry shows the robot there
             before = len(readings)
-            pose_pub.publish(conversions.cell_pose_to_msg(WORLD, cells[1], 2))
-            stop2 = _expected_cycle(config, 2, cells[1])
+            robot["cell"] = cells[1]
+            stop2 = _expected_cycle(config, 0, cells[1])
             p.spin_until(lambda: len(readings) >= before + 3 * CYCLE, 20.0, "stop 2", watch)
             started = next(i for i in range(before, len(readings)) if _in_cycle(readings[i:], stop2))
             assert _in_cycle(readings[before:started], stop1)     # stop 1's until then
             assert _in_cycle(readings[started:], stop2), (readings[started:], stop2)
             assert not set(stop1) & set(stop2)
-            # kill -9 and start again: same stop, same cycle, from the pose history
+            # kill -9 and start again: same cell, same cycle
             os.kill(lux.pid("simulated_lux"), signal.SIGKILL)
             p.spin_until(lambda: "unplugged" in driver.stderr("serial_lux")
                          or "disappeared" in driver.stderr("serial_lux"), 10.0, "unplug",
@@ -322,7 +335,8 @@ def test_light_sensor_measures_the_median_of_each_stops_cycle(ros_isolation, tmp
         finally:
             p.close()
     for step, cell in enumerate(route[1:], start=1):
-        cycle = np.array(_expected_cycle(config, step, cell, 15, 1.0)) * 100.0 / SENSOR_A
+        # the light sensor scales by INTENSITY_CONSTANT / sensor_intensity_constant, one factor
+        cycle = np.array(_expected_cycle(config, 0, cell, 15, 1.0)) * (100.0 / SENSOR_A)
         assert measurements[step].cell == cell
         assert measurements[step].value == float(np.median(cycle)), step
         assert measurements[step].variance == pytest.approx(

@@ -5,26 +5,24 @@ replaced; a path that exists and is not a symlink is refused), so the unchanged 
 driver reads it with ``device`` = that link, in whichever order the two start. It writes what
 a lux sketch prints, ``412.53 lx`` lines at ``rate_hz`` x ``time_scale``, of the simulated
 truth of the seeded room (``core.mission.SimulatedEnvironment``: the newest configuration by
-config id on ``light_configuration``, before any the unknown light alone) at the cell of the
-newest ``robot_pose``, in sensor units (x ``sensor_intensity_constant`` /
-``INTENSITY_CONSTANT``). At a stop of step >= 1 it writes nothing before a configuration has
-come (every mission places one at step 0 first: the configuration history is still on its
-way), and nothing for ``settle_time`` after a pose or a configuration (the histories a
-restarted node receives come in bursts). The ``banner`` lines go out each time a driver opens
-the port, as a board that resets on open prints its banner (lines written before the driver
-opened it are flushed by the driver's own raw-mode set-up); an open shows as the pty's speed
-changing from ``MARK_SPEED``, which this node sets again after each banner.
+config id on ``light_configuration``) at the robot's cell (its ``odom`` pose in the grid frame
+of ``grid_origin_x/y``, ``grid_yaw``, the bridge's), in sensor units (x
+``sensor_intensity_constant`` / ``INTENSITY_CONSTANT``). Before the first configuration it
+writes the unknown light alone, and only while the newest ``robot_pose`` is step 0: a
+restarted node's configuration history may still be on its way. The ``banner`` lines go out
+each time a driver opens the port, as a board that resets on open prints its banner (lines
+written before the driver opened it are flushed by the driver's own raw-mode set-up); an open
+shows as the pty's speed changing from ``MARK_SPEED``, which this node sets again after each
+banner.
 
-Determinism (``core/field/simulated_sensor.py``): stop k's j-th line is its true light plus
-``stop_noise(k)[j % cycle]``, the same in every process, so with ``cycle`` = the light sensor's
-``buffer_size`` its median of any N consecutive lines is the same. Lines of stop k written
-while the robot drives to stop k+1 (until this node has its pose) are stamped before the light
-sensor's ``settle_time`` after that pose, so none of them is taken for stop k+1. A line is
-written only while fewer than ``MAX_BACKLOG`` bytes wait unread in the pty (nobody reading)
-and j counts written lines, so what a driver reads of a stop is always consecutive lines.
-Not covered: this node or the driver restarted alone while the light sensor holds part of a
-stop's buffer (two cycles' starts are then mixed); a whole-graph resume restarts the light
-sensor too, and ``cycle`` = 1 (every line of a stop alike) covers any restart.
+Determinism (``core/field/simulated_sensor.py``): the j-th line of a dwell (the robot in one
+cell under one configuration) is its true light plus ``dwell_noise(cell, config)[j % cycle]``,
+the same in every process, so with ``cycle`` = the light sensor's ``buffer_size`` its median
+of any N consecutive lines of a stop is the same. A line is written only while fewer than
+``MAX_BACKLOG`` bytes wait unread in the pty (nobody reading) and j counts written lines, so
+what a driver reads of a dwell is always consecutive lines. Not covered: this node or the
+driver restarted alone while the light sensor holds part of a stop's buffer (two cycles'
+starts are then mixed); a whole-graph resume restarts the light sensor too.
 """
 from __future__ import annotations
 
@@ -39,12 +37,14 @@ from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from nav_msgs.msg import Odometry
 
 from lightplace_msgs.msg import CellPose, LightConfiguration
 
 from lightplace_ros import conversions
-from lightplace_ros.core.field.simulated_sensor import (COMPONENT, StopWatch, reading_line,
-                                                         stop_noise)
+from lightplace_ros.core.field.pose_source import GridFrame, yaw_of
+from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_noise,
+                                                         reading_line)
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
@@ -75,23 +75,26 @@ class SimulatedLuxNode(Node):
         rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)
         scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)", 1e-3)
         settle = declare_double(self, "settle_time", 0.1, "nothing is written for this long "
-                                "after a pose or a configuration: their histories come in "
-                                "bursts after a restart (s)")
+                                "after the robot's cell or the configuration changed: the "
+                                "configuration history comes in a burst after a restart (s)")
+        # the bridge's grid transform: odometry is in the odom frame, cells in the grid's
+        self.grid = GridFrame(*(float(declare(self, name, 0.0))
+                                for name in ("grid_origin_x", "grid_origin_y", "grid_yaw")))
         self.banner = self._declare_banner()
-        self.watch = StopWatch(settle_time=settle)
+        self.dwell = Dwell(settle_time=settle)
         self.config_id = -1
-        self.cell: int | None = None
+        self.step: int | None = None     # the newest pose's: before a configuration, only 0
         self.noise = None
-        self.j = 0
         self.written = 0
         self.master, self.slave = self._open_pty()
         self.diagnostics = NodeDiagnostics(self, lambda: {
-            "step": -1 if self.watch.step is None else self.watch.step,
+            "step": -1 if self.step is None else self.step,
             "config_id": self.config_id, "readings": self.written},
             hardware_id=str(self.link))
         self.create_subscription(LightConfiguration, "light_configuration",
                                  self.on_configuration, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
+        self.create_subscription(Odometry, "odom", self.on_odom, 10)
         self.create_timer(1.0 / (rate * scale), self.on_tick)
         self.get_logger().info(f"simulated lux sensor on {self.link} -> {os.ttyname(self.slave)}: "
                                f"level {scenario.level.name}, env {self.settings.env_seed}, "
@@ -155,20 +158,22 @@ class SimulatedLuxNode(Node):
             self._error(f"configuration {msg.config_id} not simulated: {exc}")
             return
         self.config_id = msg.config_id
-        self.watch.hold(time.monotonic())
+        self._new_dwell(self.dwell.on_configuration(msg.config_id, time.monotonic()))
         self.get_logger().info(f"configuration {msg.config_id} in place")
 
     def on_pose(self, msg: CellPose) -> None:
-        if not self.watch.on_pose(msg.step, time.monotonic()):
-            return
-        try:
-            self.cell = self.world.require_free_cell(msg.cell)
-        except ValueError as exc:
-            self.cell = None
-            self._error(f"pose of step {msg.step}: {exc}; no readings")
-        self.noise = stop_noise(self.settings.env_seed, self.settings.seed, msg.step,
-                                self.cycle, self.noise_std)
-        self.j = 0
+        self.step = max(msg.step, self.step or 0)
+
+    def on_odom(self, msg: Odometry) -> None:
+        pose = msg.pose.pose
+        x, y, _ = self.grid.to_grid(pose.position.x, pose.position.y,
+                                    yaw_of(pose.orientation.z, pose.orientation.w))
+        self._new_dwell(self.dwell.on_cell(self.world.nearest_cell((x, y)), time.monotonic()))
+
+    def _new_dwell(self, changed: bool) -> None:
+        if changed and self.dwell.cell is not None:
+            self.noise = dwell_noise(self.settings.env_seed, self.settings.seed, self.dwell.cell,
+                                     self.dwell.config_id, self.cycle, self.noise_std)
 
     # --- output -------------------------------------------------------------------------------
     def on_tick(self) -> None:
@@ -176,15 +181,19 @@ class SimulatedLuxNode(Node):
             self._mark(self.slave)
             for line in self.banner:
                 self._write(line + "\n")
-        if not self.watch.writing(time.monotonic()) or self.cell is None or (
-                self.config_id < 0 and self.watch.step > 0):
+        # before the first configuration only at the start (a restarted node's configuration
+        # history may still be on its way; no stop after step 0 is measured without lights)
+        if not self.dwell.writing(time.monotonic()) or (
+                self.config_id < 0 and (self.step is None or self.step > 0)):
             return
-        index = self.world.free_index[self.cell]
+        index = self.world.free_index[self.dwell.cell]
+        if index < 0:
+            return       # odometry in an obstacle cell: no light to simulate there
         truth = (self.env.scenario.unknown if self.env.true_total is None
                  else self.env.true_total)[index]
-        if self._write(reading_line(truth + self.noise[self.j % self.cycle],
+        if self._write(reading_line(truth + self.noise[self.dwell.j % self.cycle],
                                     self.sensor_constant)):
-            self.j += 1
+            self.dwell.j += 1
             self.written += 1
 
     def _error(self, message: str) -> None:

@@ -1,19 +1,23 @@
 """The pure parts of the simulated lux sensor (``nodes/simulated_lux_node.py``) of a rehearsal.
 
 A rehearsal resumed after a SIGKILL must measure what an uninterrupted one measures, although
-the light sensor node takes "the first N readings after the stop" at whatever moment its
-processes (re)start. So the readings of a stop are a fixed cycle: stop ``step``'s j-th reading
-is the true light plus ``stop_noise(...)[j % cycle]``, the noise drawn from the stop's own
-stream (``core.seeding``: component ``simulated_lux``, the mission's seeds and the step). With
-``cycle`` = N any N consecutive readings of a stop hold the same values, so their median and
-spread do not depend on which N the light sensor took.
+the light sensor node takes "the first N readings stamped ``settle_time`` after a stop's pose"
+at whatever moment its processes (re)start. So what the sensor writes depends only on where the
+robot is and which lights are in place, never on when a message arrived: while the robot is in
+cell c (its odometry's nearest cell) under configuration f, the j-th reading since it came
+there (or since f came) is the true light of c plus ``dwell_noise(...)[j % cycle]``, drawn from
+the stream of (c, f) (``core.seeding``: component ``simulated_lux``, the mission's seeds, c
+and f). With ``cycle`` = N any N consecutive readings of a dwell hold the same values, so their
+median and spread do not depend on which N the light sensor took. The robot arrives at a stop
+well inside its cell (within the bridge's position tolerance), so every reading stamped after
+the stop's settle time is of that cell, whenever the stop's pose reached anyone. (An earlier
+version keyed the noise by the stop's step, learnt from the pose: a pose that reached the
+sensor late let a reading of the last stop into the next one's buffer, 1 stop in ~700 under
+load.) The price: the same cell under the same lights, visited twice, reads the same values.
 
-A reading written after the robot left a stop and before the next pose reached the sensor
-would be taken for the next stop: :class:`StopWatch` says when the robot is at a stop (from
-its pose until odometry shows it moving), and the sensor writes only then. It also holds the
-readings for a moment after each pose and configuration: a restarted sensor receives the pose
-and configuration histories in bursts, and a reading written between two messages of a burst
-would be of a past stop or light.
+:class:`Dwell` also holds the readings for ``settle_time`` after each change of cell or
+configuration: a restarted sensor receives the configuration history in a burst, and a
+reading written between two of its messages would be of a past light.
 """
 from __future__ import annotations
 
@@ -27,14 +31,17 @@ from lightplace_ros.core.seeding import component_rng
 COMPONENT = "simulated_lux"
 
 
-def stop_noise(env_seed: int, seed: int, step: int, cycle: int, std: float) -> np.ndarray:
-    """(cycle,) the noise of stop ``step``'s readings, model units: ``cycle`` normal draws of
-    standard deviation ``std`` (0 = noise-free) from the stop's own stream."""
+def dwell_noise(env_seed: int, seed: int, cell: int, config_id: int, cycle: int,
+                std: float) -> np.ndarray:
+    """(cycle,) the noise of the readings in ``cell`` under configuration ``config_id`` (-1:
+    none yet), model units: ``cycle`` normal draws of standard deviation ``std`` (0 =
+    noise-free) from that dwell's own stream."""
     if int(cycle) != cycle or cycle < 1:
         raise ValueError(f"cycle must be a positive integer, got {cycle}")
     if not std >= 0:
         raise ValueError(f"noise std must be >= 0, got {std}")
-    return std * component_rng(COMPONENT, env_seed, seed, step).standard_normal(int(cycle))
+    return std * component_rng(COMPONENT, env_seed, seed, cell, config_id + 1).standard_normal(
+        int(cycle))
 
 
 def sensor_value(model_value: float, sensor_constant: float) -> float:
@@ -49,29 +56,31 @@ def reading_line(model_value: float, sensor_constant: float) -> str:
 
 
 @dataclass
-class StopWatch:
-    """Which stop the readings are of, and whether to write now. A pose of a later step than
-    any seen starts stop ``step``. ``writing``: at a stop, and ``settle_time`` has passed since
-    its pose and since the last ``hold`` (a configuration came). The robot leaving needs no
-    rule: it moves only once the stop is measured, and readings taken on the way are stamped
-    before the next stop, which the light sensor takes only from ``settle_time`` after its
-    pose. Times are the receiver's (seconds, any monotonic clock)."""
+class Dwell:
+    """Where the readings are taken: the robot's cell and the configuration in place, and
+    ``j``, the readings written since either changed. ``writing``: a cell is known, and
+    ``settle_time`` has passed since the last change. Times are the receiver's (seconds, any
+    monotonic clock)."""
 
     settle_time: float = 0.1
-    step: int | None = None
+    cell: int | None = None
+    config_id: int = -1
     since: float = 0.0
-    held: float = float("-inf")
+    j: int = 0
 
-    def on_pose(self, step: int, now: float) -> bool:
-        """A pose; True when it starts a new stop."""
-        if self.step is not None and step <= self.step:
+    def on_cell(self, cell: int, now: float) -> bool:
+        """The robot's cell now; True when it is another one (a new dwell)."""
+        if cell == self.cell:
             return False
-        self.step, self.since = int(step), now
+        self.cell, self.since, self.j = int(cell), now, 0
         return True
 
-    def hold(self, now: float) -> None:
-        """An input changed (a configuration): no readings for ``settle_time``."""
-        self.held = now
+    def on_configuration(self, config_id: int, now: float) -> bool:
+        """The configuration in place now; True when it is another one (a new dwell)."""
+        if config_id == self.config_id:
+            return False
+        self.config_id, self.since, self.j = int(config_id), now, 0
+        return True
 
     def writing(self, now: float) -> bool:
-        return self.step is not None and now - max(self.since, self.held) >= self.settle_time
+        return self.cell is not None and now - self.since >= self.settle_time
