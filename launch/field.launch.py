@@ -22,7 +22,7 @@ from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch_ros.actions import Node
 
 from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions, field_nodes,
-                                        node_parameters, prepare_run)
+                                        prepare_run, write_node_parameters)
 from lightplace_ros.field_config import field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, run_rules
 
@@ -42,9 +42,10 @@ def _graph(context):
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
     run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
     specs = field_nodes(run.options, arg["part"])
+    own = str(write_node_parameters(run, specs))    # after the params file, so it wins
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
                   arguments=list(node.arguments), output="screen",
-                  parameters=[str(run.params_file), node_parameters(run, node)])
+                  parameters=[str(run.params_file), own])
              for node in specs]
     finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
     verb = "resuming" if run.resumed else "new"

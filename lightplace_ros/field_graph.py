@@ -298,6 +298,20 @@ def _start_position(run: FieldRun) -> tuple[float, float]:
     return float(x), float(y)
 
 
+def write_node_parameters(run: FieldRun, nodes: list[FieldNode]) -> Path:
+    """``node_parameters`` of ``nodes`` as a params file in the run folder (one section per
+    node), for ``ros2 launch``: launch_ros hands a parameter dict over as a ``/**`` section,
+    which the params file's own node section (``serial_lux: device``) would beat, so the
+    rehearsal's sensor link or a run's checkpoint paths would be ignored. A node section of a
+    later file wins. The file also records what each node of the run got."""
+    import yaml
+    path = run.folder / "node_params.yaml"
+    path.write_text(yaml.safe_dump({node.name: {"ros__parameters": node_parameters(run, node)}
+                                    for node in nodes if node_parameters(run, node)},
+                                   sort_keys=False))
+    return path
+
+
 def field_specs(run: FieldRun, part: str = "all") -> list[NodeSpec]:
     """The pip launcher's node specs of the run: every node reads the run's params file,
     then its own parameters; the survey's exit 0 ends the run."""

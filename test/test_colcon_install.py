@@ -157,12 +157,16 @@ def test_sim_launch_exit_status_is_the_mission_outcome(ros2_launch, tmp_path):
     out, _ = failed.communicate(timeout=240)
     assert failed.returncode == 1, out
     assert "exited with code 2 while the graph was running" in out and "lightplace_sim" in out
-    assert "process has died" not in out.split("while the graph was running")[1]
+    # the others stop cleanly; the monitor, stopped before it had a result, says so (exit 1)
+    after = out.split("while the graph was running")[1]
+    assert [line for line in after.splitlines() if "process has died" in line] == [
+        line for line in after.splitlines() if "process has died" in line
+        and "lightplace_mission_monitor" in line and "exit code 1" in line]
 
 
 def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
     """A SIGINT to the launch process only (kill -INT, a supervisor) during the mission: every
-    node gets it at once and ends cleanly; plain launch would wait 5 s and then log SIGTERM
+    node gets it at once and ends; plain launch would wait 5 s and then log SIGTERM
     escalations."""
     pytest.importorskip("rclpy")
     from lightplace_msgs.msg import StepReport
@@ -183,8 +187,13 @@ def test_sigint_to_launch_alone_stops_every_node_cleanly(ros2_launch, tmp_path):
     run.send_signal(signal.SIGINT)
     out, _ = run.communicate(timeout=60)
     assert run.returncode == 0, out
-    assert "escalating to 'SIGTERM'" not in out and "process has died" not in out, out
-    assert out.count("process has finished cleanly") == 6, out
+    assert "escalating to 'SIGTERM'" not in out, out
+    # every node ends at once; the monitor, stopped before the mission's end, exits 1 with
+    # "no result written": no false success (issue 29)
+    assert out.count("process has finished cleanly") == 5, out
+    died = [line for line in out.splitlines() if "process has died" in line]
+    assert len(died) == 1 and "lightplace_mission_monitor" in died[0] and "exit code 1" in died[0]
+    assert "stopped before the mission ended: no result written" in out
 
 
 def _short_field_params(path: Path) -> Path:

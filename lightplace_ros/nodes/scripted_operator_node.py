@@ -61,6 +61,10 @@ class ScriptedOperatorNode(Node):
                                               "often while answering (rehearsal seconds)", 1e-3)
         self.time_scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)",
                                          1e-3)
+        # the prompt's section of a field params file (it stands in for the prompt): declared
+        # so that it is no misspelt parameter; the scripted answer comes before it runs out
+        declare_double(self, "response_timeout", 600.0, "the prompt's (unused here: the "
+                       "scripted operator answers after delay)")
         self.abort_once = set(self._declare_ids())
         self.answered: dict[tuple[int, int], ApplyConfiguration.Result] = {}
         self.open: _Open | None = None
