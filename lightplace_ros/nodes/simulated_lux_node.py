@@ -18,10 +18,11 @@ banner.
 Determinism (``core/field/simulated_sensor.py``): the j-th line of a dwell (the robot in one
 cell under one configuration) is its true light plus ``dwell_noise(cell, config)[j % cycle]``,
 the same in every process, so with ``cycle`` = the light sensor's ``buffer_size`` its median
-of any N consecutive lines of a stop is the same. A line is written only while fewer than
-``MAX_BACKLOG`` bytes wait unread in the pty (nobody reading) and j counts written lines, so
-what a driver reads of a dwell is always consecutive lines. Not covered: this node or the
-driver restarted alone while the light sensor holds part of a stop's buffer (two cycles'
+of any N consecutive lines of a stop is the same. A line is written only while at most
+``MAX_BACKLOG`` bytes (two lines) wait unread in the pty and j counts written lines, so what a
+driver reads of a dwell is always consecutive lines, each read within about two of its polls
+of being written (it stamps a line when it reads it). Not covered: this node or the driver
+restarted alone while the light sensor holds part of a stop's buffer (two cycles'
 starts are then mixed); a whole-graph resume restarts the light sensor too.
 """
 from __future__ import annotations
@@ -54,7 +55,11 @@ from lightplace_ros.nodes.qos import HISTORY
 #: the pty speed this node sets; a driver opening the port sets its own baud rate
 MARK_SPEED = termios.B1200
 #: bytes unread in the pty above which no line is written (no driver reading it)
-MAX_BACKLOG = 1024
+#: bytes that may wait unread in the pty before the next reading: two lines. The driver stamps
+#: a line when it reads it, so a line that waited carries the time of the read, not of the
+#: light it holds: with 1024 bytes (~0.2 s of readings at 500/s) a driver that fell behind at a
+#: stop took readings of the cell before it for the new stop (3 stops of 158 in one survey)
+MAX_BACKLOG = 24
 DEFAULT_BANNER = ["lux sensor ready", "mode: continuous high-res"]
 
 
@@ -130,10 +135,11 @@ class SimulatedLuxNode(Node):
         attrs[4] = attrs[5] = MARK_SPEED
         termios.tcsetattr(fd, termios.TCSANOW, attrs)
 
-    def _write(self, text: str) -> bool:
-        """Write ``text`` whole, or nothing while the port's backlog is full."""
+    def _write(self, text: str, whatever_waits: bool = False) -> bool:
+        """Write ``text`` whole, or nothing while more than ``MAX_BACKLOG`` bytes wait unread
+        (``whatever_waits``: write it anyway, e.g. the banner)."""
         backlog = struct.unpack("i", fcntl.ioctl(self.slave, termios.FIONREAD, b"\0" * 4))[0]
-        if backlog + len(text) > MAX_BACKLOG:
+        if backlog + len(text) > MAX_BACKLOG and not whatever_waits:
             return False
         try:
             return os.write(self.master, text.encode()) == len(text)
@@ -180,7 +186,7 @@ class SimulatedLuxNode(Node):
         if termios.tcgetattr(self.slave)[4] != MARK_SPEED:   # a driver opened the port
             self._mark(self.slave)
             for line in self.banner:
-                self._write(line + "\n")
+                self._write(line + "\n", whatever_waits=True)
         # before the first configuration only at the start (a restarted node's configuration
         # history may still be on its way; no stop after step 0 is measured without lights)
         if not self.dwell.writing(time.monotonic()) or (
