@@ -21,7 +21,7 @@ def field_result_figure(result: dict, world: World, path) -> None:
         measured[surveyed] = [c["measured"] for c in cells]
         image = ax.imshow(_grid_image(world, measured), origin="lower", cmap="inferno",
                           extent=(x0, x1, y0, y1), vmin=0, vmax=np.nanmax(measured))
-        fig.colorbar(image, ax=ax, shrink=0.8, label="measured light (sensor units)")
+        fig.colorbar(image, ax=ax, shrink=0.8, label="measured light (model units)")
         error = np.array([c["error"] for c in cells])
         limit = max(float(np.abs(error).max()), 1e-9)
         dots = ax.scatter([c["x"] for c in cells], [c["y"] for c in cells], c=error, s=120,
