@@ -26,19 +26,22 @@ class Rehearsal:
     runs_dir: Path
     stdout_path: Path
     stderr_path: Path
+    start: int = 1          # which start of its run folder this is (logs/start_N)
 
     @property
     def folder(self) -> Path | None:
         folders = sorted(p for p in self.runs_dir.iterdir() if p.is_dir())
         return folders[0] if folders else None
 
-    def log(self, node: str) -> str:
-        """Everything ``node`` wrote to stderr in every start of the run."""
+    def log(self, node: str, this_start: bool = False) -> str:
+        """Everything ``node`` wrote to stderr in every start of the run (``this_start``: in
+        the newest start only)."""
         folder = self.folder
         if folder is None:
             return ""
+        pattern = f"start_{self.start}/{node}.err" if this_start else f"start_*/{node}.err"
         return "".join(p.read_text(errors="replace")
-                       for p in sorted((folder / "logs").glob(f"*/{node}.err")))
+                       for p in sorted((folder / "logs").glob(pattern)))
 
     def wait(self, timeout: float) -> int:
         try:
@@ -60,10 +63,13 @@ def start_rehearsal(iso, runs_dir: Path, *args: str, name: str = "rehearse") -> 
     out, err = runs_dir.parent / f"{name}.out", runs_dir.parent / f"{name}.err"
     argv = [*LIGHTPLACE, "rehearse", "--runs-dir", str(runs_dir), "--domain-id",
             str(iso.domain_id), *args]
+    # a resumed folder's next start is numbered after its bags, as field_graph numbers it
+    start = 1 if "--resume" not in args else \
+        len(list(Path(args[args.index("--resume") + 1]).glob("bag_*.mcap"))) + 1
     with open(out, "w") as stdout, open(err, "w") as stderr:
         proc = subprocess.Popen(argv, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL,
                                 env=iso.env, cwd=ROOT, start_new_session=True)
-    run = Rehearsal(proc, runs_dir, out, err)
+    run = Rehearsal(proc, runs_dir, out, err, start)
     _STARTED.append(run)
     return run
 
@@ -76,11 +82,13 @@ def kill_leftovers() -> None:
             kill_all(run)
 
 
-def wait_for_log(run: Rehearsal, node: str, pattern: str, timeout: float) -> re.Match:
-    """Poll ``node``'s log until ``pattern`` appears (the rehearsal must still run)."""
+def wait_for_log(run: Rehearsal, node: str, pattern: str, timeout: float,
+                 this_start: bool = False) -> re.Match:
+    """Poll ``node``'s log (``this_start``: of the newest start only) until ``pattern``
+    appears (the rehearsal must still run)."""
     deadline = time.monotonic() + timeout
     regex = re.compile(pattern, re.M)
-    while (found := regex.search(run.log(node))) is None:
+    while (found := regex.search(run.log(node, this_start))) is None:
         if run.proc.poll() is not None:
             pytest.fail(f"rehearsal ended ({run.proc.returncode}) before {node} logged "
                         f"{pattern!r}:\n{run.stderr()[-3000:]}")

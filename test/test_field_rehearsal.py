@@ -156,15 +156,17 @@ def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
     assert len(measured) == len(set(measured)), "a step was measured twice"
 
 
-#: each field node killed alone, in turn, in one rehearsal: (victim module, after this log line)
+#: each field node killed alone, in turn, in one rehearsal: (victim module, the node whose
+#: log of the running start names the moment, the line); in the order the moments come
+#: (SHORT re-places the lights at steps 0, 7 and 11)
 ONE_AT_A_TIME = (
     ("turtlebot_bridge_node", "light_sensor", r"measured step 2\b"),
+    ("light_sensor_node", "light_sensor", r"measured step 4\b"),
+    ("belief_node", "light_sensor", r"measured step 5\b"),
+    ("planner_node", "light_sensor", r"measured step 6\b"),
     ("scripted_operator_node", "operator", r"request .*configuration 1\b"),
-    ("light_sensor_node", "light_sensor", r"measured step 5\b"),
-    ("belief_node", "light_sensor", r"measured step 7\b"),
-    ("planner_node", "light_sensor", r"measured step 9\b"),
-    ("placer_node", "light_sensor", r"measured step 10\b"),
-    ("serial_lux_node", "light_sensor", r"measured step 11\b"),
+    ("placer_node", "light_sensor", r"measured step 9\b"),
+    ("serial_lux_node", "light_sensor", r"measured step 10\b"),
     ("recorder_node", "field_survey", r"survey: 10 of"),
     ("field_survey_node", "field_survey", r"survey: 20 of"),
     ("kobuki_standin_node", "field_survey", r"survey: 30 of"),
@@ -181,7 +183,7 @@ def test_each_field_node_killed_alone_ends_the_run_and_resume_continues_it(
                           TIME_SCALE, "-q", name="start_1")
     folder = None
     for n, (victim, node, line) in enumerate(ONE_AT_A_TIME, start=2):
-        wait_for_log(run, node, line, 600)
+        wait_for_log(run, node, line, 600, this_start=True)
         kill_node(run, victim)
         assert run.wait(120) == 1, run.stderr()[-3000:]
         assert "continue with --resume" in run.stderr()

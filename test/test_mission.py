@@ -36,7 +36,7 @@ def test_cli_reports_bad_flags_without_traceback():
     proc = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--steps", "0", "--json"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
-    assert "argument --steps: must be an integer >= 1" in proc.stderr
+    assert "argument --steps: must be an integer in 1..2147483647" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

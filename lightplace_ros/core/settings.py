@@ -77,7 +77,9 @@ class MissionSettings:
                           ("max_reconfigurations", 0), ("min_steps_between_reconfigurations", 0)):
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or not low <= value <= INT32_MAX:
-                raise MissionError(f"{name} must be an integer in {low}..{INT32_MAX}, got {value}")
+                meaning = " (0 = unlimited)" if "reconfigurations" in name else ""
+                raise MissionError(f"{name} must be an integer in {low}..{INT32_MAX}{meaning}, "
+                                   f"got {value}")
         if self.trigger == "every" and (int(self.trigger_param) != self.trigger_param
                                         or self.trigger_param < 1):
             raise MissionError(f"the Every-n period (trigger_param) must be a positive integer, "

@@ -46,8 +46,14 @@ class MissionMonitorNode(Node):
         if not self.result_file:
             raise ParameterError("parameter 'result_file' must name the file to write the result to")
         # a result left by an earlier run must not pass for this one's (launch_rules.run_rules
-        # counts the monitor's exit as the mission's end only when the file exists)
-        Path(self.result_file).unlink(missing_ok=True)
+        # counts the monitor's exit as the mission's end only when the file exists); only a
+        # regular file is removed and replaced: `result_file:=/dev/null` once deleted the
+        # machine's /dev/null
+        target = Path(self.result_file)
+        if target.exists() and not target.is_file():
+            raise ParameterError(f"parameter 'result_file' = {self.result_file!r} exists and is "
+                                 f"not a regular file")
+        target.unlink(missing_ok=True)
         self.written = False
         self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng("unused"))
         self.start_cell = scenario.start_cell
