@@ -40,7 +40,11 @@ from lightplace_ros import ros_env
 
 EXIT_PARAMETER_ERROR = 2
 SPIN_PERIOD_S = 0.1
-SHUTDOWN_GRACE_S = 1.0
+#: a node asked to stop waits this long for what its on_shutdown set off (cancelling a goal
+#: whose acceptance is still on its way): with 1 s, on a loaded 2-core CI machine, a survey
+#: node stopped right after sending its goal exited before the acceptance came, and the goal
+#: was never cancelled; the launchers escalate to SIGTERM only after 5 s
+SHUTDOWN_GRACE_S = 3.0
 SHUTDOWN_SETTLE_TURNS = 10
 
 
