@@ -3,7 +3,8 @@ prompt timeout).
 
 Finds the graph's ``*/resume`` services (std_srvs/srv/Trigger: the planner's and the placer's,
 ``nodes/_pause.py``), calls every one found and prints one line per node: what it did, or
-"not paused". Exits 0 when a node resumed, 1 when none was paused or no such service was found
+"not paused". It waits until both the planner's and the placer's are discovered (or the timeout
+passes): discovery on a loaded robot laptop can bring the second one seconds after the first. Exits 0 when a node resumed, 1 when none was paused or no such service was found
 within ``--timeout``. Run it in the graph's ROS domain (``--domain-id``, else
 ``$ROS_DOMAIN_ID``); ``ros2 topic echo /planner/paused`` says why a node paused.
 """
@@ -18,8 +19,8 @@ from lightplace_ros.cli.boundary import CommandFailed
 
 SERVICE_TYPE = "std_srvs/srv/Trigger"
 SUFFIX = "/resume"
-#: after the first service is found, how long discovery may still bring others
-SETTLE_S = 1.0
+#: the nodes of every lightplace graph that can pause (any namespace)
+PAUSABLE_NODES = ("planner", "placer")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -56,16 +57,17 @@ def _services(node) -> list[str]:
                   if name.endswith(SUFFIX) and SERVICE_TYPE in types)
 
 
+def _all_pausable_found(names: list[str]) -> bool:
+    nodes = {name[:-len(SUFFIX)].rsplit("/", 1)[-1] for name in names}
+    return all(pausable in nodes for pausable in PAUSABLE_NODES)
+
+
 def _call_all(node, executor, deadline: float, timeout: float) -> dict[str, tuple[bool, str]]:
     """node name -> (resumed, message) for every resume service found before ``deadline``."""
     from std_srvs.srv import Trigger
 
-    found_at = None
-    while time.monotonic() < deadline and (found_at is None
-                                           or time.monotonic() < found_at + SETTLE_S):
+    while time.monotonic() < deadline and not _all_pausable_found(_services(node)):
         executor.spin_once(timeout_sec=0.05)
-        if found_at is None and _services(node):
-            found_at = time.monotonic()
     names = _services(node)
     if not names:
         raise CommandFailed(f"no resume service found in ROS_DOMAIN_ID "
