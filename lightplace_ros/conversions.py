@@ -21,7 +21,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lightplace_ros.core.light.lighting import LightConfiguration
-from lightplace_ros.core.decision.planner import BeliefSnapshot
+from lightplace_ros.core.decision.planner_base import BeliefSnapshot
 from lightplace_ros.core.decision.trigger_statistic import BeliefMaps
 from lightplace_ros.core.light.world import World
 

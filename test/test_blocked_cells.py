@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from lightplace_ros.core.decision.planner import (BeliefSnapshot, PlannerParams, free_neighbours,
-                                                  make_planner)
+from lightplace_ros.core.decision.planner import make_planner
+from lightplace_ros.core.decision.planner_base import BeliefSnapshot, PlannerParams, free_neighbours
 from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.light.world import Box, World
 from lightplace_ros.core.mission import MissionSettings, Navigator, make_belief, snapshot_of

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from lightplace_ros.core.decision.planner import (BeliefSnapshot, PlannerError, PlannerParams, _Search,
-                                         entropy, free_neighbours, make_planner)
+from lightplace_ros.core.decision.planner import _Search, make_planner
+from lightplace_ros.core.decision.planner_base import (BeliefSnapshot, PlannerError, PlannerParams,
+                                                       entropy, free_neighbours)
 from lightplace_ros.core.light.world import Box, World, WorldError
 
 CORRIDOR = World(nx=5, ny=1, spacing=1.0)

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from lightplace_ros.bench import BenchRow, median_time
-from lightplace_ros.core.decision.planner import BeliefSnapshot, PlannerParams, make_planner
+from lightplace_ros.core.decision.planner import make_planner
+from lightplace_ros.core.decision.planner_base import BeliefSnapshot, PlannerParams
 from lightplace_ros.core.light.world import Box, World
 
 

@@ -21,8 +21,8 @@ from lightplace_ros.core.belief.params import load_belief_params
 from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
-from lightplace_ros.core.decision.planner import (BeliefSnapshot, Plan, PlannerParams, make_planner,
-                                                  reachable_positions)
+from lightplace_ros.core.decision.planner import make_planner, reachable_positions
+from lightplace_ros.core.decision.planner_base import BeliefSnapshot, Plan, PlannerParams
 from lightplace_ros.core.decision.placement import load_placement_params, place_lights
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.core.settings import MissionError, MissionSettings  # noqa: F401 (re-exported)

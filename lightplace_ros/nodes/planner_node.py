@@ -49,7 +49,7 @@ from lightplace_msgs.msg import BeliefSnapshot, CellPose, Plan, StepReport
 from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import save_checkpoint
-from lightplace_ros.core.decision.planner import PlannerError
+from lightplace_ros.core.decision.planner_base import PlannerError
 from lightplace_ros.core.mission import Navigator, ProposedPlan
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._pause import Pause

@@ -9,8 +9,8 @@ from typing import Iterable
 
 import numpy as np
 
-from lightplace_ros.core.decision.planner import (BeliefSnapshot, Plan, PlannerParams, entropy,
-                                         free_neighbours, start_position)
+from lightplace_ros.core.decision.planner_base import (BeliefSnapshot, Plan, PlannerParams, entropy,
+                                                       free_neighbours, start_position)
 from lightplace_ros.core.light.world import World
 
 
