@@ -16,7 +16,7 @@ from lightplace_ros.cli import main
 from lightplace_ros.experiments import runner
 from lightplace_ros.experiments.results import ResultsFile, run_key
 from lightplace_ros.experiments.studies import Panel, all_runs, study_arms
-from lightplace_ros.experiments.summary import compare, early_share, find_arm
+from lightplace_ros.experiments.comparisons import compare, early_share, find_arm
 
 pytestmark = pytest.mark.timeout(240)
 

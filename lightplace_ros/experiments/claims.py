@@ -1,7 +1,7 @@
 """The paper's claims (section VI), each checked in every regime with a stated rule.
 
 A claim is reproduced in a regime when the ranking it states holds on the paper's statistic
-*and* the paired 95 % bootstrap interval (``summary.compare``) against the nearest competitor
+*and* the paired 95 % bootstrap interval (``comparisons.compare``) against the nearest competitor
 excludes zero; otherwise it is not reproduced there. Over regimes the verdict is "reproduced"
 (every regime), "not reproduced" (none) or "regime-dependent". Rules per claim:
 
@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 
 from lightplace_ros.experiments.studies import LEVELS, Arm, Panel
-from lightplace_ros.experiments.summary import (EARLY_STEPS, METRICS, PAPER_IMPROVEMENT,
-                                                Comparison, arm_rows, compare, early_share,
-                                                find_arm)
+from lightplace_ros.experiments.comparisons import (EARLY_STEPS, METRICS, PAPER_IMPROVEMENT,
+                                                    Comparison, arm_rows, compare, early_share,
+                                                    find_arm)
 
 
 def _verdict(ok: bool) -> str:

@@ -12,8 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lightplace_ros.experiments.studies import LEVELS, Arm, Panel  # noqa: E402
-from lightplace_ros.experiments.summary import (COMPARISONS, PAPER_IMPROVEMENT, arm_rows,  # noqa: E402
-                                                compare, cumulative_placements, find_arm)
+from lightplace_ros.experiments.comparisons import (PAPER_IMPROVEMENT, arm_rows,  # noqa: E402
+                                                    compare, find_arm)
+from lightplace_ros.experiments.summary import COMPARISONS, cumulative_placements  # noqa: E402
 
 DPI = 90
 

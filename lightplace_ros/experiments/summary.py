@@ -1,101 +1,24 @@
-"""Numbers of the studies from the results CSV, and the markdown summary beside the paper's.
-
-Every comparison "arm P over arm B" is reported two ways on one statistic:
-- the paper's aggregation (Fig. 7): per environment, the medians over seeds give
-  ``100 (med_B - med_P) / med_B``; the number is the median of these over environments;
-- a paired 95 % bootstrap interval of that same statistic: (env, seed) pairs, each carrying
-  both arms' values, are resampled with replacement ``BOOTSTRAP_SAMPLES`` times (seeded).
-It is computed for the final RMSE (the paper's metric) and for the RMSE averaged over all steps
-(the anytime view: how good the light was while the robot worked).
+"""The markdown summary of the studies beside the paper's: per regime the reference points, each
+study's arms and comparisons (``comparisons.py``: the paper's statistic with a paired bootstrap
+interval), then the paper's claims (``claims.py``).
 """
 from __future__ import annotations
 
 import os
 import platform
-from dataclasses import dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 
 from lightplace_ros.core.light.scenario import regimes
-from lightplace_ros.experiments.results import run_key
+from lightplace_ros.experiments.claims import claims_table
+from lightplace_ros.experiments.comparisons import (BOOTSTRAP_SAMPLES, METRICS, arm_rows, compare,
+                                                    early_share, find_arm)
 from lightplace_ros.experiments.studies import LEVELS, Arm, Panel
 
-#: paper section VI-B: median improvement of proposed over baseline in final RMSE
-PAPER_IMPROVEMENT = {"A": 7.9, "B": 7.5, "C": 9.8}
 #: pairs (better, reference) reported per level of the system study
 COMPARISONS = (("proposed", "baseline"), ("improved", "baseline"), ("improved", "proposed"))
-#: the metrics every comparison is made on: column -> label
-METRICS = {"final_rmse": "final RMSE", "mean_rmse": "mean RMSE over steps"}
-BOOTSTRAP_SAMPLES = 2000
-EARLY_STEPS = 50
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """``better`` over ``reference`` on one metric: the paper's statistic, its CI, per env."""
-
-    estimate: float
-    low: float
-    high: float
-    per_env: dict
-    pairs: int
-
-    def text(self) -> str:
-        if not np.isfinite(self.estimate):
-            return "no data"
-        return f"{self.estimate:+.1f} % [{self.low:+.1f}, {self.high:+.1f}]"
-
-
-def arm_rows(arm: Arm, panel: Panel, rows: dict) -> list[dict]:
-    """The finished runs of an arm on the panel (missing runs left out)."""
-    return [rows[k] for k in (run_key(s) for s in arm.runs(panel)) if k in rows]
-
-
-def _paper_statistic(envs: np.ndarray, better: np.ndarray, reference: np.ndarray) -> float:
-    per_env = [100.0 * (np.median(reference[envs == e]) - np.median(better[envs == e]))
-               / np.median(reference[envs == e]) for e in np.unique(envs)]
-    return float(np.median(per_env))
-
-
-def compare(better: Arm, reference: Arm, panel: Panel, rows: dict,
-            column: str = "final_rmse") -> Comparison:
-    """The improvement of ``better`` over ``reference`` on ``column`` (see module docstring)."""
-    b = {(r["settings"].env_seed, r["settings"].seed): r[column] for r in arm_rows(better, panel, rows)}
-    r = {(x["settings"].env_seed, x["settings"].seed): x[column]
-         for x in arm_rows(reference, panel, rows)}
-    keys = sorted(set(b) & set(r))
-    if not keys:
-        return Comparison(float("nan"), float("nan"), float("nan"), {}, 0)
-    envs = np.array([k[0] for k in keys])
-    vb, vr = np.array([b[k] for k in keys]), np.array([r[k] for k in keys])
-    per_env = {int(e): 100.0 * (np.median(vr[envs == e]) - np.median(vb[envs == e]))
-               / np.median(vr[envs == e]) for e in np.unique(envs)}
-    rng = np.random.default_rng(20261215)
-    samples = []
-    for _ in range(BOOTSTRAP_SAMPLES):
-        idx = rng.integers(0, len(keys), size=len(keys))
-        samples.append(_paper_statistic(envs[idx], vb[idx], vr[idx]))
-    low, high = np.percentile(samples, [2.5, 97.5])
-    return Comparison(_paper_statistic(envs, vb, vr), float(low), float(high), per_env, len(keys))
-
-
-def early_share(got: list[dict]) -> tuple[float, float, float]:
-    """Share of all re-configurations of these runs made in steps 1..EARLY_STEPS, with a 95 %
-    bootstrap interval over runs (nan when none re-configured)."""
-    counts = np.array([[sum(1 for s in r["placement_steps"][1:] if s <= EARLY_STEPS),
-                        len(r["placement_steps"]) - 1] for r in got]).reshape(-1, 2)
-    if counts[:, 1].sum() == 0:
-        return float("nan"), float("nan"), float("nan")
-    rng = np.random.default_rng(20261215)
-    samples = []
-    for _ in range(BOOTSTRAP_SAMPLES):
-        pick = counts[rng.integers(0, len(counts), size=len(counts))]
-        if pick[:, 1].sum():
-            samples.append(pick[:, 0].sum() / pick[:, 1].sum())
-    low, high = np.percentile(samples, [2.5, 97.5])
-    return float(counts[:, 0].sum() / counts[:, 1].sum()), float(low), float(high)
 
 
 def cumulative_placements(rows: list[dict], steps: int) -> np.ndarray:
@@ -108,13 +31,6 @@ def cumulative_placements(rows: list[dict], steps: int) -> np.ndarray:
             if 1 <= step <= steps:
                 counts[i, step - 1] += 1
     return np.cumsum(counts, axis=1).mean(axis=0)
-
-
-def find_arm(arms: list[Arm], study: str, label: str, regime: str) -> Arm | None:
-    for arm in arms:
-        if arm.study == study and arm.label == label and arm.regime == regime:
-            return arm
-    return None
 
 
 def _num(value, spec: str = ".1f") -> str:
@@ -206,7 +122,6 @@ STUDY_TITLES = {"model": "Model study (level A, Every 10, improved placer)",
 
 def markdown(arms: list[Arm], panel: Panel, rows: dict, figures: dict[str, str]) -> str:
     """The summary: per regime the reference points and every study, then the paper's claims."""
-    from lightplace_ros.experiments.claims import claims_table
     lines = ["# lightplace experiments (paper section VI)", "",
              f"Panel: env seeds 1..{panel.envs} x run seeds 0..{panel.seeds - 1}, "
              f"{panel.steps} steps per mission. RMSE is the RMSE of the true light against the "
