@@ -156,7 +156,7 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- operator: a rehearsal stand-in; on the day: `lightplace operator` (the prompt, or the page with --web) -->
+    <!-- operator: a rehearsal stand-in; on the day: `lightplace operator` (the prompt, or its web page) -->
     <enclave path="/lightplace/operator">
       <profiles>
         <profile ns="/" node="operator">

@@ -34,7 +34,7 @@ GRAPHS = ("sim", "field")
 REHEARSAL_ONLY = {
     "kobuki": "the Kobuki base's driver (kobuki_ros), with these topics",
     "simulated_lux": "the lux sensor itself, on serial_lux's serial port (no ROS node)",
-    "operator": "`lightplace operator` (the prompt, or the page with --web)",
+    "operator": "`lightplace operator` (the prompt, or its web page)",
 }
 #: topics every rclpy node has (logging, parameter events)
 INTERNAL_TOPICS = ("/rosout", "/parameter_events")
