@@ -11,9 +11,11 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -205,12 +207,14 @@ def test_a_stopped_monitor_fails_and_a_misspelt_parameter_is_warned_about(ros_is
     assert err.count("does not have") == 1 and "no result written" in err
 
 
-def _started(argv: list[str], wait_for: str, timeout: float = 60.0) -> tuple[subprocess.Popen, str]:
-    """``lightplace argv`` started, once ``wait_for`` is on its stderr; what it printed."""
+def _started(argv: list[str], wait_for: str, timeout: float = 60.0,
+             **popen) -> tuple[subprocess.Popen, str]:
+    """``lightplace argv`` started (``popen``: more Popen arguments), once ``wait_for`` is on its
+    stderr; what it printed."""
     import select
     proc = subprocess.Popen([str(Path(sys.executable).parent / "lightplace"), *argv],
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, **popen)
     shown = b""
     deadline = time.monotonic() + timeout
     while wait_for.encode() not in shown or not shown.endswith(b"\n"):
@@ -242,3 +246,45 @@ def test_sighup_to_graph_removes_its_run_folder():
     assert not run_dir.exists()
     nodes = subprocess.run(["pgrep", "-f", f"result_file:={run_dir}"], capture_output=True)
     assert nodes.returncode == 1, "no node of the run is left"
+
+
+def _session_pids(sid: int) -> list[int]:
+    pids = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            if os.getsid(int(entry)) == sid:
+                pids.append(int(entry))
+        except ProcessLookupError:
+            continue
+    return pids
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_stop_signal_to_a_ray_sweep_is_one_exit_line_and_leaves_nothing(tmp_path, signum):
+    """SIGTERM (SIGHUP) to ``experiment --engine ray`` once its local Ray instance runs: exit
+    143 (129) with the boundary's line, not Ray's C++ stack dump and abort (134); no process
+    of its session (Ray's head and workers) and no Ray session folder left behind."""
+    pytest.importorskip("ray", reason="needs the optional Ray extra (scripts/bootstrap.sh ray)")
+    tmp = Path(tempfile.mkdtemp(prefix="lpr", dir="/tmp"))   # short: Ray's socket paths must fit
+    env = {**os.environ, "TMPDIR": str(tmp), "RAY_USAGE_STATS_ENABLED": "0",
+           "RAY_AUTH_MODE": "disabled"}
+    env.pop("RAY_TMPDIR", None)
+    proc = None
+    try:
+        proc, _ = _started(["experiment", "model", "--envs", "1", "--seeds", "2", "--steps", "3",
+                            "--regime", "default", "--engine", "ray", "--workers", "1",
+                            "--out", str(tmp_path / "exp"), "--no-progress"],
+                           "CPUs on 1 node(s)", timeout=120, env=env, start_new_session=True)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+        left = _session_pids(proc.pid)
+        assert proc.returncode == 128 + signum, err
+        assert "Traceback" not in err and "received at time" not in err, err
+        word = "terminated" if signum == signal.SIGTERM else "hung up"
+        assert err.strip().splitlines()[-1] == f"lightplace experiment: {word}"
+        assert not left, "a process of the Ray instance is left"
+        assert list(tmp.iterdir()) == [], "Ray's session folder is left"
+    finally:
+        for pid in _session_pids(proc.pid) if proc else []:
+            os.kill(pid, signal.SIGKILL)
+        shutil.rmtree(tmp, ignore_errors=True)

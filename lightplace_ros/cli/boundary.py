@@ -100,9 +100,13 @@ def _message(exc: BaseException) -> str:
 
 
 @contextlib.contextmanager
-def _stop_signals_as_interrupt():
-    """SIGTERM and SIGHUP raise Terminated (a KeyboardInterrupt) while the command runs."""
+def _stop_signals_as_interrupt(received: list[int]):
+    """SIGTERM and SIGHUP raise Terminated (a KeyboardInterrupt) while the command runs; each
+    one is also appended to ``received``: a C extension that runs Python's signal handlers
+    itself (Ray's ``ray.wait``) may turn what the handler raised into a plain
+    KeyboardInterrupt, which must still end as the signal that came."""
     def handler(signum, frame):
+        received.append(signum)
         raise Terminated(signum)
     try:
         previous = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
@@ -137,15 +141,17 @@ def run_guarded(prog: list[str], body, debug: bool) -> int:
         print(f"{prog[0]}: {message}", file=sys.stderr, flush=True)
         return code
 
+    received: list[int] = []
     try:
-        with _stop_signals_as_interrupt():
+        with _stop_signals_as_interrupt(received):
             return int(body() or 0)
     except BrokenPipeError:
         _silence_stdout()
         return EXIT_BROKEN_PIPE
-    except Terminated as stop:
-        return fail(STOP_SIGNALS[stop.signum], 128 + stop.signum)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
+        signum = stop.signum if isinstance(stop, Terminated) else (received or [0])[0]
+        if signum in STOP_SIGNALS:
+            return fail(STOP_SIGNALS[signum], 128 + signum)
         return fail("interrupted", EXIT_INTERRUPTED)
     except MemoryError:
         return fail("out of memory (a smaller grid or fewer steps may fit)", EXIT_RUNTIME)

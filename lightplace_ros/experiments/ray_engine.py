@@ -8,8 +8,12 @@ each task returns its row and ``runner.run_missions`` appends it, as for the loc
   finished;
 - a mission that raises is not retried (the same settings raise again): it is reported as a
   failed run with the remote traceback, and the sweep goes on;
-- Ctrl-C (or SIGTERM): the outstanding tasks are cancelled (running ones by killing their
-  worker), every row already appended stays, and a re-run resumes.
+- Ctrl-C (or SIGTERM, SIGHUP): the outstanding tasks are cancelled (running ones by killing
+  their worker), every row already appended stays, and a re-run resumes. ``ray.init`` installs
+  signal handlers of its own (its C++ core worker's SIGTERM handler dumps a stack and aborts,
+  exit 134), so the handlers in place before it (the CLI boundary's) are put back after it;
+- a local Ray instance keeps its session (logs, sockets, spilled objects) in a temporary folder
+  of its own, removed with the instance: nothing is left in ``/tmp/ray``.
 Missions draw every seed from their settings, never from the worker, so a row is the same
 whichever worker or host runs it. Needs the optional extra: ``scripts/bootstrap.sh ray``.
 """
@@ -17,7 +21,11 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
+import signal
 import socket
+import tempfile
+import threading
 
 from lightplace_ros.core.mission import MissionSettings
 from lightplace_ros.experiments import runner
@@ -28,6 +36,8 @@ MAX_RETRIES = 3
 WAIT_SECONDS = 1.0
 #: seconds to wait for the head's port to answer (ray.init itself retries for minutes)
 REACH_SECONDS = 10.0
+#: signals whose handlers ray.init replaces and the engine puts back
+KEPT_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def _mission_task(settings: MissionSettings) -> dict:
@@ -56,6 +66,7 @@ class RayEngine:
             self._head = (host, int(port))
         self.address = address
         self.workers = max(1, int(workers or runner.default_workers()))
+        self._temp_dir: str | None = None
 
     def describe(self) -> str:
         if self.address:
@@ -66,8 +77,8 @@ class RayEngine:
         if not todo:
             return
         ray = self._ray
-        self._connect()
         try:
+            self._connect()
             cpus = int(ray.cluster_resources().get("CPU", 0))
             nodes = sum(node["Alive"] for node in ray.nodes())
             log(f"lightplace experiment: {self.describe()}: {cpus} CPUs on {nodes} node(s)")
@@ -93,6 +104,9 @@ class RayEngine:
                 raise
         finally:
             ray.shutdown()
+            if self._temp_dir:
+                shutil.rmtree(self._temp_dir, ignore_errors=True)
+                self._temp_dir = None
 
     def _connect(self) -> None:
         # a research tool does not report usage to Ray's servers unless the user asks for it
@@ -103,12 +117,21 @@ class RayEngine:
             except OSError as exc:
                 raise RuntimeError(f"cannot reach the Ray cluster at {self.address}: {exc}; is "
                                    "`ray start --head` running there?") from None
+        main_thread = threading.current_thread() is threading.main_thread()
+        handlers = {signum: signal.getsignal(signum) for signum in KEPT_SIGNALS} \
+            if main_thread else {}
         try:
             if self.address:
                 self._ray.init(address=self.address, logging_level=logging.WARNING)
             else:
+                # where Ray would put /tmp/ray: $RAY_TMPDIR, else the temporary folder
+                self._temp_dir = tempfile.mkdtemp(
+                    prefix="lightplace-ray-", dir=os.environ.get("RAY_TMPDIR") or None)
                 self._ray.init(address="local", num_cpus=self.workers, include_dashboard=False,
-                               logging_level=logging.WARNING)
+                               logging_level=logging.WARNING, _temp_dir=self._temp_dir)
         except (ConnectionError, RuntimeError, ValueError) as exc:
             where = f"the Ray cluster at {self.address}" if self.address else "a local Ray instance"
             raise RuntimeError(f"cannot connect to {where}: {str(exc).splitlines()[0]}") from None
+        finally:
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
