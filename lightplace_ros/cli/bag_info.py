@@ -1,5 +1,12 @@
 """``lightplace bag-info run.mcap``: topics, types, counts, duration, steps, configurations
-(the first and last few configurations; ``-v`` lists them all)."""
+(the first and last few configurations; ``-v`` lists them all).
+
+Prints on stdout the summary (path and size, ``TRUNCATED`` for a bag cut off by a crash,
+messages and duration, steps, the recorded mission settings, the configurations, one line per
+topic with its count and type) or with ``--json`` one object. Writes nothing. Exits 0, 1 for a
+damaged bag (one line naming the file; ``--allow-truncated`` reads up to the last complete
+chunk).
+"""
 from __future__ import annotations
 
 import argparse

@@ -1,5 +1,11 @@
 """``lightplace bench``: a table (or JSON) of component costs; rows over their budget are
-marked ``OVER``."""
+marked ``OVER``.
+
+Prints on stdout the machine line and one row per component (measured, budget, ``OVER``, note),
+or with ``--json`` one object (``machine``, ``rows`` with ``over_budget``); a status line on
+stderr says how many rows with a budget are over it. Writes no file. Exits 0 once every group
+ran, rows over their budget included (they are a finding, not an error).
+"""
 from __future__ import annotations
 
 import argparse

@@ -6,6 +6,12 @@ cluster (``--engine ray [--address HOST:PORT]``), appending one CSV row per fini
 DIR/runs.csv (a re-run skips the runs already there), then writes the figures and
 DIR/summary.md (reference points, per-run metrics, paired bootstrap intervals, the paper's
 claims) from every finished run of the panel.
+
+Prints on stderr the plan (arms, environments, seeds, missions, engine), a progress bar, what
+ran, was skipped or failed, and the files written. Exits 0 when every mission finished, 1 when
+some failed (their rows are missing; a re-run retries them) or the engine failed, 2 for a bad
+flag, an ``--address`` without ``--engine ray`` or a ``--report-only`` without finished runs;
+after Ctrl-C the finished runs are in the CSV and a re-run resumes.
 """
 from __future__ import annotations
 

@@ -3,6 +3,14 @@
 Same flags and the same JSON as ``lightplace mission``; the in-process mission is the oracle
 the graph reproduces for the same seeds. Node output goes to the run folder (``-v`` echoes it
 on stderr); a progress bar follows the sim's steps.
+
+Prints on stdout the summary or the ``--json`` object of ``lightplace mission``; stderr gets the
+run's ``ROS_DOMAIN_ID`` with the line to attach from another terminal, and the run folder
+(temporary, removed at the end unless ``--keep-run-dir``, ``--run-dir`` or a failure). Writes
+``mission.png`` (or ``--figure F``; none with ``--json`` unless ``--figure`` is given) and with
+``--record`` the mission's bag. Exits 0 with the result, 1 when a node dies or ``--timeout``
+passes (naming the node, with its last stderr lines), 2 for a bad flag, level or output path
+(checked before any node starts), 130 after Ctrl-C once the nodes are stopped.
 """
 from __future__ import annotations
 

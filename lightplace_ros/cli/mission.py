@@ -1,4 +1,12 @@
-"""``lightplace mission``: one simulated mission in-process, printed as JSON or a summary."""
+"""``lightplace mission``: one simulated mission in-process, printed as JSON or a summary.
+
+Prints on stdout the summary (final and mean RMSE, the reference points with the gap closed
+and regret, the re-configurations and their steps, the compute per step and per component) or
+with ``--json`` one JSON object: the result, its ``references`` and ``metrics`` (a metric
+undefined for the run is ``null`` with its reason under ``metrics.undefined``). A progress bar
+goes to stderr on a terminal. Writes no file. Exits 0 with the result, 2 for a bad flag or
+level, or a grid too large for the memory (checked before the mission starts).
+"""
 from __future__ import annotations
 
 import argparse

@@ -7,6 +7,12 @@ lightplace_ros/operator_prompt.py), or with ``--web`` as a page for a phone
 
 Stopped by Ctrl-C (SIGTERM) it exits 130 (143), as every command does, once the open request
 was ended (aborted with ``ask_again``: the placer asks again when an operator is back).
+
+Runs until stopped, serving the ``apply_configuration`` action: it prints each request (which
+lights to place where) and reads the operator's answer, or with ``--web`` prints the page's URL
+(with its token and a QR code when served beyond this machine). Writes no file. Exits 1 when
+another operator already serves the graph or the page's address cannot be served, 2 for a bad
+flag or parameter.
 """
 from __future__ import annotations
 

@@ -1,5 +1,12 @@
 """``lightplace record -o run.mcap [topics]``: record a live graph to a rosbag2-compatible MCAP
-bag until Ctrl-C (runs the recorder node in this process; no topics = every topic found)."""
+bag until Ctrl-C (runs the recorder node in this process; no topics = every topic found).
+
+Writes the bag to ``-o`` (an existing one only with ``--force``), flushing its open chunk every
+``--flush-period`` seconds, so a killed recorder loses at most that much. Prints a status line
+on stderr and the recorder's log (the count recorded at the end). Ctrl-C (or SIGTERM) drains
+what is still arriving, closes the bag and exits 0: stopping is the normal end; 2 for a bad
+output path or parameter.
+"""
 from __future__ import annotations
 
 import argparse

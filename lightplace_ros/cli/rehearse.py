@@ -5,6 +5,11 @@ Kobuki stand-in for the base, a simulated lux sensor behind a pseudo-terminal fo
 (read by the unchanged serial driver) and a scripted operator, or the real prompt with
 ``--operator prompt``. ``--time-scale`` runs the stand-ins faster than real time. The result
 also carries the simulated true RMSE of the surveyed configuration, to check the survey itself.
+
+Prints, writes and exits as ``lightplace field`` does: the run folder first (a ``rehearsal_*``
+folder under ``--runs-dir``), then the summary on stdout (or ``--json``), exit 0 once the
+survey wrote ``field_result.json``, 1 when a node died (resume the run with ``--resume``), 2 for
+a bad flag (``--time-scale`` above 20).
 """
 from __future__ import annotations
 

@@ -1,7 +1,16 @@
 """``lightplace replay run.mcap [--rate R | --fast] [--topics ...]``: republish a recorded bag
 into a live graph (raw CDR bytes, the recorded QoS, the recorded timing divided by R), or
 ``--rebuild-belief``: recompute the belief offline from the recorded configurations and
-measurements and print the max difference to the recorded beliefs (no ROS needed)."""
+measurements and print the max difference to the recorded beliefs (no ROS needed).
+
+Playback prints how many messages it replayed on how many topics and stays up ``--linger``
+seconds for late joiners; exit 0, 1 for a bag with no messages (on ``--topics``) or a damaged
+one (one line naming the file; ``--allow-truncated`` reads a bag cut off by a crash), 2 for a
+topic whose type is not installed or was recorded with another definition. The rebuild prints
+the belief it rebuilt and the max mean and std differences; exit 0 when they are within
+1e-6, 1 when they differ, the bag has no belief to compare or the ``--level``/``--env-seed``/
+``--seed``/``--model`` overrides do not fit the bag's world. Writes no file.
+"""
 from __future__ import annotations
 
 import argparse

@@ -2,6 +2,10 @@
 
 Takes the seeds of ``lightplace mission`` with the same defaults, so without flags it draws
 the world of the default mission.
+
+Writes the figure to ``-o`` (default ``scenario.png``) and prints one line: the file, the
+level, its free cells and the ratio of mean unknown to mean desired light. Exits 0 once the
+figure is written, 2 for a bad level, seed or figure name (checked before drawing).
 """
 from __future__ import annotations
 

@@ -3,6 +3,12 @@
 The talker publishes a lightplace_msgs/Measurement and serves the ApplyConfiguration action;
 the listener takes the measurement, sends a goal, waits for its result and exits. Checks the whole chain: the
 interface package, rclpy, Fast DDS discovery, and the launcher's isolation.
+
+Prints on stdout that both worked, with the listener's output, and the one-line outcome; on a
+failure the outcome and the failed node's last stderr lines go to stderr. Node logs go to the
+run folder (temporary unless ``--run-dir``; kept after a failure). Exits 0 when the listener
+got its measurement and its goal's result, 1 when a node failed or ``--timeout`` passed, 130
+after Ctrl-C.
 """
 from __future__ import annotations
 

@@ -56,8 +56,8 @@ def _invocation(action: argparse.Action, first_only: bool = True) -> str:
     (all its names unless ``first_only``, which also spells out the choices, as the usage
     line does)."""
     value = "" if action.nargs == 0 else _with_nargs(action, _metavar(action, first_only))
-    if not action.option_strings:
-        return value
+    if not action.option_strings:   # the table names what the usage line shows as "..."
+        return f"{_metavar(action)} ..." if value == "..." and not first_only else value
     names = action.option_strings[:1] if first_only else action.option_strings
     return ", ".join(f"{name} {value}".strip() for name in names)
 
