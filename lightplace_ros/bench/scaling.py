@@ -115,14 +115,11 @@ def _refused(size: int) -> str | None:
 
 
 def _grid_refused(level: str) -> bool:
-    """Whether ``lightplace mission`` refuses this level (the CLI's own check)."""
-    from lightplace_ros.cli.boundary import UsageError
-    from lightplace_ros.cli.checks import level_that_fits
-    try:
-        level_that_fits("--level", level)
-    except UsageError:
-        return True
-    return False
+    """Whether ``lightplace mission`` refuses this level (the check its ``--level`` gets,
+    ``core.footprint.level_refusal``)."""
+    from lightplace_ros.core.footprint import level_refusal
+    from lightplace_ros.core.light.scenario import load_level
+    return level_refusal(load_level(level)) is not None
 
 
 def _run_size(size: int, steps: int) -> dict | str:

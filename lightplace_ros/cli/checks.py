@@ -123,30 +123,15 @@ def yaml_mapping_file(flag: str, path: str | Path) -> Path:
     return path
 
 
-def available_memory_bytes() -> int:
-    """Memory this machine can give a new job now (MemAvailable), else its physical memory."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as meminfo:
-            for line in meminfo:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-
-
 def level_that_fits(level_flag: str, level):
     """The task level ``level`` (name or file) loaded, after checking that a mission on its
     grid keeps the belief on its fast (dense) path and fits in the memory available;
     UsageError saying which grids fit otherwise."""
-    from lightplace_ros.core.belief.params import load_belief_params
-    from lightplace_ros.core.footprint import grid_refusal
+    from lightplace_ros.core.footprint import level_refusal
     from lightplace_ros.core.light.scenario import load_level
-    from lightplace_ros.core.params import params_file
 
     task_level = load_level(level)
-    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
-    why = grid_refusal(task_level.grid, task_level.spacing, dense_limit, available_memory_bytes())
+    why = level_refusal(task_level)
     if why:
         raise UsageError(f"{level_flag} {level}: {why}")
     return task_level

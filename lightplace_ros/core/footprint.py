@@ -20,7 +20,10 @@ meant to be on the safe side. This is the one place to change when large grids g
 from __future__ import annotations
 
 import math
+import os
 
+from lightplace_ros.core.belief.params import load_belief_params
+from lightplace_ros.core.params import params_file
 from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, lattice_spacing_for
 
 #: the interpreter with numpy, scipy, gtsam and matplotlib loaded
@@ -88,6 +91,25 @@ def grid_refusal(grid: tuple[int, int], spacing: float, dense_limit: int,
                 f"{_gib(parts[biggest])}) but {_gib(available_bytes)} is available; grids up to "
                 f"{side}x{side} at {spacing:g} m spacing fit")
     return None
+
+
+def available_memory_bytes() -> int:
+    """Memory this machine can give a new job now (MemAvailable), else its physical memory."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def level_refusal(task_level) -> str | None:
+    """``grid_refusal`` of a task level's grid on this machine now: with the belief's
+    ``dense_limit`` (params/belief.yaml) and the memory available."""
+    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
+    return grid_refusal(task_level.grid, task_level.spacing, dense_limit, available_memory_bytes())
 
 
 def _gib(n_bytes: float) -> str:
