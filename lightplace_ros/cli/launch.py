@@ -4,6 +4,12 @@ Runs until a node marked ``on_exit: shutdown`` finishes, a node dies (exit 1, na
 ``--timeout`` passes (exit 1), or Ctrl-C (which stops the graph SIGINT -> SIGTERM -> SIGKILL
 and, being the normal way to end a graph that runs until stopped, exits 0). Node output is
 echoed on stderr unless ``-q``.
+
+Prints the one-line outcome, ``lightplace launch: <what ended the graph> (<seconds> s)``, on
+stdout, or on stderr with the failed node's last stderr lines. Node logs go to the run folder
+(a temporary one, printed at the start and removed at the end unless ``--keep-run-dir``,
+``--run-dir DIR`` or a failure). Exit 2 for a graph file that cannot be run (one line naming
+the node or key).
 """
 from __future__ import annotations
 
