@@ -32,7 +32,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes._spin import ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
-from lightplace_ros.operator_prompt import light_problem
+from lightplace_ros.operator_request import light_problem
 
 STATE = "waiting for the operator (scripted)"
 ABORTED = "aborted by the operator (scripted)"
