@@ -18,6 +18,7 @@ from pathlib import Path
 from lightplace_ros.cli import checks
 from lightplace_ros.cli.boundary import CommandFailed, UsageError
 from lightplace_ros.cli.console import progress_bar, status
+from lightplace_ros.cli.launch import add_isolation_arguments, add_timeout_argument
 
 #: the lines of the nodes' logs the progress bar follows
 _PROGRESS = re.compile(r"^\[light_sensor\] .*measured step (\d+)")
@@ -44,14 +45,8 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the lux sensor's serial device (default: the params file's)")
     parser.add_argument("--part", choices=("all", "robot", "workstation"), default="all",
                         help="start every node, the robot laptop's, or the workstation's")
-    parser.add_argument("--domain-id", type=checks.domain_id, default=None,
-                        help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID when set, else a "
-                             "free-looking random one)")
-    parser.add_argument("--discovery", default="LOCALHOST",
-                        choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
-                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET for a robot + workstation)")
-    parser.add_argument("--timeout", type=checks.positive_float, default=None,
-                        help="stop and fail after this many seconds")
+    add_isolation_arguments(parser)
+    add_timeout_argument(parser)
     parser.add_argument("--web-bind", default="127.0.0.1", metavar="HOST",
                         help="with --operator web: the page's address (another than localhost "
                              "needs the token printed at start)")

@@ -30,13 +30,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The isolation and lifetime options every graph-running subcommand shares."""
+    add_isolation_arguments(parser)
+    add_run_dir_arguments(parser)
+    add_timeout_argument(parser)
+
+
+def add_isolation_arguments(parser: argparse.ArgumentParser) -> None:
+    """Which ROS domain the graph runs in and how far its discovery reaches."""
     parser.add_argument("--domain-id", type=checks.domain_id, default=None,
                         help="ROS_DOMAIN_ID for the run (default: $ROS_DOMAIN_ID when set, else a "
                              "free-looking random one)")
     parser.add_argument("--discovery", default="LOCALHOST",
                         choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
-                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET to reach a robot)")
-    add_run_dir_arguments(parser)
+                        help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET for a robot + workstation)")
+
+
+def add_timeout_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=checks.positive_float, default=None,
                         help="stop the graph and fail after this many seconds")
 
