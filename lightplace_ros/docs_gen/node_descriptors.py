@@ -112,7 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             bare = Node("lightplace_docs_probe")
             rclpy_own = set(bare._parameters)
             bare.destroy_node()
-            result = {module: describe(module, tmp, declared, rclpy_own) for module in modules}
+            # the operator prompt first: it refuses to start beside another server of
+            # apply_configuration (the sim's, the scripted operator's), even a destroyed one
+            # discovery still lists
+            first = sorted(modules, key=lambda module: module != OPERATOR_MODULE)
+            described = {module: describe(module, tmp, declared, rclpy_own) for module in first}
+            result = {module: described[module] for module in modules}
     finally:
         rclpy.try_shutdown()
     print(json.dumps(result))
