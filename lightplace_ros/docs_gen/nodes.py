@@ -33,7 +33,7 @@ KIND_TITLES = {"publishers": "publishes", "subscriptions": "subscribes",
 
 #: the configurations the interface snapshot runs (``graph_interfaces.sim_specs``: the sim
 #: graph's default nodes; ``field_specs``: a rehearsal with the scripted operator)
-SNAPSHOT_RUNS = {("sim", "always"), ("field", "always"), ("field", "rehearsal")}
+SNAPSHOT_RUNS = {("sim", "always"), ("field", "always"), ("field", "in a rehearsal only")}
 
 
 @dataclass
@@ -73,7 +73,7 @@ def programs() -> list[Program]:
     field_run = lambda **options: [(n.name, n.module, n.executable)   # noqa: E731
                                    for n in fg.field_nodes(fg.FieldOptions(**options))]
     add("field", field_run(), "always")
-    add("field", field_run(rehearsal=True, operator="scripted"), "rehearsal")
+    add("field", field_run(rehearsal=True, operator="scripted"), "in a rehearsal only")
     add("field", field_run(operator="web"), "with `--operator web` (`lightplace operator --web`)")
     add("field", field_run(foxglove_port=8765), "with `--foxglove`")
     operator = found.setdefault(OPERATOR_MODULE, Program(OPERATOR_MODULE))
