@@ -156,7 +156,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- operator: a rehearsal stand-in; on the day: `lightplace operator` (the prompt, or its web page) -->
     <enclave path="/lightplace/operator">
       <profiles>
         <profile ns="/" node="operator">
@@ -179,6 +178,15 @@
             <service>~/get_type_description</service>
           </services>
           <!-- what this node used in the running graph -->
+          <topics subscribe="ALLOW">
+            <topic>/belief/mean_map</topic>
+            <topic>/desired_map</topic>
+            <topic>/measurement</topic>
+            <topic>/placer/paused</topic>
+            <topic>/planner/paused</topic>
+            <topic>/robot_pose</topic>
+            <topic>/step_report</topic>
+          </topics>
           <actions execute="ALLOW">
             <action>/apply_configuration</action>
           </actions>

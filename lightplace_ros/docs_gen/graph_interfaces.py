@@ -2,7 +2,8 @@
 
 Starts the sim graph (``graph.sim_graph_specs``: the nodes of ``lightplace graph``) and the
 field graph in rehearsal (``field_graph.field_specs``: the graph of ``lightplace rehearse``,
-with its stand-ins), each headless in an isolated ROS domain with localhost-only discovery
+with the stand-ins of the base and the sensor, and the operator page), each headless in an
+isolated ROS domain with localhost-only discovery
 (``ros_env.isolated_env`` through the launcher), and reads what every node has with rclpy's
 graph API: publishers, subscriptions, services, clients, action servers and action clients.
 What ROS makes for every node (``/rosout``, ``/parameter_events``, the parameter and type
@@ -34,7 +35,6 @@ GRAPHS = ("sim", "field")
 REHEARSAL_ONLY = {
     "kobuki": "the Kobuki base's driver (kobuki_ros), with these topics",
     "simulated_lux": "the lux sensor itself, on serial_lux's serial port (no ROS node)",
-    "operator": "`lightplace operator` (the prompt, or its web page)",
 }
 #: topics every rclpy node has (logging, parameter events)
 INTERNAL_TOPICS = ("/rosout", "/parameter_events")
@@ -159,11 +159,14 @@ def sim_specs(run_dir: Path):
 
 
 def field_specs(run_dir: Path):
-    """The field graph as ``lightplace rehearse`` starts it with the package's field.yaml."""
+    """The field graph as ``lightplace rehearse --operator web`` starts it with the package's
+    field.yaml: the operator is the real day's (``lightplace operator --web``, on a free port;
+    the prompt's interfaces are a subset of the page's), not the scripted stand-in."""
     from lightplace_ros import field_graph
     from lightplace_ros.core.params import share_file
     run = field_graph.prepare_run(share_file("params/field.yaml"),
-                                  field_graph.FieldOptions(rehearsal=True, operator="scripted"),
+                                  field_graph.FieldOptions(rehearsal=True, operator="web",
+                                                           web_port=0),
                                   runs_dir=run_dir / "runs")
     return field_graph.field_specs(run)
 
