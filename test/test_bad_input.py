@@ -288,3 +288,50 @@ def test_a_stop_signal_to_a_ray_sweep_is_one_exit_line_and_leaves_nothing(tmp_pa
         for pid in _session_pids(proc.pid) if proc else []:
             os.kill(pid, signal.SIGKILL)
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _sample_with_garbage(path: Path, topic: str) -> int:
+    """The sample bag with the payload of the first message on ``topic`` replaced by a CDR
+    header and 3 bytes of garbage; that message's number in the bag (file order)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from bad_input_cases import SAMPLE_BAG
+    damaged = None
+    with open(SAMPLE_BAG, "rb") as src, open(path, "wb") as out:
+        reader, writer = make_reader(src), Writer(out)
+        writer.start(profile="ros2", library="test")
+        summary = reader.get_summary()
+        schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data)
+                      for sid, s in summary.schemas.items()}
+        channel_ids = {cid: writer.register_channel(c.topic, c.message_encoding,
+                                                    schema_ids[c.schema_id], c.metadata)
+                       for cid, c in summary.channels.items()}
+        for index, (_, channel, message) in enumerate(reader.iter_messages(log_time_order=False), 1):
+            data = message.data
+            if damaged is None and channel.topic == topic:
+                damaged, data = index, b"\x00\x01\x00\x00gar"
+            writer.add_message(channel_ids[channel.id], log_time=message.log_time, data=data,
+                               publish_time=message.publish_time)
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, record.metadata)
+        writer.finish()
+    return damaged
+
+
+@pytest.mark.parametrize("argv", [["replay", "--fast"], ["replay", "--topics", "/measurement"],
+                                  ["replay", "--rebuild-belief"], ["bag-info"]])
+def test_a_garbage_payload_is_refused_before_anything_is_published(tmp_path, argv):
+    """A bag whose first /measurement payload is garbage (the rest intact): every bag command
+    refuses it in one line naming the bag, the message (its number, topic, channel) and the
+    type, before any message is published (replay) or any summary printed."""
+    bag = tmp_path / "garbage.mcap"
+    index = _sample_with_garbage(bag, "/measurement")
+    proc = run_lightplace([*argv, str(bag)], timeout=60)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stdout == "", "nothing replayed, rebuilt or summarised"
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"lightplace {argv[0]}: {bag}: message {index} (on /measurement, "
+                               "channel "), lines[0]
+    assert "does not decode as lightplace_msgs/msg/Measurement (7 bytes)" in lines[0]

@@ -4,28 +4,26 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from lightplace_ros.bag.decode import Decoder
-from lightplace_ros.bag.reader import BagContents, read_messages
+from lightplace_ros.bag.decode import read_decoded
+from lightplace_ros.bag.reader import BagContents
 
 
 def summarize(path: str | Path, allow_truncated: bool = False) -> dict:
     contents = BagContents()
     counts: Counter = Counter()
     first = last = None
-    raw: dict[str, list[bytes]] = {"/step_report": [], "/light_configuration": []}
+    steps, configurations = [], []
     size = Path(path).stat().st_size if Path(path).exists() else 0
-    for msg in read_messages(path, allow_truncated=allow_truncated, contents=contents):
+    # every message decoded (the damage boundary), not only the ones summarised
+    for msg, decoded in read_decoded(path, allow_truncated=allow_truncated, contents=contents):
         counts[msg.topic] += 1
         first = msg.log_time_ns if first is None else min(first, msg.log_time_ns)
         last = msg.log_time_ns if last is None else max(last, msg.log_time_ns)
-        if msg.topic in raw:
-            raw[msg.topic].append(msg.data)
-    decoder = Decoder(contents.schemas, path)
-    steps = [decoder.decode(contents.types["/step_report"], d).step for d in raw["/step_report"]]
-    configurations = []
-    for data in raw["/light_configuration"]:
-        m = decoder.decode(contents.types["/light_configuration"], data)
-        configurations.append({"config_id": m.config_id, "step": m.step, "lights": len(m.brightness)})
+        if msg.topic == "/step_report":
+            steps.append(decoded.step)
+        elif msg.topic == "/light_configuration":
+            configurations.append({"config_id": decoded.config_id, "step": decoded.step,
+                                   "lights": len(decoded.brightness)})
     return {
         "path": str(path), "bytes": size, "complete": contents.complete,
         "topics": {t: {"type": contents.types[t], "count": counts[t]} for t in sorted(contents.types)},

@@ -3,7 +3,8 @@
 Errors become :class:`BagError` with one line saying what is wrong with which file: this module
 and ``decode`` are the damage boundary of every bag command (not a regular file, not MCAP,
 truncated, a checksum, a damaged record, a channel without a schema, a payload that does not
-decode).
+decode). A command that uses a bag's messages reads them with ``decode.read_decoded``, which
+decodes every one before the command acts on the first.
 """
 from __future__ import annotations
 
@@ -27,6 +28,11 @@ class BagMessage:
     log_time_ns: int
     publish_time_ns: int
     data: bytes
+    index: int = 0        # its number among all the bag's messages, in file order (1, 2, ...)
+    channel_id: int = 0
+
+    def where(self) -> str:
+        return f"message {self.index} (on {self.topic}, channel {self.channel_id})"
 
 
 @dataclass
@@ -57,7 +63,7 @@ def read_messages(path: str | Path, topics=None, allow_truncated: bool = False,
         stream = open(path, "rb")
     except OSError as exc:
         raise BagError(f"cannot open bag {path}: {exc.strerror}") from None
-    count = 0
+    count = index = 0
     with stream:
         try:
             for record in StreamReader(stream, validate_crcs=True, record_size_limit=2**30).records:
@@ -70,6 +76,7 @@ def read_messages(path: str | Path, topics=None, allow_truncated: bool = False,
                     contents.types[record.topic] = schema.name if schema else ""
                     contents.channel_metadata[record.topic] = dict(record.metadata)
                 elif isinstance(record, Message):
+                    index += 1
                     channel = channels.get(record.channel_id)
                     if channel is None:
                         raise BagError(f"bag {path} is corrupt: message on unknown channel "
@@ -77,7 +84,8 @@ def read_messages(path: str | Path, topics=None, allow_truncated: bool = False,
                     if wanted is None or channel.topic in wanted:
                         count += 1
                         yield BagMessage(channel.topic, contents.types[channel.topic],
-                                         record.log_time, record.publish_time, record.data)
+                                         record.log_time, record.publish_time, record.data,
+                                         index, channel.id)
                 elif isinstance(record, Metadata):
                     contents.metadata[record.name] = dict(record.metadata)
                 elif isinstance(record, (DataEnd, Footer)):

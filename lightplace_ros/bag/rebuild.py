@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lightplace_ros.bag.decode import Decoder
+from lightplace_ros.bag.decode import decode_all
 from lightplace_ros.bag.reader import BagContents, BagError, read_messages
 
 MISSION = "lightplace_mission"
@@ -59,7 +59,7 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
         settings = mission_settings(contents.metadata, overrides)
     except BagError as exc:
         raise BagError(f"bag {path}: {exc}") from None
-    decoder = Decoder(contents.schemas, path)
+    decoded = decode_all(path, contents, messages)
     scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
                              settings.regime)
     world = scenario.world
@@ -68,8 +68,7 @@ def rebuild(path: str | Path, overrides: dict | None = None, allow_truncated: bo
     points = world.cell_centres[world.free_cells]
     sequencer = EventSequencer()
     recorded, measured_cells = {}, set()
-    for m in messages:
-        msg = decoder.decode(m.type_name, m.data)
+    for m, msg in decoded:
         if m.topic == "/light_configuration":
             sequencer.add_configuration(msg.config_id, msg.step, msg)
         elif m.topic == "/measurement":

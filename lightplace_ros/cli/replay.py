@@ -90,6 +90,7 @@ def _rebuild(args) -> int:
 
 
 def _replay(args) -> int:
+    from lightplace_ros.bag.decode import decode_all
     from lightplace_ros.bag.reader import BagContents, read_messages
     contents = BagContents()
     messages = sorted(read_messages(args.bag, topics=args.topics, allow_truncated=args.allow_truncated,
@@ -97,6 +98,9 @@ def _replay(args) -> int:
     if not messages:
         raise CommandFailed("no messages to replay" + (f" on {' '.join(args.topics)}" if args.topics else ""))
     _check_layouts(args.bag, contents, {m.topic for m in messages})
+    # every message decoded before the first is published: a damaged one fails here, not after
+    # half the bag went out (what is published is the recorded bytes)
+    decode_all(args.bag, contents, messages)
     rate = args.rate or 1.0
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
