@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -212,7 +214,12 @@ def isolate_this_process(run_dir: Path) -> int:
 def main(argv: list[str] | None = None) -> int:
     run_dir = Path(tempfile.mkdtemp(prefix="lightplace_docs_graph_"))
     domain_id = isolate_this_process(run_dir)
-    snapshot = {graph: capture_graph(graph, domain_id, run_dir) for graph in GRAPHS}
+    try:
+        snapshot = {graph: capture_graph(graph, domain_id, run_dir) for graph in GRAPHS}
+    except RuntimeError as exc:
+        print(f"{exc} (node logs in {run_dir})", file=sys.stderr)
+        return 1
+    shutil.rmtree(run_dir, ignore_errors=True)
     OUTPUT.parent.mkdir(parents=True, exist_ok=True)
     OUTPUT.write_text(render(snapshot), encoding="utf-8")
     print(f"wrote {OUTPUT.relative_to(ROOT)}")
