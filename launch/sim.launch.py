@@ -6,7 +6,7 @@ level, seeds or system). The mission monitor writes the result JSON to ``result_
 exit ends the launch. The launch's exit status is the mission's: 0 once the monitor wrote the
 result, 1 when a node exits before (``lightplace_ros.launch_rules``); Ctrl-C stops every node
 within a second or two. ``part:=robot`` starts only the robot's nodes (sim, light_sensor),
-``part:=workstation`` the others: the two halves of a robot + workstation split (README).
+``part:=workstation`` the others: the two halves of a robot + workstation split (docs/install-robot.md).
 """
 import os
 

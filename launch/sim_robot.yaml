@@ -1,5 +1,5 @@
-# Robot half of the simulated mission, for a robot laptop + workstation split (README "Robot +
-# workstation"): the simulator and light-sensor ingestion. Start it first, on both hosts the
+# Robot half of the simulated mission, for a robot laptop + workstation split
+# (docs/install-robot.md, "Robot + workstation"): the simulator and light-sensor ingestion. Start it first, on both hosts the
 # same domain and subnet discovery:
 #   lightplace launch launch/sim_robot.yaml --discovery SUBNET --domain-id 42
 # It runs until Ctrl-C. launch/sim_workstation.yaml is the other half; together they are the

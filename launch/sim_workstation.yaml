@@ -1,5 +1,5 @@
-# Workstation half of the simulated mission (README "Robot + workstation"): belief, planner,
-# placer and the mission monitor, which writes mission_result.json (the JSON of
+# Workstation half of the simulated mission (docs/install-robot.md, "Robot + workstation"):
+# belief, planner, placer and the mission monitor, which writes mission_result.json (the JSON of
 # `lightplace mission --json`) in the current directory and ends this half:
 #   lightplace launch launch/sim_workstation.yaml --discovery SUBNET --domain-id 42
 # launch/sim_robot.yaml is the robot half; both take the settings of ../params/sim.yaml.

@@ -1,11 +1,11 @@
-"""A plain ``colcon build`` (no ``--symlink-install``) of both packages, as the README tells a
-ROS 2 Jazzy machine to, runs a mission from ``install/`` alone that equals ``lightplace mission``
+"""A plain ``colcon build`` (no ``--symlink-install``) of both packages, as docs/install-robot.md
+tells a ROS 2 Jazzy machine to, runs a mission from ``install/`` alone that equals ``lightplace mission``
 (issue 15, point 1).
 
 The underlay is ``/opt/ros/jazzy`` where it exists; elsewhere this venv stands in for it
 (``scripts/ros_underlay.bash``: rclpy, the message packages, ament and rosidl from the ros-jazzy
-wheels, colcon from PyPI). The
-workspace is a temporary directory whose ``src/`` links to this repository, as in the README.
+wheels, colcon from PyPI). The workspace is a temporary directory whose ``src/`` links to this
+repository, as in docs/install-robot.md.
 """
 from __future__ import annotations
 

@@ -162,7 +162,7 @@ def test_stopping_the_prompt_aborts_the_goal_and_the_placer_asks_again(ros_isola
             else:
                 first.proc.send_signal(signal.SIGTERM)
             probe.spin_until(lambda: first.proc.poll() is not None, 60.0, "the prompt to exit")
-            # the README's contract: 130 after Ctrl-C, 143 after SIGTERM
+            # the contract of docs/reference/behaviour.md: 130 after Ctrl-C, 143 after SIGTERM
             assert first.proc.returncode == (130 if stop == "ctrl-c" else 143), first.stderr()
             assert "configuration 0 is NOT applied" in first.output
             probe.spin_until(lambda: "asking again" in run.stderr("placer"), 60.0,

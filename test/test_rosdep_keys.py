@@ -2,7 +2,7 @@
 package manifests is a rosdep key of ROS 2 Jazzy on Ubuntu noble (the keys checked against
 ros/rosdistro, committed in test/data/rosdep_keys_jazzy_noble.txt with their source) or one of
 this repository's packages, and every third-party module the code imports is covered by a
-declared key or by package.xml's no-key list (what the README's pip step installs)."""
+declared key or by package.xml's no-key list (what docs/install-robot.md's pip step installs)."""
 from __future__ import annotations
 
 import ast

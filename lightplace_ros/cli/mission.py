@@ -47,7 +47,7 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--regime", default="default",
                         help="study regime from params/regimes.yaml (default, dim-unknown)")
     parser.add_argument("--trigger-statistic", choices=STATISTICS,
-                        help="what Logprob watches (default: authors; README, Trigger)")
+                        help="what Logprob watches (default: authors; docs/concepts.md, Trigger)")
     parser.add_argument("--placer", choices=PLACERS,
                         help="placement optimiser (default: improved; nelder-mead is the paper's)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default: pomcpow)")

@@ -150,7 +150,7 @@ class Reconfigurer:
         factors inflate, so its log L sits above what the first measurement gives and, as the
         history's max, made that measurement look like a drop (back-to-back re-configurations
         in a pilot). Logprob's max therefore runs over beliefs with evidence of the active
-        configuration (README, Trigger).
+        configuration (docs/concepts.md, Trigger).
         """
         statistic = self.likelihood.placed(maps)
         self.trigger.reset(step)

@@ -22,7 +22,7 @@ STUDY_NAMES = ("model", "trigger", "system")
 #: sweep has whole studies of the first regime to report
 RUN_ORDER = ("trigger", "model", "system")
 LEVELS = ("A", "B", "C")
-#: the regimes every study runs in (README, Experiments; RESULTS.md says why these)
+#: the regimes every study runs in (docs/experiments.md; RESULTS.md says why these)
 REGIMES = ("default", "dim-unknown")
 
 PAPER_PLACER = "nelder-mead"

@@ -30,7 +30,7 @@ from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
 from lightplace_ros.core.params import params_file, read_yaml
 from lightplace_ros.core.light.world import Box, World
 
-#: simulation defaults (paper V): sensor units at 1 m, clip radius (m; README, Scenarios)
+#: simulation defaults (paper V): sensor units at 1 m, clip radius (m; docs/concepts.md, Scenarios)
 INTENSITY_CONSTANT = 100.0
 CLIP_DISTANCE = 0.316
 TRUTH_REFLECTIONS = 5
