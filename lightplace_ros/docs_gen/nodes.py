@@ -31,9 +31,14 @@ KIND_TITLES = {"publishers": "publishes", "subscriptions": "subscribes",
                "action_servers": "action server", "action_clients": "action client"}
 
 
+REHEARSAL = "in a rehearsal only"
+WEB_OPERATOR = "with `--operator web` (`lightplace operator --web`)"
 #: the configurations the interface snapshot runs (``graph_interfaces.sim_specs``: the sim
-#: graph's default nodes; ``field_specs``: a rehearsal with the scripted operator)
-SNAPSHOT_RUNS = {("sim", "always"), ("field", "always"), ("field", "in a rehearsal only")}
+#: graph's default nodes; ``field_specs``: a rehearsal whose operator is the real page)
+SNAPSHOT_RUNS = {("sim", "always"), ("field", "always"), ("field", REHEARSAL),
+                 ("field", WEB_OPERATOR)}
+#: snapshot node names two programs share, and the program the snapshot ran under that name
+SNAPSHOT_PROGRAMS = {("field", "operator"): OPERATOR_MODULE}
 
 
 @dataclass
@@ -46,7 +51,11 @@ class Program:
     def names(self, graph: str | None = None, snapshot: bool = False) -> list[str]:
         """The names it runs under (in ``graph``; only in the snapshot's configurations)."""
         return sorted({name for g, name, when in self.runs if graph in (None, g)
-                       and (not snapshot or (g, when) in SNAPSHOT_RUNS)})
+                       and (not snapshot or self._in_snapshot(g, name, when))})
+
+    def _in_snapshot(self, graph: str, name: str, when: str) -> bool:
+        return ((graph, when) in SNAPSHOT_RUNS
+                and SNAPSHOT_PROGRAMS.get((graph, name), self.module) == self.module)
 
 
 def programs() -> list[Program]:
@@ -73,8 +82,8 @@ def programs() -> list[Program]:
     field_run = lambda **options: [(n.name, n.module, n.executable)   # noqa: E731
                                    for n in fg.field_nodes(fg.FieldOptions(**options))]
     add("field", field_run(), "always")
-    add("field", field_run(rehearsal=True, operator="scripted"), "in a rehearsal only")
-    add("field", field_run(operator="web"), "with `--operator web` (`lightplace operator --web`)")
+    add("field", field_run(rehearsal=True, operator="scripted"), REHEARSAL)
+    add("field", field_run(operator="web"), WEB_OPERATOR)
     add("field", field_run(foxglove_port=8765), "with `--foxglove`")
     operator = found.setdefault(OPERATOR_MODULE, Program(OPERATOR_MODULE))
     operator.script = "lightplace operator"   # the field graph starts it as ``lightplace operator --web``
