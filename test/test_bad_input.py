@@ -335,3 +335,23 @@ def test_a_garbage_payload_is_refused_before_anything_is_published(tmp_path, arg
     assert lines[0].startswith(f"lightplace {argv[0]}: {bag}: message {index} (on /measurement, "
                                "channel "), lines[0]
     assert "does not decode as lightplace_msgs/msg/Measurement (7 bytes)" in lines[0]
+
+
+@pytest.mark.parametrize("command", [["operator"], ["operator", "--web"], ["record", "-o", "x.mcap"]])
+@pytest.mark.parametrize("ros_args, named", [
+    (["--bogus"], "--bogus"), (["-p", "foo"], "'-p foo'"), (["-r"], "-r flag"),
+    (["--log-level", "loud"], "'--log-level loud'"), (["--params-file", "/nowhere.yaml"], "/nowhere.yaml"),
+    (["-r", "__node:=x", "--", "extra"], "'extra'")])
+def test_bad_ros_arguments_are_a_usage_error_of_every_command_that_takes_them(
+        tmp_path, monkeypatch, capsys, command, ros_args, named):
+    """What follows ``--ros-args`` is checked once, by rcl's own parser, before the command
+    starts ROS: a bad ROS argument is one line and exit 2, not an internal error."""
+    from lightplace_ros.cli import main
+    monkeypatch.chdir(tmp_path)
+    start = time.monotonic()
+    assert main([*command, "--ros-args", *ros_args]) == 2
+    out, err = capsys.readouterr()
+    assert time.monotonic() - start < FAIL_WITHIN_S and out == ""
+    assert len(err.splitlines()) == 1 and "internal error" not in err, err
+    assert err.startswith(f"lightplace {command[0]}: ") and named in err, err
+    assert not list(tmp_path.iterdir()), "nothing written"

@@ -84,7 +84,27 @@ def _parse_and_run(argv: list[str], prog: list[str]) -> int:
     args.quiet = args.quiet or common.quiet
     if common.command in ROS_COMMANDS and not getattr(args, "rebuild_belief", False):
         check_ros_environment(args)
+    if ros_args:
+        check_ros_args(ros_args)
     return module.run(args)
+
+
+def check_ros_args(ros_args: list[str]) -> None:
+    """UsageError (one line, exit 2) for ROS arguments rcl would refuse when the command
+    starts ROS (an unknown flag, a remap or parameter rule it cannot parse, a params file it
+    cannot read), or for words left after them that are not ROS arguments; checked here with
+    rcl's own parser (no ROS context needed), before the command runs."""
+    from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError, UnknownROSArgsError
+    from rclpy.utilities import remove_ros_args
+    try:
+        left = remove_ros_args(["lightplace", *ros_args])[1:]
+    except UnknownROSArgsError as exc:
+        raise UsageError(f"unknown ROS argument(s) after --ros-args: {exc}") from None
+    except RCLInvalidROSArgsError as exc:
+        reason = str(exc).removeprefix("Failed to parse ROS arguments: ").split(", at /")[0]
+        raise UsageError(f"--ros-args: {reason}") from None
+    if left:
+        raise UsageError(f"--ros-args: {' '.join(left)!r} is not a ROS argument")
 
 
 def check_ros_environment(args) -> None:
