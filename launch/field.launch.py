@@ -25,6 +25,7 @@ from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions
                                         prepare_run, write_node_parameters)
 from lightplace_ros.field_config import field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, run_rules
+from lightplace_ros.ros_env import enclave
 
 _TRUE = ("true", "1", "yes")
 
@@ -45,6 +46,7 @@ def _graph(context):
     own = str(write_node_parameters(run, specs))    # after the params file, so it wins
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
                   arguments=list(node.arguments), output="screen",
+                  ros_arguments=["--enclave", enclave(node.name)],
                   parameters=[str(run.params_file), own])
              for node in specs]
     finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)

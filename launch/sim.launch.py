@@ -17,6 +17,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from lightplace_ros.launch_rules import PART_ARGUMENT, on_part, run_rules
+from lightplace_ros.ros_env import enclave
 
 NODES = (("sim", "lightplace_sim"), ("light_sensor", "lightplace_light_sensor"),
          ("belief", "lightplace_belief"), ("planner", "lightplace_planner"),
@@ -28,10 +29,12 @@ def generate_launch_description() -> LaunchDescription:
     default_params = os.path.join(get_package_share_directory("lightplace_ros"), "params", "sim.yaml")
     params_file = LaunchConfiguration("params_file")
     nodes = [Node(package="lightplace_ros", executable=executable, name=name, output="screen",
-                  parameters=[params_file], condition=on_part(name in ROBOT))
+                  parameters=[params_file], condition=on_part(name in ROBOT),
+                  ros_arguments=["--enclave", enclave(name)])
              for name, executable in NODES]
     monitor = Node(package="lightplace_ros", executable="lightplace_mission_monitor",
                    name="mission_monitor", output="screen", condition=on_part(robot=False),
+                   ros_arguments=["--enclave", enclave("mission_monitor")],
                    parameters=[params_file, {"result_file": LaunchConfiguration("result_file")}])
     return LaunchDescription([
         DeclareLaunchArgument("params_file", default_value=default_params,

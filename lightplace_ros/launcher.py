@@ -224,8 +224,9 @@ class _Process:
         self.spec = spec
         self.out_path = run_dir / f"{spec.name}.out"
         self.err_path = run_dir / f"{spec.name}.err"
+        own_enclave = {ros_env.ENCLAVE_OVERRIDE_ENV: ros_env.enclave(spec.name)}
         self.popen = subprocess.Popen(
-            spec.argv(), env={**env, **spec.env}, stdin=subprocess.DEVNULL,
+            spec.argv(), env={**env, **own_enclave, **spec.env}, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, process_group=0,
             preexec_fn=_die_with_parent)
         self.threads = [

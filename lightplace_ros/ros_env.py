@@ -32,6 +32,15 @@ _DISCOVERY_OVERRIDES = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "FASTDDS_DEFAU
 #: a node process's CPUs (``run_node`` pins itself to them before rclpy starts a thread), as
 #: a comma-separated list of CPU numbers; the graph launcher sets it per process
 CPUS_ENV = "LIGHTPLACE_CPUS"
+#: every lightplace node's SROS2 enclave is ENCLAVE_ROOT/<node name> (docs/sros2.md); the
+#: launcher and the launch files pass it to every node, rcl uses it only with security enabled
+ENCLAVE_ROOT = "/lightplace"
+ENCLAVE_OVERRIDE_ENV = "ROS_SECURITY_ENCLAVE_OVERRIDE"
+
+
+def enclave(node_name: str) -> str:
+    """The SROS2 enclave of the node ``node_name`` (the generated policies name it the same)."""
+    return f"{ENCLAVE_ROOT}/{node_name}"
 
 
 def cpus_from_env(env: Mapping[str, str] | None = None) -> set[int] | None:

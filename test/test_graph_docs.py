@@ -12,6 +12,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from lightplace_ros import ros_env
 from lightplace_ros.docs_gen import graph_interfaces, node_graph_figure, sros2_policy
 
 pytestmark = pytest.mark.timeout(240)
@@ -116,3 +117,42 @@ def test_resolve_follows_sros2_permissions_template():
     assert sros2_policy.resolve("~/get_parameters", "planner") == "/planner/get_parameters"
     assert sros2_policy.resolve("/belief", "planner", "/robot") == "/belief"
     assert sros2_policy.resolve("belief", "planner", "/robot") == "/robot/belief"
+
+
+def test_every_launched_process_runs_in_its_nodes_enclave(ros_isolation):
+    """The pip launcher starts each node process with ``ROS_SECURITY_ENCLAVE_OVERRIDE`` set to
+    the enclave its policy profile has (what a spec's own env says wins)."""
+    import sys
+
+    from lightplace_ros.launcher import Launcher, NodeSpec
+    show = ("import os, time; print(os.environ['ROS_SECURITY_ENCLAVE_OVERRIDE'], flush=True); "
+            "time.sleep(120)")   # the child lives until the launcher stops it
+    specs = [NodeSpec(name="planner", command=[sys.executable, "-c", show]),
+             NodeSpec(name="placer", command=[sys.executable, "-c", show],
+                      env={"ROS_SECURITY_ENCLAVE_OVERRIDE": "/elsewhere/placer"})]
+    with Launcher(specs, domain_id=ros_isolation.domain_id, run_dir=ros_isolation.run_dir) as run:
+        run.wait_for(lambda: all(run.stdout(s.name).strip() for s in specs), timeout=60)
+        assert run.stdout("planner").strip() == "/lightplace/planner"
+        assert run.stdout("placer").strip() == "/elsewhere/placer"
+    data = graph_interfaces.load()
+    policy_enclaves = {e.get("path") for e in ET.parse(sros2_policy.OUTPUTS["field"]).getroot()
+                       .iter("enclave")}
+    assert {ros_env.enclave(node) for node in data["field"]} == policy_enclaves
+
+
+@pytest.mark.parametrize("launch_file", ["field.launch.py", "sim.launch.py"])
+def test_launch_files_give_every_node_its_enclave(launch_file):
+    """Every ``Node(...)`` of the launch files passes ``ros_arguments=['--enclave',
+    enclave(<its name>)]`` (read from the source: the launch package is not on PyPI)."""
+    import ast
+    tree = ast.parse((graph_interfaces.ROOT / "launch" / launch_file).read_text())
+    nodes = [call for call in ast.walk(tree) if isinstance(call, ast.Call)
+             and getattr(call.func, "id", None) == "Node"]
+    assert nodes
+    for call in nodes:
+        keywords = {k.arg: k.value for k in call.keywords}
+        assert "ros_arguments" in keywords, ast.unparse(call)
+        arguments = ast.unparse(keywords["ros_arguments"])
+        assert arguments.startswith("['--enclave', enclave("), arguments
+        name = ast.unparse(keywords["name"])
+        assert arguments == f"['--enclave', enclave({name})]", (arguments, name)

@@ -19,11 +19,11 @@ import xml.etree.ElementTree as ET
 
 from lightplace_ros.docs_gen.graph_interfaces import (INTERNAL_SERVICES, OUTPUT as INTERFACES,
                                                       ROOT, load)
+from lightplace_ros.ros_env import enclave
 
 OUTPUTS = {"sim": ROOT / "docs" / "security" / "sim_graph.policy.xml",
            "field": ROOT / "docs" / "security" / "field_graph.policy.xml"}
 COMMAND = "python -m lightplace_ros.docs_gen.sros2_policy"
-ENCLAVE_PREFIX = "/lightplace/"
 #: kind of graph_interfaces.json -> (element, child, permission)
 PERMISSIONS = {"publishers": ("topics", "topic", "publish"),
                "subscriptions": ("topics", "topic", "subscribe"),
@@ -58,8 +58,8 @@ def policy(graph: dict, rehearsal_only: dict | None = None) -> ET.Element:
         if node in rehearsal_only:
             enclaves.append(ET.Comment(f" {node}: a rehearsal stand-in; on the day: "
                                        f"{rehearsal_only[node]} "))
-        enclave = ET.SubElement(enclaves, "enclave", {"path": ENCLAVE_PREFIX + node})
-        profile = ET.SubElement(ET.SubElement(enclave, "profiles"), "profile",
+        enclave_element = ET.SubElement(enclaves, "enclave", {"path": enclave(node)})
+        profile = ET.SubElement(ET.SubElement(enclave_element, "profiles"), "profile",
                                 {"ns": "/", "node": node})
         profile.append(ET.Comment(" every ROS node's own (sros2's common/node.xml) "))
         for element, child, permissions, names in INTERNAL_RULES:
