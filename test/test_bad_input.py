@@ -355,3 +355,23 @@ def test_bad_ros_arguments_are_a_usage_error_of_every_command_that_takes_them(
     assert len(err.splitlines()) == 1 and "internal error" not in err, err
     assert err.startswith(f"lightplace {command[0]}: ") and named in err, err
     assert not list(tmp_path.iterdir()), "nothing written"
+
+
+def test_bench_leaves_no_level_file_even_when_a_size_is_killed(tmp_path, monkeypatch):
+    """The scaled level file a bench size runs on is written and removed by the bench process
+    (the measuring child only gets its path): a child killed at its timeout leaves nothing in
+    the temporary folder, and the file existed, whole, while the child ran."""
+    from lightplace_ros.bench import scaling
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(scaling, "TIMEOUT_SECONDS", 0.5)
+    seen = []
+    real_run = subprocess.run
+
+    def run(argv, **kwargs):
+        level = Path(argv[3])
+        seen.append((level.parent, level.name.endswith(".yaml"), "grid" in level.read_text()))
+        return real_run(argv, **kwargs)
+    monkeypatch.setattr(subprocess, "run", run)
+    assert scaling._run_size(25, 10) == "did not finish 10 steps within 0.5 s"
+    assert seen == [(tmp_path, True, True)]
+    assert list(tmp_path.iterdir()) == []

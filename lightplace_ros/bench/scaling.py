@@ -41,7 +41,9 @@ STEP_COMPONENTS = ("belief", "trigger", "snapshot", "planning")
 @contextlib.contextmanager
 def level_for(size: int):
     """The level of a size: a built-in name or level file, else a scaled level written to a
-    temporary file (the mission settings name levels by name or path), removed on leaving."""
+    temporary file of its own (the mission settings name levels by name or path), removed on
+    leaving. Only the bench process writes it: the child that measures a size gets its path,
+    so a child killed (timeout, signal) leaves nothing behind."""
     from lightplace_ros.core.light.scenario import LEVELS, scaled_level
     if size in (13, 40):
         yield "A" if size == 13 else "warehouse40"
@@ -50,20 +52,22 @@ def level_for(size: int):
     data = {f.name: getattr(level, f.name) for f in fields(level)
             if f.name != "source" and getattr(level, f.name) is not None}
     data = {k: list(v) if isinstance(v, tuple) else v for k, v in data.items()}
-    path = Path(tempfile.gettempdir()) / f"lightplace_bench_level_{size}.yaml"
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    handle, name = tempfile.mkstemp(prefix=f"lightplace_bench_level_{size}_", suffix=".yaml")
+    path = Path(name)
     try:
+        with open(handle, "w", encoding="utf-8") as out:
+            yaml.safe_dump(data, out)
         yield str(path)
     finally:
         path.unlink(missing_ok=True)
 
 
-def measure(size: int, steps: int) -> dict:
-    """Run the mission of one size in this process; its costs as plain data."""
+def measure(level: str, steps: int) -> dict:
+    """Run the mission on ``level`` (a name or a level file) in this process; its costs as
+    plain data."""
     from lightplace_ros.core.mission import MissionSettings, run_mission
-    with level_for(size) as level:
-        result = run_mission(MissionSettings(level=level, steps=steps))
-        free_cells = _free_cells(level)
+    result = run_mission(MissionSettings(level=level, steps=steps))
+    free_cells = _free_cells(level)
     per_step = result.step_seconds
     plain = [s for s in per_step if "placement" not in s]
     placements = [s["placement"] for s in per_step if "placement" in s]
@@ -100,16 +104,15 @@ def _free_cells(level: str) -> int:
     return int(make_scenario(level, 1, 0).world.free_cells.size)
 
 
-def _refused(size: int) -> str | None:
-    """The line ``lightplace mission`` refuses this size with, and how long that took, or
+def _refused(level: str) -> str | None:
+    """The line ``lightplace mission`` refuses this level with, and how long that took, or
     None when it runs."""
     import time
     start = time.perf_counter()
-    with level_for(size) as level:
-        done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--level",
-                               level], capture_output=True, text=True) if _grid_refused(level) else None
-    if done is None:
+    if not _grid_refused(level):
         return None
+    done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "mission", "--level",
+                           level], capture_output=True, text=True)
     return (f"refused in {time.perf_counter() - start:.2f} s (exit {done.returncode}): "
             f"{done.stderr.strip().splitlines()[-1]}")
 
@@ -124,14 +127,16 @@ def _grid_refused(level: str) -> bool:
 
 def _run_size(size: int, steps: int) -> dict | str:
     """``measure`` in a child process: its result, or a line saying why there is none."""
-    refused = _refused(size)
-    if refused:
-        return refused
-    try:
-        done = subprocess.run([sys.executable, "-m", "lightplace_ros.bench.scaling", str(size),
-                               str(steps)], capture_output=True, text=True, timeout=TIMEOUT_SECONDS)
-    except subprocess.TimeoutExpired:
-        return f"did not finish {steps} steps within {TIMEOUT_SECONDS} s"
+    with level_for(size) as level:
+        refused = _refused(level)
+        if refused:
+            return refused
+        try:
+            done = subprocess.run([sys.executable, "-m", "lightplace_ros.bench.scaling", level,
+                                   str(steps)], capture_output=True, text=True,
+                                  timeout=TIMEOUT_SECONDS)
+        except subprocess.TimeoutExpired:
+            return f"did not finish {steps} steps within {TIMEOUT_SECONDS} s"
     if done.returncode != 0:
         lines = done.stderr.strip().splitlines() or ["no output"]
         return f"failed: {lines[-1]}"
@@ -169,10 +174,10 @@ def rows(quick: bool) -> list[BenchRow]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description="one row of the scaling table, as JSON")
-    parser.add_argument("size", type=int)
+    parser.add_argument("level", help="a level name or level file")
     parser.add_argument("steps", type=int)
     args = parser.parse_args()
-    print(json.dumps(measure(args.size, args.steps)))
+    print(json.dumps(measure(args.level, args.steps)))
 
 
 if __name__ == "__main__":
