@@ -30,6 +30,7 @@ from typing import Callable, Sequence
 
 import rclpy
 import yaml
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException, Executor, SingleThreadedExecutor
 from rclpy.node import Node
@@ -206,11 +207,13 @@ def _node_name(args: Sequence[str] | None) -> str:
 
 
 def declare(node: Node, name: str, default, check: Callable[[object], bool] | None = None,
-            allowed: str = ""):
-    """Declare parameter ``name`` and return its value; raise ParameterError saying what is
-    ``allowed`` when ``check(value)`` is false."""
+            allowed: str = "", *, description: str):
+    """Declare parameter ``name`` with a descriptor (``description``: what it is for, its units
+    and what its values mean; ``allowed`` as its ``additional_constraints``) and return its
+    value; raise ParameterError saying what is ``allowed`` when ``check(value)`` is false."""
+    descriptor = ParameterDescriptor(description=description, additional_constraints=allowed)
     try:
-        value = node.declare_parameter(name, default).value
+        value = node.declare_parameter(name, default, descriptor).value
     except InvalidParameterTypeException as exc:
         raise ParameterError(f"{name} must be of type {type(default).__name__}: "
                              f"{exc}") from None

@@ -70,9 +70,15 @@ class FieldSurveyNode(Node):
         self.settings, self.scenario = declare_mission_parameters(self)
         self.world, self.steps = self.scenario.world, self.settings.steps
         self.result_file = declare(self, "result_file", "", _writable_json,
-                                   "a .json file path in an existing, writable folder")
-        self.survey = declare(self, "survey", True)
-        self.simulated_truth = declare(self, "simulated_truth", False)
+                                   "a .json file path in an existing, writable folder",
+                                   description="where the field result (JSON) is written, "
+                                   "its figure beside it (.png); required")
+        self.survey = declare(self, "survey", True, description="true: survey every reachable "
+                              "free cell after the mission; false: write the result without "
+                              "cells as soon as the mission has ended")
+        self.simulated_truth = declare(self, "simulated_truth", False, description="true (a "
+                                       "rehearsal): add the noise-free simulated light of each "
+                                       "surveyed cell and its RMSE to the result")
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
             "within this long (s)", 0.1)

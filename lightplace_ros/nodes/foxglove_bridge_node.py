@@ -65,9 +65,14 @@ class _Listener(foxglove.ServerListener):
 class FoxgloveBridgeNode(Node):
     def __init__(self, **node_options):
         super().__init__("foxglove_bridge", **node_options)
-        host = declare(self, "host", "127.0.0.1")
-        port = declare(self, "port", DEFAULT_PORT, lambda v: 0 <= v <= 65535, "0..65535")
-        self.wanted = ["/" + t.lstrip("/") for t in declare(self, "topics", [""]) if t]
+        host = declare(self, "host", "127.0.0.1", description="address the Foxglove "
+                       "WebSocket server listens on (0.0.0.0: every interface)")
+        port = declare(self, "port", DEFAULT_PORT, lambda v: 0 <= v <= 65535, "0..65535",
+                       description="TCP port of the Foxglove WebSocket server; 0 = any free "
+                       "port (logged)")
+        self.wanted = ["/" + t.lstrip("/") for t in declare(
+            self, "topics", [""], description="topics to serve; empty = every topic it "
+            "discovers except /rosout, /parameter_events and hidden ones") if t]
         self.listener = _Listener()
         try:
             self.server = foxglove.start_server(name="lightplace", host=host, port=port,

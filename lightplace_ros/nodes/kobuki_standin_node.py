@@ -35,6 +35,7 @@ import time
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
 from kobuki_ros_interfaces.msg import BumperEvent, CliffEvent, SensorState, WheelDropEvent
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -60,14 +61,17 @@ WHEEL_BITS = {WheelDropEvent.LEFT: SensorState.WHEEL_DROP_LEFT,
 BUMPER_BITS = {BumperEvent.LEFT: SensorState.BUMPER_LEFT,
                BumperEvent.CENTER: SensorState.BUMPER_CENTRE,
                BumperEvent.RIGHT: SensorState.BUMPER_RIGHT}
+BOXES = ("obstacles in map the base cannot enter, 4 numbers a box (x_min, y_min, x_max, "
+         "y_max, ..., m); touching one presses a bumper")
 
 
 class KobukiStandinNode(Node):
     def __init__(self, **node_options):
         super().__init__("kobuki_standin", **node_options)
-        self.x = float(declare(self, "x", 0.0))
-        self.y = float(declare(self, "y", 0.0))
-        self.yaw = float(declare(self, "yaw", 0.0))
+        self.x = float(declare(self, "x", 0.0, description="start x of the robot in map (m)"))
+        self.y = float(declare(self, "y", 0.0, description="start y of the robot in map (m)"))
+        self.yaw = float(declare(self, "yaw", 0.0,
+                                 description="start heading of the robot in map (rad)"))
         rate = declare_double(self, "rate_hz", 50.0, "odometry rate (Hz)", 0.0)
         self.speed_scale = declare_double(self, "speed_scale", 1.0,
                                           "fraction of the commanded speed achieved", 0.0, 1.0)
@@ -76,13 +80,16 @@ class KobukiStandinNode(Node):
         self.time_scale = declare_double(self, "time_scale", 1.0,
                                          "the robot moves this many times faster", 0.0)
         self.battery = declare_double(self, "battery_v", 16.0, "battery voltage (V)", 0.0, 25.5)
-        self.map_pose = bool(declare(self, "publish_map_pose", False))
+        self.map_pose = bool(declare(self, "publish_map_pose", False, description="true: also "
+                                     "publish the true pose as AMCL's amcl_pose and a motion "
+                                     "capture's pose, both in map"))
         self.amcl_period = declare_double(
             self, "amcl_period", 2.0, "seconds between amcl_pose messages: AMCL updates its "
             "pose seldom (after some travel), unlike odometry and motion capture", 0.0)
         self.amcl_sent = float("-inf")
         try:
-            boxes = self.declare_parameter("boxes", Parameter.Type.DOUBLE_ARRAY).value
+            boxes = self.declare_parameter("boxes", Parameter.Type.DOUBLE_ARRAY,
+                                           ParameterDescriptor(description=BOXES)).value
             self.boxes = kobuki_model.boxes_from_flat(boxes or [])
         except (ValueError, InvalidParameterTypeException) as exc:
             raise ParameterError(str(exc)) from None

@@ -63,7 +63,10 @@ class LightSensorNode(Node):
                                        "variance attached to each measurement (sensor units^2)", 0.0)
         self.pose_timeout = declare_double(self, "pose_timeout", 1.0,
                                            "a pose older than this (s) is not fresh", 0.0)
-        self.buffer_size = declare(self, "buffer_size", 1, lambda v: v >= 1, ">= 1")
+        self.buffer_size = declare(
+            self, "buffer_size", 1, lambda v: v >= 1, ">= 1", description="readings per "
+            "measurement: 1 = each reading is one (sim); N > 1 = the median of N readings "
+            "taken after each stop (field, a streaming driver)")
         self.settle_time = declare_double(
             self, "settle_time", 0.2, "buffered mode: readings taken this long after the stop "
             "count, earlier ones were still integrating light from the move (s)", 0.0, 10.0)

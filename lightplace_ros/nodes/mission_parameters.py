@@ -13,10 +13,11 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType)
 
 from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint
+from lightplace_ros.core.field.pose_source import GridFrame
 from lightplace_ros.core.mission import MissionError, MissionSettings
 from lightplace_ros.core.settings import INT32_MAX
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
-from lightplace_ros.nodes._spin import ParameterError
+from lightplace_ros.nodes._spin import ParameterError, declare
 
 _DESCRIPTIONS = {
     "level": "task level A, B, C or the path of a level YAML file",
@@ -40,6 +41,10 @@ _DESCRIPTIONS = {
 _INTEGER_MIN = {"env_seed": 0, "seed": 0, "steps": 1}
 _DOUBLE_RANGE = {"fixed_brightness": (0.0, 1.0)}
 _GRID = (("grid_nx", "cells along x"), ("grid_ny", "cells along y"))
+_GRID_FRAME = (("grid_origin_x", "x of the grid's corner in the robot's pose frame (m)"),
+               ("grid_origin_y", "y of the grid's corner in the robot's pose frame (m)"),
+               ("grid_yaw", "angle of the grid's x axis in the robot's pose frame (rad); world "
+                            "point p is at grid_origin + Rot(grid_yaw) p"))
 
 
 def declare_mission_parameters(node) -> tuple[MissionSettings, Scenario]:
@@ -91,6 +96,13 @@ def declare_double(node, name: str, default: float, description: str, low: float
         description=description, read_only=True, type=ParameterType.PARAMETER_DOUBLE,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
     return float(_checked(node, name, float(default), descriptor))
+
+
+def declare_grid_frame(node) -> GridFrame:
+    """Declare where the grid sits in the frame of the robot's poses (``grid_origin_x``,
+    ``grid_origin_y``, ``grid_yaw``: the Turtlebot bridge's transform) and return it."""
+    return GridFrame(*(float(declare(node, name, 0.0, description=description))
+                       for name, description in _GRID_FRAME))
 
 
 def _checked(node, name, default, descriptor):

@@ -70,7 +70,9 @@ class PlannerNode(Node):
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))
         self.on_blocked = declare(self, "on_blocked", "pause", lambda v: v in ("pause", "avoid"),
                                   "'pause' (a failed goal pauses the mission) or 'avoid' (its "
-                                  "cell is blocked and the planner plans around it)")
+                                  "cell is blocked and the planner plans around it)",
+                                  description="what a failed go_to_cell goal (the robot could "
+                                  "not reach the cell) does: pause the mission or avoid the cell")
         self.cell: int | None = None   # the robot's, then the latest goal's: from step 0's pose
         self.route: Path | None = None   # poses of steps 0, 1, ..., from step 0's pose on
         self.snapshot: BeliefSnapshot | None = None   # of the latest decision

@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from lightplace_ros.bag.writer import CHUNK_SIZE, FLUSH_PERIOD_S, BagWriter
-from lightplace_ros.nodes._spin import command_line_parameters
+from lightplace_ros.nodes._spin import ParameterError, command_line_parameters, declare
 
 MISSION_METADATA = "lightplace_mission"
 EXCLUDED = ("/rosout", "/parameter_events")
@@ -56,16 +56,22 @@ def profile_dict(qos) -> dict:
 class RecorderNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_recorder", **node_options)
-        output = self.declare_parameter("output", "").value
+        output = declare(self, "output", "", description="the .mcap bag file to write; "
+                         "required")
         if not output:
-            from lightplace_ros.nodes._spin import ParameterError
             raise ParameterError("parameter 'output' must name the .mcap file to write")
-        self.wanted = [t if t.startswith("/") else "/" + t for t in
-                       self.declare_parameter("topics", [""]).value if t]
-        chunk_size = self.declare_parameter("chunk_size", CHUNK_SIZE).value
-        flush_period = self.declare_parameter("flush_period", FLUSH_PERIOD_S).value
+        self.wanted = [t if t.startswith("/") else "/" + t for t in declare(
+            self, "topics", [""], description="topics to record; empty = every topic it "
+            "discovers except /rosout, /parameter_events and hidden ones") if t]
+        chunk_size = declare(self, "chunk_size", CHUNK_SIZE, description="a chunk is written "
+                             "out when it holds this many bytes")
+        flush_period = declare(self, "flush_period", FLUSH_PERIOD_S, description="a chunk is "
+                               "written out when its oldest message is this old (s): a killed "
+                               "recorder loses at most this much")
         self.writer = BagWriter(output, chunk_size=chunk_size, flush_period=flush_period)
-        if self.declare_parameter("mission_metadata", False).value:
+        if declare(self, "mission_metadata", False, description="true: also declare the "
+                   "mission parameters and store them in the bag (lightplace replay "
+                   "--rebuild-belief reads them)"):
             from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
             settings, _ = declare_mission_parameters(self)
             self.writer.add_metadata(MISSION_METADATA, asdict(settings))

@@ -63,9 +63,12 @@ def open_device(device: str) -> int:
 class SerialLuxNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_serial_lux", **node_options)
-        self.device = declare(self, "device", "/dev/ttyACM0", lambda v: bool(v), "a device path")
+        self.device = declare(self, "device", "/dev/ttyACM0", lambda v: bool(v), "a device path",
+                              description="serial device of the lux sensor's microcontroller "
+                              "(one reading per line)")
         self.baud = declare(self, "baud", 115200, lambda v: v in _BAUDS,
-                            f"one of {sorted(_BAUDS)}")
+                            f"one of {sorted(_BAUDS)}", description="serial speed (baud) set "
+                            "on the device when it is a terminal")
         self.silence_timeout = declare_double(self, "silence_timeout", 2.0,
                                               "report a silent sensor after this long (s)", 0.0)
         self.reopen_period = declare_double(self, "reopen_period", 1.0,
@@ -74,7 +77,9 @@ class SerialLuxNode(Node):
             self, "reading_variance", 0.0, "variance put in each Illuminance (0 = unknown)", 0.0)
         if self.silence_timeout <= 0 or self.reopen_period <= 0:
             raise ParameterError("silence_timeout and reopen_period must be > 0")
-        line_format = declare(self, "line_format", DEFAULT_LINE_FORMAT)
+        line_format = declare(self, "line_format", DEFAULT_LINE_FORMAT, description="regex a "
+                              "line must match to be a reading, its one capturing group the "
+                              "number; default: a number with an optional lx/lux")
         try:
             self.reader = LineReader(compile_line_format(line_format))
         except ValueError as exc:

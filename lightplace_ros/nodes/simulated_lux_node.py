@@ -43,13 +43,14 @@ from nav_msgs.msg import Odometry
 from lightplace_msgs.msg import CellPose, LightConfiguration
 
 from lightplace_ros import conversions
-from lightplace_ros.core.field.pose_source import GridFrame, yaw_of
+from lightplace_ros.core.field.pose_source import yaw_of
 from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_noise,
                                                          reading_line)
 from lightplace_ros.core.mission import SimulatedEnvironment
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
-from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
+from lightplace_ros.nodes.mission_parameters import (declare_double, declare_grid_frame,
+                                                     declare_mission_parameters)
 from lightplace_ros.nodes.qos import HISTORY
 
 #: the pty speed this node sets; a driver opening the port sets its own baud rate
@@ -69,22 +70,25 @@ class SimulatedLuxNode(Node):
         self.settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.env = SimulatedEnvironment(scenario, 0.0, self.settings.rng(COMPONENT))
-        self.link = Path(declare(self, "device_link", "/tmp/lightplace_lux", bool, "a path"))
+        self.link = Path(declare(self, "device_link", "/tmp/lightplace_lux", bool, "a path",
+                                 description="symlink pointed at the pty: the serial_lux "
+                                 "driver's device"))
         self.sensor_constant = declare_double(
             self, "sensor_intensity_constant", 3070.811,
             "sensor units at 1 m from a light at full brightness (params/field.yaml's)", 1e-9)
         self.noise_std = declare_double(self, "noise_std", 1.0,
                                         "std of each reading's noise (model units; 0 = none)")
         self.cycle = declare(self, "cycle", 15, lambda v: v >= 1, ">= 1 (the light sensor's "
-                             "buffer_size: its median is then the same whichever lines it took)")
+                             "buffer_size: its median is then the same whichever lines it took)",
+                             description="lines per noise cycle of a dwell: set it to the "
+                             "light sensor's buffer_size")
         rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)
         scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)", 1e-3)
         settle = declare_double(self, "settle_time", 0.1, "nothing is written for this long "
                                 "after the robot's cell or the configuration changed: the "
                                 "configuration history comes in a burst after a restart (s)")
         # the bridge's grid transform: odometry is in the odom frame, cells in the grid's
-        self.grid = GridFrame(*(float(declare(self, name, 0.0))
-                                for name in ("grid_origin_x", "grid_origin_y", "grid_yaw")))
+        self.grid = declare_grid_frame(self)
         self.banner = self._declare_banner()
         self.dwell = Dwell(settle_time=settle)
         self.config_id = -1

@@ -22,9 +22,12 @@ from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
 class SmokeListener(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("smoke_listener", **node_options)
-        self.n_lights = declare(self, "n_lights", 2, lambda v: 1 <= v <= 16, "in 1..16")
-        timeout_s = declare(self, "timeout_s", 30.0, lambda v: v > 0, "> 0")
-        self.exit_when_done = declare(self, "exit_when_done", True)
+        self.n_lights = declare(self, "n_lights", 2, lambda v: 1 <= v <= 16, "in 1..16",
+                                description="lights in the configuration it asks for")
+        timeout_s = declare(self, "timeout_s", 30.0, lambda v: v > 0, "> 0", description="exit "
+                            "1 when no measurement and action result came within this long (s)")
+        self.exit_when_done = declare(self, "exit_when_done", True, description="true: exit "
+                                      "once the result came; false: keep running after it")
         self.client = ActionClient(self, ApplyConfiguration, "apply_configuration")
         self.subscription = self.create_subscription(Measurement, "measurement",
                                                      self.on_measurement, 10)

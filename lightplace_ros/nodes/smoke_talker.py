@@ -20,9 +20,12 @@ from lightplace_ros.nodes._spin import declare, run_node
 class SmokeTalker(Node):
     def __init__(self, **node_options) -> None:
         super().__init__("smoke_talker", **node_options)
-        self.rate_hz = declare(self, "rate_hz", 10.0, lambda v: v > 0, "> 0")
-        self.cell = declare(self, "cell", 84, lambda v: v >= 0, ">= 0")
-        self.value = declare(self, "value", 120.0)
+        self.rate_hz = declare(self, "rate_hz", 10.0, lambda v: v > 0, "> 0",
+                               description="measurements published per second (Hz)")
+        self.cell = declare(self, "cell", 84, lambda v: v >= 0, ">= 0",
+                            description="cell index of the published measurement")
+        self.value = declare(self, "value", 120.0,
+                             description="value of the published measurement (sensor units)")
         self.step = 0
         self.publisher = self.create_publisher(Measurement, "measurement", 10)
         self.action = ActionServer(self, ApplyConfiguration, "apply_configuration", self.on_apply)

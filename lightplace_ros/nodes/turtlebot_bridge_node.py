@@ -65,7 +65,7 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field.go_to_cell import (Backoff, Command, ControllerParams, Outcome,
                                                   RouteController)
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path
-from lightplace_ros.core.field.pose_source import (SOURCES, GridFrame, JumpDetector,
+from lightplace_ros.core.field.pose_source import (SOURCES, JumpDetector,
                                                   OdometryCorrection, yaw_of)
 from lightplace_ros.core.field.safety import (Hazards, battery_volts, behind_is_free,
                                               check_battery_limits)
@@ -73,6 +73,7 @@ from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
+                                                     declare_grid_frame,
                                                      declare_mission_parameters)
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 
@@ -86,13 +87,15 @@ class TurtlebotBridgeNode(Node):
         super().__init__("lightplace_turtlebot_bridge", **node_options)
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
-        self.frame = GridFrame(float(declare(self, "grid_origin_x", 0.0)),
-                               float(declare(self, "grid_origin_y", 0.0)),
-                               float(declare(self, "grid_yaw", 0.0)))
+        self.frame = declare_grid_frame(self)
         self.source = declare(self, "pose_source", "odom", lambda v: v in SOURCES,
-                              f"one of {', '.join(SOURCES)}")
-        odom_frame = declare(self, "odom_frame", "odom")
-        map_frame = declare(self, "map_frame", "map")
+                              f"one of {', '.join(SOURCES)}", description="where the robot's "
+                              "pose comes from: odom (odometry), amcl_pose (AMCL, odometry "
+                              "between its corrections) or mocap (motion capture on pose)")
+        odom_frame = declare(self, "odom_frame", "odom", description="frame of the odometry "
+                             "poses (pose_source odom): the grid sits in it")
+        map_frame = declare(self, "map_frame", "map", description="frame of the amcl_pose and "
+                            "mocap poses: the grid sits in it")
         self.pose_frame = odom_frame if self.source == "odom" else map_frame
         self.params = self._controller_params()
         rate = declare_double(self, "control_rate_hz", 20.0, "control loop rate (Hz)")
