@@ -5,13 +5,15 @@ may join late), logs one line per step whose pose arrived (the graph's progress)
 has every step's report, pose and configuration (in whatever order the topics deliver them),
 evaluates each configuration's light with the simulated truth (noise-free, the same
 ``SimulatedEnvironment`` the in-process mission uses), writes the same JSON object
-``lightplace mission --json`` prints to ``result_file`` and exits 0.
+``lightplace mission --json`` prints to ``result_file`` (the result with its ``references`` and
+``metrics``, built by the same ``cli.mission.with_evaluation``) and exits 0.
 
 The evaluation waits for the end: evaluating each configuration as it arrived (~5 ms of ray
 marching at 13x13), even at nice 19, ran beside the mission nodes' busiest moments (one pair
 of runs with a re-configuration every step: placement 46 -> 43 ms, planning 10 -> 9 ms per step
 once it moved to the end; run-to-run noise on a shared 2-core machine is of the same order).
-At the end it adds ~5 ms per configuration to the run.
+At the end it adds ~5 ms per configuration to the run, and the reference points (the oracle's
+placement: about 2 s at 13x13).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from rclpy.node import Node
 from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 
 from lightplace_ros import conversions
+from lightplace_ros.cli.mission import with_evaluation
 from lightplace_ros.graph import STEP_DONE
 from lightplace_ros.nodes.qos import HISTORY
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
@@ -123,7 +126,7 @@ class MissionMonitorNode(Node):
             wall_seconds=time.perf_counter() - self.started, component_seconds={})
         # whole or not at all: a reader never sees half a result
         partial = Path(f"{self.result_file}.partial")
-        partial.write_text(json.dumps(result.to_json_dict()), encoding="utf-8")
+        partial.write_text(json.dumps(with_evaluation(result.to_json_dict())), encoding="utf-8")
         partial.replace(self.result_file)
         self.written = True
         self.get_logger().info(f"mission result written to {self.result_file}")
