@@ -12,8 +12,9 @@ The evaluation waits for the end: evaluating each configuration as it arrived (~
 marching at 13x13), even at nice 19, ran beside the mission nodes' busiest moments (one pair
 of runs with a re-configuration every step: placement 46 -> 43 ms, planning 10 -> 9 ms per step
 once it moved to the end; run-to-run noise on a shared 2-core machine is of the same order).
-At the end it adds ~5 ms per configuration to the run, and the reference points (the oracle's
-placement: about 2 s at 13x13).
+At the end it adds ~5 ms per configuration to the run, and the reference points (an oracle
+placement, as ``lightplace mission --json`` computes them: 4 s at 13x13 on a shared 2-core
+machine, up to ~19 s when it was loaded 7-fold).
 """
 from __future__ import annotations
 
