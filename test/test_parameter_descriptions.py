@@ -17,9 +17,6 @@ from lightplace_ros.docs_gen.nodes import read_descriptors
 
 pytestmark = pytest.mark.timeout(120)
 NODES_DIR = Path(__file__).resolve().parents[1] / "lightplace_ros" / "nodes"
-#: module -> parameters not described yet. mission_monitor_node.py is being edited by another
-#: change; its result_file gets a descriptor there (remove this entry then)
-NOT_YET = {"lightplace_ros.nodes.mission_monitor_node": {"result_file"}}
 
 
 def node_modules() -> list[str]:
@@ -43,10 +40,6 @@ def test_the_node_modules_are_found():
 def test_every_parameter_of_every_node_has_a_description():
     described = read_descriptors([OPERATOR_MODULE, *node_modules()])
     missing = [f"{module}: {p['name']}" for module, info in described.items()
-               for p in info["parameters"] if not p["description"].strip()
-               and p["name"] not in NOT_YET.get(module, ())]
+               for p in info["parameters"] if not p["description"].strip()]
     assert not missing, "parameters without a description:\n" + "\n".join(missing)
-    still = {module: {p["name"] for p in described[module]["parameters"]
-                      if not p["description"].strip()} for module in NOT_YET}
-    assert still == NOT_YET, f"described now, remove from NOT_YET: {still}"
     assert sum(len(info["parameters"]) for info in described.values()) > 250

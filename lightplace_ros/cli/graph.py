@@ -21,8 +21,7 @@ import sys
 from lightplace_ros.cli import checks
 from lightplace_ros.cli.boundary import CommandFailed
 from lightplace_ros.cli.console import add_run_dir_arguments, progress_bar, run_folder, status
-from lightplace_ros.cli.mission import (add_mission_arguments, print_summary, settings_from_args,
-                                        with_evaluation)
+from lightplace_ros.cli.mission import add_mission_arguments, print_summary, settings_from_args
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
         except RuntimeError as exc:
             folder.failed()
             raise CommandFailed(str(exc)) from None
-    result = with_evaluation(result)
-    if args.json:
+    if args.json:   # the monitor's result: with its references and metrics
         print(json.dumps(result))
     else:
         print_summary(result)

@@ -80,19 +80,6 @@ def settings_from_args(args: argparse.Namespace) -> MissionSettings:
     return settings
 
 
-def with_evaluation(result: dict) -> dict:
-    """``result`` (a ``MissionResult.to_json_dict()`` object) with the reference points of its
-    scenario (all lights off, hard floor, oracle) and the per-run metrics against them."""
-    from lightplace_ros.core.evaluation import reference_points, run_metrics
-    from lightplace_ros.core.light.scenario import make_scenario
-    from lightplace_ros.core.mission import transport_basis
-    settings = MissionSettings(**result["settings"])
-    scenario = make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
-    refs = reference_points(scenario, transport_basis(scenario))
-    return {**result, "references": refs.to_dict(),
-            "metrics": run_metrics(result["rmse_per_step"], result["placement_steps"], refs)}
-
-
 def _percent(value: float | None) -> str:
     return "undefined" if value is None else f"{100 * value:.1f} %"
 
@@ -134,6 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     settings = settings_from_args(args)
+    from lightplace_ros.core.evaluation import with_evaluation
     from lightplace_ros.core.mission import run_mission   # after the checks: seconds of imports
     with progress_bar(args, settings.steps, "mission", "step") as bar:
         result = run_mission(settings, progress=lambda step: bar.update(1))

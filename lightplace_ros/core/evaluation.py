@@ -150,3 +150,16 @@ def run_metrics(rmse_per_step: list[float], placement_steps: list[int],
             metrics["undefined"] = {f"{prefix}{name}": reason for name, reason in undefined.items()
                                     for prefix in ("", "mean_")}
     return metrics
+
+
+def with_evaluation(result: dict) -> dict:
+    """``result`` (a ``MissionResult.to_json_dict()`` object) with the reference points of its
+    scenario (all lights off, hard floor, oracle) and the per-run metrics against them: the
+    result document of ``lightplace mission --json`` and of the graph's mission monitor."""
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.core.mission import MissionSettings, transport_basis
+    settings = MissionSettings(**result["settings"])
+    scenario = make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
+    refs = reference_points(scenario, transport_basis(scenario))
+    return {**result, "references": refs.to_dict(),
+            "metrics": run_metrics(result["rmse_per_step"], result["placement_steps"], refs)}

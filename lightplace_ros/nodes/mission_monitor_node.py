@@ -6,7 +6,7 @@ has every step's report, pose and configuration (in whatever order the topics de
 evaluates each configuration's light with the simulated truth (noise-free, the same
 ``SimulatedEnvironment`` the in-process mission uses), writes the same JSON object
 ``lightplace mission --json`` prints to ``result_file`` (the result with its ``references`` and
-``metrics``, built by the same ``cli.mission.with_evaluation``) and exits 0.
+``metrics``, built by the same ``core.evaluation.with_evaluation``) and exits 0.
 
 The evaluation waits for the end: evaluating each configuration as it arrived (~5 ms of ray
 marching at 13x13), even at nice 19, ran beside the mission nodes' busiest moments (one pair
@@ -29,11 +29,11 @@ from rclpy.node import Node
 from lightplace_msgs.msg import CellPose, LightConfiguration, StepReport
 
 from lightplace_ros import conversions
-from lightplace_ros.cli.mission import with_evaluation
 from lightplace_ros.graph import STEP_DONE
 from lightplace_ros.nodes.qos import HISTORY
+from lightplace_ros.core.evaluation import with_evaluation
 from lightplace_ros.core.mission import MissionResult, SimulatedEnvironment, configuration_dict
-from lightplace_ros.nodes._spin import NodeFinished, ParameterError, run_node
+from lightplace_ros.nodes._spin import NodeFinished, ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_mission_parameters
 
@@ -46,7 +46,9 @@ class MissionMonitorNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_mission_monitor", **node_options)
         self.settings, scenario = declare_mission_parameters(self)
-        self.result_file = self.declare_parameter("result_file", "").value
+        self.result_file = declare(self, "result_file", "", description="where the mission's "
+                                   "result (the JSON `lightplace mission --json` prints) is "
+                                   "written; required")
         if not self.result_file:
             raise ParameterError("parameter 'result_file' must name the file to write the result to")
         # a result left by an earlier run must not pass for this one's (launch_rules.run_rules
