@@ -6,8 +6,10 @@ Starts the field graph of ``lightplace_ros.field_graph`` (the same nodes and par
 planner, placer and the final survey, all reading one params file (default: the field config
 folder's, where ``lightplace calibrate`` writes, else the package's params/field.yaml). Every start gets a run folder, printed at start: a new timestamped one under
 ``runs_dir``, or with ``resume:=<run folder>`` that run, continued from its checkpoints. The
-launch ends with exit 0 once the survey has written ``field_result.json``; a node that exits
-while the mission runs ends it with exit 1 (``lightplace_ros.launch_rules``).
+launch ends with exit 0 once the survey has written ``field_result.json``. A node that dies
+while the mission runs is started again alone after a second (it resumes from its checkpoint),
+at most ``MAX_RESPAWNS`` (3) times; a fourth death, or an exit 0 or 2 (a bad parameter), ends
+the launch with exit 1 (``lightplace_ros.launch_rules``).
 
 Not started here: the Kobuki driver (``ros2 launch kobuki_node kobuki_node-launch.py``) and the
 operator prompt, which needs a terminal (``ros2 run lightplace_ros lightplace operator
@@ -24,7 +26,7 @@ from launch_ros.actions import Node
 from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions, field_nodes,
                                         prepare_run, write_node_parameters)
 from lightplace_ros.field_config import field_params_file
-from lightplace_ros.launch_rules import PART_ARGUMENT, run_rules
+from lightplace_ros.launch_rules import PART_ARGUMENT, RESPAWN, run_rules
 from lightplace_ros.ros_env import enclave
 
 _TRUE = ("true", "1", "yes")
@@ -47,12 +49,12 @@ def _graph(context):
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
                   arguments=list(node.arguments), output="screen",
                   ros_arguments=["--enclave", enclave(node.name)],
-                  parameters=[str(run.params_file), own])
+                  parameters=[str(run.params_file), own], **RESPAWN)
              for node in specs]
     finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
     verb = "resuming" if run.resumed else "new"
     return [LogInfo(msg=f"field run folder ({verb}): {run.folder}"), *nodes,
-            *run_rules(nodes, finisher, result_file=str(run.result_file))]
+            *run_rules(nodes, finisher, result_file=str(run.result_file), respawned=True)]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -314,10 +314,12 @@ def write_node_parameters(run: FieldRun, nodes: list[FieldNode]) -> Path:
 
 def field_specs(run: FieldRun, part: str = "all") -> list[NodeSpec]:
     """The pip launcher's node specs of the run: every node reads the run's params file,
-    then its own parameters; the survey's exit 0 ends the run."""
+    then its own parameters; the survey's exit 0 ends the run. Every node is respawned when
+    it dies (each resumes from its checkpoint or from the others' history topics); the
+    operator prompt, which needs a terminal, is no node of the graph."""
     return [NodeSpec(name=node.name, params_file=str(run.params_file),
                      parameters=node_parameters(run, node),
-                     on_exit="shutdown" if node.name == FINISHER else "fail",
+                     on_exit="shutdown" if node.name == FINISHER else "fail", respawn=True,
                      **({"command": [sys.executable, "-m", node.module, *node.arguments]}
                         if node.arguments else {"module": node.module}))
             for node in field_nodes(run.options, part)]

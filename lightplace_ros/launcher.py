@@ -6,7 +6,12 @@ YAML). :class:`Launcher` starts every node with the environment of
 fast-discovery profile), keeps each node's stdout/stderr in ``<run_dir>/<name>.{out,err}``,
 and stops the graph with SIGINT, then SIGTERM, then SIGKILL. Any node that exits while the
 graph should be running ends the run as a failure naming that node; a node marked
-``on_exit="shutdown"`` ends it successfully when it exits with code 0.
+``on_exit="shutdown"`` ends it successfully when it exits with code 0. A node marked
+``respawn=True`` that dies (a signal, a crash: any exit but 0 and 2, a deliberate refusal
+that would only come again) is started again alone after ``RESPAWN_DELAY_S``, with the same
+argv and environment, its output appended to the same files; the launcher says so in one
+line (through ``echo``, else on stderr, and in the node's ``.err``). Its
+``MAX_RESPAWNS + 1``-th death within ``RESPAWN_WINDOW_S`` ends the run as a failure.
 
 No rclpy import here: the launcher only manages processes.
 
@@ -35,6 +40,13 @@ from typing import Any, Callable, Mapping, Sequence
 from lightplace_ros import ros_env
 
 ON_EXIT = ("fail", "shutdown")
+#: a respawning node is started again this long after it died ...
+RESPAWN_DELAY_S = 1.0
+#: ... at most this many times within RESPAWN_WINDOW_S; the next death ends the run
+MAX_RESPAWNS = 3
+RESPAWN_WINDOW_S = 600.0
+#: exit codes never respawned: 0 (the node ended by itself) and 2 (a bad parameter or setup)
+NOT_RESPAWNED = (0, 2)
 _PR_SET_PDEATHSIG = 1
 
 
@@ -54,7 +66,9 @@ class NodeFailed(RuntimeError):
 class NodeSpec:
     """One node process. ``command`` is its argv (a console script, or any program);
     ``module`` instead runs ``<this python> -m module``. ROS arguments are appended after
-    ``--ros-args``: node name, params file, single parameters and remaps."""
+    ``--ros-args``: node name, params file, single parameters and remaps. ``on_exit``: what
+    an exit 0 does (``fail`` the run or ``shutdown`` it as finished); ``respawn``: whether a
+    death (any other exit but 2) restarts the node alone instead of failing the run."""
     name: str
     command: Sequence[str] = ()
     module: str | None = None
@@ -63,6 +77,7 @@ class NodeSpec:
     remaps: Mapping[str, str] = field(default_factory=dict)
     env: Mapping[str, str] = field(default_factory=dict)
     on_exit: str = "fail"
+    respawn: bool = False
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "a").isalnum():
@@ -83,6 +98,9 @@ class NodeSpec:
         if self.on_exit not in ON_EXIT:
             raise GraphError(f"node {self.name!r}: on_exit must be one of {ON_EXIT}, "
                              f"not {self.on_exit!r}")
+        if not isinstance(self.respawn, bool):
+            raise GraphError(f"node {self.name!r}: respawn must be true or false, "
+                             f"not {self.respawn!r}")
 
     def _check_texts(self) -> None:
         """GraphError unless what becomes argv and environment is text: a module name, the
@@ -220,8 +238,9 @@ class _Process:
     """A running node: its Popen and the threads copying its output to files (and echo)."""
 
     def __init__(self, spec: NodeSpec, env: dict[str, str], run_dir: Path,
-                 echo: Callable[[str], None] | None, wake: threading.Event):
-        self.spec = spec
+                 echo: Callable[[str], None] | None, wake: threading.Event,
+                 append: bool = False):
+        self.spec, self.env, self.run_dir, self.echo, self.wake = spec, env, run_dir, echo, wake
         self.out_path = run_dir / f"{spec.name}.out"
         self.err_path = run_dir / f"{spec.name}.err"
         own_enclave = {ros_env.ENCLAVE_OVERRIDE_ENV: ros_env.enclave(spec.name)}
@@ -230,20 +249,30 @@ class _Process:
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, process_group=0,
             preexec_fn=_die_with_parent)
         self.threads = [
-            threading.Thread(target=self._copy, args=(stream, path, echo, wake), daemon=True)
+            threading.Thread(target=self._copy, args=(stream, path, echo, wake,
+                                                      "ab" if append else "wb"), daemon=True)
             for stream, path in ((self.popen.stdout, self.out_path),
                                  (self.popen.stderr, self.err_path))]
         for thread in self.threads:
             thread.start()
 
-    def _copy(self, stream, path: Path, echo, wake: threading.Event) -> None:
-        with stream, open(path, "wb") as sink:
+    def _copy(self, stream, path: Path, echo, wake: threading.Event, mode: str) -> None:
+        with stream, open(path, mode) as sink:
             for line in stream:
                 sink.write(line)
                 sink.flush()
                 if echo is not None:
                     echo(f"[{self.spec.name}] {line.decode(errors='replace').rstrip()}")
         wake.set()
+
+    def again(self, note: str) -> "_Process":
+        """The same node started again (same argv and environment), once this one's output
+        is copied; ``note`` goes into its stderr file between the two."""
+        for thread in self.threads:
+            thread.join(timeout=2.0)
+        with open(self.err_path, "a", encoding="utf-8") as err:
+            err.write(note + "\n")
+        return _Process(self.spec, self.env, self.run_dir, self.echo, self.wake, append=True)
 
     def signal(self, signum: int) -> None:
         if self.popen.poll() is None:
@@ -276,6 +305,8 @@ class Launcher:
         self.sigterm_timeout = sigterm_timeout
         self.result: RunResult | None = None
         self._procs: dict[str, _Process] = {}
+        self._respawns: dict[str, list[float]] = {}     # node -> when it was restarted
+        self._respawn_at: dict[str, float] = {}         # node -> when to start it again
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._started = 0.0
@@ -306,19 +337,32 @@ class Launcher:
         self.stop()
 
     def poll(self) -> RunResult | None:
-        """Check the nodes once. If the run has ended (a node failed, or a shutdown node
-        finished), stop the others and return the result; otherwise None."""
+        """Check the nodes once: start again a respawning node that died (once its delay is
+        over). If the run has ended (a node failed, or a shutdown node finished), stop the
+        others and return the result; otherwise None."""
         if self.result is not None:
             return self.result
-        for name, proc in self._procs.items():
+        for name, proc in list(self._procs.items()):
             code = proc.popen.poll()
             if code is None:
                 continue
+            if name in self._respawn_at:
+                if time.monotonic() >= self._respawn_at[name] and \
+                        (failed := self._respawn(name, code)) is not None:
+                    return failed
+                continue
             if code == 0 and proc.spec.on_exit == "shutdown":
                 return self._finish(True, f"node '{name}' finished; graph stopped")
-            return self._finish(False, f"node '{name}' exited with code {_describe(code)} "
-                                       f"while the graph was running; stopped the other "
-                                       f"nodes", failed=name)
+            restarts = self._recent_respawns(name)
+            if (proc.spec.respawn and code not in NOT_RESPAWNED and restarts < MAX_RESPAWNS
+                    and not self._stopping.is_set()):
+                self._respawn_at[name] = time.monotonic() + RESPAWN_DELAY_S
+                continue
+            again = (f" (restarted {restarts} times within {RESPAWN_WINDOW_S / 60:g} min)"
+                     if restarts else "")
+            return self._finish(False, f"node '{name}' exited with code {describe_exit(code)}"
+                                       f"{again} while the graph was running; stopped the "
+                                       f"other nodes", failed=name)
         return None
 
     def run(self, timeout: float | None = None) -> RunResult:
@@ -408,6 +452,30 @@ class Launcher:
         self._procs[name].signal(signum)
 
     # -- internals -------------------------------------------------------------------------
+    def _recent_respawns(self, name: str) -> int:
+        """How often ``name`` was restarted within the last RESPAWN_WINDOW_S."""
+        since = time.monotonic() - RESPAWN_WINDOW_S
+        self._respawns[name] = [t for t in self._respawns.get(name, []) if t >= since]
+        return len(self._respawns[name])
+
+    def _respawn(self, name: str, code: int) -> RunResult | None:
+        """Start the dead node ``name`` again and say so in one line (None); the run's
+        failure if it cannot start."""
+        del self._respawn_at[name]
+        self._respawns[name].append(time.monotonic())
+        line = (f"[launcher] '{name}' exited with {describe_exit(code)}; restarted "
+                f"({len(self._respawns[name])} of {MAX_RESPAWNS})")
+        try:
+            self._procs[name] = self._procs[name].again(line)
+        except OSError as exc:
+            return self._finish(False, f"node '{name}' could not start again: {exc}",
+                                failed=name)
+        if self.echo is not None:
+            self.echo(line)
+        else:
+            print(line, file=sys.stderr, flush=True)
+        return None
+
     def _pause(self) -> None:
         """Wait until some output stream closes, at most 50 ms (then poll again)."""
         self._wake.wait(0.05)
@@ -429,7 +497,7 @@ class Launcher:
                          run_dir=self.run_dir, duration_s=time.monotonic() - self._started)
 
 
-def _describe(code: int) -> str:
+def describe_exit(code: int) -> str:
     """``3`` or ``-11 (SIGSEGV)``."""
     if code < 0:
         try:

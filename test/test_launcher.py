@@ -258,3 +258,94 @@ def test_cpu_list_from_the_environment():
     assert ros_env.cpus_from_env({ros_env.CPUS_ENV: f"{first}, {first}"}) == {first}
     with pytest.raises(ValueError, match="is not a comma-separated list of CPU numbers"):
         ros_env.cpus_from_env({ros_env.CPUS_ENV: "0-1"})
+
+
+# --- respawn --------------------------------------------------------------------------------
+@pytest.fixture
+def fast_respawn(monkeypatch):
+    """Respawn after 0.1 s instead of RESPAWN_DELAY_S."""
+    from lightplace_ros import launcher
+    monkeypatch.setattr(launcher, "RESPAWN_DELAY_S", 0.1)
+
+
+def _lives(name: str, lives: Path, then: str, **kwargs) -> NodeSpec:
+    """A respawning process that counts its starts in the file ``lives``, prints which one
+    it is (``life``) to stdout and stderr, then runs ``then``."""
+    code = ("import os, sys\n"
+            f"with open({str(lives)!r}, 'a+') as f: f.write('x'); f.seek(0); life = len(f.read())\n"
+            "print(f'life {life}', flush=True); sys.stderr.write(f'err {life}\\n')\n" + then)
+    return NodeSpec(name=name, command=[sys.executable, "-c", code], respawn=True, **kwargs)
+
+
+def test_a_respawning_node_killed_is_started_again_alone_and_keeps_its_history(
+        ros_isolation, tmp_path, fast_respawn):
+    """Killed by SIGKILL in its first life, the finisher is restarted alone (one line says
+    so) and its exit 0 in the second life ends the run as finished; its output files keep
+    both lives."""
+    finisher = _lives("finisher", tmp_path / "lives",
+                      "if life == 1: os.kill(os.getpid(), 9)\n", on_exit="shutdown")
+    steady = _python("steady", "import signal; print('up', flush=True); signal.pause()")
+    echoed: list[str] = []
+    with _launcher(ros_isolation, [steady, finisher], echo=echoed.append) as run:
+        steady_pid = run.pid("steady")
+        result = run.run(timeout=30)
+        assert run.pid("steady") == steady_pid
+    assert result.ok and "'finisher' finished" in result.message, result.message
+    restarted = "[launcher] 'finisher' exited with -9 (SIGKILL); restarted (1 of 3)"
+    assert restarted in echoed
+    assert run.stdout("finisher") == "life 1\nlife 2\n"
+    assert run.stderr("finisher") == f"err 1\n{restarted}\nerr 2\n"
+
+
+def test_a_node_dying_more_often_than_the_limit_ends_the_run(ros_isolation, tmp_path,
+                                                              fast_respawn):
+    from lightplace_ros.launcher import MAX_RESPAWNS
+    lives = tmp_path / "lives"
+    result = _launcher(ros_isolation, [_lives("crasher", lives, "sys.exit(3)")]).run(timeout=30)
+    assert not result.ok and result.failed_node == "crasher"
+    assert (f"'crasher' exited with code 3 (restarted {MAX_RESPAWNS} times within 10 min)"
+            in result.message), result.message
+    assert len(lives.read_text()) == MAX_RESPAWNS + 1
+    assert result.stderr_tail.endswith(f"err {MAX_RESPAWNS + 1}")
+
+
+@pytest.mark.parametrize("code", [2, 0])
+def test_a_deliberate_exit_of_a_respawning_node_ends_the_run(ros_isolation, tmp_path,
+                                                             fast_respawn, code):
+    """Exit 2 (a bad parameter: it would fail again) and exit 0 are not respawned."""
+    lives = tmp_path / "lives"
+    result = _launcher(ros_isolation, [_lives("refuser", lives, f"sys.exit({code})")]).run(
+        timeout=30)
+    assert not result.ok and result.failed_node == "refuser"
+    assert f"'refuser' exited with code {code} while" in result.message
+    assert len(lives.read_text()) == 1
+
+
+def test_ros2_launch_rules_let_a_respawned_node_restart_up_to_the_limit():
+    """launch_rules under ros2 launch (launch restarts the node itself): each death of a
+    respawned node is logged as a restart, the one after MAX_RESPAWNS fails the launch, and
+    exit 2 fails at once."""
+    pytest.importorskip("launch.actions", reason="needs the launch package of a full ROS install")
+    from types import SimpleNamespace
+
+    from launch import LaunchContext
+    from launch.actions import LogInfo, OpaqueFunction
+
+    from lightplace_ros.launch_rules import NodeExited, _on_exit
+    from lightplace_ros.launcher import MAX_RESPAWNS
+    context = LaunchContext()
+    died = SimpleNamespace(returncode=-9, process_name="light_sensor-4")
+    restarts: list = []
+    for n in range(1, MAX_RESPAWNS + 1):
+        (action,) = _on_exit(died, context, False, None, restarts)
+        assert isinstance(action, LogInfo)
+        assert action.msg[0].text == (f"[launcher] 'light_sensor-4' exited with -9 (SIGKILL); "
+                                      f"restarted ({n} of {MAX_RESPAWNS})")
+    (action,) = _on_exit(died, context, False, None, restarts)
+    with pytest.raises(NodeExited, match=f"with code -9 \\(restarted {MAX_RESPAWNS} times\\)"):
+        action.execute(context)
+    refused = SimpleNamespace(returncode=2, process_name="serial_lux-3")
+    (action,) = _on_exit(refused, context, False, None, [])
+    assert isinstance(action, OpaqueFunction)
+    with pytest.raises(NodeExited, match="with code 2 while"):
+        action.execute(context)
