@@ -5,7 +5,8 @@ interpreter that pays ~1 s of imports per case.
 Started as ``python test/fork_runner.py`` by test_bad_input.py: reads one JSON list of cases
 on stdin (``{"name", "argv", "env", "unset", "cwd", "timeout"}``), runs up to ``WORKERS`` at
 a time, and writes one JSON list of outcomes on stdout (``{"name", "code", "stdout", "stderr",
-"seconds", "left_processes", "left_files"}``). Each case runs in its own process group with
+"seconds", "cpu_seconds", "left_processes", "left_files"}``; ``cpu_seconds``: the case's own
+CPU time, which a loaded machine does not stretch as it does the wall time). Each case runs in its own process group with
 its own TMPDIR (``<cwd>/tmp``), so what it leaves behind (processes, temporary folders) is
 found and removed after it. A case still running after its timeout is killed: code None.
 """
@@ -85,17 +86,18 @@ def run_cases(cases: list[dict]) -> list[dict]:
                 _child(case, out, err)
             running[pid] = (case, time.monotonic(), folder)
         for pid, (case, start, folder) in list(running.items()):
-            done, status = os.waitpid(pid, os.WNOHANG)
+            done, status, usage = os.wait4(pid, os.WNOHANG)
             elapsed = time.monotonic() - start
             if not done and elapsed < case.get("timeout", 20.0):
                 continue
             code = os.waitstatus_to_exitcode(status) if done else None
             if not done:
                 os.killpg(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
+                _, _, usage = os.wait4(pid, 0)
             del running[pid]
             outcomes.append({
                 "name": case["name"], "code": code, "seconds": elapsed,
+                "cpu_seconds": usage.ru_utime + usage.ru_stime,
                 "stdout": (folder / "case.out").read_text(errors="replace"),
                 "stderr": (folder / "case.err").read_text(errors="replace"),
                 "left_processes": _left_processes(pid), "left_files": _left_files(folder / "tmp")})

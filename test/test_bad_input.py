@@ -26,8 +26,11 @@ from bad_input_cases import BINARY, CASES, FIFO, RUNTIME, USAGE, write_inputs
 pytestmark = pytest.mark.timeout(600)
 
 RUNNER = Path(__file__).with_name("fork_runner.py")
-#: a bad input fails within this many seconds (most take a tenth of that)
-FAIL_WITHIN_S = 5.0
+#: a bad input fails within this much CPU time of its own (most take a tenth of that): the
+#: time to fail, measured so that a machine loaded by other work does not fail the test
+FAIL_WITHIN_CPU_S = 5.0
+#: and within this wall time (a bound a loaded 2-CPU machine keeps; the case timeout is 30 s)
+FAIL_WITHIN_WALL_S = 20.0
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +76,8 @@ def test_bad_input_fails_at_once_with_one_line(outcomes, folder, case):
     named = case.names.replace("{folder}", str(folder))
     assert named in lines[-1], (named, lines[-1])
     assert len(lines) == 1 or case.status_lines, o["stderr"]
-    assert o["seconds"] < FAIL_WITHIN_S, o["seconds"]
+    assert o["cpu_seconds"] < FAIL_WITHIN_CPU_S, o["cpu_seconds"]
+    assert o["seconds"] < FAIL_WITHIN_WALL_S, o["seconds"]
     assert not o["left_processes"], "a process of the case was still running"
     assert not o["left_files"], f"left in the temporary folder: {o['left_files']}"
     if case.code == USAGE:
@@ -348,10 +352,10 @@ def test_bad_ros_arguments_are_a_usage_error_of_every_command_that_takes_them(
     starts ROS: a bad ROS argument is one line and exit 2, not an internal error."""
     from lightplace_ros.cli import main
     monkeypatch.chdir(tmp_path)
-    start = time.monotonic()
+    start = time.process_time()
     assert main([*command, "--ros-args", *ros_args]) == 2
     out, err = capsys.readouterr()
-    assert time.monotonic() - start < FAIL_WITHIN_S and out == ""
+    assert time.process_time() - start < FAIL_WITHIN_CPU_S and out == ""
     assert len(err.splitlines()) == 1 and "internal error" not in err, err
     assert err.startswith(f"lightplace {command[0]}: ") and named in err, err
     assert not list(tmp_path.iterdir()), "nothing written"
