@@ -8,8 +8,9 @@ folder's, where ``lightplace calibrate`` writes, else the package's params/field
 ``runs_dir``, or with ``resume:=<run folder>`` that run, continued from its checkpoints. The
 launch ends with exit 0 once the survey has written ``field_result.json``. A node that dies
 while the mission runs is started again alone after a second (it resumes from its checkpoint),
-at most ``MAX_RESPAWNS`` (3) times; a fourth death, or an exit 0 or 2 (a bad parameter), ends
-the launch with exit 1 (``lightplace_ros.launch_rules``).
+with the clients of its action goals (``GOAL_CLIENTS``), at most ``MAX_RESPAWNS`` (3) times; a
+fourth death, or an exit 0 or 2 (a bad parameter), ends the launch with exit 1
+(``lightplace_ros.launch_rules``).
 
 Not started here: the Kobuki driver (``ros2 launch kobuki_node kobuki_node-launch.py``) and the
 operator prompt, which needs a terminal (``ros2 run lightplace_ros lightplace operator
@@ -23,8 +24,8 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch_ros.actions import Node
 
-from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, FieldOptions, field_nodes,
-                                        prepare_run, write_node_parameters)
+from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, GOAL_CLIENTS, FieldOptions,
+                                        field_nodes, prepare_run, write_node_parameters)
 from lightplace_ros.field_config import field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, RESPAWN, run_rules
 from lightplace_ros.ros_env import enclave
@@ -51,10 +52,14 @@ def _graph(context):
                   ros_arguments=["--enclave", enclave(node.name)],
                   parameters=[str(run.params_file), own], **RESPAWN)
              for node in specs]
-    finisher = next((n for n, spec in zip(nodes, specs) if spec.name == FINISHER), None)
+    by_name = {spec.name: node for node, spec in zip(nodes, specs)}
+    finisher = by_name.get(FINISHER)
+    clients = {by_name[server]: [by_name[c] for c in names if c in by_name]
+               for server, names in GOAL_CLIENTS.items() if server in by_name}
     verb = "resuming" if run.resumed else "new"
     return [LogInfo(msg=f"field run folder ({verb}): {run.folder}"), *nodes,
-            *run_rules(nodes, finisher, result_file=str(run.result_file), respawned=True)]
+            *run_rules(nodes, finisher, result_file=str(run.result_file), respawned=True,
+                       restart_with=clients)]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -312,15 +312,24 @@ def write_node_parameters(run: FieldRun, nodes: list[FieldNode]) -> Path:
     return path
 
 
+#: action server -> its clients: a goal the server had accepted dies with it and its result
+#: never comes, so a restarted client sends it again (from its checkpoint)
+GOAL_CLIENTS = {"turtlebot_bridge": ("planner", "field_survey"), "operator": ("placer",)}
+
+
 def field_specs(run: FieldRun, part: str = "all") -> list[NodeSpec]:
     """The pip launcher's node specs of the run: every node reads the run's params file,
     then its own parameters; the survey's exit 0 ends the run. Every node is respawned when
-    it dies (each resumes from its checkpoint or from the others' history topics); the
-    operator prompt, which needs a terminal, is no node of the graph."""
+    it dies (each resumes from its checkpoint or from the others' history topics), an action
+    server with its clients (``GOAL_CLIENTS``, those of this part); the operator prompt, which
+    needs a terminal, is no node of the graph."""
+    nodes = field_nodes(run.options, part)
+    names = {node.name for node in nodes}
     return [NodeSpec(name=node.name, params_file=str(run.params_file),
                      parameters=node_parameters(run, node),
                      on_exit="shutdown" if node.name == FINISHER else "fail", respawn=True,
+                     restart_with=tuple(c for c in GOAL_CLIENTS.get(node.name, ()) if c in names),
                      **({"command": [sys.executable, "-m", node.module, *node.arguments]}
                         if node.arguments else {"module": node.module}))
-            for node in field_nodes(run.options, part)]
+            for node in nodes]
 

@@ -10,7 +10,9 @@ does not carry). What plain ``ros2 launch`` does differently, and what these han
   ``respawn_max_retries``) and passed to ``run_rules(..., respawned=True)``: a death of one
   (any exit but 0 and 2, the deliberate ones) is logged with the restart count and launch
   starts it again alone; exit 0 or 2, or a death after ``MAX_RESPAWNS`` restarts (in the
-  whole run: launch has no time window), ends the launch with exit status 1;
+  whole run: launch has no time window), ends the launch with exit status 1; the nodes
+  ``restart_with`` maps a dying node to (its goals' clients) are killed, so launch starts them
+  again with it (counted as their own restarts: launch counts every exit);
 - on a SIGINT to the launch process alone (``kill -INT``, a supervisor, a script) it assumes
   the nodes got the signal too and waits 5 s before escalating to SIGTERM, logged as errors:
   here the SIGINT is forwarded to every node, which stops within a second or two (a node
@@ -27,7 +29,7 @@ from launch.actions import (DeclareLaunchArgument, EmitEvent, LogInfo, OpaqueFun
                             RegisterEventHandler)
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit, OnShutdown
-from launch.events import Shutdown
+from launch.events import Shutdown, matches_action
 from launch.events.process import SignalProcess
 from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution
 
@@ -53,10 +55,12 @@ class NodeExited(RuntimeError):
     """A node of the graph exited while the graph was running: the launch fails with it."""
 
 
-def run_rules(nodes, finisher=None, result_file=None, respawned: bool = False) -> list:
+def run_rules(nodes, finisher=None, result_file=None, respawned: bool = False,
+              restart_with=None) -> list:
     """Event handlers to append to a LaunchDescription holding ``nodes`` (launch_ros Node
     actions); ``finisher``, one of them or None, is the node whose exit 0 ends the run;
-    ``respawned``: every node was made with ``**RESPAWN``.
+    ``respawned``: every node was made with ``**RESPAWN``; ``restart_with``: node -> the
+    nodes to restart with it.
     ``result_file`` (a path or substitution, e.g. ``LaunchConfiguration("result_file")``):
     the finisher's exit 0 counts as the run's end only once that file exists; without it a
     finisher stopped by a signal before its work was done (exit 0) would end the launch as
@@ -67,7 +71,7 @@ def run_rules(nodes, finisher=None, result_file=None, respawned: bool = False) -
         rules.append(RegisterEventHandler(OnProcessExit(
             target_action=node, on_exit=lambda event, context, node=node, restarts=restarts:
             _on_exit(event, context, node is finisher, result_file if node is finisher else None,
-                     restarts))))
+                     restarts, (restart_with or {}).get(node, ())))))
     return rules
 
 
@@ -78,9 +82,10 @@ def _forward_sigint(event, _context):
     return None
 
 
-def _on_exit(event, context, finishes: bool, result_file=None, restarts: list | None = None):
+def _on_exit(event, context, finishes: bool, result_file=None, restarts: list | None = None,
+             clients=()):
     """What a node's exit does; ``restarts`` (a respawned node's): one entry per restart so
-    far, counted here as launch counts them."""
+    far, counted here as launch counts them; ``clients``: nodes to kill so they restart too."""
     if context.is_shutdown:
         return None      # stopped by the shutdown: a requested stop is no failure
     missing = result_file is not None and not Path(_resolved(context, result_file)).is_file()
@@ -91,7 +96,10 @@ def _on_exit(event, context, finishes: bool, result_file=None, restarts: list | 
         restarts.append(code)     # launch starts it again after respawn_delay
         return [LogInfo(msg=f"[launcher] '{event.process_name}' exited with "
                             f"{describe_exit(code)}; restarted ({len(restarts)} of "
-                            f"{MAX_RESPAWNS})")]
+                            f"{MAX_RESPAWNS})"),
+                *(EmitEvent(event=SignalProcess(signal_number=signal.SIGKILL,
+                                                process_matcher=matches_action(client)))
+                  for client in clients)]
     again = f" (restarted {len(restarts)} times)" if restarts else ""
 
     def fail(_context):

@@ -11,7 +11,9 @@ graph should be running ends the run as a failure naming that node; a node marke
 that would only come again) is started again alone after ``RESPAWN_DELAY_S``, with the same
 argv and environment, its output appended to the same files; the launcher says so in one
 line (through ``echo``, else on stderr, and in the node's ``.err``). Its
-``MAX_RESPAWNS + 1``-th death within ``RESPAWN_WINDOW_S`` ends the run as a failure.
+``MAX_RESPAWNS + 1``-th death within ``RESPAWN_WINDOW_S`` ends the run as a failure. The nodes
+it names in ``restart_with`` (the clients of its action servers: a goal it had accepted dies
+with it, and its result never comes) are killed and started again with it.
 
 No rclpy import here: the launcher only manages processes.
 
@@ -68,7 +70,8 @@ class NodeSpec:
     ``module`` instead runs ``<this python> -m module``. ROS arguments are appended after
     ``--ros-args``: node name, params file, single parameters and remaps. ``on_exit``: what
     an exit 0 does (``fail`` the run or ``shutdown`` it as finished); ``respawn``: whether a
-    death (any other exit but 2) restarts the node alone instead of failing the run."""
+    death (any other exit but 2) restarts the node alone instead of failing the run, together
+    with the nodes named in ``restart_with``."""
     name: str
     command: Sequence[str] = ()
     module: str | None = None
@@ -78,6 +81,7 @@ class NodeSpec:
     env: Mapping[str, str] = field(default_factory=dict)
     on_exit: str = "fail"
     respawn: bool = False
+    restart_with: Sequence[str] = ()
 
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "a").isalnum():
@@ -209,6 +213,10 @@ def load_graph(source: str | Path | Mapping[str, Any] | Sequence[Any]) -> list[N
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise GraphError(f"node names must be unique, got {names}")
+    for spec in specs:
+        if set(spec.restart_with) - set(names) or isinstance(spec.restart_with, str):
+            raise GraphError(f"node {spec.name!r}: restart_with must list nodes of the graph, "
+                             f"got {spec.restart_with!r}")
     return specs
 
 
@@ -306,7 +314,8 @@ class Launcher:
         self.result: RunResult | None = None
         self._procs: dict[str, _Process] = {}
         self._respawns: dict[str, list[float]] = {}     # node -> when it was restarted
-        self._respawn_at: dict[str, float] = {}         # node -> when to start it again
+        #: node -> when to start it again, and why when it did not die by itself
+        self._respawn_at: dict[str, tuple[float, str | None]] = {}
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._started = 0.0
@@ -347,7 +356,7 @@ class Launcher:
             if code is None:
                 continue
             if name in self._respawn_at:
-                if time.monotonic() >= self._respawn_at[name] and \
+                if time.monotonic() >= self._respawn_at[name][0] and \
                         (failed := self._respawn(name, code)) is not None:
                     return failed
                 continue
@@ -356,7 +365,7 @@ class Launcher:
             restarts = self._recent_respawns(name)
             if (proc.spec.respawn and code not in NOT_RESPAWNED and restarts < MAX_RESPAWNS
                     and not self._stopping.is_set()):
-                self._respawn_at[name] = time.monotonic() + RESPAWN_DELAY_S
+                self._schedule_respawn(name)
                 continue
             again = (f" (restarted {restarts} times within {RESPAWN_WINDOW_S / 60:g} min)"
                      if restarts else "")
@@ -458,13 +467,25 @@ class Launcher:
         self._respawns[name] = [t for t in self._respawns.get(name, []) if t >= since]
         return len(self._respawns[name])
 
+    def _schedule_respawn(self, name: str) -> None:
+        """Start ``name`` again after RESPAWN_DELAY_S, and kill its ``restart_with`` nodes
+        to start them with it (not counted as their own restarts)."""
+        at = time.monotonic() + RESPAWN_DELAY_S
+        self._respawn_at[name] = (at, None)
+        for other in self._procs[name].spec.restart_with:
+            if other not in self._respawn_at and self._procs[other].popen.poll() is None:
+                self._procs[other].signal(signal.SIGKILL)
+                self._respawn_at[other] = (at, f"restarted with '{name}'")
+
     def _respawn(self, name: str, code: int) -> RunResult | None:
         """Start the dead node ``name`` again and say so in one line (None); the run's
         failure if it cannot start."""
-        del self._respawn_at[name]
-        self._respawns[name].append(time.monotonic())
-        line = (f"[launcher] '{name}' exited with {describe_exit(code)}; restarted "
-                f"({len(self._respawns[name])} of {MAX_RESPAWNS})")
+        _, why = self._respawn_at.pop(name)
+        if why is None:
+            self._respawns[name].append(time.monotonic())
+            why = f"exited with {describe_exit(code)}; restarted " \
+                  f"({len(self._respawns[name])} of {MAX_RESPAWNS})"
+        line = f"[launcher] '{name}' {why}"
         try:
             self._procs[name] = self._procs[name].again(line)
         except OSError as exc:

@@ -243,3 +243,37 @@ def test_field_launch_rehearsal_ends_by_itself_with_exit_0(ros2_launch, tmp_path
     assert f"field run folder (new): {folder}" in out
     result = json.loads((folder / "field_result.json").read_text())
     assert result["summary"]["n_cells"] >= 150
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc's children lists)."""
+    try:
+        children = [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+    return [d for c in children for d in (c, *_descendants(c))]
+
+
+def test_field_launch_restarts_a_killed_node_alone_and_ends_with_exit_0(ros2_launch, tmp_path):
+    """Under ``ros2 launch`` a field node killed mid-mission (here the light sensor, SIGKILL
+    after its first measurement) is started again by launch's respawn, the run rules log it
+    instead of ending the launch, and the run ends by itself with exit 0."""
+    import re
+    params = _short_field_params(tmp_path / "field.yaml")
+    runs = tmp_path / "runs"
+    done = ros2_launch("field.launch.py", f"params_file:={params}", "rehearsal:=true",
+                       "time_scale:=5", "survey:=false", f"runs_dir:={runs}")
+    lines = []
+    for line in done.stdout:
+        lines.append(line)
+        if re.search(r"measured step 1\b", line):
+            (victim,) = [p for p in _descendants(done.pid)
+                         if b"lightplace_light_sensor" in Path(f"/proc/{p}/cmdline").read_bytes()]
+            os.kill(victim, signal.SIGKILL)
+            break
+    out = "".join(lines) + done.communicate(timeout=300)[0]
+    assert done.returncode == 0, out[-5000:]
+    assert re.search(r"\[launcher\] 'lightplace_light_sensor-\d+' exited with -9 \(SIGKILL\); "
+                     r"restarted \(1 of 3\)", out), out[-5000:]
+    (folder,) = runs.iterdir()
+    assert json.loads((folder / "field_result.json").read_text())["survey"] is False

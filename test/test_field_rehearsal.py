@@ -96,14 +96,16 @@ SHORT = {"/**": {"steps": 12, "max_reconfigurations": 2, "min_steps_between_reco
 
 
 def _outcome(run) -> dict:
-    """What must not differ between an uninterrupted and a resumed run."""
+    """What must not differ between an uninterrupted and a resumed run (a message a restarted
+    node published again, the same, counts once)."""
     recorded = bag_messages(run.folder, "/measurement", "/light_configuration")
     result = _result(run)
+    once = lambda messages: list(dict.fromkeys(messages))   # noqa: E731
     return {
-        "measurements": [(m.step, m.config_id, m.cell, m.value, m.variance)
-                         for m in recorded["/measurement"]],
-        "configurations": [(c.config_id, c.step, [(p.x, p.y) for p in c.positions],
-                            list(c.brightness)) for c in recorded["/light_configuration"]],
+        "measurements": once((m.step, m.config_id, m.cell, m.value, m.variance)
+                             for m in recorded["/measurement"]),
+        "configurations": once((c.config_id, c.step, tuple((p.x, p.y) for p in c.positions),
+                                tuple(c.brightness)) for c in recorded["/light_configuration"]),
         "survey": [(c["cell"], c["measured"], c["measured_std"], c["belief_mean"], c["belief_std"])
                    for c in result["cells"]],
         "summary": {k: v for k, v in result["summary"].items()},
@@ -157,8 +159,8 @@ def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
 
 
 #: each field node killed alone, in turn, in one rehearsal: (victim module, the node whose
-#: log of the running start names the moment, the line); in the order the moments come
-#: (SHORT re-places the lights at steps 0, 7 and 11)
+#: log names the moment, the line); in the order the moments come (SHORT re-places the
+#: lights at steps 0, 7 and 11)
 ONE_AT_A_TIME = (
     ("turtlebot_bridge_node", "light_sensor", r"measured step 2\b"),
     ("light_sensor_node", "light_sensor", r"measured step 4\b"),
@@ -174,25 +176,26 @@ ONE_AT_A_TIME = (
 )
 
 
-def test_each_field_node_killed_alone_ends_the_run_and_resume_continues_it(
+def test_each_field_node_killed_alone_is_restarted_alone_and_the_run_ends_as_uninterrupted(
         ros_isolation, tmp_path, short_params, uninterrupted):
-    """A node that dies ends the run (exit 1, the others stopped cleanly); ``--resume`` picks
-    it up from the checkpoints, however often, and the result is the uninterrupted one."""
-    runs = tmp_path / "runs"
-    run = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
-                          TIME_SCALE, "-q", name="start_1")
-    folder = None
-    for n, (victim, node, line) in enumerate(ONE_AT_A_TIME, start=2):
-        wait_for_log(run, node, line, 600, this_start=True)
+    """A node that dies is started again alone (the launcher says so in its log) and picks up
+    from its checkpoint; the run goes on, ends by itself with exit 0 in its one start, and the
+    result is the uninterrupted one."""
+    from lightplace_ros.field_graph import FIELD_GRAPH, SCRIPTED_OPERATOR, STAND_INS
+    names = {node.module.rsplit(".", 1)[1]: node.name
+             for node in (*FIELD_GRAPH, *STAND_INS, SCRIPTED_OPERATOR)}
+    run = start_rehearsal(ros_isolation, tmp_path / "runs", "--params-file", short_params,
+                          "--time-scale", TIME_SCALE, "-q")
+    for victim, node, line in ONE_AT_A_TIME:
+        wait_for_log(run, node, line, 600)
         kill_node(run, victim)
-        assert run.wait(120) == 1, run.stderr()[-3000:]
-        assert "continue with --resume" in run.stderr()
-        folder = run.folder
-        run = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q",
-                              name=f"start_{n}")
+        wait_for_log(run, names[victim], rf"^\[launcher\] '{names[victim]}' exited with -9 "
+                                         rf"\(SIGKILL\); restarted \(1 of 3\)$", 60)
     assert run.wait(900) == 0, run.stderr()[-4000:]
-    assert len(list(folder.glob("bag_*.mcap"))) == len(ONE_AT_A_TIME) + 1
+    assert [p.name for p in run.folder.glob("bag_*.mcap")] == ["bag_1.mcap"]
     assert _outcome(run) == uninterrupted
+    measured = [int(s) for s in re.findall(r"measured step (\d+)", run.log("light_sensor"))]
+    assert len(measured) == len(set(measured)), "a step was measured twice"
 
 
 def test_a_rehearsal_is_operated_from_the_operator_page_to_the_end(ros_isolation, tmp_path,

@@ -279,22 +279,29 @@ def _lives(name: str, lives: Path, then: str, **kwargs) -> NodeSpec:
 
 def test_a_respawning_node_killed_is_started_again_alone_and_keeps_its_history(
         ros_isolation, tmp_path, fast_respawn):
-    """Killed by SIGKILL in its first life, the finisher is restarted alone (one line says
-    so) and its exit 0 in the second life ends the run as finished; its output files keep
-    both lives."""
+    """Killed by SIGKILL in its first life, the finisher is restarted (one line says so)
+    with its ``restart_with`` client, not the other node, and its exit 0 in the second life
+    (once the client is back) ends the run as finished; its output files keep both lives."""
+    client_lives = tmp_path / "client_lives"
     finisher = _lives("finisher", tmp_path / "lives",
-                      "if life == 1: os.kill(os.getpid(), 9)\n", on_exit="shutdown")
+                      "import time\n"
+                      f"while not os.path.exists({str(client_lives)!r}): time.sleep(0.01)\n"
+                      "if life == 1: os.kill(os.getpid(), 9)\n"
+                      f"while len(open({str(client_lives)!r}).read()) < 2: time.sleep(0.01)\n",
+                      on_exit="shutdown", restart_with=("client",))
+    client = _lives("client", client_lives, "import signal; signal.pause()")
     steady = _python("steady", "import signal; print('up', flush=True); signal.pause()")
     echoed: list[str] = []
-    with _launcher(ros_isolation, [steady, finisher], echo=echoed.append) as run:
+    with _launcher(ros_isolation, [steady, client, finisher], echo=echoed.append) as run:
         steady_pid = run.pid("steady")
         result = run.run(timeout=30)
         assert run.pid("steady") == steady_pid
     assert result.ok and "'finisher' finished" in result.message, result.message
     restarted = "[launcher] 'finisher' exited with -9 (SIGKILL); restarted (1 of 3)"
-    assert restarted in echoed
+    assert restarted in echoed and "[launcher] 'client' restarted with 'finisher'" in echoed
     assert run.stdout("finisher") == "life 1\nlife 2\n"
     assert run.stderr("finisher") == f"err 1\n{restarted}\nerr 2\n"
+    assert "[launcher] 'client' restarted with 'finisher'\n" in run.stderr("client")
 
 
 def test_a_node_dying_more_often_than_the_limit_ends_the_run(ros_isolation, tmp_path,
@@ -307,6 +314,11 @@ def test_a_node_dying_more_often_than_the_limit_ends_the_run(ros_isolation, tmp_
             in result.message), result.message
     assert len(lives.read_text()) == MAX_RESPAWNS + 1
     assert result.stderr_tail.endswith(f"err {MAX_RESPAWNS + 1}")
+
+
+def test_restart_with_names_nodes_of_the_graph():
+    with pytest.raises(GraphError, match="restart_with must list nodes of the graph"):
+        load_graph([{"name": "a", "module": "m", "restart_with": ["b"]}])
 
 
 @pytest.mark.parametrize("code", [2, 0])
@@ -344,6 +356,9 @@ def test_ros2_launch_rules_let_a_respawned_node_restart_up_to_the_limit():
     (action,) = _on_exit(died, context, False, None, restarts)
     with pytest.raises(NodeExited, match=f"with code -9 \\(restarted {MAX_RESPAWNS} times\\)"):
         action.execute(context)
+    from launch.actions import EmitEvent
+    log, kill = _on_exit(died, context, False, None, [], [object()])   # with a goal client
+    assert isinstance(log, LogInfo) and isinstance(kill, EmitEvent)
     refused = SimpleNamespace(returncode=2, process_name="serial_lux-3")
     (action,) = _on_exit(refused, context, False, None, [])
     assert isinstance(action, OpaqueFunction)
