@@ -18,7 +18,8 @@ def _wait(condition, timeout, spin=None):
     deadline = time.monotonic() + timeout
     while not condition():
         assert time.monotonic() < deadline, "condition not met in time"
-        spin() if spin else time.sleep(0.02)
+        spin() if spin else None
+        time.sleep(0.02)
 
 
 @pytest.fixture
@@ -99,3 +100,47 @@ def test_sigkilled_recorder_leaves_readable_bag(ros_isolation, node, tmp_path, c
     assert main(["bag-info", str(bag)]) == 1
     assert "truncated" in capsys.readouterr().err
     assert main(["bag-info", str(bag), "--allow-truncated"]) == 0
+
+
+def test_a_restarted_recorder_keeps_its_first_bag_and_writes_the_next_name(ros_isolation, node,
+                                                                          tmp_path, capsys):
+    """SIGKILLed and respawned on the same ``output`` (the field graph's restart), the recorder
+    leaves the first bag as it was on disk and records again into ``<name>.1.mcap``: the
+    history again, then what follows; a third start writes ``<name>.2.mcap``."""
+    import rclpy
+    bag = tmp_path / "bag_3.mcap"
+    pubs = _publishers(node)
+    spec = NodeSpec(name="recorder", module="lightplace_ros.nodes.recorder_node", respawn=True,
+                    parameters={"output": str(bag), "topics": ["/measurement"],
+                                "flush_period": 0.2})
+    second = tmp_path / "bag_3.1.mcap"
+
+    def recorded(path):
+        return [m.data for m in read_messages(path, allow_truncated=True)] if path.exists() else []
+
+    with Launcher([spec], run_dir=ros_isolation.run_dir, domain_id=ros_isolation.domain_id) as run:
+        _wait(lambda: pubs["/measurement"].get_subscription_count(), 30,
+              lambda: rclpy.spin_once(node, timeout_sec=0.05))
+        for i in range(5):
+            pubs["/measurement"].publish(_messages(i)["/measurement"])
+        _wait(lambda: len(recorded(bag)) == 5, 30)
+        first = bag.read_bytes()
+        run.signal("recorder", signal.SIGKILL)
+        _wait(lambda: len(recorded(second)) == 5, 30, run.poll)    # the history, again
+        for i in range(5, 8):
+            pubs["/measurement"].publish(_messages(i)["/measurement"])
+        _wait(lambda: len(recorded(second)) == 8, 30, run.poll)
+    assert bag.read_bytes() == first
+    assert recorded(second)[:5] == recorded(bag)
+    assert "[launcher] 'recorder' exited with -9 (SIGKILL); restarted (1 of 3)" in \
+        (ros_isolation.run_dir / "recorder.err").read_text()
+    assert f"writing {second}" in (ros_isolation.run_dir / "recorder.err").read_text()
+    capsys.readouterr()
+    assert main(["bag-info", str(bag)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "truncated after 5 messages" in err and "\n" not in err     # one line
+    assert main(["bag-info", str(bag), "--allow-truncated"]) == 0
+    with _recorder(ros_isolation, bag, topics=["/measurement"]) as again:
+        _wait(lambda: (tmp_path / "bag_3.2.mcap").exists(), 30)
+        again.stop()
+    assert bag.read_bytes() == first and len(recorded(second)) == 8

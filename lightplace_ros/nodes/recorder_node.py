@@ -6,6 +6,13 @@ discovers, except /rosout, /parameter_events and hidden ones), ``chunk_size``,
 ``mission_metadata`` (true: also declare the mission parameters and store them in the bag's
 ``lightplace_mission`` metadata record, which ``lightplace replay --rebuild-belief`` uses).
 
+An existing ``output`` is never truncated (unless ``overwrite``, ``lightplace record --force``):
+a recorder restarted on the same output (the field graph's respawn) writes the first free
+name beside it, ``bag_3.mcap`` -> ``bag_3.1.mcap``, ``bag_3.2.mcap``, ... (:func:`free_output`)
+and logs which, so the streams recorded before the restart (``odom``, raw readings,
+``/diagnostics``) stay in the earlier file; one cut off by a SIGKILL reads up to its last
+flushed chunk (``--allow-truncated``).
+
 Subscriptions are raw (the CDR bytes go to the bag untouched) with the publishers' QoS:
 transient local when every publisher offers it (so a late recorder still gets the history),
 reliable unless a publisher is best effort. On SIGINT/SIGTERM it drains what is still
@@ -14,10 +21,12 @@ arriving, closes the bag (summary and footer) and exits 0.
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import time
 from dataclasses import asdict
+from pathlib import Path
 
 import rclpy
 from rclpy.node import Node
@@ -43,6 +52,19 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
+def free_output(path: Path) -> Path:
+    """``path``, created empty, or when it exists the first free ``<stem>.<k><suffix>`` beside
+    it (k = 1, 2, ...). Created exclusively: no earlier bag is ever truncated."""
+    candidate, k = path, 0
+    while True:
+        try:
+            os.close(os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+            return candidate
+        except FileExistsError:
+            k += 1
+            candidate = path.with_name(f"{path.stem}.{k}{path.suffix}")
+
+
 def profile_dict(qos) -> dict:
     """An offered QoS profile as ``lightplace_ros.bag.schema.qos_yaml`` takes it."""
     out = {key: table.get(getattr(qos, key), "system_default") for key, table in _POLICY_NAMES.items()}
@@ -57,9 +79,17 @@ class RecorderNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_recorder", **node_options)
         output = declare(self, "output", "", description="the .mcap bag file to write; "
-                         "required")
+                         "required; when it exists, the first free <name>.1.mcap, <name>.2.mcap "
+                         "... beside it (unless overwrite)")
         if not output:
             raise ParameterError("parameter 'output' must name the .mcap file to write")
+        if not declare(self, "overwrite", False, description="true: truncate an existing "
+                       "output instead of writing beside it (lightplace record --force)"):
+            written = free_output(Path(output))
+            if written != Path(output):
+                self.get_logger().warning(f"{output} exists (an earlier start's bag, kept): "
+                                          f"writing {written}")
+            output = str(written)
         self.wanted = [t if t.startswith("/") else "/" + t for t in declare(
             self, "topics", [""], description="topics to record; empty = every topic it "
             "discovers except /rosout, /parameter_events and hidden ones") if t]
