@@ -214,9 +214,11 @@ def load_graph(source: str | Path | Mapping[str, Any] | Sequence[Any]) -> list[N
     if len(set(names)) != len(names):
         raise GraphError(f"node names must be unique, got {names}")
     for spec in specs:
-        if set(spec.restart_with) - set(names) or isinstance(spec.restart_with, str):
-            raise GraphError(f"node {spec.name!r}: restart_with must list nodes of the graph, "
-                             f"got {spec.restart_with!r}")
+        others = spec.restart_with
+        if isinstance(others, (str, Mapping)) or not isinstance(others, Sequence) or \
+                any(other not in names or other == spec.name for other in others):
+            raise GraphError(f"node {spec.name!r}: restart_with must list nodes of the graph "
+                             f"other than itself, got {others!r}")
     return specs
 
 

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from lightplace_ros import ros_env
 from lightplace_ros.launcher import GraphError, Launcher, NodeFailed, NodeSpec, load_graph
@@ -319,6 +320,30 @@ def test_a_node_dying_more_often_than_the_limit_ends_the_run(ros_isolation, tmp_
 def test_restart_with_names_nodes_of_the_graph():
     with pytest.raises(GraphError, match="restart_with must list nodes of the graph"):
         load_graph([{"name": "a", "module": "m", "restart_with": ["b"]}])
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("restart_with", 3, "restart_with must list nodes of the graph other than itself, got 3"),
+    ("restart_with", "b", "restart_with must list nodes of the graph other than itself, got 'b'"),
+    ("restart_with", ["a"], "restart_with must list nodes of the graph other than itself"),
+    ("restart_with", [["b"]], "restart_with must list nodes of the graph other than itself"),
+    ("respawn", "yes", "respawn must be true or false, not 'yes'"),
+    ("respawn", 1, "respawn must be true or false, not 1"),
+])
+def test_a_graph_file_with_a_bad_respawn_key_is_one_line(tmp_path, key, value, message):
+    """``respawn`` and ``restart_with`` from YAML: accepted as NodeSpec fields, a bad value is
+    a GraphError naming the node (one line, exit 2 at the CLI), never a TypeError."""
+    graph = tmp_path / "graph.yaml"
+    graph.write_text(yaml.safe_dump({"nodes": [{"name": "a", "module": "m", key: value},
+                                               {"name": "b", "module": "m"}]}))
+    with pytest.raises(GraphError) as raised:
+        load_graph(graph)
+    assert str(raised.value).startswith("node 'a': " + message)
+    good = tmp_path / "good.yaml"
+    good.write_text("nodes:\n  - {name: a, module: m, respawn: true, restart_with: [b]}\n"
+                    "  - {name: b, module: m}\n")
+    assert [(s.respawn, list(s.restart_with)) for s in load_graph(good)] == [(True, ["b"]),
+                                                                           (False, [])]
 
 
 @pytest.mark.parametrize("code", [2, 0])

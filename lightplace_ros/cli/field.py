@@ -4,8 +4,9 @@
 Every start makes a run folder under ``--runs-dir`` (printed first) holding the settings, the
 checkpoints, the bag and the result; ``--resume FOLDER`` continues a stopped run. It ends by
 itself once the survey has written ``field_result.json`` (exit 0, the summary on stdout); a
-node that dies ends it with exit 1 and the run can be resumed. ``lightplace rehearse`` is the
-same command with the stand-ins.
+node that dies is restarted alone (the launcher's ``[launcher] ... restarted (k of 3)`` line is
+on stderr, also without ``-v``); one that cannot be restarted ends it with exit 1 and the run
+can be resumed. ``lightplace rehearse`` is the same command with the stand-ins.
 """
 from __future__ import annotations
 
@@ -108,6 +109,8 @@ def run_field(args: argparse.Namespace, options) -> int:
                 echo(line)
             elif line.startswith("[operator] operator page:"):
                 status(args, line.removeprefix("[operator] "))   # where the phone goes
+            elif line.startswith("[launcher] "):
+                status(args, line)     # a node restarted: shown without -v too
         launcher = Launcher(field_specs(field_run, args.part), domain_id=domain_id,
                             run_dir=field_run.log_dir, discovery_range=args.discovery, echo=watch)
         try:

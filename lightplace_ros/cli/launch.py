@@ -24,7 +24,8 @@ from lightplace_ros.launcher import Launcher, NodeFailed, RunResult, load_graph
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("graph", help="graph file (YAML: nodes: [{name, module|command, "
-                                      "params_file, parameters, remaps, env, on_exit}])")
+                                      "params_file, parameters, remaps, env, on_exit, "
+                                      "respawn, restart_with}])")
     add_run_arguments(parser)
 
 

@@ -8,8 +8,10 @@ once the server is ready and sends it again whenever no acceptance came within
 is cancelled. The servers answer a repeated goal (the same step, the same configuration)
 without acting twice, so a copy that did get through unseen does no harm.
 
-Not covered: a server that dies after accepting a goal; its result never comes (the mission
-waits, as for any unanswered goal). A field run is resumed then (``lightplace_ros.field_graph``).
+Not covered here: a server that dies after accepting a goal; its result never comes (the mission
+waits, as for any unanswered goal). The field graph covers it: the launcher restarts the
+goal's clients with the server (``NodeSpec.restart_with``, ``field_graph.GOAL_CLIENTS``), and
+each restarted client sends its goal again.
 """
 from __future__ import annotations
 
