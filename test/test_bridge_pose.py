@@ -1,9 +1,12 @@
 """The Turtlebot bridge's pose sources and frames (issue 27): a mission with each source on
-the stand-in (odometry, AMCL's map pose, motion capture), a pose jump mid-goal stops it, and
-/tf_static carries the grid's transform, read back by an independent subscriber."""
+the stand-in (odometry, AMCL's map pose, motion capture), a pose jump mid-goal stops it, a pose
+gap (the driver restarted) only pauses it, and /tf_static carries the grid's transform, read
+back by an independent subscriber."""
 from __future__ import annotations
 
 import math
+import signal
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,6 +18,8 @@ from bridge_helpers import ORIGIN, SCENARIO, WORLD, BridgeProbe, bridge, standin
 rclpy = pytest.importorskip("rclpy")
 
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from rclpy.time import Time  # noqa: E402
+from geometry_msgs.msg import Twist  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
 
 from field_helpers import START_TIMEOUT, goal_outcome, launcher  # noqa: E402
@@ -85,3 +90,41 @@ def test_a_mission_with_each_pose_source_and_a_jump_stops_it(ros_isolation, sour
             assert p.commands[-1].linear.x == 0.0 and p.commands[-1].angular.z == 0.0
         finally:
             p.close()
+
+
+def test_a_pose_gap_stops_the_robot_and_the_goal_drives_on_when_the_driver_is_back(
+        ros_isolation, tmp_path):
+    """The Kobuki driver dies mid-goal and is restarted (odometry stops for a few seconds):
+    the bridge stops the robot, says on /diagnostics that it waits, and the goal arrives once
+    the pose is back; a goal sent while no pose comes waits the same way."""
+    start = SCENARIO.start_cell
+    route = [start, WORLD.move_graph[start][0]]
+    route.append(next(c for c in WORLD.move_graph[route[1]] if c != start))
+    kobuki = replace(standin(start, checkpoint_file=str(tmp_path / "kobuki.json")), respawn=True)
+    with launcher(ros_isolation, [kobuki, bridge(ros_isolation)], "gap") as run:
+        p = BridgeProbe("probe_gap")
+        try:
+            p.spin_until(lambda: p.poses, START_TIMEOUT, "step-0 pose", [run])
+            handle = p.send(1, route[2], [run])
+            seen = len(p.commands)
+            p.spin_until(lambda: any(c.linear.x or c.angular.z for c in p.commands[seen:]),
+                         20.0, "the robot moving", [run])
+            run.signal("kobuki", signal.SIGKILL)
+            p.spin_until(lambda: p.status_with("waiting"), 10.0, "the WARN status", [run])
+            status = p.status_with("waiting")
+            assert status.level == b"\x01" and "no pose on '/odom' for " in status.message
+            p.spin_until(lambda: p.commands[-1] == Twist(), 5.0, "the robot stopped", [run])
+            result = goal_outcome(p, handle, 60.0, "the goal's result", [run])[1]
+            assert result.success and result.cell == route[2], result.message
+            run.signal("kobuki", signal.SIGKILL)
+            p.spin_until(lambda: _age(p, p.odoms[-1]) > 1.5, 10.0, "odometry to stop", [run])
+            result = p.goal(2, route[0], [run])
+            assert result.success and result.cell == route[0], result.message
+            assert [m.cell for m in p.poses] == [start, route[2], route[0]]
+        finally:
+            p.close()
+
+
+def _age(p: BridgeProbe, odom) -> float:
+    """Seconds since ``odom`` was stamped (both on the system clock)."""
+    return (p.node.get_clock().now() - Time.from_msg(odom.header.stamp)).nanoseconds * 1e-9

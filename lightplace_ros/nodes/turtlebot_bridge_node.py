@@ -30,8 +30,14 @@
   while a cliff is seen or a wheel is dropped. ``sensors/core`` (SensorState): a battery below
   ``battery_warn_v`` is a WARN, below ``battery_critical_v`` the next goal is refused;
 - out: ``commands/velocity`` (geometry_msgs/Twist); every problem is on ``/diagnostics``.
+- a pose gap is no failure: a pose older than ``odom_timeout`` stops the robot, and the goal
+  (or one that comes meanwhile) waits up to ``pose_wait`` for the pose to come back (a Kobuki
+  driver restart, a USB hiccup, a starved CPU; WARN "no pose for N s, waiting" on
+  ``/diagnostics``), then drives on from where the pose says the robot is, the time waited
+  counting towards neither ``goal_timeout`` nor ``stall_timeout``
+  (``core.field.pose_source.PoseWait``).
 Failure outcomes (the goal is aborted, the robot stopped, the message says which): ``timeout``,
-``blocked`` (no progress for ``stall_timeout``), no pose (none for ``odom_timeout``), a safety
+``blocked`` (no progress for ``stall_timeout``), no pose (none for ``pose_wait``), a safety
 event, a pose jump, a goal cell that is not free or blocked, no route, or a goal while another
 one runs. The planner then pauses the mission with that message. A goal repeating a step
 already arrived at succeeds at once; one repeating the goal under way (its client restarted)
@@ -65,8 +71,8 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field.go_to_cell import (Backoff, Command, ControllerParams, Outcome,
                                                   RouteController)
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path
-from lightplace_ros.core.field.pose_source import (SOURCES, JumpDetector,
-                                                  OdometryCorrection, yaw_of)
+from lightplace_ros.core.field.pose_source import (DRIVE, LOST, SOURCES, WAIT, JumpDetector,
+                                                  OdometryCorrection, PoseWait, yaw_of)
 from lightplace_ros.core.field.safety import (Hazards, battery_volts, behind_is_free,
                                               check_battery_limits)
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
@@ -103,6 +109,10 @@ class TurtlebotBridgeNode(Node):
                                            "a pose older than this is stale (s)")
         if rate <= 0 or self.pose_timeout <= 0:
             raise ParameterError("control_rate_hz and odom_timeout must be > 0")
+        self.pose_wait = declare_double(
+            self, "pose_wait", 10.0, "a goal whose pose stops coming (older than odom_timeout: "
+            "the robot stops) waits this long after the last pose for it to come back, then "
+            "fails (s; a Kobuki driver restart takes a few)")
         self.backoff_distance = declare_double(
             self, "backoff_distance", 0.05, "after a bump, back up this far when the cell "
             "behind is free (m); 0 = never", 0.0, 1.0)
@@ -136,6 +146,9 @@ class TurtlebotBridgeNode(Node):
         self.problem: str | None = None           # the last stop's reason, until an arrival
         self.jump_message: str | None = None      # a jump no goal was aborted with yet
         self.route: RouteController | None = None
+        self.gap: PoseWait | None = None          # the running goal's wait for a pose
+        self.waiting: tuple | None = None         # (goal handle, PoseWait, Future): no pose yet
+        self.gap_message: str | None = None       # WARN while a goal waits for a pose
         self.backoff: Backoff | None = None
         self.halt_message = ""
         self.goal_handle = None
@@ -361,6 +374,8 @@ class TurtlebotBridgeNode(Node):
             problems.append((ERROR, f"{self.hazards.refusal()}: no goals until it clears"))
         if self.problem:
             problems.append((ERROR, self.problem))
+        if self.gap_message:
+            problems.append((WARN, self.gap_message))
         level = self._battery_level()
         if level != OK:
             problems.append((level, f"battery {'low' if level == WARN else 'critical'}: "
@@ -379,8 +394,6 @@ class TurtlebotBridgeNode(Node):
         """Why ``goal`` cannot start (None: it can)."""
         if self.start_error:
             return self.start_error
-        if self._pose_stale():
-            return f"no pose on '{self.resolve_topic_name(SOURCES[self.source][0])}'"
         if self.hazards.refusal():
             return f"{self.hazards.refusal()}: the base is not safe to drive"
         if self._battery_level() == ERROR:
@@ -415,7 +428,9 @@ class TurtlebotBridgeNode(Node):
             result.cell = int(goal.cell) if success else self._nearest_cell()
             goal_handle.succeed() if success else goal_handle.abort()
             return result
-        reason, path = self._refusal(goal), []
+        reason = await self._wait_for_pose(goal_handle) if self._pose_stale() else None
+        path = []
+        reason = reason or self._refusal(goal)
         if reason is None:
             try:
                 path = grid_path(self.world, self.cell, goal.cell, self.blocked - {self.cell})
@@ -425,13 +440,14 @@ class TurtlebotBridgeNode(Node):
             result.message = reason
             self.get_logger().error(f"goal of step {goal.step} aborted: {reason}")
             self.refused["goal"] += 1
-            goal_handle.abort()
+            goal_handle.canceled() if goal_handle.is_cancel_requested else goal_handle.abort()
             return result
         self.route = RouteController([tuple(self.world.cell_centres[c]) for c in path], path,
                                      self._now(), self.params)
+        self.gap = PoseWait(self.pose_timeout, self.pose_wait, self._now())
         self.goal_handle, self.done = goal_handle, Future()
         success, message = await self.done
-        self.route = self.goal_handle = None
+        self.route = self.goal_handle = self.gap = None
         if success:
             self.cell = self.arrived[goal.step] = int(goal.cell)
             self.problem = None
@@ -450,6 +466,57 @@ class TurtlebotBridgeNode(Node):
         goal_handle.abort()
         return result
 
+    async def _wait_for_pose(self, goal_handle) -> str | None:
+        """A goal that came while no pose comes waits for one (``on_control`` watches):
+        None once it is back, else why the goal ends (``pose_wait`` passed, canceled)."""
+        if self.waiting is not None or self.route is not None:
+            return "another goal is still running"
+        self.waiting = (goal_handle, PoseWait(self.pose_timeout, self.pose_wait, self._now()),
+                        Future())
+        try:
+            return await self.waiting[2]
+        finally:
+            self.waiting = None
+            self._show_gap(None)
+
+    def _pose_topic(self) -> str:
+        return self.resolve_topic_name(SOURCES[self.source][0])
+
+    def _show_gap(self, seconds: float | None) -> None:
+        """WARN on /diagnostics while a goal waits for the pose (None: it does not)."""
+        message = None if seconds is None else (
+            f"no pose on '{self._pose_topic()}' for {seconds:.0f} s, waiting (up to "
+            f"{self.pose_wait:g} s)")
+        if message != self.gap_message:
+            if message and not self.gap_message:
+                self.get_logger().warning(f"no pose on '{self._pose_topic()}': robot stopped, "
+                                          f"waiting up to {self.pose_wait:g} s for it")
+            self.gap_message = message
+            self._update_status()
+
+    def _pose_gap(self, gap: PoseWait, now: float) -> tuple[str, float]:
+        """``gap.update`` with the pose's time, shown on /diagnostics (WARN while waiting)."""
+        state, seconds = gap.update(now, self.pose_time)
+        self._show_gap(seconds if state == WAIT else None)
+        if state == DRIVE and seconds > 0:
+            self.get_logger().info(f"pose back after {seconds:.1f} s of waiting: driving on")
+        return state, seconds
+
+    def _lost(self, seconds: float) -> str:
+        return (f"no pose on '{self._pose_topic()}' for {seconds:.1f} s (pose_wait "
+                f"{self.pose_wait:g} s): stopped")
+
+    def _watch_waiting(self, now: float) -> None:
+        goal_handle, gap, back = self.waiting
+        if back.done():
+            return
+        if goal_handle.is_cancel_requested:
+            back.set_result("canceled while waiting for a pose")
+            return
+        state, seconds = self._pose_gap(gap, now)
+        if state != WAIT:
+            back.set_result(None if state == DRIVE else self._lost(seconds))
+
     def on_shutdown(self) -> list:
         """Asked to stop (run_node): a zero Twist, so the base does not keep the last command;
         it is waited for (up to 0.5 s) because the process ends right after."""
@@ -463,9 +530,11 @@ class TurtlebotBridgeNode(Node):
         self.cmd_pub.publish(twist)
 
     def on_control(self) -> None:
+        now = self._now()
+        if self.waiting is not None:
+            self._watch_waiting(now)
         if self.done is None or self.done.done():
             return
-        now = self._now()
         if self.backoff is not None:
             command = None if self._pose_stale() else self.backoff.update(*self.pose[:2], now)
             self._send(command or Command())
@@ -478,10 +547,13 @@ class TurtlebotBridgeNode(Node):
             self._send(Command())
             self.done.set_result((False, "canceled: robot stopped"))
             return
-        if self._pose_stale():
-            self._send(Command())
-            self.done.set_result((False, f"no pose for {self.pose_timeout:g} s: stopped"))
+        state, seconds = self._pose_gap(self.gap, now)
+        if state != DRIVE:
+            self._send(Command())       # no fresh pose: stand still while waiting for one
+            if state == LOST:
+                self.done.set_result((False, self._lost(seconds)))
             return
+        self.route.pause(seconds)
         command, outcome = self.route.update(*self.pose, now)
         self._send(command)
         if outcome is Outcome.RUNNING:

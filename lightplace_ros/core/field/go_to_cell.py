@@ -16,7 +16,8 @@ distance nor the heading error improved for ``stall_timeout`` (a wall, a box, st
 
 ``RouteController`` drives a route (the cell centres of ``grid_route.grid_path``) waypoint by
 waypoint, one GoToPointController each (stall detection per waypoint), the whole route within
-``timeout`` per move; ``Backoff`` drives straight backwards a short distance (after a bump).
+``timeout`` per move (``pause``: time spent waiting for a pose does not count); ``Backoff``
+drives straight backwards a short distance (after a bump).
 """
 from __future__ import annotations
 
@@ -131,6 +132,11 @@ class GoToPointController:
         elif best_d == math.inf:
             self._best = (distance, abs_error)
 
+    def pause(self, seconds: float) -> None:
+        """``seconds`` of standing still that count towards neither timeout nor stall."""
+        self.start_time += seconds
+        self._progress_time += seconds
+
     def _end(self, outcome: Outcome) -> tuple[Command, Outcome]:
         self.outcome = outcome
         return STOP, outcome
@@ -187,6 +193,12 @@ class RouteController:
             command, outcome = STOP, Outcome.TIMEOUT
         self.outcome = outcome
         return command, outcome
+
+    def pause(self, seconds: float) -> None:
+        """The robot stood ``seconds`` waiting for a pose: that time counts towards neither
+        the route's timeout nor the stall detection."""
+        self.start_time += seconds
+        self._leg.pause(seconds)
 
     def describe(self, now: float) -> str:
         """One line for the action result's message."""

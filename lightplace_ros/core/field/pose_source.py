@@ -4,7 +4,9 @@ The grid sits in the pose source's frame (``odom`` for odometry, ``map`` for AMC
 capture): world point p is at ``origin + Rot(yaw) p`` there. ``GridFrame`` turns a pose of
 that frame into the grid frame and back. ``JumpDetector`` watches consecutive poses for a
 move no robot can drive (a Kobuki driver restart resets odometry to (0, 0); AMCL
-relocalises): farther than ``threshold`` and faster than ``max_speed``.
+relocalises): farther than ``threshold`` and faster than ``max_speed``. ``PoseWait`` decides
+what a goal does while no pose comes (a driver restart, a USB hiccup, a starved CPU): the
+robot stops, the goal waits for the pose to come back, and only a long silence fails it.
 """
 from __future__ import annotations
 
@@ -60,6 +62,36 @@ class JumpDetector:
         if distance > self.threshold and distance > self.max_speed * max(t - last[2], 0.0):
             return distance
         return None
+
+
+DRIVE, WAIT, LOST = "drive", "wait", "lost"
+
+
+class PoseWait:
+    """One goal's patience with the pose stream. A pose older than ``stale_after`` seconds
+    stops the robot; the goal then waits until one comes again, for ``wait`` seconds counted
+    from the last pose (or from ``start``, the goal's start, when none came since).
+
+    ``update(now, pose_time)`` (``pose_time``: when the last pose came, None: never) returns
+    (state, seconds): (DRIVE, the seconds the goal had been waiting, 0 when it was not: the
+    controller's clocks are moved on by that much), (WAIT, the seconds without a pose) or
+    (LOST, the seconds without a pose, more than ``wait``: the goal fails)."""
+
+    def __init__(self, stale_after: float, wait: float, start: float):
+        if not stale_after > 0 or not wait >= 0:
+            raise ValueError(f"odom_timeout must be > 0 and pose_wait >= 0, got {stale_after}, "
+                             f"{wait}")
+        self.stale_after, self.wait, self.start = float(stale_after), float(wait), float(start)
+        self.since: float | None = None      # when the robot was stopped for want of a pose
+
+    def update(self, now: float, pose_time: float | None) -> tuple[str, float]:
+        if pose_time is not None and now - pose_time <= self.stale_after:
+            waited, self.since = (0.0 if self.since is None else now - self.since), None
+            return DRIVE, waited
+        if self.since is None:
+            self.since = now
+        silent = now - (self.start if pose_time is None else max(pose_time, self.start))
+        return (LOST if silent > self.wait else WAIT), silent
 
 
 def compose(a: tuple[float, float, float], b: tuple[float, float, float]
