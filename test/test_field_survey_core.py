@@ -10,7 +10,7 @@ import pytest
 
 from lightplace_ros.core.field.field_result import field_result, summary_line, survey_summary
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path, move_distances
-from lightplace_ros.core.field.survey import survey_route
+from lightplace_ros.core.field.survey import survey_route, worth_retrying
 from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.light.world import Box, World, WorldError
 
@@ -132,7 +132,7 @@ def test_field_result_rows_summary_route_and_json():
                           unreached=[(route.stops[-1], "blocked by a bump")], route=route,
                           seconds=34.0, configuration={"positions": [[1.0, 1.0]],
                                                        "brightness": [1.0]},
-                          config_id=3, settings={"steps": 70}, truth=maps["truth"])
+                          config_id=3, settings={"steps": 70}, truth=maps["truth"], retried=2)
     assert json.loads(json.dumps(result)) == result
     index = world.free_index[cells]
     rows = result["cells"]
@@ -156,7 +156,9 @@ def test_field_result_rows_summary_route_and_json():
     assert (result["survey"], result["config_id"], result["settings"]) == (True, 3,
                                                                           {"steps": 70})
     line = summary_line(result)
-    assert f"{len(cells)} of {len(route.stops)} cells measured (1 unreached)" in line
+    assert result["retried"] == 2
+    assert (f"{len(cells)} of {len(route.stops)} cells measured (1 unreached, 2 tried again)"
+            in line)
     assert f"RMSE {result['summary']['rmse']:.3g}" in line and "simulated true RMSE" in line
 
 
@@ -170,3 +172,22 @@ def test_a_run_without_survey_says_so():
     assert result["survey"] is False and result["cells"] == [] and result["route"] is None
     assert result["summary"]["n_cells"] == 0 and result["timing"]["seconds_per_stop"] is None
     assert summary_line(result).startswith("no survey (survey: false): configuration 2")
+
+
+@pytest.mark.parametrize("message, again", [
+    ("no pose on '/odom' for 10.3 s (pose_wait 10 s): stopped", True),
+    ("timeout: goal not reached within 60 s (2 moves, 0.31 m to go)", True),
+    ("pose jumped 1.12 m: driver restart or relocalisation? ...", True),
+    ("goal rejected", True),
+    ("another goal is still running", True),
+    ("blocked: no progress for 5 s on the way to cell 12 (0.20 m to go)", False),
+    ("bumper: centre: stopped; cell 40 marked blocked; backed off 0.05 m", False),
+    ("cliff: left: stopped", False),
+    ("wheel drop: right: stopped", False),
+    ("cell 7 is blocked (the robot was stopped driving into it)", False),
+    ("cell 3 is not a free cell of the grid", False),
+    ("no route over free cells from cell 1 to cell 9 (blocked cells: [5])", False),
+])
+def test_a_stop_is_tried_again_only_after_a_passing_failure(message, again):
+    """The bridge's own failure messages (turtlebot_bridge_node, go_to_cell)."""
+    assert worth_retrying(message) is again

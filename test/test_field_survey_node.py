@@ -43,6 +43,8 @@ POSES.append(WORLD.move_graph[POSES[1]][-1])
 ROUTE = survey_route(WORLD, POSES[STEPS])
 FAILED_STOP = 5                      # its goal fails
 FAILURE = "blocked by the fake base"
+RETRIED_STOP = 8                     # its goal fails every other time, for a passing reason
+PASSING = "no pose on '/odom' for 10.2 s (pose_wait 10 s): stopped"
 RNG = np.random.default_rng(11)
 VALUES = {STEPS + 1 + i: (float(RNG.uniform(0, 400)), float(RNG.uniform(1, 9)))
           for i in range(len(ROUTE.stops))}          # step -> (value, variance) measured
@@ -104,6 +106,9 @@ class FakeGraph:
         if goal.step == STEPS + 1 + FAILED_STOP:
             handle.abort()
             return GoToCell.Result(success=False, cell=-1, message=FAILURE)
+        if goal.step == STEPS + 1 + RETRIED_STOP and self.goals.count(goal.step) % 2:
+            handle.abort()
+            return GoToCell.Result(success=False, cell=-1, message=PASSING)
         if goal.step not in self.served:    # a repeated step: already there, measured once
             self.served[goal.step] = goal.cell
             now = self.node.get_clock().now().to_msg()
@@ -153,6 +158,7 @@ def test_survey_killed_mid_way_resumes_and_writes_the_result(ros_isolation, tmp_
                 in first_log)
         assert "survey: 10 of 158 stops done" in first_log
         assert f"not reached: {FAILURE}" in first_log
+        assert f"failed: {PASSING}; tried again after the last stop" in first_log
         assert len(graph.routes) == 1 and len(graph.routes[0].poses) == len(ROUTE.path)
         assert not result_file.exists()
         with launcher(ros_isolation, [spec], "resumed") as run:
@@ -161,6 +167,9 @@ def test_survey_killed_mid_way_resumes_and_writes_the_result(ros_isolation, tmp_
         assert ended.ok and ended.returncodes == {"field_survey": 0}, log
         assert "resuming the survey after" in log and "field result written to" in log
         assert graph.goals.count(STEPS + 1 + FAILED_STOP) == 1   # kept unreached, not retried
+        # the stop that failed for a passing reason: tried again once, after the last stop
+        assert graph.goals.count(STEPS + 1 + RETRIED_STOP) == 2
+        assert graph.goals[-1] == STEPS + 1 + RETRIED_STOP
         assert set(graph.served) == set(VALUES) - {STEPS + 1 + FAILED_STOP}
         result = json.loads(result_file.read_text())
         assert result_file.with_suffix(".png").stat().st_size > 10_000
@@ -214,6 +223,7 @@ def _check_result(result: dict, truth) -> None:
         [np.sqrt(np.mean(error ** 2)), np.median(error), np.percentile(error, 75), error.max(),
          np.sqrt(np.mean((mean - desired) ** 2 + std ** 2))])
     assert result["unreached"] == [{"cell": stops[FAILED_STOP], "reason": FAILURE}]
+    assert result["retried"] == 1
     assert result["route"] == {"start_cell": POSES[STEPS], "stops": len(stops),
                                "moves": ROUTE.moves, "length_m": ROUTE.length_m, "cells": stops}
     assert result["timing"]["seconds"] > 0

@@ -10,7 +10,10 @@ latched; the field graph's ``desired_map`` too, from the start), logs its length
 one ``go_to_cell`` goal per stop, stop i with step
 ``steps + 1 + i`` (the belief node ignores steps past the mission). The light sensor measures
 each new pose step once: the ``measurement`` of that step is the stop's. A goal that fails
-marks its stop unreached with the bridge's message and the survey goes on.
+for a passing reason (``core.field.survey.worth_retrying``: a pose gap, a timeout, a jump) is
+tried once more, with the same step, after the last stop, in tour order; one that fails again,
+or for good (an obstacle, a bump, a cliff), marks its stop unreached with the bridge's message,
+and the survey goes on. The result says how many stops were tried again (``retried``).
 
 When every stop is measured or unreached it writes ``result_file`` (JSON,
 ``core.field.field_result.field_result``: per cell desired, measured and its spread, the
@@ -21,7 +24,7 @@ the mission has ended. ``simulated_truth: true`` (a rehearsal) adds the noise-fr
 light of the surveyed configuration per cell and its RMSE, so the survey itself can be judged.
 
 Restart: with ``checkpoint_file``, every stop's outcome is saved as it comes (its measurement,
-or why it was not reached), with the run (stamp of the step-0 ``robot_pose``). A restarted node
+why it was not reached, or why its first try failed), with the run (stamp of the step-0 ``robot_pose``). A restarted node
 with the file of this run keeps them, takes any later measurement from the light sensor's
 history and sends the next stop's goal again (the bridge answers a repeated step without
 moving). A file of another run is ignored with a warning. Stopping the node cancels the goal
@@ -51,7 +54,7 @@ from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration, Measu
 from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field.field_result import field_result, summary_line
-from lightplace_ros.core.field.survey import SurveyRoute, survey_route
+from lightplace_ros.core.field.survey import SurveyRoute, survey_route, worth_retrying
 from lightplace_ros.core.mission import SimulatedEnvironment, configuration_dict
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
@@ -90,6 +93,7 @@ class FieldSurveyNode(Node):
         self.start_pose: CellPose | None = None
         self.measured: dict[int, Measurement] = {}    # step -> survey measurement
         self.unreached: dict[int, str] = {}           # step -> why its stop was not reached
+        self.failed: dict[int, str] = {}      # step -> why its first try failed: tried again
         self.route: SurveyRoute | None = None
         self.goal: ResentGoal | None = None
         self.goal_step = 0
@@ -144,7 +148,9 @@ class FieldSurveyNode(Node):
     def _advance(self) -> None:
         if self.stopping or (self.route is None and not self._start()):
             return
-        todo = [s for s in self._stop_steps() if s not in self.measured and s not in self.unreached]
+        left = [s for s in self._stop_steps() if s not in self.measured and s not in self.unreached]
+        # every stop once in tour order, then those whose first try failed, in tour order
+        todo = [s for s in left if s not in self.failed] + [s for s in left if s in self.failed]
         if not todo:
             self._finish()
         if self.goal is None or self.goal_step != todo[0]:
@@ -178,8 +184,10 @@ class FieldSurveyNode(Node):
                 msg = conversions.message_from_text(text, Measurement)
                 self.measured.setdefault(msg.step, msg)
             self.unreached.update({int(step): why for step, why in saved["unreached"].items()})
+            self.failed.update({int(step): why for step, why in saved.get("failed", {}).items()})
             self.get_logger().info(f"resuming the survey after {len(self.measured)} stops "
-                                   f"measured, {len(self.unreached)} unreached, from "
+                                   f"measured, {len(self.unreached)} unreached, "
+                                   f"{len(self.failed)} to try again, from "
                                    f"{self.checkpoint_file}")
         return True
 
@@ -192,21 +200,28 @@ class FieldSurveyNode(Node):
         self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=cell),
                                f"survey goal of step {step}",
                                lambda outcome: self._on_goal_done(step, outcome),
-                               lambda: self._unreached(step, "goal rejected"),
+                               lambda: self._failed(step, "goal rejected"),
                                self.acceptance_timeout)
 
     def _on_goal_done(self, step: int, outcome) -> None:
         # cancelled: by on_shutdown, the stop is still to be surveyed
         if not outcome.result.success and outcome.status != GoalStatus.STATUS_CANCELED:
-            self._unreached(step, outcome.result.message or "goal failed")
+            self._failed(step, outcome.result.message or "goal failed")
 
-    def _unreached(self, step: int, why: str) -> None:
+    def _failed(self, step: int, why: str) -> None:
+        """A stop's goal failed: tried again at the end the first time it failed for a
+        passing reason, else unreached."""
         if step in self.measured or step in self.unreached:
             return
         cell = self.route.stops[step - self.steps - 1]
-        self.get_logger().warning(f"survey stop of step {step} (cell {cell}) not reached: "
-                                  f"{why}; going on with the next stop")
-        self.unreached[step] = why
+        if step in self.failed or not worth_retrying(why):
+            self.get_logger().warning(f"survey stop of step {step} (cell {cell}) not reached: "
+                                      f"{why}; going on with the next stop")
+            self.unreached[step] = why
+        else:
+            self.get_logger().warning(f"survey stop of step {step} (cell {cell}) failed: {why}; "
+                                      f"tried again after the last stop")
+            self.failed[step] = why
         self._save()
         self._advance()
 
@@ -214,6 +229,7 @@ class FieldSurveyNode(Node):
         if self.checkpoint_file and self.route is not None:
             save_checkpoint(self.checkpoint_file, {
                 "run": self.run, "unreached": {str(s): why for s, why in self.unreached.items()},
+                "failed": {str(s): why for s, why in self.failed.items()},
                 "measured": [conversions.message_to_text(m) for m in self.measured.values()]})
 
     def on_shutdown(self) -> list:
@@ -239,16 +255,16 @@ class FieldSurveyNode(Node):
                      for s in steps if s in self.unreached]
         unreached += [(cell, NO_ROUTE) for cell in (self.route.unreachable if self.route else ())]
         seconds = 0.0
-        if measured:
-            seconds = (Time.from_msg(measured[-1].header.stamp)
-                       - Time.from_msg(self.start_pose.header.stamp)).nanoseconds * 1e-9
+        if measured:     # the last measured (a stop tried again comes after the others)
+            last = max(Time.from_msg(m.header.stamp) for m in measured)
+            seconds = (last - Time.from_msg(self.start_pose.header.stamp)).nanoseconds * 1e-9
         result = field_result(
             self.world, desired=self.scenario.desired, belief_mean=belief.mean,
             belief_std=belief.std, cells=[m.cell for m in measured],
             measured=[m.value for m in measured], measured_variance=[m.variance for m in measured],
             unreached=unreached, route=self.route, seconds=seconds,
             configuration=configuration_dict(configuration), config_id=report.config_id,
-            settings=asdict(self.settings), truth=truth)
+            settings=asdict(self.settings), truth=truth, retried=len(self.failed))
         with open(self.result_file, "w", encoding="utf-8") as f:
             json.dump(result, f, indent=1)
         from lightplace_ros.field_figure import field_result_figure   # matplotlib: only now

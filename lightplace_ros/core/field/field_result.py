@@ -43,10 +43,10 @@ def survey_summary(measured, desired, belief_mean, belief_std, truth=None) -> di
 def field_result(world: World, *, desired, belief_mean, belief_std, cells: Sequence[int],
                  measured, measured_variance, unreached: Sequence[tuple[int, str]],
                  route: SurveyRoute | None, seconds: float, configuration: dict,
-                 config_id: int, settings: dict, truth=None) -> dict:
+                 config_id: int, settings: dict, truth=None, retried: int = 0) -> dict:
     """The result of a field run. ``cells``: the surveyed cells in the order measured, with
     ``measured``/``measured_variance`` aligned; ``unreached``: (cell, reason) of each stop not
-    measured; ``route``: None for a run without survey (``survey: false``, no cells);
+    measured; ``retried``: how many stops were tried a second time; ``route``: None for a run without survey (``survey: false``, no cells);
     ``seconds``: the survey's duration; ``truth``: the simulated true light (a rehearsal)."""
     index = world.free_index[np.asarray(cells, dtype=int)]
     maps = {"desired": desired, "belief_mean": belief_mean, "belief_std": belief_std}
@@ -71,6 +71,7 @@ def field_result(world: World, *, desired, belief_mean, belief_std, cells: Seque
         "survey": route is not None,
         "cells": rows,
         "unreached": [{"cell": int(cell), "reason": str(reason)} for cell, reason in unreached],
+        "retried": int(retried),
         "summary": survey_summary(measured, at["desired"], at["belief_mean"], at["belief_std"],
                                   at.get("true")),
         "route": None if route is None else {
@@ -91,7 +92,8 @@ def summary_line(result: dict) -> str:
                 f"nothing measured")
     s, route = result["summary"], result["route"]
     line = (f"survey of configuration {result['config_id']}: {s['n_cells']} of "
-            f"{route['stops']} cells measured ({len(result['unreached'])} unreached), route "
+            f"{route['stops']} cells measured ({len(result['unreached'])} unreached, "
+            f"{result['retried']} tried again), route "
             f"{route['moves']} moves {route['length_m']:.1f} m in "
             f"{result['timing']['seconds']:.0f} s")
     if not s["n_cells"]:

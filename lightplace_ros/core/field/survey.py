@@ -13,6 +13,10 @@ matters on the busier simulated levels (e.g. level C env 0: 177 -> 159 moves).
 
 Each leg between stops is ``grid_route.grid_path``'s shortest route, so the route never enters
 an obstacle or a ``blocked`` cell. Same input, same tour: ties go to the lower cell index.
+
+A stop whose goal failed for a passing reason (``worth_retrying``: no pose for a while, a
+timeout, a pose jump, a rejected goal; not an obstacle, a bump or a cliff, which would stop it
+again) is tried once more at the end of the tour.
 """
 from __future__ import annotations
 
@@ -23,6 +27,17 @@ import numpy as np
 
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path, move_distances
 from lightplace_ros.core.light.world import World
+
+
+#: how the Turtlebot bridge's failures start when the cell itself cannot be reached: no progress
+#: (an obstacle), a safety stop, the cell blocked or not free, no route to it
+BLOCKING = ("blocked", "bumper:", "cliff:", "wheel drop:", "cell ", "no route")
+
+
+def worth_retrying(message: str) -> bool:
+    """Whether a survey stop whose goal failed with the bridge's ``message`` may be reached
+    later (the failure passes: a pose gap, a timeout, a jump, a rejected goal)."""
+    return not message.startswith(BLOCKING)
 
 
 @dataclass(frozen=True)
