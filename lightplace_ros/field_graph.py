@@ -218,9 +218,15 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
         parameters = read_yaml(folder / PARAMS_FILE)
     except ValueError as exc:
         raise FieldRunError(f"params file {exc}") from None
-    bags = sorted(folder.glob("bag_*.mcap"))
-    return FieldRun(folder, options, folder / f"bag_{len(bags) + 1}.mcap", bool(resume),
-                    parameters)
+    start = max(start_numbers(folder), default=0) + 1
+    return FieldRun(folder, options, folder / f"bag_{start}.mcap", bool(resume), parameters)
+
+
+def start_numbers(folder: Path) -> list[int]:
+    """The starts a run folder has had, from its bags: ``bag_N.mcap`` is start N's
+    (``bag_N.k.mcap``: its recorder restarted within the start)."""
+    return sorted({int(p.name.split(".")[0].removeprefix("bag_"))
+                   for p in folder.glob("bag_*.mcap")})
 
 
 def field_nodes(options: FieldOptions, part: str = "all") -> list[FieldNode]:

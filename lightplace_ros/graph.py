@@ -90,7 +90,7 @@ def sim_graph_specs(settings: MissionSettings, result_file: Path,
         # first, so it sees every message; on the run's end it drains and closes the bag on SIGINT
         specs.insert(0, NodeSpec(name="recorder", module="lightplace_ros.nodes.recorder_node",
                                  parameters={**params, "output": str(Path(record).resolve()),
-                                             "mission_metadata": True}))
+                                             "mission_metadata": True, "overwrite": True}))
     specs.append(NodeSpec(name="mission_monitor", module="lightplace_ros.nodes.mission_monitor_node",
                           parameters={**params, "result_file": str(result_file)},
                           on_exit="shutdown"))

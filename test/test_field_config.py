@@ -55,3 +55,15 @@ def test_config_folder_is_made_once_and_then_left_as_the_user_edited_it(tmp_path
     params.write_text(params.read_text() + "# edited\n")
     again, _, made_again = ensure_config(tmp_path)
     assert again == params and not made_again and again.read_text().endswith("# edited\n")
+
+
+def test_a_resumed_start_numbers_its_bag_and_logs_after_every_earlier_start(tmp_path, monkeypatch):
+    """``bag_N.k.mcap`` (start N's recorder restarted) is still start N: the next start is the
+    highest N + 1, whatever the number of files."""
+    monkeypatch.setenv("LIGHTPLACE_CONFIG_DIR", str(tmp_path / "config"))
+    run = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs")
+    assert run.bag.name == "bag_1.mcap" and run.log_dir.name == "start_1"
+    for name in ("bag_1.mcap", "bag_1.1.mcap", "bag_1.2.mcap"):
+        (run.folder / name).write_bytes(b"")
+    again = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs", resume=run.folder)
+    assert again.bag.name == "bag_2.mcap" and again.log_dir.name == "start_2"

@@ -33,6 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from lightplace_ros.nodes import recorder_node
     topics = "[" + ", ".join(f"'{t}'" for t in args.topics) + "]" if args.topics else "['']"
     ros_args = ["--ros-args", "-p", f"output:={output}", "-p", f"topics:={topics}",
-                "-p", f"flush_period:={float(args.flush_period)}", *args.ros_args]
+                "-p", f"flush_period:={float(args.flush_period)}",
+                *(["-p", "overwrite:=true"] if args.force else []), *args.ros_args]
     status(args, f"recording {' '.join(args.topics) or 'all topics'} to {output}; Ctrl-C to stop")
     return recorder_node.main(["lightplace_record", *ros_args])
