@@ -114,6 +114,25 @@ def test_controller_converges_at_a_time_scale_with_a_fast_enough_control_rate(
     assert (reversals == 0) == converges, reversals
 
 
+@pytest.mark.parametrize("latency", [0.01, 0.05, 0.1])
+def test_a_goal_counts_as_reached_only_with_the_robot_at_rest_near_its_centre(latency):
+    """Late poses (a loaded laptop) must not end a goal while the robot still rolls on: the
+    route arrives only after the robot has stood still ``settle_time`` within
+    ``settle_tolerance`` of the goal, and drives back when it came to rest farther away."""
+    here = SCENARIO.start_cell
+    rng = np.random.default_rng(2)
+    for goal in rng.choice(WORLD.free_cells, 6):
+        route = _route(here, int(goal))
+        x, y = WORLD.cell_centres[here]
+        outcome, _, trajectory, _ = _drive(route, (x, y, 0.0), time_scale=5, rate=50,
+                                           latency=latency)
+        assert outcome is Outcome.ARRIVED
+        rest = trajectory[-5:]    # the base's last ticks (50 Hz): standing still
+        assert np.ptp(rest, axis=0).max() < 1e-9, rest
+        assert np.linalg.norm(rest[-1] - WORLD.cell_centres[goal]) <= FIELD.settle_tolerance
+        here = int(goal)
+
+
 # --- on the stand-in ---------------------------------------------------------------------------
 rclpy = pytest.importorskip("rclpy")
 

@@ -18,6 +18,12 @@ distance nor the heading error improved for ``stall_timeout`` (a wall, a box, st
 waypoint, one GoToPointController each (stall detection per waypoint), the whole route within
 ``timeout`` per move (``pause``: time spent waiting for a pose does not count); ``Backoff``
 drives straight backwards a short distance (after a bump).
+
+At the goal the route stops and arrives only once the pose has rested (moved less than
+``rest_distance`` per update) for ``settle_time`` within ``settle_tolerance`` of the goal; at
+rest farther away it drives back. Poses arrive late on a loaded laptop: a rehearsal at time
+scale 5 under a load of 14 declared a goal reached on a pose 0.3 s old, stopped the robot
+0.26 m past the cell centre, inside the box beside it, and measured the light there.
 """
 from __future__ import annotations
 
@@ -52,15 +58,21 @@ class ControllerParams:
     stall_timeout: float = 5.0          # s without progress -> BLOCKED
     stall_distance: float = 0.02        # m of distance decrease that counts as progress
     stall_angle: float = 0.05           # rad of heading-error decrease that counts as progress
+    settle_time: float = 0.2            # s the pose must rest at the goal before it counts
+    settle_tolerance: float = 0.1       # m: at rest farther than this from the goal: drive back
+    rest_distance: float = 0.003        # m: a pose moving less than this per update is at rest
 
     def validate(self) -> "ControllerParams":
         for name in ("position_tolerance", "heading_tolerance", "max_linear", "max_angular",
                      "k_linear", "k_angular", "timeout", "stall_timeout", "stall_distance",
-                     "stall_angle"):
+                     "stall_angle", "settle_time", "rest_distance"):
             if not getattr(self, name) > 0:
                 raise ControllerError(f"{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.min_angular <= self.max_angular:
             raise ControllerError(f"min_angular must be in [0, max_angular], got {self.min_angular}")
+        if not self.settle_tolerance >= self.position_tolerance:
+            raise ControllerError("settle_tolerance must be >= position_tolerance, got "
+                                  f"{self.settle_tolerance} < {self.position_tolerance}")
         if not self.drive_heading_limit >= self.heading_tolerance:
             raise ControllerError("drive_heading_limit must be >= heading_tolerance, got "
                                   f"{self.drive_heading_limit} < {self.heading_tolerance}")
@@ -168,6 +180,7 @@ class RouteController:
         self._leg = GoToPointController(*self.waypoints[0], start_time,
                                         replace(self.params, timeout=math.inf))
         self.outcome = Outcome.RUNNING
+        self._rest: tuple[tuple[float, float], float] | None = None   # (pose, since) at the goal
 
     @property
     def cell_ahead(self) -> int:
@@ -189,10 +202,27 @@ class RouteController:
             self.index += 1
             self._leg = GoToPointController(*self.waypoints[self.index], now, self._leg.params)
             command, outcome = self._leg.update(x, y, yaw, now)
+        if outcome is Outcome.ARRIVED:
+            command, outcome = self._settle(x, y, yaw, now)
         if outcome is Outcome.RUNNING and now - self.start_time > self.timeout:
             command, outcome = STOP, Outcome.TIMEOUT
         self.outcome = outcome
         return command, outcome
+
+    def _settle(self, x: float, y: float, yaw: float, now: float) -> tuple[Command, Outcome]:
+        """At the goal: stand still until the pose has rested ``settle_time``; a robot at rest
+        beyond ``settle_tolerance`` drives back to the goal on a new leg."""
+        p, goal = self.params, self.waypoints[-1]
+        if self._rest is None or math.dist(self._rest[0], (x, y)) >= p.rest_distance:
+            self._rest = ((x, y), now)         # still moving (or the first pose since the stop)
+            return STOP, Outcome.RUNNING
+        if now - self._rest[1] < p.settle_time:
+            return STOP, Outcome.RUNNING
+        if math.dist(goal, (x, y)) <= p.settle_tolerance:
+            return STOP, Outcome.ARRIVED
+        self._rest = None
+        self._leg = GoToPointController(*goal, now, self._leg.params)
+        return self._leg.update(x, y, yaw, now)
 
     def pause(self, seconds: float) -> None:
         """The robot stood ``seconds`` waiting for a pose: that time counts towards neither
