@@ -133,11 +133,17 @@ def kill_node(run: Rehearsal, node: str) -> None:
     pytest.fail(f"no running process of {module}")
 
 
+def bag_order(bag: Path) -> tuple[int, ...]:
+    """Sort key of a run's bags, oldest first: bag_2.mcap < bag_2.1.mcap < bag_3.mcap."""
+    return tuple(int(part) for part in bag.stem.split("_", 1)[1].split("."))
+
+
 def bag_messages(folder: Path, *topics: str) -> dict[str, list]:
-    """The messages of ``topics`` in the run's newest bag, decoded, in log order."""
+    """The messages of ``topics`` in the run's newest bag (bag_N.mcap per start, bag_N.K.mcap
+    after the recorder's K-th restart in it), decoded, in log order."""
     from lightplace_ros.bag.decode import Decoder
     from lightplace_ros.bag.reader import BagContents, read_messages
-    bag = max(folder.glob("bag_*.mcap"), key=lambda p: int(p.stem.split("_")[1]))
+    bag = max(folder.glob("bag_*.mcap"), key=bag_order)
     contents = BagContents()
     raw = sorted(read_messages(bag, topics=topics, contents=contents), key=lambda m: m.log_time_ns)
     decoder = Decoder(contents.schemas)

@@ -160,8 +160,8 @@ def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
 
 #: each field node killed alone, in turn, in one rehearsal: (victim module, the node whose
 #: log names the moment, the line); in the order the moments come (SHORT re-places the
-#: lights at steps 0, 7 and 11). Not the Kobuki stand-in: while it restarts the bridge aborts
-#: each goal at once ("no pose on '/odom'") and the survey marks every later cell unreached
+#: lights at steps 0, 7 and 11). While the Kobuki stand-in restarts no odometry comes: the
+#: bridge stops the robot and the goal waits for the pose (pose_wait), then drives on
 ONE_AT_A_TIME = (
     ("turtlebot_bridge_node", "light_sensor", r"measured step 2\b"),
     ("light_sensor_node", "light_sensor", r"measured step 4\b"),
@@ -172,6 +172,7 @@ ONE_AT_A_TIME = (
     ("serial_lux_node", "light_sensor", r"measured step 10\b"),
     ("recorder_node", "field_survey", r"survey: 10 of"),
     ("field_survey_node", "field_survey", r"survey: 20 of"),
+    ("kobuki_standin_node", "field_survey", r"survey: 30 of"),
     ("simulated_lux_node", "field_survey", r"survey: 40 of"),
 )
 
@@ -192,7 +193,9 @@ def test_each_field_node_killed_alone_is_restarted_alone_and_the_run_ends_as_uni
         wait_for_log(run, names[victim], rf"^\[launcher\] '{names[victim]}' exited with -9 "
                                          rf"\(SIGKILL\); restarted \(1 of 3\)$", 60)
     assert run.wait(900) == 0, run.stderr()[-4000:]
-    assert [p.name for p in run.folder.glob("bag_*.mcap")] == ["bag_1.mcap"]
+    # one start; the restarted recorder wrote its bag beside the first one
+    assert sorted(p.name for p in run.folder.glob("bag_*.mcap")) == ["bag_1.1.mcap",
+                                                                      "bag_1.mcap"]
     assert _outcome(run) == uninterrupted
     measured = [int(s) for s in re.findall(r"measured step (\d+)", run.log("light_sensor"))]
     assert len(measured) == len(set(measured)), "a step was measured twice"
