@@ -37,6 +37,8 @@ def _graph(context):
     arg = context.launch_configurations
     rehearsal = arg["rehearsal"].lower() in _TRUE
     options = FieldOptions(rehearsal=rehearsal, survey=arg["survey"].lower() in _TRUE,
+                           survey_budget=int(arg["survey_budget"]),
+                           survey_stride=int(arg["survey_stride"]),
                            time_scale=float(arg["time_scale"]),
                            operator=arg["operator"] or ("scripted" if rehearsal else "prompt"),
                            web_bind=arg["web_bind"], web_port=int(arg["web_port"]),
@@ -71,6 +73,9 @@ def generate_launch_description() -> LaunchDescription:
         ("runs_dir", str(DEFAULT_RUNS_DIR), "where new run folders are made"),
         ("resume", "", "a run folder to continue (its own settings are used)"),
         ("survey", "true", "survey every free cell after the last step"),
+        ("survey_budget", "0", "survey at most this many cells, spread over the free cells "
+                               "(0 = every cell)"),
+        ("survey_stride", "1", "survey every k-th column and row of cells (1 = every cell)"),
         ("rehearsal", "false", "stand-ins for the base, the lux sensor and the operator"),
         ("time_scale", "1.0", "rehearsal: stand-ins run this many times faster"),
         ("operator", "", "who answers the light requests: prompt (run `lightplace operator`; "

@@ -96,6 +96,9 @@ class FieldOptions:
     """How a field run is started (saved in the run folder's ``run.yaml``)."""
     rehearsal: bool = False
     survey: bool = True
+    #: a survey at scale: at most this many cells (0: every cell), every k-th column and row
+    survey_budget: int = 0
+    survey_stride: int = 1
     #: stand-ins run this many times faster than real time (rehearsal only)
     time_scale: float = 1.0
     #: who answers the light requests: the scripted operator (rehearsal only), the terminal
@@ -124,6 +127,9 @@ class FieldOptions:
                                 "answered by the prompt or the operator page (operator web)")
         if not 0 <= int(self.web_port) <= 65535:
             raise FieldRunError(f"web_port must be 0..65535, got {self.web_port}")
+        if int(self.survey_budget) < 0 or int(self.survey_stride) < 1:
+            raise FieldRunError(f"survey_budget must be >= 0 and survey_stride >= 1, got "
+                                f"{self.survey_budget} and {self.survey_stride}")
         if not self.sensor_noise_std >= 0:
             raise FieldRunError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
         return self
@@ -258,6 +264,8 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
         values.update(output=str(run.bag), mission_metadata=True)
     elif node.name == "field_survey":
         values.update(result_file=str(run.result_file), survey=options.survey,
+                      survey_budget=int(options.survey_budget),
+                      survey_stride=int(options.survey_stride),
                       simulated_truth=options.rehearsal)
     elif node.name == "serial_lux":
         if options.rehearsal:

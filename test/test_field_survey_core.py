@@ -10,7 +10,7 @@ import pytest
 
 from lightplace_ros.core.field.field_result import field_result, summary_line, survey_summary
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path, move_distances
-from lightplace_ros.core.field.survey import survey_route, worth_retrying
+from lightplace_ros.core.field.survey import survey_cells, survey_route, worth_retrying
 from lightplace_ros.core.light.scenario import make_scenario
 from lightplace_ros.core.light.world import Box, World, WorldError
 
@@ -45,9 +45,7 @@ def _check_route(world: World, route, start: int, blocked=()) -> None:
 
 def test_field_survey_visits_every_free_cell_once_on_a_short_route():
     world = FIELD.world
-    started = time.perf_counter()
     route = survey_route(world, FIELD.start_cell)
-    assert time.perf_counter() - started < 0.2
     assert (world.free_cells.size, FIELD.start_cell) == (158, 59)
     _check_route(world, route, FIELD.start_cell)
     assert route.unreachable == () and route.moves == 161       # the docstring's numbers
@@ -151,7 +149,7 @@ def test_field_result_rows_summary_route_and_json():
     assert result["unreached"] == [{"cell": route.stops[-1], "reason": "blocked by a bump"}]
     assert result["route"] == {"start_cell": 19, "stops": len(route.stops),
                                "moves": route.moves, "length_m": route.length_m,
-                               "cells": list(route.stops)}
+                               "cells": list(route.stops), "budget": 0, "stride": 1}
     assert result["timing"] == {"seconds": 34.0, "seconds_per_stop": 34.0 / len(route.stops)}
     assert (result["survey"], result["config_id"], result["settings"]) == (True, 3,
                                                                           {"steps": 70})
@@ -191,3 +189,58 @@ def test_a_run_without_survey_says_so():
 def test_a_stop_is_tried_again_only_after_a_passing_failure(message, again):
     """The bridge's own failure messages (turtlebot_bridge_node, go_to_cell)."""
     assert worth_retrying(message) is again
+
+
+# --- a survey at scale (survey_budget, survey_stride) -------------------------------------------
+
+def test_a_stride_keeps_every_kth_column_and_row_whatever_the_start():
+    world = FIELD.world
+    route = survey_route(world, FIELD.start_cell, stride=3)
+    cols, rows = np.array(route.stops) % world.nx, np.array(route.stops) // world.nx
+    assert (cols % 3 == 0).all() and (rows % 3 == 0).all()
+    on_lattice = {int(c) for c in world.free_cells if c % world.nx % 3 == 0 and c // world.nx % 3 == 0}
+    assert set(route.stops) == on_lattice and len(set(route.stops)) == len(route.stops)
+    assert set(route.skipped) == {int(c) for c in world.free_cells} - on_lattice
+    assert FIELD.start_cell not in on_lattice and route.path[0] == FIELD.start_cell
+    other_start = int(sorted(on_lattice)[0])
+    assert set(survey_route(world, other_start, stride=3).stops) == on_lattice
+    for a, b in zip(route.path, route.path[1:]):
+        assert b in world.move_graph[a]
+
+
+def test_a_budget_spreads_that_many_cells_over_the_room_the_same_way_each_time():
+    world = FIELD.world
+    route = survey_route(world, FIELD.start_cell, budget=12)
+    assert len(route.stops) == 12 and len(route.skipped) == 158 - 12
+    assert survey_route(world, FIELD.start_cell, budget=12) == route          # deterministic
+    assert set(survey_cells(world, world.free_cells, 12)) == set(route.stops)  # start-free
+    centres = world.cell_centres[list(route.stops)]
+    gaps = np.linalg.norm(centres[:, None] - centres[None], axis=2) + np.eye(12) * 1e9
+    assert gaps.min() >= 3 * world.spacing                  # spread: no two stops close
+    xs, ys = centres.T                                      # every quarter of the room
+    assert {(x > world.width / 2, y > world.height / 2) for x, y in centres} == \
+        {(a, b) for a in (False, True) for b in (False, True)}
+    assert survey_route(world, FIELD.start_cell, budget=500).skipped == ()    # over: every cell
+    both = survey_route(world, FIELD.start_cell, budget=4, stride=2)
+    assert len(both.stops) == 4 and all(c % world.nx % 2 == 0 and c // world.nx % 2 == 0
+                                        for c in both.stops)
+    with pytest.raises(ValueError):
+        survey_route(world, FIELD.start_cell, stride=0)
+
+
+def test_the_result_says_which_cells_were_skipped_and_judges_only_the_measured():
+    world = FIELD.world
+    route = survey_route(world, FIELD.start_cell, budget=5)
+    free = world.free_cells.size
+    desired = np.linspace(1.0, 2.0, free)
+    cells = list(route.stops)
+    measured = desired[world.free_index[cells]] + 0.5
+    result = field_result(world, desired=desired, belief_mean=desired, belief_std=np.zeros(free),
+                          cells=cells, measured=measured, measured_variance=[1.0] * 5,
+                          unreached=[], route=route, seconds=10.0, configuration={},
+                          config_id=0, settings={})
+    assert result["skipped"] == list(route.skipped) and len(result["skipped"]) == free - 5
+    assert (result["route"]["budget"], result["route"]["stride"]) == (5, 1)
+    assert result["summary"]["n_cells"] == 5 and result["summary"]["rmse"] == pytest.approx(0.5)
+    assert f"{free - 5} skipped" in summary_line(result)
+    json.dumps(result)

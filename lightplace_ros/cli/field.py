@@ -42,6 +42,11 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                         help="mission steps (default: the params file's)")
     parser.add_argument("--no-survey", action="store_true",
                         help="end after the last step, without the final survey")
+    parser.add_argument("--survey-budget", type=checks.positive_int, default=0, metavar="N",
+                        help="survey at most N cells, spread over the free cells (default: "
+                             "every cell)")
+    parser.add_argument("--survey-stride", type=checks.positive_int, default=1, metavar="K",
+                        help="survey every K-th column and row of cells (default 1: every cell)")
     parser.add_argument("--device", default="",
                         help="the lux sensor's serial device (default: the params file's)")
     parser.add_argument("--part", choices=("all", "robot", "workstation"), default="all",
@@ -70,7 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.field_graph import FieldOptions
-    return run_field(args, FieldOptions(survey=not args.no_survey, device=args.device,
+    return run_field(args, FieldOptions(survey=not args.no_survey, **survey_scale(args),
+                                        device=args.device,
                                         operator=args.operator, web_bind=args.web_bind,
                                         web_port=args.web_port, foxglove_port=args.foxglove))
 
@@ -87,6 +93,10 @@ def run_field(args: argparse.Namespace, options) -> int:
                                            args.params_file or field_params_file(args.config_dir))
     runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
+    if getattr(args, "seed", None) is not None:      # rehearse --seed
+        if args.resume:
+            raise UsageError("--seed cannot change a resumed run (it keeps its own settings)")
+        overrides["seed"] = args.seed
     try:
         field_run = prepare_run(params_file, options, runs_dir, args.resume, overrides=overrides)
     except FieldRunError as exc:
@@ -131,6 +141,14 @@ def run_field(args: argparse.Namespace, options) -> int:
     else:
         print_field_summary(outcome, field_run.folder)
     return 0
+
+
+def survey_scale(args: argparse.Namespace) -> dict:
+    """``FieldOptions``' survey at scale from ``--survey-budget`` / ``--survey-stride``."""
+    if args.no_survey and (args.survey_budget or args.survey_stride != 1):
+        raise UsageError("--survey-budget and --survey-stride scale the survey: drop "
+                         "--no-survey")
+    return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
 
 
 def print_field_summary(result: dict, folder: Path) -> None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 from lightplace_ros.cli import checks
-from lightplace_ros.cli.field import add_field_arguments, run_field
+from lightplace_ros.cli.field import add_field_arguments, run_field, survey_scale
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "served by this graph")
     parser.add_argument("--sensor-noise", type=checks.non_negative_float, default=1.0,
                         help="the simulated lux sensor's noise std (model units)")
+    parser.add_argument("--seed", type=checks.non_negative_int, default=None,
+                        help="the run seed: start cell and random streams (default: the params "
+                             "file's; the room is env_seed's)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -38,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"argument --time-scale: must be <= {MAX_TIME_SCALE:g} (the bridge's "
                          f"control loop keeps up to that), got {args.time_scale:g}")
     return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
+                                        **survey_scale(args),
                                         time_scale=args.time_scale, operator=args.operator,
                                         web_bind=args.web_bind, web_port=args.web_port,
                                         foxglove_port=args.foxglove,

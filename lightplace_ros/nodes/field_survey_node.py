@@ -31,7 +31,9 @@ moving). A file of another run is ignored with a warning. Stopping the node canc
 under way, so the robot stops with it.
 
 Parameters: the mission's (``declare_mission_parameters``), ``result_file`` (required),
-``survey`` (default true), ``simulated_truth`` (default false), ``checkpoint_file``,
+``survey`` (default true), ``survey_budget`` / ``survey_stride`` (a survey at scale: at most N
+cells, or every k-th column and row; the cells left out are the result's ``skipped``; default
+every cell), ``simulated_truth`` (default false), ``checkpoint_file``,
 ``goal_acceptance_timeout`` (s before an unaccepted goal is sent again, default 5).
 """
 from __future__ import annotations
@@ -82,6 +84,13 @@ class FieldSurveyNode(Node):
         self.simulated_truth = declare(self, "simulated_truth", False, description="true (a "
                                        "rehearsal): add the noise-free simulated light of each "
                                        "surveyed cell and its RMSE to the result")
+        self.survey_budget = declare(self, "survey_budget", 0, lambda v: v >= 0, ">= 0",
+                                     description="survey at most this many cells, spread over "
+                                     "the free cells (core.field.survey.survey_cells); 0: every "
+                                     "cell (the paper's survey)")
+        self.survey_stride = declare(self, "survey_stride", 1, lambda v: v >= 1, ">= 1",
+                                     description="survey every k-th column and row of cells "
+                                     "(from cell 0); 1: every cell")
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
             "within this long (s)", 0.1)
@@ -169,13 +178,15 @@ class FieldSurveyNode(Node):
             return False
         if not self.survey:
             self._finish()
-        self.route = survey_route(self.world, self.start_pose.cell)
+        self.route = survey_route(self.world, self.start_pose.cell,
+                                  budget=self.survey_budget, stride=self.survey_stride)
         self.route_pub.publish(conversions.path_to_msg(self.world, self.route.path,
                                                        self.get_clock().now().to_msg()))
         self.get_logger().info(
             f"survey of configuration {report.config_id} from cell {self.route.start_cell}: "
             f"{len(self.route.stops)} stops, {self.route.moves} moves, "
-            f"{self.route.length_m:.1f} m ({len(self.route.unreachable)} free cells unreachable)")
+            f"{self.route.length_m:.1f} m ({len(self.route.unreachable)} free cells unreachable, "
+            f"{len(self.route.skipped)} skipped)")
         saved, self.saved = self.saved, None
         if saved is not None and saved.get("run") != self.run:
             self.get_logger().warning(f"{self.checkpoint_file} is from another run; ignored")

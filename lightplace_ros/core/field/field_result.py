@@ -46,7 +46,9 @@ def field_result(world: World, *, desired, belief_mean, belief_std, cells: Seque
                  config_id: int, settings: dict, truth=None, retried: int = 0) -> dict:
     """The result of a field run. ``cells``: the surveyed cells in the order measured, with
     ``measured``/``measured_variance`` aligned; ``unreached``: (cell, reason) of each stop not
-    measured; ``retried``: how many stops were tried a second time; ``route``: None for a run without survey (``survey: false``, no cells);
+    measured (the cells a survey at scale left out are ``route.skipped``); ``retried``: how many
+    stops were tried a second time; ``route``: None for a run without survey (``survey: false``,
+    no cells);
     ``seconds``: the survey's duration; ``truth``: the simulated true light (a rehearsal)."""
     index = world.free_index[np.asarray(cells, dtype=int)]
     maps = {"desired": desired, "belief_mean": belief_mean, "belief_std": belief_std}
@@ -71,12 +73,14 @@ def field_result(world: World, *, desired, belief_mean, belief_std, cells: Seque
         "survey": route is not None,
         "cells": rows,
         "unreached": [{"cell": int(cell), "reason": str(reason)} for cell, reason in unreached],
+        "skipped": [] if route is None else [int(c) for c in route.skipped],
         "retried": int(retried),
         "summary": survey_summary(measured, at["desired"], at["belief_mean"], at["belief_std"],
                                   at.get("true")),
         "route": None if route is None else {
             "start_cell": route.start_cell, "stops": stops, "moves": route.moves,
-            "length_m": route.length_m, "cells": list(route.stops)},
+            "length_m": route.length_m, "cells": list(route.stops),
+            "budget": route.budget, "stride": route.stride},
         "timing": {"seconds": float(seconds),
                    "seconds_per_stop": float(seconds) / stops if stops else None},
         "configuration": configuration,
@@ -93,7 +97,9 @@ def summary_line(result: dict) -> str:
     s, route = result["summary"], result["route"]
     line = (f"survey of configuration {result['config_id']}: {s['n_cells']} of "
             f"{route['stops']} cells measured ({len(result['unreached'])} unreached, "
-            f"{result['retried']} tried again), route "
+            f"{result['retried']} tried again"
+            + (f", {len(result['skipped'])} skipped" if result.get("skipped") else "")
+            + "), route "
             f"{route['moves']} moves {route['length_m']:.1f} m in "
             f"{result['timing']['seconds']:.0f} s")
     if not s["n_cells"]:

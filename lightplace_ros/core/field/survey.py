@@ -17,6 +17,13 @@ an obstacle or a ``blocked`` cell. Same input, same tour: ties go to the lower c
 A stop whose goal failed for a passing reason (``worth_retrying``: no pose for a while, a
 timeout, a pose jump, a rejected goal; not an obstacle, a bump or a cliff, which would stop it
 again) is tried once more at the end of the tour.
+
+A survey at scale measures fewer cells (``survey_cells``): ``stride`` k keeps every k-th
+column and row (counted from the grid's corner cell 0), ``budget`` N at most N cells spread
+over the rest (farthest-point order: first the cell nearest the cells' centroid, then each time
+the one farthest from those already chosen; ties to the lower cell index). Neither depends on
+where the survey starts, so two runs of one room are measured on the same cells. The start cell
+is a stop only when chosen; the cells left out are the route's ``skipped``.
 """
 from __future__ import annotations
 
@@ -44,13 +51,17 @@ def worth_retrying(message: str) -> bool:
 class SurveyRoute:
     """Where the survey goes. ``stops``: the cells to measure, in visiting order, the start
     cell first; ``path``: every cell walked through, stop to stop (both ends included);
-    ``unreachable``: the free cells left out (blocked, or with no route from the start)."""
+    ``unreachable``: the free cells left out (blocked, or with no route from the start);
+    ``skipped``: the reachable free cells a budget or a stride left out (``survey_cells``)."""
 
     start_cell: int
     stops: tuple[int, ...]
     path: tuple[int, ...]
     unreachable: tuple[int, ...]
     spacing: float
+    skipped: tuple[int, ...] = ()
+    budget: int = 0       # at most this many stops (0: no budget)
+    stride: int = 1       # every stride-th column and row
 
     @property
     def moves(self) -> int:
@@ -61,26 +72,57 @@ class SurveyRoute:
         return self.moves * self.spacing
 
 
-def survey_route(world: World, start_cell: int, blocked: Iterable[int] = ()) -> SurveyRoute:
-    """The survey of every free cell reachable from ``start_cell`` avoiding ``blocked``.
+def survey_cells(world: World, cells: Iterable[int], budget: int = 0,
+                 stride: int = 1) -> tuple[int, ...]:
+    """Which of ``cells`` a survey at scale measures, in increasing order: those on every
+    ``stride``-th column and row (from cell 0), then at most ``budget`` of them (0: all),
+    spread by farthest-point order (module docstring). Same input, same cells."""
+    if int(budget) < 0 or int(stride) < 1:
+        raise ValueError(f"survey budget must be >= 0 and stride >= 1, got {budget}, {stride}")
+    cells = np.array(sorted({int(c) for c in cells}), dtype=int)
+    col, row = cells % world.nx, cells // world.nx
+    cells = cells[(col % stride == 0) & (row % stride == 0)]
+    if not budget or budget >= len(cells):
+        return tuple(int(c) for c in cells)
+    centres = world.cell_centres[cells]
+    first = int(np.argmin(np.linalg.norm(centres - centres.mean(axis=0), axis=1)))
+    chosen = [first]
+    nearest = np.linalg.norm(centres - centres[first], axis=1)
+    for _ in range(budget - 1):
+        far = int(np.argmax(nearest))          # the first of equals: the lower cell index
+        chosen.append(far)
+        nearest = np.minimum(nearest, np.linalg.norm(centres - centres[far], axis=1))
+    return tuple(sorted(int(cells[k]) for k in chosen))
 
-    Raises NoRoute when the start cell itself is blocked, WorldError when it is not free.
+
+def survey_route(world: World, start_cell: int, blocked: Iterable[int] = (), budget: int = 0,
+                 stride: int = 1) -> SurveyRoute:
+    """The survey of every free cell reachable from ``start_cell`` avoiding ``blocked``, or
+    with ``budget``/``stride`` of those ``survey_cells`` chooses (the others ``skipped``).
+
+    Raises NoRoute when the start cell itself is blocked, WorldError when it is not free,
+    ValueError for a budget below 0 or a stride below 1.
     """
     start = world.require_free_cell(start_cell)
     blocked = frozenset(int(c) for c in blocked)
     if start in blocked:
         raise NoRoute(f"the survey's start cell {start} is blocked")
     reach = move_distances(world, start, blocked)
-    cells = np.array([start] + [int(c) for c in world.free_cells if reach[c] > 0])
+    reachable = [int(c) for c in world.free_cells if reach[c] >= 0]
+    chosen = survey_cells(world, reachable, budget, stride)
+    cells = np.array([start] + [c for c in chosen if c != start])
     distances = np.array([move_distances(world, c, blocked)[cells] for c in cells])
     order = _two_opt(_nearest_neighbour(distances), distances)
-    stops = tuple(int(cells[k]) for k in order)
+    visits = [int(cells[k]) for k in order]     # from the start, chosen or not
     path = [start]
-    for a, b in zip(stops, stops[1:]):
+    for a, b in zip(visits, visits[1:]):
         path += grid_path(world, a, b, blocked)[1:]
+    stops = tuple(visits if start in chosen else visits[1:])
     unreachable = tuple(int(c) for c in world.free_cells if reach[c] < 0)
+    skipped = tuple(sorted(set(reachable) - set(chosen)))
     return SurveyRoute(start_cell=start, stops=stops, path=tuple(path), unreachable=unreachable,
-                       spacing=float(world.spacing))
+                       spacing=float(world.spacing), skipped=skipped, budget=int(budget),
+                       stride=int(stride))
 
 
 def _nearest_neighbour(distances: np.ndarray) -> np.ndarray:
