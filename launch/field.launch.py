@@ -19,18 +19,30 @@ the operator with stand-ins (``time_scale:=`` runs them faster; ``operator:=prom
 real prompt). ``operator:=web`` serves the operator page from the launch (for a phone; with
 ``web_bind:=0.0.0.0`` its URL and token are in the operator's output). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
 ``part:=robot`` starts only the robot laptop's nodes, ``part:=workstation`` the others.
+The nodes run in the environment's ``ROS_DOMAIN_ID`` (0 when unset), as the Kobuki driver does.
+``ros2 launch lightplace_ros field.launch.py --show-args`` lists every argument with its default.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch_ros.actions import Node
 
 from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, GOAL_CLIENTS, FieldOptions,
-                                        field_nodes, prepare_run, write_node_parameters)
+                                        field_nodes, foxglove_refusal, prepare_run,
+                                        write_node_parameters)
 from lightplace_ros.field_config import field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, RESPAWN, run_rules
 from lightplace_ros.ros_env import enclave
 
 _TRUE = ("true", "1", "yes")
+
+
+def _foxglove_bind(arg) -> str:
+    """foxglove_bind:=, refused beyond this machine without foxglove_allow_remote:=true."""
+    refusal = foxglove_refusal(arg["foxglove_bind"], arg["foxglove_allow_remote"].lower() in _TRUE,
+                               "foxglove_allow_remote:=true")
+    if refusal:
+        raise RuntimeError(f"foxglove_bind:={arg['foxglove_bind']}: {refusal}")
+    return arg["foxglove_bind"]
 
 
 def _graph(context):
@@ -44,6 +56,7 @@ def _graph(context):
                            web_bind=arg["web_bind"], web_port=int(arg["web_port"]),
                            foxglove_port=int(arg["foxglove_port"]) if arg["foxglove_port"]
                            else None,
+                           foxglove_bind=_foxglove_bind(arg),
                            device=arg["device"])
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
     run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
@@ -85,6 +98,12 @@ def generate_launch_description() -> LaunchDescription:
         ("web_port", "8642", "operator:=web: the page's TCP port"),
         ("foxglove_port", "", "serve every topic live to the Foxglove app on this port ('' = "
                               "no; a full ROS install can run foxglove_bridge instead)"),
+        ("foxglove_bind", "127.0.0.1", "foxglove_port:=: the live view's address (another, "
+                                       "e.g. 0.0.0.0 for a second laptop, needs "
+                                       "foxglove_allow_remote:=true)"),
+        ("foxglove_allow_remote", "false", "let foxglove_bind:= serve beyond this machine: the "
+                                           "Foxglove server has no token, anyone reaching the "
+                                           "port can read every topic"),
         ("device", "", "serial device of the lux sensor ('' = the params file's)"),
     )
     return LaunchDescription([

@@ -51,6 +51,40 @@ class FieldRunError(ValueError):
     """A run folder or option that cannot be used (the message says why)."""
 
 
+def is_local_address(host: str) -> bool:
+    """Whether ``host`` is the loopback address only this machine reaches."""
+    import ipaddress
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def foxglove_refusal(host: str, allow_remote: bool, allow_flag: str) -> str | None:
+    """Why the live Foxglove view may not listen on ``host``, or None: the foxglove-sdk server
+    takes no token or password (only TLS), so an address beyond this machine needs the user's
+    explicit ``allow_flag``; it serves no publishing or services, so it can be read, not used to
+    drive the robot."""
+    if not host.strip():
+        return "give the live view an address, e.g. 127.0.0.1 or 0.0.0.0"
+    if is_local_address(host) or allow_remote:
+        return None
+    return (f"the Foxglove server has no token or password, so anyone who reaches {host} "
+            f"could read every topic; add {allow_flag} to serve it anyway (on a network you "
+            f"trust), or keep 127.0.0.1 and use an SSH tunnel")
+
+
+def foxglove_line(host: str, port: int) -> str:
+    """Where the live view is, with a warning when it is served beyond this machine."""
+    line = f"Foxglove live view: ws://{host}:{port}"
+    if not is_local_address(host):
+        line += (" (WARNING: served beyond this machine without a token: anyone who reaches "
+                 "this port can read every topic)")
+    return line
+
+
 @dataclass(frozen=True)
 class FieldNode:
     """One node of the field graph: its name, console script (``ros2 run``), module
@@ -108,6 +142,9 @@ class FieldOptions:
     web_port: int = 8642
     #: serve every topic live to the Foxglove app on this port (None: no live view)
     foxglove_port: int | None = None
+    #: the live view's address (beyond this machine only when the user allowed it: the
+    #: Foxglove server takes no token; ``cli/field.py`` ``foxglove_bind``)
+    foxglove_bind: str = "127.0.0.1"
     device: str = ""               # the lux sensor's serial device; '' = the params file's
     #: the simulated sensor's noise (model units; rehearsal only)
     sensor_noise_std: float = 1.0
@@ -289,7 +326,7 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
     elif node.name == "operator" and options.operator == "scripted":
         values["time_scale"] = scale
     elif node.name == "foxglove_bridge":
-        values.update(host="127.0.0.1", port=int(options.foxglove_port))
+        values.update(host=options.foxglove_bind, port=int(options.foxglove_port))
     return values
 
 

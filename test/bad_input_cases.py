@@ -300,6 +300,15 @@ OTHER = [
     ("rehearse-steps", ["rehearse", "--steps", "0"], USAGE, "--steps"),
     ("resume-timeout-nan", ["resume", "--timeout", "nan"], USAGE, "'nan'"),
     ("scenario-output-folder", ["scenario", "-o", "{folder}/a_folder.mcap"], USAGE, "a_folder.mcap"),
+    ("config-no-action", ["config"], USAGE, "action"),
+    ("config-action", ["config", "show"], USAGE, "'show'"),
+    ("config-dir-file", ["config", "init", "--config-dir", "{folder}/plain.txt"], USAGE,
+     "is a file, not a folder"),
+    ("operator-domain-id", ["operator", "--domain-id", "233"], USAGE, "'233'"),
+    ("field-foxglove-bind-remote", ["field", "--foxglove", "--foxglove-bind", "0.0.0.0"], USAGE,
+     "--foxglove-allow-remote"),
+    ("rehearse-foxglove-bind-alone", ["rehearse", "--foxglove-bind", "0.0.0.0"], USAGE,
+     "add --foxglove"),
 ]
 
 CASES: list[Case] = [

@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("replay", "republish a recorded MCAP bag, or rebuild its beliefs offline"),
     "bag-info": ("bag_info", "summarise an MCAP bag: topics, types, counts, steps, configurations"),
     "calibrate": ("calibrate", "fit the light intensity constant (and reflectivity) from readings"),
+    "config": ("config", "make the field config folder (field params and level file) to edit"),
     "operator": ("operator", "the operator placement prompt that serves light configurations (field)"),
     "field": ("field", "run a field mission on the robot: run folder, bag, survey, result, resume"),
     "rehearse": ("rehearse", "rehearse the field mission against stand-ins of base, sensor, operator"),

@@ -50,11 +50,17 @@ non_negative_float = _number_type(float, _finite(lambda v: v >= 0), "a finite nu
 finite_float = _number_type(float, _finite(lambda v: True), "a finite number")
 
 
-def requested_domain_id(flag_value: int | None) -> int:
-    """The run's ROS_DOMAIN_ID: ``--domain-id``, else a valid ``$ROS_DOMAIN_ID``, else a
-    free-looking random one (``ros_env.requested_domain_id``); UsageError for a bad variable."""
+def requested_domain_id(flag_value: int | None, fallback: int | None = None) -> int:
+    """The run's ROS_DOMAIN_ID: ``--domain-id``, else a valid ``$ROS_DOMAIN_ID``, else
+    ``fallback`` when given (0 for the real robot, the domain of the Kobuki driver started
+    beside it), else a free-looking random one (``ros_env.requested_domain_id``: a rehearsal,
+    a simulated graph); UsageError for a bad variable."""
+    import os
     from lightplace_ros.ros_env import requested_domain_id as requested
     try:
+        if flag_value is None and fallback is not None \
+                and not os.environ.get("ROS_DOMAIN_ID", "").strip():
+            return fallback
         return requested(flag_value)
     except ValueError as exc:
         raise UsageError(str(exc)) from None

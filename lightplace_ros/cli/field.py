@@ -25,8 +25,10 @@ from lightplace_ros.cli.launch import add_isolation_arguments, add_timeout_argum
 _PROGRESS = re.compile(r"^\[light_sensor\] .*measured step (\d+)")
 
 
-def add_field_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags ``field`` and ``rehearse`` share."""
+def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True) -> None:
+    """The flags ``field`` and ``rehearse`` share (``real_robot``: the ROS domain defaults to
+    0, the Kobuki driver's, instead of a random one)."""
+    from lightplace_ros.cli.launch import RANDOM_DOMAIN, ROBOT_DOMAIN
     from lightplace_ros.field_graph import DEFAULT_RUNS_DIR
     parser.add_argument("--params-file", default=None,
                         help="ROS params file of the field mission (default: the config "
@@ -51,7 +53,7 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the lux sensor's serial device (default: the params file's)")
     parser.add_argument("--part", choices=("all", "robot", "workstation"), default="all",
                         help="start every node, the robot laptop's, or the workstation's")
-    add_isolation_arguments(parser)
+    add_isolation_arguments(parser, ROBOT_DOMAIN if real_robot else RANDOM_DOMAIN)
     add_timeout_argument(parser)
     parser.add_argument("--web-bind", default="127.0.0.1", metavar="HOST",
                         help="with --operator web: the page's address (another than localhost "
@@ -60,8 +62,9 @@ def add_field_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --operator web: the page's TCP port")
     parser.add_argument("--foxglove", nargs="?", type=checks.non_negative_int, const=8765,
                         default=None, metavar="PORT",
-                        help="serve the run live to the Foxglove app on ws://127.0.0.1:PORT "
-                             "(default port 8765)")
+                        help="serve the run live to the Foxglove app on ws://HOST:PORT "
+                             "(default port 8765; HOST: --foxglove-bind)")
+    add_foxglove_bind_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
@@ -78,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
     return run_field(args, FieldOptions(survey=not args.no_survey, **survey_scale(args),
                                         device=args.device,
                                         operator=args.operator, web_bind=args.web_bind,
-                                        web_port=args.web_port, foxglove_port=args.foxglove))
+                                        web_port=args.web_port, foxglove_port=args.foxglove,
+                                        foxglove_bind=foxglove_bind(args)))
 
 
 def run_field(args: argparse.Namespace, options) -> int:
@@ -97,18 +101,24 @@ def run_field(args: argparse.Namespace, options) -> int:
         if args.resume:
             raise UsageError("--seed cannot change a resumed run (it keeps its own settings)")
         overrides["seed"] = args.seed
+    rehearsal = options.rehearsal
+    domain_id = checks.requested_domain_id(args.domain_id, fallback=None if rehearsal else 0)
     try:
         field_run = prepare_run(params_file, options, runs_dir, args.resume, overrides=overrides)
     except FieldRunError as exc:
         raise UsageError(str(exc)) from None
-    domain_id = checks.requested_domain_id(args.domain_id)
     status(args, f"run folder {field_run.folder}" + (" (resumed)" if field_run.resumed else ""))
-    status(args, f"ROS_DOMAIN_ID={domain_id}; resume after a stop with: lightplace "
-                 f"{'rehearse' if field_run.options.rehearsal else 'field'} --resume "
-                 f"{field_run.folder}")
+    status(args, f"ROS_DOMAIN_ID={domain_id} ({_domain_source(args.domain_id, rehearsal)}); "
+                 f"resume after a stop with: lightplace "
+                 f"{'rehearse' if rehearsal else 'field'} --resume {field_run.folder}; a "
+                 f"paused mission with: lightplace resume --domain-id {domain_id}")
+    if field_run.options.foxglove_port is not None:
+        from lightplace_ros.field_graph import foxglove_line
+        status(args, foxglove_line(field_run.options.foxglove_bind,
+                                   field_run.options.foxglove_port))
     if field_run.options.operator == "prompt":
-        status(args, f"operator: in another terminal, ROS_DOMAIN_ID={domain_id} lightplace "
-                     f"operator --params-file {field_run.params_file}")
+        status(args, f"operator: in another terminal, lightplace operator --domain-id "
+                     f"{domain_id} --params-file {field_run.params_file}")
     steps = int(field_run.node_setting("planner", "steps", 70))
     echo = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     with progress_bar(args, steps, "field", "step") as bar:
@@ -141,6 +151,52 @@ def run_field(args: argparse.Namespace, options) -> int:
     else:
         print_field_summary(outcome, field_run.folder)
     return 0
+
+
+def survey_scale(args: argparse.Namespace) -> dict:
+    """``FieldOptions``' survey at scale from ``--survey-budget`` / ``--survey-stride``."""
+    if args.no_survey and (args.survey_budget or args.survey_stride != 1):
+        raise UsageError("--survey-budget and --survey-stride scale the survey: drop "
+                         "--no-survey")
+    return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
+
+
+def _domain_source(flag_value: int | None, rehearsal: bool) -> str:
+    """Why the run is in its domain, for the line that prints it."""
+    import os
+    if flag_value is not None:
+        return "--domain-id"
+    if os.environ.get("ROS_DOMAIN_ID", "").strip():
+        return "$ROS_DOMAIN_ID"
+    return ("a random domain of its own: a rehearsal is isolated" if rehearsal else
+            "ROS's default, as the Kobuki driver beside it; set ROS_DOMAIN_ID for both to change")
+
+
+def add_foxglove_bind_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--foxglove-bind HOST`` and ``--foxglove-allow-remote`` (the live view off this machine)."""
+    parser.add_argument("--foxglove-bind", default="127.0.0.1", metavar="HOST",
+                        help="with --foxglove: the address the live view listens on (default "
+                             "127.0.0.1, this machine only; another, e.g. 0.0.0.0 for a second "
+                             "laptop, needs --foxglove-allow-remote)")
+    parser.add_argument("--foxglove-allow-remote", action="store_true",
+                        help="let --foxglove-bind serve beyond this machine: the Foxglove server "
+                             "has no token or password, so anyone who reaches the port can read "
+                             "every topic (it cannot send any)")
+
+
+def foxglove_bind(args: argparse.Namespace) -> str:
+    """The live view's address, checked: UsageError for a bind beyond this machine without
+    ``--foxglove-allow-remote`` (foxglove-sdk's server takes no token), or for the bind flags
+    without ``--foxglove``."""
+    from lightplace_ros.field_graph import foxglove_refusal
+    host = args.foxglove_bind
+    if args.foxglove is None and (host != "127.0.0.1" or args.foxglove_allow_remote):
+        raise UsageError("--foxglove-bind and --foxglove-allow-remote serve the live view: add "
+                         "--foxglove")
+    refusal = foxglove_refusal(host, args.foxglove_allow_remote, "--foxglove-allow-remote")
+    if refusal:
+        raise UsageError(f"--foxglove-bind {host!r}: {refusal}")
+    return host
 
 
 def survey_scale(args: argparse.Namespace) -> dict:

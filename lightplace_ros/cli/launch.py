@@ -36,11 +36,18 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     add_timeout_argument(parser)
 
 
-def add_isolation_arguments(parser: argparse.ArgumentParser) -> None:
-    """Which ROS domain the graph runs in and how far its discovery reaches."""
+#: where a graph runs without --domain-id and $ROS_DOMAIN_ID: an isolated, random domain
+RANDOM_DOMAIN = "a free-looking random one"
+#: ... or, on the real robot, ROS's default domain, where the Kobuki driver beside it runs
+ROBOT_DOMAIN = "0, ROS's default, where the Kobuki driver started beside it runs"
+
+
+def add_isolation_arguments(parser: argparse.ArgumentParser, fallback: str = RANDOM_DOMAIN) -> None:
+    """Which ROS domain the graph runs in and how far its discovery reaches; ``fallback`` says
+    which domain is used without ``--domain-id`` and ``$ROS_DOMAIN_ID``."""
     parser.add_argument("--domain-id", type=checks.domain_id, default=None,
-                        help="ROS_DOMAIN_ID for the run (default: $ROS_DOMAIN_ID when set, else a "
-                             "free-looking random one)")
+                        help=f"ROS_DOMAIN_ID for the run (default: $ROS_DOMAIN_ID when set, else "
+                             f"{fallback})")
     parser.add_argument("--discovery", default="LOCALHOST",
                         choices=("LOCALHOST", "SUBNET", "SYSTEM_DEFAULT"),
                         help="ROS_AUTOMATIC_DISCOVERY_RANGE (SUBNET for a robot + workstation)")

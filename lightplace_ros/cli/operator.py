@@ -1,9 +1,11 @@
 """``lightplace operator``: the operator placement prompt, in this terminal (see
 lightplace_ros/operator_prompt.py), or with ``--web`` as a page for a phone
-(lightplace_ros/operator_web/server.py). Start it in its own terminal on the robot laptop:
+(lightplace_ros/operator_web/server.py). Start it in its own terminal on any machine of the
+field graph's ROS domain (the robot laptop; the workstation of a robot + workstation split), with
+the run's params file, as ``lightplace field`` prints it:
 
-    lightplace operator --params-file params/field.yaml
-    lightplace operator --web --bind 0.0.0.0 --params-file params/field.yaml
+    lightplace operator --domain-id 0 --params-file <run folder>/params.yaml
+    lightplace operator --web --bind 0.0.0.0 --params-file <run folder>/params.yaml
 
 Stopped by Ctrl-C (SIGTERM) it exits 130 (143), as every command does, once the open request
 was ended (aborted with ``ask_again``: the placer asks again when an operator is back).
@@ -33,6 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="one parameter, e.g. -p response_timeout:=300.0 (repeatable)")
     parser.add_argument("--name", default="operator", help="node name")
+    parser.add_argument("--domain-id", type=checks.domain_id, default=None,
+                        help="ROS_DOMAIN_ID of the field graph it serves (default: "
+                             "$ROS_DOMAIN_ID when set, else 0, the domain `lightplace field` "
+                             "uses then)")
     parser.add_argument("--web", action="store_true",
                         help="serve the operator page instead of prompting in this terminal")
     parser.add_argument("--bind", default=None, metavar="HOST",
@@ -58,6 +64,9 @@ def run(args) -> int:
         raise UsageError("--bind and --port serve the operator page: add --web")
     if args.port is not None and not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be 0..65535, got {args.port}")
+    if args.domain_id is not None:
+        import os
+        os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     from lightplace_ros import operator_prompt
     extra = list(args.ros_args)
     if extra and extra[0] == "--ros-args":

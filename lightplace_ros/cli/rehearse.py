@@ -16,11 +16,11 @@ from __future__ import annotations
 import argparse
 
 from lightplace_ros.cli import checks
-from lightplace_ros.cli.field import add_field_arguments, run_field, survey_scale
+from lightplace_ros.cli.field import add_field_arguments, foxglove_bind, run_field, survey_scale
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_field_arguments(parser)
+    add_field_arguments(parser, real_robot=False)
     parser.add_argument("--time-scale", type=checks.positive_float, default=1.0,
                         help="stand-ins run this many times faster than real time (<= 20)")
     parser.add_argument("--operator", choices=("scripted", "prompt", "web"), default="scripted",
@@ -45,4 +45,5 @@ def run(args: argparse.Namespace) -> int:
                                         time_scale=args.time_scale, operator=args.operator,
                                         web_bind=args.web_bind, web_port=args.web_port,
                                         foxglove_port=args.foxglove,
+                                        foxglove_bind=foxglove_bind(args),
                                         device=args.device, sensor_noise_std=args.sensor_noise))

@@ -20,9 +20,11 @@ Means come from gtsam's sparse elimination (``GaussianFactorGraph.optimize``); a
 ``kalman_mean_above`` variables (large maps) the dense path instead keeps them by the exact
 Kalman step of each measurement from the kept joint covariance (O(n) instead of an elimination).
 Covariances come from gtsam's information matrix (``hessian``) inverted by dense Cholesky once
-per configuration and then conditioned by exact rank-1 updates per measurement, or above
-``dense_limit`` variables from gtsam's sparse Jacobian by sparse LU solves of only the needed
-columns. The belief is a pure function of its event history (``history()`` / ``replay``).
+per configuration and then conditioned by exact rank-1 updates per measurement. Above
+``dense_limit`` variables the same posterior (means, variances, cross terms, covariance rows)
+comes from ``sparse_posterior.SparseFactorGraph`` instead, without the (2n)^2 joint and without
+gtsam: block factors of the n x n information of v_s and of v_u and exact rank-1 Kalman steps.
+The belief is a pure function of its event history (``history()`` / ``replay``).
 """
 from __future__ import annotations
 
@@ -33,19 +35,17 @@ from typing import Any
 
 import gtsam
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
 from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
+from lightplace_ros.core.belief.sparse_posterior import SparseFactorGraph
 from lightplace_ros.core.light.world import World
 
 __all__ = ["BeliefError", "HistoryBelief", "FactorGraphBelief", "PreparedConfiguration",
            "condition_on_measurement", "link_edges"]
 
 _UNIT = gtsam.noiseModel.Unit.Create(1)
-_SPARSE_CHUNK = 256
 _BLAS: ThreadpoolController | None = None
 
 
@@ -265,9 +265,17 @@ class FactorGraphBelief(HistoryBelief):
         self._link_coefficients = [(int(i), int(j), np.array([[1.0 / s]]), np.array([[-1.0 / s]]))
                                    for (i, j), s in zip(self._edges, self._edge_sigma)]
         unknown_sigma = params.link_sigma(distance, unknown=True)
-        self._static = [_diff(n + i, n + j, 0.0, s) for (i, j), s in zip(self._edges, unknown_sigma)]
-        self._static += [_unary(n + i, params.unknown_prior_mean, params.unknown_prior_sigma)
-                         for i in range(n)]
+        self._sparse: SparseFactorGraph | None = None   # beyond dense_limit: the whole posterior
+        self._static: list = []
+        if not self._dense():
+            cols, rows = world.free_cells % world.nx, world.free_cells // world.nx
+            self._sparse = SparseFactorGraph(n, self._edges, self._edge_sigma, unknown_sigma,
+                                             params, coords=(cols, rows))
+        else:
+            self._static = [_diff(n + i, n + j, 0.0, s)
+                            for (i, j), s in zip(self._edges, unknown_sigma)]
+            self._static += [_unary(n + i, params.unknown_prior_mean, params.unknown_prior_sigma)
+                             for i in range(n)]
         self._configured: list = []     # analytical + v_s links of the current configuration
         self._measurements: list = []   # measurement factors of the current configuration
         self._measured: set[int] = set()  # free positions measured under any configuration
@@ -278,7 +286,9 @@ class FactorGraphBelief(HistoryBelief):
         self._kalman_mean: np.ndarray | None = None  # above kalman_mean_above: [v_s; v_u], kept up to date
 
     # --- events ---------------------------------------------------------------------------
-    def _configured_state(self, pred: np.ndarray) -> _Configured:
+    def _configured_state(self, pred: np.ndarray):
+        if self._sparse is not None:
+            return self._sparse.configured(pred)
         past = self._carry_over() if self._measurements else self._past
         p = self.params
         sig = p.analytical_sigma(pred)
@@ -299,13 +309,20 @@ class FactorGraphBelief(HistoryBelief):
         return _Configured(past, configured, graph, joint, mean if kalman else None,
                            None if kalman else mean)
 
-    def _adopt_configuration(self, state: _Configured) -> None:
+    def _adopt_configuration(self, state) -> None:
+        if self._sparse is not None:
+            self._sparse.adopt(state)
+            return
         self._past, self._configured, self._graph = state.past, state.configured, state.graph
         self._joint, self._kalman_mean = state.joint, state.kalman_mean
         self._measurements = []
         self._cache = {} if state.solution is None else {"x": state.solution}
 
     def _apply_measurement(self, pos: int, value: float) -> None:
+        if self._sparse is not None:
+            self._measured.add(pos)
+            self._sparse.measure(pos, value)
+            return
         sigma = self.params.measurement_sigma
         a = np.array([[1.0 / sigma]])
         factor = gtsam.JacobianFactor(pos, a, self.n + pos, a, np.array([value / sigma]), _UNIT)
@@ -343,6 +360,8 @@ class FactorGraphBelief(HistoryBelief):
     def _solution(self) -> np.ndarray:
         """Stacked means [v_s; v_u] from gtsam's elimination (keys 0..2n-1 in order)."""
         self._require_configuration()
+        if self._sparse is not None:
+            return self._sparse.mean
         if self._kalman_mean is not None:
             return self._kalman_mean
         if "x" not in self._cache:
@@ -375,24 +394,6 @@ class FactorGraphBelief(HistoryBelief):
             inv, _ = lapack.dpotri(chol, lower=1)
         return np.tril(inv) + np.tril(inv, -1).T
 
-    def _sparse_columns(self, positions: np.ndarray):
-        """Yield (chunk, X_s, X_u): covariance columns of v_s and v_u keys, by sparse LU."""
-        if "lu" not in self._cache:
-            rows, cols, vals = self._graph.sparseJacobian_()
-            ncol = 2 * self.n
-            keep = cols <= ncol                       # drop the right-hand-side column
-            a = sp.csc_matrix((vals[keep], (rows[keep] - 1, cols[keep] - 1)),
-                              shape=(int(rows.max()), ncol))
-            self._cache["lu"] = spla.splu((a.T @ a).tocsc())
-        lu = self._cache["lu"]
-        for start in range(0, positions.size, _SPARSE_CHUNK):
-            chunk = positions[start:start + _SPARSE_CHUNK]
-            rhs = np.zeros((2 * self.n, 2 * chunk.size))
-            rhs[chunk, np.arange(chunk.size)] = 1.0
-            rhs[self.n + chunk, chunk.size + np.arange(chunk.size)] = 1.0
-            x = lu.solve(rhs)
-            yield chunk, x[:, :chunk.size], x[:, chunk.size:]
-
     def _variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Marginal variances (v_s, v_u, L) per free cell; L includes 2 cov(v_s, v_u)."""
         self._require_configuration()
@@ -403,11 +404,7 @@ class FactorGraphBelief(HistoryBelief):
                 cross = np.diag(self.joint_covariance()[:n, n:])
                 var_s, var_u = d[:n], d[n:]
             else:
-                var_s, var_u, cross = np.empty(n), np.empty(n), np.empty(n)
-                for chunk, xs, xu in self._sparse_columns(np.arange(n)):
-                    k = np.arange(chunk.size)
-                    var_s[chunk], var_u[chunk] = xs[chunk, k], xu[n + chunk, k]
-                    cross[chunk] = xs[n + chunk, k]
+                return self._sparse.variances()
             self._cache["var"] = (var_s, var_u, var_s + var_u + 2.0 * cross)
         return self._cache["var"]
 
@@ -417,7 +414,7 @@ class FactorGraphBelief(HistoryBelief):
         self._require_configuration()
         positions = np.asarray(positions, dtype=int)
         if not self._dense():
-            return self.covariance(positions).T
+            return self._sparse.covariance_rows(positions)
         n, j = self.n, self.joint_covariance()
         t = j[positions] + j[n + positions]            # rows of T J, T = [I I]
         return t[:, :n] + t[:, n:]
@@ -441,12 +438,7 @@ class FactorGraphBelief(HistoryBelief):
             j = self.joint_covariance()
             t = j[:n] + j[n:]                         # T J with T = [I I]
             return t[:, positions] + t[:, n + positions]
-        out = np.empty((n, positions.size))
-        for start, (chunk, xs, xu) in zip(range(0, positions.size, _SPARSE_CHUNK),
-                                          self._sparse_columns(positions)):
-            both = xs + xu
-            out[:, start:start + chunk.size] = both[:n] + both[n:]
-        return out
+        return self._sparse.covariance_rows(positions).T
 
 
 def _subtract_outer(a: np.ndarray, x: np.ndarray, y: np.ndarray, rows: int = 256) -> None:
