@@ -28,9 +28,10 @@ starts the same graph on the same files: every node continues from its checkpoin
 from __future__ import annotations
 
 import datetime as _dt
+import re
 import shutil
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from lightplace_ros.launcher import NodeSpec
@@ -149,6 +150,37 @@ class FieldOptions:
     #: the simulated sensor's noise (model units; rehearsal only)
     sensor_noise_std: float = 1.0
 
+    @classmethod
+    def from_file(cls, path: Path) -> "FieldOptions":
+        """The options a run folder's ``run.yaml`` holds, checked; FieldRunError naming the
+        file and the entry (an unknown or mistyped one: the file was edited by hand)."""
+        from lightplace_ros.core.params import read_yaml
+        try:
+            data = read_yaml(path)
+        except ValueError as exc:
+            raise FieldRunError(str(exc)) from None
+        if not isinstance(data, dict):
+            raise FieldRunError(f"{path}: expected a mapping of option: value, got "
+                                f"{type(data).__name__}")
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(str(k) for k in data if k not in known)
+        if unknown:
+            raise FieldRunError(f"{path}: unknown option(s) {', '.join(unknown)}; a run folder's "
+                                f"options are {', '.join(known)}")
+        for name, value in data.items():
+            default = known[name].default
+            kinds = (int, float) if isinstance(default, float) else \
+                (int,) if isinstance(default, int) and not isinstance(default, bool) else \
+                (type(None), int) if default is None else (type(default),)
+            wrong = isinstance(value, bool) and bool not in kinds
+            if wrong or not isinstance(value, kinds):
+                raise FieldRunError(f"{path}: {name} must be "
+                                    f"{' or '.join(k.__name__ for k in kinds)}, got {value!r}")
+        try:
+            return cls(**data).validate()
+        except (TypeError, ValueError) as exc:
+            raise FieldRunError(f"{path}: {exc}") from None
+
     def validate(self) -> "FieldOptions":
         if not 0 < self.time_scale <= MAX_TIME_SCALE:
             raise FieldRunError(f"time_scale must be in (0, {MAX_TIME_SCALE:g}], got "
@@ -223,10 +255,7 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
                                 f"{OPTIONS_FILE} in it)")
         if (folder / RESULT_FILE).exists():
             raise FieldRunError(f"{folder} has finished: {folder / RESULT_FILE} is written")
-        try:
-            options = FieldOptions(**read_yaml(folder / OPTIONS_FILE)).validate()
-        except (TypeError, ValueError) as exc:
-            raise FieldRunError(f"{folder / OPTIONS_FILE}: {exc}") from None
+        options = FieldOptions.from_file(folder / OPTIONS_FILE)
     else:
         options.validate()
         source = Path(params_file)
@@ -261,15 +290,34 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
         parameters = read_yaml(folder / PARAMS_FILE)
     except ValueError as exc:
         raise FieldRunError(f"params file {exc}") from None
+    check_parameter_sections(parameters, folder / PARAMS_FILE)
     start = max(start_numbers(folder), default=0) + 1
     return FieldRun(folder, options, folder / f"bag_{start}.mcap", bool(resume), parameters)
+
+
+def check_parameter_sections(parameters, path: Path) -> None:
+    """FieldRunError unless ``parameters`` (a params file's content) is ROS's shape: a mapping
+    of node name (or ``/**``) to ``{ros__parameters: {name: value}}``."""
+    if not isinstance(parameters, dict):
+        raise FieldRunError(f"params file {path}: expected a mapping of node: ros__parameters: "
+                            f"..., got {type(parameters).__name__}")
+    for section, body in parameters.items():
+        values = body.get("ros__parameters") if isinstance(body, dict) else None
+        if not isinstance(values, dict):
+            raise FieldRunError(f"params file {path}: section {section!r} must be a mapping "
+                                f"holding ros__parameters: {{name: value}}, got {body!r}"[:300])
 
 
 def start_numbers(folder: Path) -> list[int]:
     """The starts a run folder has had, from its bags: ``bag_N.mcap`` is start N's
     (``bag_N.k.mcap``: its recorder restarted within the start)."""
-    return sorted({int(p.name.split(".")[0].removeprefix("bag_"))
-                   for p in folder.glob("bag_*.mcap")})
+    return sorted({int(match.group(1)) for p in folder.glob("bag_*.mcap")
+                   if (match := BAG_NAME.fullmatch(p.name))})
+
+
+#: the bags a run folder's recorder writes, ``bag_N.mcap`` and ``bag_N.k.mcap``; any other
+#: file (a copy such as ``bag_1 (copy).mcap``) is not one of its starts
+BAG_NAME = re.compile(r"bag_([0-9]+)(?:\.[0-9]+)?\.mcap")
 
 
 def field_nodes(options: FieldOptions, part: str = "all") -> list[FieldNode]:

@@ -84,8 +84,9 @@ class NodeSpec:
     restart_with: Sequence[str] = ()
 
     def __post_init__(self) -> None:
-        if not self.name or not self.name.replace("_", "a").isalnum():
-            raise GraphError(f"node name {self.name!r} must be letters, digits and '_'")
+        if not self.name or not self.name.isascii() or not self.name.replace("_", "a").isalnum():
+            raise GraphError(f"node name {self.name!r} must be letters, digits and '_' (ASCII "
+                             f"only: a ROS name)")
         if bool(self.command) == bool(self.module):
             raise GraphError(f"node {self.name!r}: give exactly one of 'command' or 'module'")
         for key in ("parameters", "remaps", "env"):

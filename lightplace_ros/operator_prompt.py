@@ -19,7 +19,8 @@ a person walks the room on what it says.
   workspace or inside an obstacle is refused by ``m`` and cannot be confirmed either: report
   where it really stands, or abort.
 - No answer within ``response_timeout`` seconds, or a closed input, is an abort with a message
-  saying so. Stopping the prompt (Ctrl-C, SIGTERM) with a prompt open aborts the goal with
+  saying so. Input closed (end of file) while no request is open ends the prompt with one line
+  and exit 1 (``EXIT_INPUT_CLOSED``): nobody could answer the next request. Stopping the prompt (Ctrl-C, SIGTERM) with a prompt open aborts the goal with
   ``ask_again`` set: the placer asks the next prompt started again. While the operator works,
   feedback (state "waiting for the operator", seconds waited) goes out every ``feedback_period``
   seconds. A cancelled goal withdraws the prompt with a line telling the operator not to place
@@ -244,6 +245,16 @@ class TerminalFront:
         ignored = self.terminal.read().strip()
         if ignored:
             print(f"no configuration to confirm now: ignored {ignored!r}", flush=True)
+        if self.terminal.closed:   # nobody can answer a request any more
+            from lightplace_ros.nodes._spin import NodeFinished
+            raise NodeFinished(EXIT_INPUT_CLOSED, INPUT_CLOSED)
+
+
+#: the prompt's input (stdin) at its end, no request open: nobody can answer one any more, so
+#: the prompt exits with this code (a runtime failure: the command started but cannot go on)
+EXIT_INPUT_CLOSED = 1
+INPUT_CLOSED = ("the input (stdin) is closed: nobody can answer a light request here; run "
+                "lightplace operator in a terminal, or with --web")
 
 
 # --- the ROS node --------------------------------------------------------------------------
@@ -316,10 +327,9 @@ def _make_node(front_factory=None, **node_options):
             self.create_subscription(CellPose, "robot_pose", self.on_pose, LATCHED)
             record_stop_signals()
             if another_operator(self):
-                print(f"{self.get_name()}: another operator already serves "
-                      f"{self.resolve_topic_name('apply_configuration')}; stop it first (one "
-                      f"operator at a time)", file=sys.stderr, flush=True)
-                raise NodeFinished(1)
+                raise NodeFinished(1, f"another operator already serves "
+                                      f"{self.resolve_topic_name('apply_configuration')}; stop "
+                                      f"it first (one operator at a time)")
             self.front = (front_factory or (lambda _node: TerminalFront()))(self)
             self._action = ActionServer(self, ApplyConfiguration, "apply_configuration",
                                         self.on_goal, goal_callback=self.on_goal_request,

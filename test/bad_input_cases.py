@@ -123,6 +123,7 @@ GRAPH_FILES = {
     "both": (_NODE + "command: prog}\n", "exactly one"),
     "bad_name": ("nodes:\n  - {name: 'my node', module: m}\n", "'my node'"),
     "int_name": ("nodes:\n  - {name: 3, module: m}\n", "name"),
+    "non_ascii_name": ("nodes:\n  - {name: n\u00f6de, module: m}\n", "ASCII"),
     "no_params_file": (_NODE + "params_file: nowhere.yaml}\n", "nowhere.yaml"),
     "params_file_folder": (_NODE + "params_file: a_folder.yaml}\n", "is a folder"),
     "params_file_fifo": (_NODE + "params_file: fifo}\n", "not a regular file"),
@@ -256,6 +257,8 @@ OTHER = [
      "no finished run"),
     ("experiment-report-half", [*_EXP, "{folder}/exp_half", "--report-only", "--quick"], USAGE,
      "no finished run"),
+    ("experiment-all-report-binary", ["experiment", "all", "--out", "{folder}/exp_binary",
+                                      "--report-only"], USAGE, "no finished run"),
     ("experiment-out-fifo", [*_EXP, "{folder}/fifo"], USAGE, "is a file, not a folder"),
     ("experiment-address-local", [*_EXP, "{folder}/exp_x", "--address", "h:1"], USAGE, "--engine ray"),
     ("experiment-envs-big", [*_EXP, "{folder}/exp_x", "--envs", BIG], USAGE, "--envs"),
@@ -383,5 +386,7 @@ def write_inputs(folder: Path) -> Path:
         (folder / name).mkdir()
         (folder / name / "runs.csv").write_text(text)
     (folder / "a_folder.mcap").mkdir()
+    (folder / "exp_binary").mkdir()
+    (folder / "exp_binary" / "runs.csv").write_bytes(bytes(range(128, 256)) * 8 + b"\n")
     _write_bags(folder)
     return folder

@@ -13,8 +13,10 @@ was ended (aborted with ``ask_again``: the placer asks again when an operator is
 Runs until stopped, serving the ``apply_configuration`` action: it prints each request (which
 lights to place where) and reads the operator's answer, or with ``--web`` prints the page's URL
 (with its token and a QR code when served beyond this machine). Writes no file. Exits 1 when
-another operator already serves the graph or the page's address cannot be served, 2 for a bad
-flag or parameter.
+another operator already serves the graph, the page's address cannot be served, or (without
+``--web``) its input is closed while no request is open (end of file: nobody could answer the
+next one); 2 for a bad flag or parameter (``-p`` and ``--ros-args`` are checked by rcl's own
+parser before ROS starts). Every error is one line ``lightplace operator: ...``.
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ import re
 import signal
 
 from lightplace_ros.cli import checks
-from lightplace_ros.cli.boundary import EXIT_INTERRUPTED, EXIT_TERMINATED, UsageError
+from lightplace_ros.cli.boundary import (EXIT_INTERRUPTED, EXIT_TERMINATED, EXIT_USAGE,
+                                         CommandFailed, UsageError)
 
 _NODE_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 _PARAMETER = re.compile(r"^[A-Za-z][A-Za-z0-9_.]*:=.*$")
@@ -68,16 +71,30 @@ def run(args) -> int:
         import os
         os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     from lightplace_ros import operator_prompt
+    from lightplace_ros.cli import check_ros_args
+    from lightplace_ros.nodes import _spin
+    from lightplace_ros.nodes._spin import NodeFinished, ParameterError
     extra = list(args.ros_args)
     if extra and extra[0] == "--ros-args":
         extra = extra[1:]
+    check_ros_args([*ros, *extra])   # a -p rcl cannot parse: one line, as for --ros-args
     argv = ["lightplace-operator", *ros, *extra]
-    if args.web:
-        from lightplace_ros.operator_web import server
-        code = server.main(argv, args.bind or server.DEFAULT_BIND,
-                           server.DEFAULT_PORT if args.port is None else args.port)
-    else:
-        code = operator_prompt.main(argv)
+    _spin.IN_COMMAND = True
+    try:
+        if args.web:
+            from lightplace_ros.operator_web import server
+            code = server.main(argv, args.bind or server.DEFAULT_BIND,
+                               server.DEFAULT_PORT if args.port is None else args.port)
+        else:
+            code = operator_prompt.main(argv)
+    except ParameterError as exc:
+        raise UsageError(f"parameter error: {exc}") from None
+    except NodeFinished as finished:
+        if finished.code == EXIT_USAGE:
+            raise UsageError(finished.message) from None
+        raise CommandFailed(finished.message) from None
+    finally:
+        _spin.IN_COMMAND = False
     if code == 0 and operator_prompt.STOP_SIGNALS:
         return EXIT_STOPPED[operator_prompt.STOP_SIGNALS[0]]
     return code

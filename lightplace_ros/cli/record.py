@@ -30,10 +30,20 @@ def run(args: argparse.Namespace) -> int:
     output = checks.output_file("-o", args.output, checks.BAG_EXTENSIONS)
     if output.exists() and not args.force:
         raise UsageError(f"-o {str(output)!r} exists; --force overwrites it")
+    from lightplace_ros.cli import check_ros_args
+    from lightplace_ros.launcher import _param_text
     from lightplace_ros.nodes import recorder_node
-    topics = "[" + ", ".join(f"'{t}'" for t in args.topics) + "]" if args.topics else "['']"
-    ros_args = ["--ros-args", "-p", f"output:={output}", "-p", f"topics:={topics}",
-                "-p", f"flush_period:={float(args.flush_period)}",
-                *(["-p", "overwrite:=true"] if args.force else []), *args.ros_args]
+    from lightplace_ros.nodes._spin import ParameterError
+    # typed as the launcher hands values to its nodes: 1e-05 stays a number, a path a string
+    values = {"output": str(output), "topics": list(args.topics) or [""],
+              "flush_period": float(args.flush_period), **({"overwrite": True} if args.force else {})}
+    ros_args = ["--ros-args"]
+    for name, value in values.items():
+        ros_args += ["-p", f"{name}:={_param_text(value)}"]
+    ros_args += args.ros_args[1:] if args.ros_args[:1] == ["--ros-args"] else args.ros_args
+    check_ros_args(ros_args)
     status(args, f"recording {' '.join(args.topics) or 'all topics'} to {output}; Ctrl-C to stop")
-    return recorder_node.main(["lightplace_record", *ros_args])
+    try:
+        return recorder_node.main(["lightplace_record", *ros_args], in_command=True)
+    except ParameterError as exc:
+        raise UsageError(f"parameter error: {exc}") from None

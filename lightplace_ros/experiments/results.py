@@ -117,7 +117,8 @@ class ResultsFile:
         rows: dict[str, dict] = {}
         if not self.path.exists() or self.path.stat().st_size == 0:
             return rows
-        with open(self.path, newline="") as fh:
+        # a byte that is not UTF-8 (a binary file in place of runs.csv) spoils only its row
+        with open(self.path, newline="", encoding="utf-8", errors="replace") as fh:
             for raw in csv.DictReader(fh):
                 try:
                     row = _decode(raw)
@@ -128,7 +129,7 @@ class ResultsFile:
         return rows
 
     def _header(self) -> list[str]:
-        with open(self.path, newline="") as fh:
+        with open(self.path, newline="", encoding="utf-8", errors="replace") as fh:
             return next(csv.reader(fh), [])
 
     def append(self, row: dict) -> None:

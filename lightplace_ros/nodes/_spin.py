@@ -47,6 +47,10 @@ SPIN_PERIOD_S = 0.1
 #: was never cancelled; the launchers escalate to SIGTERM only after 5 s
 SHUTDOWN_GRACE_S = 3.0
 SHUTDOWN_SETTLE_TURNS = 10
+#: set by a ``lightplace`` command that runs a node in its own process (``operator``): the
+#: node's parameter errors and ending messages go to the command's error boundary, one line
+#: ``lightplace <command>: ...`` like every other error of the command
+IN_COMMAND = False
 
 
 class ParameterError(ValueError):
@@ -55,11 +59,14 @@ class ParameterError(ValueError):
 
 
 class NodeFinished(Exception):
-    """Raised from a callback when the node's work is done; ends the process with ``code``."""
+    """Raised from a callback when the node's work is done; ends the process with ``code``,
+    after printing ``message`` (why, one line) on stderr under the node's name (``run_node``;
+    with ``in_command`` the caller prints it)."""
 
-    def __init__(self, code: int = 0):
+    def __init__(self, code: int = 0, message: str = ""):
         super().__init__(code)
         self.code = code
+        self.message = message
 
 
 def events_executor() -> Executor:
@@ -84,12 +91,17 @@ def pin_process(cpus: set[int]) -> None:
 
 
 def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = None,
-             executor_factory: Callable[[], Executor] = SingleThreadedExecutor) -> int:
+             executor_factory: Callable[[], Executor] = SingleThreadedExecutor,
+             in_command: bool | None = None) -> int:
     """Run one node in this process and return the process exit code: 0 on a normal stop
     (SIGINT, SIGTERM, external shutdown, NodeFinished(0)), NodeFinished's code, or 2 with a
-    one-line message for a ParameterError (raised while constructing or in a callback).
+    one-line message for a ParameterError (raised while constructing or in a callback; with
+    ``in_command``, a ``lightplace`` command running the node, it is raised instead, after the
+    clean-up, for the command's error boundary to print under the command's name; None: as
+    :data:`IN_COMMAND` says). A NodeFinished with a message is raised likewise.
     Other exceptions propagate after the node and context are cleaned up.
     ``node_factory`` takes rclpy Node keyword options (``parameter_overrides``)."""
+    in_command = IN_COMMAND if in_command is None else in_command
     argv = list(args) if args is not None else list(sys.argv)
     try:   # before rclpy and DDS start their threads: they inherit it
         cpus = ros_env.cpus_from_env()
@@ -118,8 +130,15 @@ def run_node(node_factory: Callable[..., Node], args: Sequence[str] | None = Non
         # a node whose work has a result says whether it was stopped before writing it
         return getattr(node, "stopped_exit_code", 0) if stop_requested else 0
     except NodeFinished as finished:
+        if finished.message and in_command:
+            raise
+        if finished.message:
+            name = node.get_name() if node is not None else _node_name(args)
+            print(f"{name}: {finished.message}", file=sys.stderr, flush=True)
         return finished.code
     except ParameterError as exc:
+        if in_command:
+            raise
         name = node.get_name() if node is not None else _node_name(args)
         print(f"{name}: parameter error: {exc}", file=sys.stderr, flush=True)
         return EXIT_PARAMETER_ERROR

@@ -83,13 +83,9 @@ class RecorderNode(Node):
                          "... beside it (unless overwrite)")
         if not output:
             raise ParameterError("parameter 'output' must name the .mcap file to write")
-        if not declare(self, "overwrite", False, description="true: truncate an existing "
-                       "output instead of writing beside it (lightplace record --force)"):
-            written = free_output(Path(output))
-            if written != Path(output):
-                self.get_logger().warning(f"{output} exists (an earlier start's bag, kept): "
-                                          f"writing {written}")
-            output = str(written)
+        overwrite = declare(self, "overwrite", False, description="true: truncate an "
+                            "existing output instead of writing beside it (lightplace record "
+                            "--force)")
         self.wanted = [t if t.startswith("/") else "/" + t for t in declare(
             self, "topics", [""], description="topics to record; empty = every topic it "
             "discovers except /rosout, /parameter_events and hidden ones") if t]
@@ -98,6 +94,12 @@ class RecorderNode(Node):
         flush_period = declare(self, "flush_period", FLUSH_PERIOD_S, description="a chunk is "
                                "written out when its oldest message is this old (s): a killed "
                                "recorder loses at most this much")
+        if not overwrite:   # every parameter checked first: a refused one leaves no file
+            written = free_output(Path(output))
+            if written != Path(output):
+                self.get_logger().warning(f"{output} exists (an earlier start's bag, kept): "
+                                          f"writing {written}")
+            output = str(written)
         self.writer = BagWriter(output, chunk_size=chunk_size, flush_period=flush_period)
         if declare(self, "mission_metadata", False, description="true: also declare the "
                    "mission parameters and store them in the bag (lightplace replay "
@@ -153,9 +155,12 @@ class RecorderNode(Node):
         self.writer.close()
 
 
-def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0) -> int:
+def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0,
+         in_command: bool = False) -> int:
     """Spin until SIGINT/SIGTERM, then drain (until ``drain_s`` without a message, at most
-    ``drain_max_s``), close the bag and return 0."""
+    ``drain_max_s``), close the bag and return 0. A parameter or file problem is one line and
+    exit 2, or with ``in_command`` (``lightplace record``) a ParameterError for the command's
+    error boundary to print under its own name."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -164,8 +169,10 @@ def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0) -> int:
         node = RecorderNode(parameter_overrides=command_line_parameters(
             args if args is not None else sys.argv))
     except Exception as exc:  # noqa: BLE001 - a parameter or file problem, one line
-        print(f"recorder: {exc}", file=sys.stderr, flush=True)
         rclpy.try_shutdown()
+        if in_command:
+            raise ParameterError(str(exc)) from None
+        print(f"recorder: {exc}", file=sys.stderr, flush=True)
         return 2
     try:
         while not stop and rclpy.ok():

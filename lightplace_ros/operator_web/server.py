@@ -96,7 +96,9 @@ def make_app(board: Board, bind: str, token: str, need_token: bool) -> web.Appli
                 bind, "localhost", "127.0.0.1", "::1"):
             raise web.HTTPForbidden(text="forbidden: unknown host\n")
         if request.method != "GET" and not same(header):
-            raise web.HTTPForbidden(text=f"forbidden: an answer needs the {TOKEN_HEADER} header\n")
+            raise web.HTTPForbidden(text=(
+                f"forbidden: the {TOKEN_HEADER} header is not this page's token\n" if header else
+                f"forbidden: an answer needs the {TOKEN_HEADER} header\n"))
         return await handler(request)
 
     async def index(_request):
@@ -110,27 +112,31 @@ def make_app(board: Board, bind: str, token: str, need_token: bool) -> web.Appli
     async def events(request):
         response = web.StreamResponse(headers={"Content-Type": "text/event-stream",
                                                "Cache-Control": "no-store"})
-        await response.prepare(request)
         sent = -1
-        while True:
-            event = wake["event"]
-            state = board.snapshot()
-            if state["version"] != sent:
-                sent = state["version"]
-                await response.write(f"data: {json.dumps(state)}\n\n".encode())
-            try:
-                await asyncio.wait_for(event.wait(), timeout=15.0)
-            except asyncio.TimeoutError:
-                await response.write(b": keep-alive\n\n")
+        try:
+            await response.prepare(request)
+            while True:
+                event = wake["event"]
+                state = board.snapshot()
+                if state["version"] != sent:
+                    sent = state["version"]
+                    await response.write(f"data: {json.dumps(state)}\n\n".encode())
+                try:
+                    await asyncio.wait_for(event.wait(), timeout=15.0)
+                except asyncio.TimeoutError:
+                    await response.write(b": keep-alive\n\n")
+        except (ConnectionError, RuntimeError):
+            # the page went away (a phone locked, a tab closed): its stream ends, no traceback
+            # (aiohttp raises ClientConnectionResetError, a ConnectionResetError, or a
+            # RuntimeError for a transport already closed)
+            return response
 
     async def answer(request):
         try:
-            body = await request.json()
-            taken, message = board.answer(str(body["action"]), int(body["config_id"]),
-                                          int(body["step"]), int(body.get("light", 0)),
-                                          float(body.get("x", 0.0)), float(body.get("y", 0.0)))
-        except (ValueError, KeyError, TypeError) as exc:
+            fields = answer_fields(await request.json())
+        except ValueError as exc:   # json's JSONDecodeError included
             return web.json_response({"taken": False, "message": f"bad answer: {exc}"}, status=400)
+        taken, message = board.answer(*fields)
         return web.json_response({"taken": taken, "message": message},
                                  status=200 if taken else 409)
 
@@ -146,6 +152,40 @@ def make_app(board: Board, bind: str, token: str, need_token: bool) -> web.Appli
     app.router.add_post("/answer", answer)
     app.router.add_static("/static/", STATIC)
     return app
+
+
+#: an answer's whole-number fields (config id, step, light number): ROS int32, not negative
+_ANSWER_INT_MAX = 2**31 - 1
+
+
+def answer_fields(body) -> tuple[str, int, int, int, float, float]:
+    """``POST /answer``'s JSON body as ``Board.answer`` takes it (action, config id, step,
+    light, x, y), or ValueError saying which field is wrong and what it must be."""
+    import math
+    if not isinstance(body, dict):
+        raise ValueError("expected a JSON object {action, config_id, step, ...}")
+    if not isinstance(body.get("action"), str):
+        raise ValueError("'action' must be one of confirm, move, abort")
+
+    def whole(name: str, default=None) -> int:
+        value = body.get(name, default)
+        if value is None:
+            raise ValueError(f"{name!r} is missing")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not (isinstance(value, int) or (math.isfinite(value) and value.is_integer())) or \
+                not 0 <= value <= _ANSWER_INT_MAX:
+            raise ValueError(f"{name!r} must be a whole number in 0..{_ANSWER_INT_MAX}, "
+                             f"got {value!r}"[:200])
+        return int(value)
+
+    def finite(name: str) -> float:
+        value = body.get(name, 0.0)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not math.isfinite(value):
+            raise ValueError(f"{name!r} must be a finite number (metres), got {value!r}"[:200])
+        return float(value)
+    return (body["action"], whole("config_id"), whole("step"), whole("light", 0),
+            finite("x"), finite("y"))
 
 
 class PageServer:
@@ -296,8 +336,7 @@ def main(args, bind: str = DEFAULT_BIND, port: int = DEFAULT_PORT) -> int:
         try:
             return WebFront(node, bind, port)
         except OSError as exc:
-            print(f"{node.get_name()}: cannot serve the operator page on {bind}:{port}: "
-                  f"{exc.strerror or exc}", file=sys.stderr, flush=True)
-            raise NodeFinished(1) from None
+            raise NodeFinished(1, f"cannot serve the operator page on {bind}:{port}: "
+                                  f"{exc.strerror or exc}") from None
 
     return run_node(lambda **options: _make_node(front_factory=front, **options), args)

@@ -1,0 +1,195 @@
+"""Bad input on the field surfaces that reached Python internals (issue 36, causes 6, 8, 9): the
+operator page's answers and token, its event streams of pages that went away, a run folder's
+damaged files and bag copies, the operator prompt's closed input, the typed hand-over of
+``lightplace record``. Each runs without ROS (or stops before ROS starts) and takes a second.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+
+import pytest
+
+from lightplace_ros.core.light.world import World
+
+pytestmark = pytest.mark.timeout(120)
+
+
+# --- the operator page's HTTP answers ------------------------------------------------------
+def _page(need_token: bool = False, token: str = "secret-token"):
+    from lightplace_ros.operator_request import Placement
+    from lightplace_ros.operator_web.board import Board
+    from lightplace_ros.operator_web.server import make_app
+    board = Board(World(nx=4, ny=4), steps=3)
+    board.open(Placement(board.world, [[0.2, 0.2]], None, 1, 0, 60.0, time.monotonic()))
+    return board, make_app(board, "127.0.0.1", token, need_token)
+
+
+async def _post(app, body, headers=None, raw: bool = False):
+    from aiohttp.test_utils import TestClient, TestServer
+    async with TestClient(TestServer(app)) as client:
+        kwargs = {"data": body} if raw else {"json": body}
+        response = await client.post("/answer", headers=headers or {}, **kwargs)
+        return response.status, await response.text()
+
+
+@pytest.mark.parametrize("body, named", [
+    ('{"action": "confirm", "config_id": 1e400, "step": 0}', "'config_id' must be a whole number"),
+    ('{"action": "confirm", "config_id": 1, "step": -1}', "'step' must be a whole number"),
+    ('{"action": "confirm", "config_id": 1.5, "step": 0}', "1.5"),
+    ('{"action": "confirm", "config_id": true, "step": 0}', "'config_id'"),
+    ('{"action": "confirm", "step": 0}', "'config_id' is missing"),
+    ('{"action": "move", "config_id": 1, "step": 0, "light": 1, "x": NaN, "y": 0}', "'x' must be a finite"),
+    ('{"action": "move", "config_id": 1, "step": 0, "light": 1, "x": 0.2, "y": "a"}', "'y'"),
+    ('[1, 2]', "JSON object"),
+    ('{"config_id": 1, "step": 0}', "'action'"),
+    ('{"action": "confirm", ', "bad answer"),
+])
+def test_a_bad_answer_is_a_400_naming_the_field(body, named):
+    """Whatever a page (or anyone with the token) posts, a malformed answer is HTTP 400 with
+    the field and what it must be, never a 500 (``config_id: 1e400`` was one: int(inf))."""
+    board, app = _page()
+    status, text = asyncio.run(_post(app, body, {"X-Lightplace-Token": "secret-token",
+                                                 "Content-Type": "application/json"}, raw=True))
+    assert status == 400, text
+    assert named in text, text
+    assert board.outcome is None, "nothing was answered"
+
+
+def test_a_good_answer_still_confirms():
+    board, app = _page()
+    status, text = asyncio.run(_post(app, {"action": "confirm", "config_id": 1, "step": 0},
+                                     {"X-Lightplace-Token": "secret-token"}))
+    assert status == 200, text
+    assert board.outcome is not None and board.outcome.accepted
+
+
+@pytest.mark.parametrize("headers, named", [({}, "needs the X-Lightplace-Token header"),
+                                            ({"X-Lightplace-Token": "wrong"}, "is not this page's token")])
+def test_a_wrong_token_is_not_called_a_missing_header(headers, named):
+    _, app = _page()
+    status, text = asyncio.run(_post(app, {"action": "abort", "config_id": 1, "step": 0}, headers))
+    assert status == 403 and named in text, text
+
+
+def test_a_page_that_goes_away_leaves_no_traceback_in_the_log(caplog):
+    """An event stream whose client is gone (a phone locked mid-stream: the connection reset)
+    ends quietly: no 'Error handling request' with a traceback in the operator's log for each
+    page that went away."""
+    import socket
+    import struct
+
+    from aiohttp import web
+    board, app = _page()
+
+    async def go():
+        runner = web.AppRunner(app, handle_signals=False, shutdown_timeout=0.5)
+        await runner.setup()
+        await web.TCPSite(runner, "127.0.0.1", 0).start()
+        port = runner.addresses[0][1]
+        try:
+            for _ in range(3):
+                reader, writer = await asyncio.open_connection("127.0.0.1", port)
+                writer.write(b"GET /events HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+                await writer.drain()
+                await reader.readuntil(b"data:")             # the first state arrived
+                writer.get_extra_info("socket").setsockopt(   # closed with a reset
+                    socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                writer.close()
+                for k in range(5):                           # the board changes: writes follow
+                    board.update(step=k)
+                    await asyncio.sleep(0.05)
+        finally:
+            await runner.cleanup()
+    with caplog.at_level(logging.DEBUG):
+        asyncio.run(go())
+    logged = [r.getMessage() for r in caplog.records if r.exc_info or r.levelno >= logging.ERROR]
+    assert not logged, logged
+
+
+# --- a run folder's files ------------------------------------------------------------------
+@pytest.fixture
+def run_folder(tmp_path, monkeypatch):
+    from lightplace_ros.core.params import params_file
+    from lightplace_ros.field_graph import FieldOptions, prepare_run
+    params = params_file("field.yaml")   # the package's
+    run = prepare_run(params, FieldOptions(), tmp_path / "runs")
+    return run.folder, lambda: prepare_run(params, FieldOptions(), tmp_path / "runs",
+                                           resume=run.folder)
+
+
+def test_a_copy_of_a_bag_does_not_block_a_resume(run_folder):
+    """``bag_1 (copy).mcap`` beside the run's bags is not a start of the run (it was
+    ``int('1 (copy)')``: an internal error on every resume)."""
+    from lightplace_ros.field_graph import start_numbers
+    folder, _ = run_folder
+    for name in ("bag_1.mcap", "bag_1.1.mcap", "bag_1 (copy).mcap", "bag_x.mcap", "bag_2.mcap.bak",
+                 "bag_3.mcap"):
+        (folder / name).write_bytes(b"")
+    assert start_numbers(folder) == [1, 3]
+
+
+@pytest.mark.parametrize("text, named", [
+    ("- 1\n", "expected a mapping"), ("colour: red\n", "unknown option(s) colour"),
+    ("time_scale: [1]\n", "time_scale must be"), ("web_port: abc\n", "web_port must be int"),
+    ("rehearsal: 1\n", "rehearsal must be bool")])
+def test_a_damaged_options_file_is_refused_by_name(run_folder, text, named):
+    """An edited ``run.yaml``: one FieldRunError naming the file and the entry, not
+    ``FieldOptions.__init__() got an unexpected keyword argument``."""
+    from lightplace_ros.field_graph import FieldRunError
+    folder, resume = run_folder
+    (folder / "run.yaml").write_text(text)
+    with pytest.raises(FieldRunError) as refused:
+        resume()
+    assert named in str(refused.value) and "run.yaml" in str(refused.value)
+    assert "__init__" not in str(refused.value)
+
+
+@pytest.mark.parametrize("text, named", [
+    ("- 1\n", "expected a mapping"), ("planner: [1]\n", "section 'planner'"),
+    ("/**: 3\n", "section '/**'"), ("planner:\n  ros__parameters: [1]\n", "section 'planner'")])
+def test_a_damaged_params_file_is_refused_by_name(tmp_path, text, named):
+    """A run's params file of the wrong shape is refused naming the section (it was 'list
+    indices must be integers' or an AttributeError further on)."""
+    import yaml
+
+    from lightplace_ros.field_graph import FieldRunError, check_parameter_sections
+    with pytest.raises(FieldRunError, match="params.yaml") as refused:
+        check_parameter_sections(yaml.safe_load(text), tmp_path / "params.yaml")
+    assert named in str(refused.value)
+
+
+# --- the commands' hand-over ---------------------------------------------------------------
+@pytest.mark.parametrize("period", ["0.00001", "1e300"])
+def test_record_hands_its_values_over_typed(tmp_path, monkeypatch, period):
+    """``lightplace record --flush-period 0.00001`` hands the recorder a number (it was the
+    YAML string '1e-05': the node refused it), as the launcher does for its nodes; a path
+    with `` #`` stays whole."""
+    from lightplace_ros.cli import main
+    from lightplace_ros.nodes import recorder_node
+    from lightplace_ros.nodes._spin import command_line_parameters
+    calls = []
+    monkeypatch.setattr(recorder_node, "main", lambda argv, **kw: calls.append(argv) or 0)
+    out = tmp_path / "a #1.mcap"
+    assert main(["record", "-o", str(out), "-q", "--flush-period", period, "/a", "b"]) == 0
+    values = {p.name: p.value for p in command_line_parameters(calls[0])}
+    assert values == {"output": str(out), "topics": ["/a", "b"], "flush_period": float(period)}
+    assert type(values["flush_period"]) is float
+
+
+def test_operator_at_the_end_of_its_input_says_so_and_exits_1(capsys, monkeypatch):
+    """The terminal operator with its input closed (``< /dev/null``) while no request is open
+    cannot answer one: one line saying so, exit 1 (``EXIT_INPUT_CLOSED``), not a silent 0."""
+    from lightplace_ros.nodes._spin import NodeFinished
+    from lightplace_ros.operator_prompt import EXIT_INPUT_CLOSED, Terminal, TerminalFront
+
+    class Closed(Terminal):
+        def read(self) -> str:
+            self.closed = True
+            return ""
+    front = TerminalFront(Closed())
+    with pytest.raises(NodeFinished) as finished:
+        front.idle()
+    assert finished.value.code == EXIT_INPUT_CLOSED == 1
+    assert "closed" in finished.value.message
