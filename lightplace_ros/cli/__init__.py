@@ -57,6 +57,16 @@ def add_common_arguments(parser: Parser) -> None:
                           help="print only results and errors (no status lines, no progress bar)")
 
 
+def subcommand_parser(name: str):
+    """The subcommand's module and the parser ``lightplace <name>`` parses its flags with."""
+    module_name, help_text = SUBCOMMANDS[name]
+    module = importlib.import_module(f"lightplace_ros.cli.{module_name}")
+    parser = Parser(prog=f"lightplace {name}", description=module.__doc__ or help_text)
+    module.add_arguments(parser)
+    add_common_arguments(parser)
+    return module, parser
+
+
 def _parse_and_run(argv: list[str], prog: list[str]) -> int:
     parser = Parser(prog="lightplace", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"lightplace {version()}")
@@ -66,11 +76,7 @@ def _parse_and_run(argv: list[str], prog: list[str]) -> int:
         sub.add_parser(name, help=help_text, add_help=False)
     common, rest = parser.parse_known_args(argv)
     prog[0] = f"lightplace {common.command}"
-    module_name, help_text = SUBCOMMANDS[common.command]
-    module = importlib.import_module(f"lightplace_ros.cli.{module_name}")
-    command_parser = Parser(prog=prog[0], description=module.__doc__ or help_text)
-    module.add_arguments(command_parser)
-    add_common_arguments(command_parser)
+    module, command_parser = subcommand_parser(common.command)
     # ROS's own arguments go to a command that takes them (``ros_args``) as they are:
     # argparse would read ``--ros-args -r ...`` as unknown flags of ours
     rest, ros_args = (rest, []) if "--ros-args" not in rest else \
