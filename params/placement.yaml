@@ -44,3 +44,10 @@ refine_steps: [0.175, 0.0875, 0.04375, 0.02, 0.01]
 # A move (or LP re-fit) is accepted only if it lowers the objective by more than this
 # fraction of the all-lights-off objective sum |r| (stops endless tiny moves).
 min_improvement: 1.0e-5
+
+# --- large maps: a level with light_cutoff (core/light/local_maps.py), e.g. warehouse100 ---
+# Each candidate's map is computed on demand there (~2 ms each at 100x100), so the improved
+# placer's candidate lattice is coarser (0.7 m: ~2,000 candidates at 100x100 instead of ~8,000)
+# and its off-lattice refinement stops at these steps (m).
+large_candidate_spacing: 0.7
+large_refine_steps: [0.175, 0.0875]

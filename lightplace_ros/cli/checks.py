@@ -48,6 +48,7 @@ domain_id = _number_type(int, lambda v: v in DOMAIN_IDS,
 positive_float = _number_type(float, _finite(lambda v: v > 0), "a finite number > 0")
 non_negative_float = _number_type(float, _finite(lambda v: v >= 0), "a finite number >= 0")
 finite_float = _number_type(float, _finite(lambda v: True), "a finite number")
+unit_float = _number_type(float, _finite(lambda v: 0 <= v <= 1), "a number in 0..1")
 
 
 def requested_domain_id(flag_value: int | None, fallback: int | None = None) -> int:

@@ -51,10 +51,11 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--placer", choices=PLACERS,
                         help="placement optimiser (default: improved; nelder-mead is the paper's)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default: pomcpow)")
-    parser.add_argument("--fixed-brightness", type=checks.non_negative_float, default=0.0,
-                        help="lights that cannot be dimmed shine at this brightness (0 = dimmable)")
+    parser.add_argument("--fixed-brightness", type=checks.unit_float, default=0.0,
+                        help="brightness in (0, 1] of lights that cannot be dimmed: all of them "
+                             "are placed at exactly it; 0 = dimmable")
     parser.add_argument("--max-reconfigurations", type=checks.non_negative_int, default=0,
-                        help="re-placements allowed after the initial one (0 = unlimited)")
+                        help="re-configurations allowed after the initial one (0 = unlimited)")
     parser.add_argument("--min-steps-between-reconfigurations", type=checks.non_negative_int,
                         default=0, help="steps from one placement to the next at least (0 = any)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")

@@ -26,6 +26,7 @@ from lightplace_ros.core.decision.planner_base import BeliefSnapshot, Plan, Plan
 from lightplace_ros.core.decision.placement import load_placement_params, place_lights
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.core.settings import MissionError, MissionSettings  # noqa: F401 (re-exported)
+from lightplace_ros.core.light.local_maps import CutoffMaps
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.decision.trigger import ReconfigurationBudget, make_trigger
 from lightplace_ros.core.decision.trigger_statistic import BeliefMaps, DesiredMapLikelihood
@@ -313,14 +314,17 @@ def snapshot_of(belief, cell: int, depth: int) -> BeliefSnapshot:
 _BASIS_CACHE: dict = {}
 
 
-def transport_basis(scenario: Scenario) -> TransportBasis:
+def transport_basis(scenario: Scenario) -> TransportBasis | CutoffMaps:
     """The transport basis of a scenario's 1-reflection model, built once per world and clip
-    distance per process."""
+    distance per process; on a level with ``light_cutoff`` the on-demand cut-off maps instead
+    (core/light/local_maps.py)."""
     world = scenario.world
-    key = (world, scenario.level.clip_distance)
+    key = (world, scenario.level.clip_distance, scenario.level.light_cutoff)
     if key not in _BASIS_CACHE:
-        _BASIS_CACHE[key] = TransportBasis.build(scenario.prediction_model(),
-                                                 world.cell_centres[world.free_cells])
+        points = world.cell_centres[world.free_cells]
+        _BASIS_CACHE[key] = (TransportBasis.build(scenario.prediction_model(), points)
+                             if scenario.level.light_cutoff is None
+                             else CutoffMaps(scenario.prediction_model(), points))
     return _BASIS_CACHE[key]
 
 

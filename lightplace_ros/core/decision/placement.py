@@ -14,6 +14,7 @@ The objective, constraints and exact sub-problems live in ``placement_problem``.
 """
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from lightplace_ros.core.belief.factor_graph import single_threaded_blas
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.params import params_file
 from lightplace_ros.core.decision.placement_problem import PlacementError, PlacementProblem, UnitMapProvider
@@ -49,11 +51,16 @@ class PlacementParams:
     max_sweeps: int = 14
     refine_steps: tuple[float, ...] = (0.175, 0.0875, 0.04375, 0.02, 0.01)
     min_improvement: float = 1e-5
+    large_candidate_spacing: float = 0.7
+    large_refine_steps: tuple[float, ...] = (0.175, 0.0875)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "refine_steps", tuple(float(s) for s in self.refine_steps))
+        object.__setattr__(self, "large_refine_steps",
+                           tuple(float(s) for s in self.large_refine_steps))
         positive = ("margin", "nm_max_evaluations", "nm_xatol", "nm_fatol_relative",
-                    "nm_initial_step", "candidate_spacing", "max_sweeps")
+                    "nm_initial_step", "candidate_spacing", "max_sweeps",
+                    "large_candidate_spacing")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise PlacementError(f"placement parameter {name} must be > 0, got "
@@ -64,8 +71,9 @@ class PlacementParams:
             raise PlacementError("nm_obstacle_penalty, restarts and min_improvement must be >= 0")
         if not 0.0 < self.kick_fraction <= 1.0:
             raise PlacementError(f"kick_fraction must be in (0, 1], got {self.kick_fraction}")
-        if any(s <= 0 for s in self.refine_steps):
-            raise PlacementError(f"refine_steps must be positive, got {self.refine_steps}")
+        for name in ("refine_steps", "large_refine_steps"):
+            if any(s <= 0 for s in getattr(self, name)):
+                raise PlacementError(f"{name} must be positive, got {getattr(self, name)}")
 
 
 def load_placement_params(path: str | Path | None = None) -> PlacementParams:
@@ -146,13 +154,19 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
         outcome = runs[int(np.argmin(scores))]
         outcome.evaluations = sum(run.evaluations for run in runs)
     else:
-        search = ImprovedSearch(problem, candidate_spacing=params.candidate_spacing,
+        # a cut-off light model (a large map: core/light/local_maps.py) computes each map on
+        # demand: a coarser candidate lattice and fewer refinement steps
+        large = getattr(unit_maps, "cutoff", None) is not None
+        search = ImprovedSearch(problem, candidate_spacing=(params.large_candidate_spacing if large
+                                                            else params.candidate_spacing),
                                 restarts=params.restarts, kick_fraction=params.kick_fraction,
-                                max_sweeps=params.max_sweeps, refine_steps=params.refine_steps,
+                                max_sweeps=params.max_sweeps,
+                                refine_steps=params.large_refine_steps if large else params.refine_steps,
                                 min_improvement=params.min_improvement)
-        outcome = search.run(n_lights, rng,
-                             None if initial is None else np.asarray(initial.positions, float),
-                             None if initial is None else np.asarray(initial.brightness, float))
+        with single_threaded_blas() if large else contextlib.nullcontext():
+            outcome = search.run(n_lights, rng,
+                                 None if initial is None else np.asarray(initial.positions, float),
+                                 None if initial is None else np.asarray(initial.brightness, float))
 
     configuration = LightConfiguration(np.array(outcome.positions, dtype=float),
                                        np.clip(outcome.brightness, 0.0, 1.0))

@@ -188,6 +188,22 @@ def optimal_brightness(maps: np.ndarray, target: np.ndarray,
     return b, float(np.sum(np.abs(target - b @ maps)))
 
 
+def small_l2_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, float]:
+    """``optimal_brightness`` in L2 through the N x N normal equations: with ``G = M M^T =
+    R^T R`` (Cholesky) and ``c = M target``, ``|target - b M|^2 = |R b - R^-T c|^2 + const``,
+    so bounded least squares on the N x N system has the same minimiser as on the (n, N) one,
+    at a fraction of the cost for n >> N (a large map: 8,200 cells, 49 lights). A singular G
+    (a light with an all-zero map, or two lights on one spot) takes ``optimal_brightness``."""
+    gram = maps @ maps.T
+    try:
+        upper = np.linalg.cholesky(gram).T
+    except np.linalg.LinAlgError:
+        return optimal_brightness(maps, target, "l2")
+    rhs = np.linalg.solve(upper.T, maps @ target)
+    b = np.clip(lsq_linear(upper, rhs, bounds=(0.0, 1.0), method="bvls").x, 0.0, 1.0)
+    return b, float(residual_cost(target - b @ maps, "l2"))
+
+
 def best_single_light(maps: np.ndarray, unexplained: np.ndarray,
                       fixed_brightness: float | None = None,
                       norm: str = "l1") -> tuple[np.ndarray, np.ndarray]:

@@ -42,7 +42,7 @@ from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
 from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_candidate,
-                                                   optimal_brightness)
+                                                   optimal_brightness, small_l2_brightness)
 
 #: candidate maps (C x n entries) from which the lattice passes run on the Gram matrix of the
 #: candidates (L2 only): 1e6 = 8 MB, grids beyond ~30x30 cells; the 13x13 and 25x25 levels
@@ -212,13 +212,45 @@ class _Layout:
         return True
 
     def fit_brightness(self, tol: float) -> bool:
-        """Re-fit all brightnesses jointly (exact); keep them if the error drops."""
-        brightness, error = optimal_brightness(self.maps, self.problem.target, self.problem.norm)
+        """Re-fit all brightnesses jointly (exact); keep them if the error drops. On a cut-off
+        map (thousands of cells, dozens of lights) L2 is solved on the N x N normal equations
+        (``small_l2_brightness``): the same minimiser, rounded differently."""
+        if self.problem.norm == "l2" and getattr(self.problem.maps, "cutoff", None) is not None:
+            brightness, error = small_l2_brightness(self.maps, self.problem.target)
+        else:
+            brightness, error = optimal_brightness(self.maps, self.problem.target, self.problem.norm)
         if error >= self.error - tol:
             return False
         self.brightness = brightness
         self._update()
         return True
+
+
+class _LazyGram:
+    """The Gram matrix of the candidate maps, a column when first asked for: on a cut-off
+    map (``core/light/local_maps.py``, thousands of candidates) the full C x C product costs
+    tens of seconds, and a search reads the columns of the few hundred candidates its lights
+    stand on. ``maps``: the candidate maps as a sparse matrix (C, n)."""
+
+    def __init__(self, maps) -> None:
+        self.maps = maps
+        self.columns: dict[int, np.ndarray] = {}
+        self.others: dict[bytes, np.ndarray] = {}
+
+    def off_lattice(self, position: np.ndarray, unit_map: np.ndarray) -> np.ndarray:
+        """``maps @ unit_map`` of a light off the lattice, kept per position (a light the
+        refinement moved stays there over the passes that do not move it)."""
+        key = np.asarray(position, dtype=float).tobytes()
+        column = self.others.get(key)
+        if column is None:
+            column = self.others[key] = self.maps @ unit_map
+        return column
+
+    def __getitem__(self, k: int) -> np.ndarray:
+        column = self.columns.get(int(k))
+        if column is None:
+            column = self.columns[int(k)] = self.maps @ self.maps[int(k)].toarray().ravel()
+        return column
 
 
 class ImprovedSearch:
@@ -232,7 +264,10 @@ class ImprovedSearch:
         self.candidate_maps = problem.maps.unit_maps(self.candidates)
         self.candidate_power = np.einsum("cx,cx->c", self.candidate_maps, self.candidate_maps)
         large = self.candidate_maps.size >= GRAM_MIN_ENTRIES and problem.norm == "l2"
-        self.gram = self.candidate_maps @ self.candidate_maps.T if large else None
+        if large and getattr(problem.maps, "cutoff", None) is not None:
+            self.gram = _LazyGram(problem.maps.sparse_unit_maps(self.candidates))
+        else:
+            self.gram = self.candidate_maps @ self.candidate_maps.T if large else None
         self.restarts = restarts
         self.kick_fraction = kick_fraction
         self.max_sweeps = max_sweeps
@@ -298,14 +333,17 @@ class ImprovedSearch:
         a running ``maps @ (target - total)`` (exact at the start of the pass) plus light i's
         Gram column, instead of one (C, n) product per light."""
         moved = False
-        running = None if self.gram is None else self.candidate_maps @ (self.problem.target
-                                                                        - layout.total)
+        # a lazy Gram (cut-off maps) multiplies by the sparse candidate maps, the same products
+        product = (self.gram.maps.__matmul__ if isinstance(self.gram, _LazyGram)
+                   else self.candidate_maps.__matmul__)
+        running = None if self.gram is None else product(self.problem.target - layout.total)
         for i in range(len(layout.positions)):
             projection = None
             if running is not None:
                 k = layout.candidate[i]
-                column = (self.gram[k] if k >= 0
-                          else self.candidate_maps @ layout.maps[i])
+                column = (self.gram[k] if k >= 0 else
+                          self.gram.off_lattice(layout.positions[i], layout.maps[i])
+                          if isinstance(self.gram, _LazyGram) else product(layout.maps[i]))
                 before = layout.brightness[i]
                 projection = running + before * column
             if layout.try_move(i, self.candidates, self.candidate_maps, self.tol,

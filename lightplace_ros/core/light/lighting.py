@@ -23,17 +23,33 @@ Estimator (why it does not depend on the ray count or on the query points):
   boxes; disc reflections are binned by the nearest lattice wedge.
 * Workspace walls are open by default (a ray stops there); ``World.reflective_walls`` makes
   them mirrors with ``World.wall_reflectivity``.
+
+Cut-off (large maps, issue 34; the level field ``light_cutoff``): with ``cutoff`` = R metres, a
+light's map is the exact value above at the points within R of it and 0 beyond, computed for
+nearby lights at once on the points of their window only (a point's value does not depend on
+which other points are asked, see above), and cached per light position and point set
+(``CACHE_BYTES``). Time and memory then grow with the lights and the cells within R, not with
+the lights times all cells. The error is the light beyond R: at most P b / R^2 per light and
+cell from the direct term (and 0.35 of that per bounce); ``lightplace bench --only scaling``
+prints it against the exact model. ``cutoff=None`` (every level that does not set it, the
+13x13 levels among them) is the exact model, unchanged.
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 
 from lightplace_ros.core.light.world import World
 
 _PUSH = 1e-9        # move a reflected ray's origin off the surface it left (metres)
 _V_RESOLUTION = 1e-7  # virtual sources closer than this are one source (metres)
+#: bytes of cut-off light maps a LightModel keeps (least recently used dropped first)
+CACHE_BYTES = 256 * 2**20
+#: side (m) of the squares whose lights share one window of points (cut-off model)
+_WINDOW_TILE = 2.0
 
 
 class LightingError(ValueError):
@@ -98,7 +114,8 @@ class LightModel:
     """The analytical light model of one world, with ``n_reflections`` specular bounces."""
 
     def __init__(self, world: World, n_reflections: int = 1, intensity_constant: float = 100.0,
-                 clip_distance: float = 0.316, n_rays: int = 256) -> None:
+                 clip_distance: float = 0.316, n_rays: int = 256,
+                 cutoff: float | None = None) -> None:
         if int(n_reflections) != n_reflections or n_reflections < 0:
             raise LightingError(f"n_reflections must be a non-negative integer, got {n_reflections}")
         if int(n_rays) != n_rays or n_rays < 8 or n_rays % 2:
@@ -111,15 +128,82 @@ class LightModel:
         self.intensity_constant = float(intensity_constant)
         self.clip_distance = float(clip_distance)
         self.n_rays = int(n_rays)
+        if cutoff is not None and not cutoff > 0:
+            raise LightingError(f"cutoff must be positive (None: no cut-off), got {cutoff}")
+        self.cutoff = None if cutoff is None else float(cutoff)
+        self._cache: OrderedDict = OrderedDict()
+        self._cache_bytes = 0
         angles = (np.arange(self.n_rays) + 0.5) * (2 * np.pi / self.n_rays)
         self._ray_dirs = np.stack([np.cos(angles), np.sin(angles)], axis=1)
 
     def intensity(self, config: LightConfiguration, points: np.ndarray) -> np.ndarray:
         """(M,) light at ``points`` (M, 2) from the configured lights."""
+        if self.cutoff is not None:
+            return self.sparse_unit_maps(config.positions, points).T @ config.brightness
         return config.brightness @ self.unit_maps(config.positions, points)
 
     def unit_maps(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
         """(N, M): light at each point from each light at brightness 1."""
+        if self.cutoff is not None:
+            return self.sparse_unit_maps(positions, points).toarray()
+        return self.exact_unit_maps(positions, points)
+
+    def sparse_unit_maps(self, positions: np.ndarray, points: np.ndarray) -> sparse.csr_matrix:
+        """(N, M) CSR: each light's map at the points within ``cutoff`` of it (the exact values
+        there), nothing beyond. Without a cut-off: ``exact_unit_maps`` as a sparse matrix."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if self.cutoff is None:
+            return sparse.csr_matrix(self.exact_unit_maps(positions, points))
+        points_key = (points.shape[0], hash(points.tobytes()))
+        keys = [(points_key, p.tobytes()) for p in positions]
+        missing = [i for i, key in enumerate(keys) if key not in self._cache]
+        fresh = self._compute_windows(positions[np.unique(missing)], points) if missing else {}
+        rows = []
+        for key in keys:
+            if key in self._cache:
+                self._cache.move_to_end(key)
+                rows.append(self._cache[key])
+            else:
+                rows.append(fresh[key[1]])
+        for position, entry in fresh.items():
+            self._store((points_key, position), entry)
+        indptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        indptr[1:] = np.cumsum([r[0].size for r in rows])
+        indices = np.concatenate([r[0] for r in rows]) if rows else np.zeros(0, np.int32)
+        data = np.concatenate([r[1] for r in rows]) if rows else np.zeros(0)
+        return sparse.csr_matrix((data, indices, indptr), shape=(positions.shape[0], points.shape[0]))
+
+    def _compute_windows(self, positions: np.ndarray, points: np.ndarray) -> dict:
+        """Cut-off maps of ``positions`` (position bytes -> (point indices, values)), lights of
+        one ``_WINDOW_TILE`` square together on the points within the square grown by the
+        cut-off."""
+        r = self.cutoff
+        out = {}
+        tile = np.floor(positions / _WINDOW_TILE).astype(np.int64)
+        _, group = np.unique(tile, axis=0, return_inverse=True)
+        for g in range(int(group.max()) + 1):
+            members = np.flatnonzero(group.ravel() == g)
+            lo = positions[members].min(axis=0) - r
+            hi = positions[members].max(axis=0) + r
+            window = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+            maps = (self.exact_unit_maps(positions[members], points[window]) if window.size
+                    else np.zeros((members.size, 0)))
+            for row, i in enumerate(members):
+                d = np.hypot(points[window, 0] - positions[i, 0], points[window, 1] - positions[i, 1])
+                near = np.flatnonzero(d <= r)
+                out[positions[i].tobytes()] = (window[near].astype(np.int32), maps[row, near])
+        return out
+
+    def _store(self, key, entry) -> None:
+        self._cache[key] = entry
+        self._cache_bytes += entry[0].nbytes + entry[1].nbytes
+        while self._cache_bytes > CACHE_BYTES and len(self._cache) > 1:
+            _, (idx, val) = self._cache.popitem(last=False)
+            self._cache_bytes -= idx.nbytes + val.nbytes
+
+    def exact_unit_maps(self, positions: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(N, M): the exact model (no cut-off) at each point from each light at brightness 1."""
         positions = np.asarray(positions, dtype=float).reshape(-1, 2)
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         maps = self._direct(positions, points)

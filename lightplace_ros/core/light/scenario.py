@@ -54,14 +54,18 @@ def _is_number(value) -> bool:
         and bool(np.isfinite(value))
 
 
-def truth_model(world: World, clip_distance: float = CLIP_DISTANCE) -> LightModel:
-    """The simulated truth: 5 reflections (what the simulated sensor measures)."""
-    return LightModel(world, TRUTH_REFLECTIONS, INTENSITY_CONSTANT, clip_distance)
+def truth_model(world: World, clip_distance: float = CLIP_DISTANCE,
+                cutoff: float | None = None) -> LightModel:
+    """The simulated truth: 5 reflections (what the simulated sensor measures); ``cutoff``:
+    the level's ``light_cutoff`` (None: exact)."""
+    return LightModel(world, TRUTH_REFLECTIONS, INTENSITY_CONSTANT, clip_distance, cutoff=cutoff)
 
 
-def prediction_model(world: World, clip_distance: float = CLIP_DISTANCE) -> LightModel:
-    """The robot's analytical prediction: 1 reflection."""
-    return LightModel(world, PREDICTION_REFLECTIONS, INTENSITY_CONSTANT, clip_distance)
+def prediction_model(world: World, clip_distance: float = CLIP_DISTANCE,
+                     cutoff: float | None = None) -> LightModel:
+    """The robot's analytical prediction: 1 reflection (``cutoff`` as in ``truth_model``)."""
+    return LightModel(world, PREDICTION_REFLECTIONS, INTENSITY_CONSTANT, clip_distance,
+                      cutoff=cutoff)
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,7 @@ class TaskLevel:
     spacing: float = 0.35
     clip_distance: float = CLIP_DISTANCE
     placement_objective: str = "l2"
+    light_cutoff: float | None = None
     obstacles: tuple | None = None
     target_lights: tuple | None = None
     unknown_lights: tuple | None = None
@@ -129,6 +134,11 @@ class TaskLevel:
         if not 0.0 < self.clip_distance < self.spacing:
             raise ScenarioError(f"level {self.name!r}: clip_distance must be in (0, spacing = "
                                 f"{self.spacing}) m, got {self.clip_distance}")
+        if self.light_cutoff is not None and not (_is_number(self.light_cutoff)
+                                                  and self.light_cutoff > self.spacing):
+            raise ScenarioError(f"level {self.name!r}: light_cutoff must be a number of metres "
+                                f"above the spacing {self.spacing} (or left out: exact), got "
+                                f"{self.light_cutoff!r}")
         if self.placement_objective not in PLACEMENT_OBJECTIVES:
             raise ScenarioError(f"level {self.name!r}: placement_objective must be one of "
                                 f"{', '.join(PLACEMENT_OBJECTIVES)}, got {self.placement_objective!r}")
@@ -233,11 +243,11 @@ class Scenario:
 
     def truth_model(self) -> LightModel:
         """The simulated truth of this scenario's world, with the level's clip distance."""
-        return truth_model(self.world, self.level.clip_distance)
+        return truth_model(self.world, self.level.clip_distance, self.level.light_cutoff)
 
     def prediction_model(self) -> LightModel:
-        """The robot's 1-reflection prediction, with the level's clip distance."""
-        return prediction_model(self.world, self.level.clip_distance)
+        """The robot's 1-reflection prediction, with the level's clip distance and cut-off."""
+        return prediction_model(self.world, self.level.clip_distance, self.level.light_cutoff)
 
 
 def regimes() -> dict[str, dict]:
@@ -349,8 +359,9 @@ def make_scenario(level: TaskLevel | str, env_seed: int, run_seed: int,
             raise ScenarioError(f"{where}: {exc}; list the measured obstacles too or use another "
                                 "env_seed") from None
     points = world.cell_centres[world.free_cells]
-    desired = truth_model(bounds, level.clip_distance).intensity(target_lights, points)
-    unknown = truth_model(world, level.clip_distance).intensity(unknown_lights, points)
+    cutoff = level.light_cutoff
+    desired = truth_model(bounds, level.clip_distance, cutoff).intensity(target_lights, points)
+    unknown = truth_model(world, level.clip_distance, cutoff).intensity(unknown_lights, points)
     start_cell = int(_rng("lightplace.scenario.start", env_seed, run_seed).choice(_largest_component(world)))
     return Scenario(level, world, unknown_lights, target_lights, desired, unknown, start_cell,
                     int(env_seed), int(run_seed), regime)
