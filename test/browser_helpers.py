@@ -1,11 +1,13 @@
 """A real headless Chromium driven over the Chrome DevTools protocol (CDP) with ``websockets``:
 no WebDriver. Chromium comes from the system's package manager (``chromium``; scripts/test.sh
-installs it when missing)."""
+installs it when missing and it runs as root with apt). Without it the browser tests are skipped
+with one line saying how to install it, except on CI (``CI=true``), where they fail instead."""
 from __future__ import annotations
 
 import base64
 import contextlib
 import json
+import os
 import shutil
 import subprocess
 import time
@@ -14,13 +16,28 @@ from pathlib import Path
 from websockets.sync.client import connect
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or "chromium"
+#: what the skip says (scripts/test.sh installs it itself where it may)
+INSTALL = "install it with `sudo apt-get install chromium` (Debian/Ubuntu) to run it"
 PHONE = {"width": 390, "height": 844, "deviceScaleFactor": 2, "mobile": True}
+
+
+def require_chromium() -> None:
+    """Skip the calling test when no chromium is installed (one line: how to install it); on
+    CI (``CI=true``), which installs it as root, fail instead: CI never skips the browser."""
+    import pytest
+    if shutil.which(CHROMIUM):
+        return
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"no chromium on CI (scripts/test.sh installs it as root): {CHROMIUM!r} "
+                    "not found")
+    pytest.skip(f"no headless browser (chromium): {INSTALL}")
 
 
 class Browser:
     """One Chromium process; ``page(url)`` opens a tab."""
 
     def __init__(self, profile: Path):
+        require_chromium()
         profile.mkdir(parents=True, exist_ok=True)
         self.proc = subprocess.Popen(
             [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",

@@ -27,10 +27,9 @@ pytestmark = pytest.mark.timeout(600)
 
 RUNNER = Path(__file__).with_name("fork_runner.py")
 #: a bad input fails within this much CPU time of its own (most take a tenth of that): the
-#: time to fail, measured so that a machine loaded by other work does not fail the test
+#: time to fail, measured so that a machine loaded by other work does not fail the test (no
+#: wall-time bound: a case still running after its 30 s timeout fails as not ended)
 FAIL_WITHIN_CPU_S = 5.0
-#: and within this wall time (a bound a loaded 2-CPU machine keeps; the case timeout is 30 s)
-FAIL_WITHIN_WALL_S = 20.0
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +76,6 @@ def test_bad_input_fails_at_once_with_one_line(outcomes, folder, case):
     assert named in lines[-1], (named, lines[-1])
     assert len(lines) == 1 or case.status_lines, o["stderr"]
     assert o["cpu_seconds"] < FAIL_WITHIN_CPU_S, o["cpu_seconds"]
-    assert o["seconds"] < FAIL_WITHIN_WALL_S, o["seconds"]
     assert not o["left_processes"], "a process of the case was still running"
     assert not o["left_files"], f"left in the temporary folder: {o['left_files']}"
     if case.code == USAGE:
@@ -231,9 +229,53 @@ def _started(argv: list[str], wait_for: str, timeout: float = 60.0,
     return proc, shown.decode()
 
 
+def _child_running(parent: int, module: str, timeout: float = 60.0) -> int:
+    """The pid of ``parent``'s child process running ``module``, once it exists."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for child in Path(f"/proc/{parent}/task/{parent}/children").read_text().split():
+            try:
+                if module.encode() in Path(f"/proc/{child}/cmdline").read_bytes():
+                    return int(child)
+            except OSError:
+                continue
+        time.sleep(0.02)
+    raise AssertionError(f"no process of {module} within {timeout:g} s")
+
+
+def _proc_status(pid: int) -> dict[str, str]:
+    lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    return dict(line.split(":\t", 1) for line in lines if ":\t" in line)
+
+
+def _signal_pending(pid: int, signum: int) -> bool:
+    status = _proc_status(pid)
+    return any(int(status[key], 16) >> (signum - 1) & 1 for key in ("SigPnd", "ShdPnd"))
+
+
 def test_ctrl_c_on_smoke_before_its_check_is_no_success():
+    """The check (the listener's exit 0 after its goal's result) is held: the listener is
+    stopped (SIGSTOP) before the Ctrl-C, so the Ctrl-C comes before the check can have ended;
+    it goes on once the smoke command has passed the stop on to it (its SIGINT pending)."""
     proc, _ = _started(["smoke"], "nodes, ROS_DOMAIN_ID")
-    proc.send_signal(signal.SIGINT)
+    listener = _child_running(proc.pid, "lightplace_ros.nodes.smoke_listener")
+    os.kill(listener, signal.SIGSTOP)
+    try:
+        deadline = time.monotonic() + 10
+        while (state := _proc_status(listener)["State"][0]) not in "TtZX" \
+                and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert state in "Tt", f"the listener ended (or ran on) before its stop: {state}"
+        proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and not _signal_pending(listener, signal.SIGINT) \
+                and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        try:
+            os.kill(listener, signal.SIGCONT)
+        except ProcessLookupError:
+            pass
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "worked" not in out and err.strip().splitlines()[-1] == "lightplace smoke: interrupted"

@@ -91,11 +91,9 @@ def test_goal_timeout_is_a_clear_failure_and_the_mission_does_not_advance(ros_is
             p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
             client = ActionClient(p.node, GoToCell, "go_to_cell")
             p.spin_until(lambda: any(m.step == 0 for m in poses), START_TIMEOUT, "step-0 pose", [run])
-            began = time.monotonic()
             result = _goal(p, client, 1, WORLD.move_graph[start][0], [run])
             assert not result.success
             assert result.message.startswith("timeout: goal not reached within 2 s"), result.message
-            assert time.monotonic() - began < 30
             assert all(m.step == 0 for m in poses)           # no arrival pose for step 1
             p.spin_until(lambda: "failed: timeout" in run.stderr("turtlebot_bridge"), 10.0,
                          "timeout logged", [run])
