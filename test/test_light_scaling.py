@@ -1,0 +1,134 @@
+"""Issue 34's light side: the cut-off light model against the exact one, the warehouse levels,
+and the large-map placer against brute force (small cases only: every test here is cheap)."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from lightplace_ros.core.decision import placement_search
+from lightplace_ros.core.decision.placement import PlacementParams, place_lights
+from lightplace_ros.core.decision.placement_problem import optimal_brightness, small_l2_brightness
+from lightplace_ros.core.light import warehouse
+from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
+from lightplace_ros.core.light.local_maps import CutoffMaps, cells_within
+from lightplace_ros.core.light.scenario import LEVEL_DIR, ScenarioError, TaskLevel, load_level
+from lightplace_ros.core.light.world import Box, World
+
+P, CLIP = 100.0, 0.316
+
+
+def _points(world: World) -> np.ndarray:
+    return world.cell_centres[world.free_cells]
+
+
+def test_cutoff_single_light_is_the_inverse_square_law_within_the_radius():
+    world = World(nx=20, ny=20, spacing=0.35)
+    points, light, radius = _points(world), np.array([[2.0, 3.1]]), 2.5
+    model = LightModel(world, n_reflections=0, intensity_constant=P, clip_distance=CLIP,
+                       cutoff=radius)
+    got = model.unit_maps(light, points)[0]
+    d = np.linalg.norm(points - light, axis=1)
+    closed = P / np.maximum(d, CLIP) ** 2
+    np.testing.assert_allclose(got[d <= radius], closed[d <= radius], rtol=1e-12)
+    assert np.all(got[d > radius] == 0.0)
+    # the stated error: at most P b / R^2 per cell beyond the radius
+    assert np.max(closed[d > radius]) <= P / radius ** 2
+
+
+@pytest.mark.parametrize("reflections", [1, 5])
+def test_cutoff_equals_the_exact_model_within_the_radius_with_obstacles(reflections):
+    boxes = (Box(1.5, 1.5, 0.3, 0.6), Box(3.2, 2.4, 0.5, 0.2), Box(2.0, 3.6, 0.25, 0.25))
+    world = World(nx=13, ny=13, spacing=0.35, obstacles=boxes)
+    points = _points(world)
+    lights = np.array([[0.6, 0.7], [2.6, 1.1], [3.9, 3.9], [0.5, 4.0]])
+    radius = 2.0
+    exact = LightModel(world, reflections, P, CLIP).unit_maps(lights, points)
+    cut = LightModel(world, reflections, P, CLIP, cutoff=radius)
+    got = cut.unit_maps(lights, points)
+    within = np.linalg.norm(points[None] - lights[:, None], axis=2) <= radius
+    np.testing.assert_allclose(got[within], exact[within], rtol=1e-12, atol=0.0)
+    assert np.all(got[~within] == 0.0)
+    # beyond the radius the direct light alone is below P / R^2; with the bounces the exact
+    # model stays within (1 + 0.35 per bounce and face seen) of that: here below 2 P / R^2
+    assert np.max(exact[~within]) <= 2 * P / radius ** 2
+    # cached maps come back unchanged, in any order and mix of cached and new positions
+    again = cut.unit_maps(np.vstack([lights[::-1], [[1.0, 2.9]]]), points)
+    np.testing.assert_array_equal(again[:4], got[::-1])
+    config = LightConfiguration(lights, np.array([0.2, 1.0, 0.5, 0.7]))
+    np.testing.assert_allclose(cut.intensity(config, points), config.brightness @ got, rtol=1e-12)
+
+
+def test_cutoff_must_be_positive_and_a_level_cutoff_above_the_spacing():
+    with pytest.raises(ValueError, match="cutoff"):
+        LightModel(World(), cutoff=0.0)
+    with pytest.raises(ScenarioError, match="light_cutoff"):
+        TaskLevel("x", 0, 1, 1, 1, light_cutoff=0.2)
+
+
+@pytest.mark.parametrize("side", [57, 100])
+def test_warehouse_level_files_follow_the_rule(side):
+    path = LEVEL_DIR / f"warehouse{side}.yaml"
+    assert path.read_text() == warehouse.level_text(side)
+    level = load_level(f"warehouse{side}")
+    assert level.grid == (side, side) and level.spacing == 0.35 and level.light_cutoff == 10.0
+    lights = np.array(level.target_lights)
+    k = round(side * 0.35 / warehouse.LIGHT_PITCH)
+    assert len(lights) == k * k == level.n_configured_lights
+    nearest = np.sort(np.linalg.norm(lights[:, None] - lights[None], axis=2), axis=1)[:, 1]
+    assert nearest.min() >= 3.0                                  # several metres apart
+    np.testing.assert_allclose(np.diff(np.unique(lights[:, 1])), side * 0.35 / k)  # rows 5 m
+    racks = level.obstacles
+    assert len(racks) == len(warehouse.racks(side)) >= 8
+    assert all(r.half_h / r.half_w >= 5 for r in racks)          # long, not squares
+    assert 2 <= level.n_unknown_lights <= 10 and level.unknown_brightness == 0.5
+
+
+def test_warehouse_counts_grow_like_a_hall():
+    counts = {s: (len(warehouse.racks(s)), len(warehouse.target_lights(s))) for s in (57, 100, 150)}
+    assert counts == {57: (8, 16), 100: (24, 49), 150: (52, 100)}
+    # warehouse40 (level A per area) stays as it was
+    assert load_level("warehouse40").n_configured_lights == 95
+
+
+def test_small_normal_equations_give_the_bounded_least_squares_minimiser():
+    rng = np.random.default_rng(3)
+    maps = rng.uniform(0, 5, size=(6, 300))
+    target = np.array([0.3, 1.4, 0.0, 0.8, -0.2, 0.5]) @ maps + rng.normal(0, 0.1, 300)
+    b_big, e_big = optimal_brightness(maps, target, "l2")
+    b_small, e_small = small_l2_brightness(maps, target)
+    np.testing.assert_allclose(b_small, b_big, atol=1e-9)
+    assert e_small == pytest.approx(e_big, rel=1e-9)
+
+
+@pytest.mark.parametrize("fixed", [None, 1.0])
+def test_large_map_placer_finds_the_brute_force_optimum(monkeypatch, fixed):
+    """A 6x6 room on the cut-off path (0.7 m candidates: 9 of them), two lights, the target
+    made by two candidates: brute force over every pair is 0 there; so is the placer (its lazy
+    Gram forced on)."""
+    monkeypatch.setattr(placement_search, "GRAM_MIN_ENTRIES", 0)
+    world = World(nx=6, ny=6, spacing=0.35)
+    maps = CutoffMaps(LightModel(world, 1, P, CLIP, cutoff=1.2), _points(world))
+    xs = np.arange(0.35, 2.1, 0.7)
+    candidates = np.stack(np.meshgrid(xs, xs), axis=-1).reshape(-1, 2)
+    brightness = np.array([1.0, 1.0]) if fixed else np.array([0.6, 1.0])
+    chosen = candidates[[1, 6]]
+    target = brightness @ maps.unit_maps(chosen)
+    unit = maps.unit_maps(candidates)
+    brute = min(float(np.sum((target - brightness @ unit[[i, j]]) ** 2))
+                for i, j in itertools.product(range(len(candidates)), repeat=2))
+    assert brute == 0.0
+    result = place_lights(world, target, np.zeros_like(target), 2, maps, mode="improved",
+                          rng=np.random.default_rng(0), fixed_brightness=fixed, objective="l2",
+                          params=PlacementParams(large_refine_steps=()))
+    assert result.objective <= brute + 1e-9 * float(target @ target)
+    got = {tuple(np.round(p, 6)) for p in result.configuration.positions}
+    assert got == {tuple(np.round(p, 6)) for p in chosen}
+
+
+def test_cells_within_bounds_a_cutoff_map():
+    world = World(nx=80, ny=80, spacing=0.35)
+    model = LightModel(world, 0, P, CLIP, cutoff=4.0)
+    m = model.sparse_unit_maps(np.array([[14.0, 14.0]]), _points(world))
+    assert m.nnz <= cells_within(4.0, 0.35)
