@@ -132,3 +132,12 @@ def test_cells_within_bounds_a_cutoff_map():
     model = LightModel(world, 0, P, CLIP, cutoff=4.0)
     m = model.sparse_unit_maps(np.array([[14.0, 14.0]]), _points(world))
     assert m.nnz <= cells_within(4.0, 0.35)
+
+
+def test_footprint_light_term_of_a_cutoff_level_is_far_below_the_basis():
+    from lightplace_ros.core.footprint import light_model_bytes, mission_peak_bytes
+    basis = light_model_bytes((100, 100), 0.35)
+    cut = light_model_bytes((100, 100), 0.35, 10.0)
+    assert basis > 3e9 and cut < 0.5e9
+    assert mission_peak_bytes((100, 100), 0.35, 4000, 10.0)["transport basis"] == cut
+    assert mission_peak_bytes((13, 13), 0.35, 4000)["transport basis"] == light_model_bytes((13, 13), 0.35)

@@ -5,7 +5,9 @@ used here: a grid is refused before its obstacles are drawn). Float64 throughout
 
 * transport basis (``core/light/transport.py``): the map of a unit light at every node of a
   lattice over the workspace (spacing ``lattice_spacing_for`` the grid: 0.05 m, or half a cell
-  where that would exceed ``BASIS_BUDGET_BYTES``), at every free cell: nodes x n;
+  where that would exceed ``BASIS_BUDGET_BYTES``), at every free cell: nodes x n; on a level
+  with ``light_cutoff`` instead the cut-off maps (``core.light.local_maps.cutoff_bytes``: the
+  placer's candidates x n, and each light's cells within the cut-off, cached);
 * factor-graph belief (``core/belief/factor_graph.py``): 2n variables; up to ``dense_limit``
   the dense joint covariance (2n)^2, with the information matrix, its Cholesky factor, the
   inverse and the symmetrised result alive at once while it is formed (about 6 copies);
@@ -24,6 +26,7 @@ import os
 
 from lightplace_ros.core.belief.params import load_belief_params
 from lightplace_ros.core.params import params_file
+from lightplace_ros.core.light.local_maps import cutoff_bytes
 from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, lattice_spacing_for
 
 #: the interpreter with numpy, scipy, gtsam and matplotlib loaded
@@ -37,16 +40,29 @@ SPARSE_COPIES, GP_COPIES = 2, 4
 REACH_ROWS, PLANNER_COPIES = 2 * 15 * 16 + 1, 3
 
 
-def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int) -> dict[str, int]:
-    """Estimated peak bytes of a mission on a ``grid`` = (nx, ny) grid of ``spacing`` m whose
-    factor graph stays dense up to ``dense_limit`` variables (``FactorGraphParams``), by part (``base``, ``transport basis``, ``belief``, ``planner``); the sum is the peak."""
+def light_model_bytes(grid: tuple[int, int], spacing: float,
+                      light_cutoff: float | None = None) -> int:
+    """The light model's part of a mission's peak: the transport basis, or with a
+    ``light_cutoff`` the cut-off maps (``local_maps.cutoff_bytes``)."""
     nx, ny = (int(v) for v in grid)
-    n = nx * ny
+    if light_cutoff is not None:
+        from lightplace_ros.core.decision.placement import PlacementParams
+        return cutoff_bytes((nx, ny), spacing, light_cutoff, PlacementParams().large_candidate_spacing)
     step = lattice_spacing_for(nx, ny, spacing)
     lattice_nodes = lattice_axis(0.0, nx * spacing, step).size * lattice_axis(0.0, ny * spacing, step).size
+    return lattice_nodes * nx * ny * FLOAT_BYTES
+
+
+def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int,
+                       light_cutoff: float | None = None) -> dict[str, int]:
+    """Estimated peak bytes of a mission on a ``grid`` = (nx, ny) grid of ``spacing`` m whose
+    factor graph stays dense up to ``dense_limit`` variables (``FactorGraphParams``), by part (``base``, ``transport basis``, ``belief``, ``planner``); the sum is the peak.
+    ``light_cutoff``: the level's (``light_model_bytes``)."""
+    nx, ny = (int(v) for v in grid)
+    n = nx * ny
     factor_graph = (DENSE_COPIES * (2 * n) ** 2 if 2 * n <= dense_limit else SPARSE_COPIES * n * n)
     return {"base": BASE_BYTES,
-            "transport basis": lattice_nodes * n * FLOAT_BYTES,
+            "transport basis": light_model_bytes((nx, ny), spacing, light_cutoff),
             "belief": max(factor_graph, GP_COPIES * n * n) * FLOAT_BYTES,
             "planner": PLANNER_COPIES * min(n, REACH_ROWS) * n * FLOAT_BYTES}
 
@@ -57,17 +73,19 @@ def largest_dense_side(dense_limit: int) -> int:
     return math.isqrt(dense_limit // 2)
 
 
-def largest_square_grid(budget_bytes: float, spacing: float, dense_limit: int) -> int:
+def largest_square_grid(budget_bytes: float, spacing: float, dense_limit: int,
+                        light_cutoff: float | None = None) -> int:
     """The largest side s such that a mission on an s x s grid fits in ``budget_bytes``
     (1 when not even a 2 x 2 grid fits)."""
     side = 1
-    while sum(mission_peak_bytes((side + 1, side + 1), spacing, dense_limit).values()) <= budget_bytes:
+    while sum(mission_peak_bytes((side + 1, side + 1), spacing, dense_limit,
+                                 light_cutoff).values()) <= budget_bytes:
         side += 1
     return side
 
 
 def grid_refusal(grid: tuple[int, int], spacing: float, dense_limit: int,
-                 available_bytes: float) -> str | None:
+                 available_bytes: float, light_cutoff: float | None = None) -> str | None:
     """Why a mission on a ``grid`` of ``spacing`` m should not start, in one line, or None.
 
     Two rules: the factor graph must stay dense (beyond ``dense_limit`` variables its exact
@@ -82,10 +100,10 @@ def grid_refusal(grid: tuple[int, int], spacing: float, dense_limit: int,
                 f"params/belief.yaml dense_limit {dense_limit} variables); beyond, sparse solves "
                 f"cost seconds to minutes per step. Use a coarser spacing (the same floor in "
                 f"fewer cells) or map the floor in parts")
-    parts = mission_peak_bytes(grid, spacing, dense_limit)
+    parts = mission_peak_bytes(grid, spacing, dense_limit, light_cutoff)
     need = sum(parts.values())
     if need > available_bytes:
-        side = largest_square_grid(available_bytes, spacing, dense_limit)
+        side = largest_square_grid(available_bytes, spacing, dense_limit, light_cutoff)
         biggest = max(parts, key=parts.get)
         return (f"a mission on the {nx}x{ny} grid needs about {_gib(need)} ({biggest} "
                 f"{_gib(parts[biggest])}) but {_gib(available_bytes)} is available; grids up to "
@@ -109,7 +127,8 @@ def level_refusal(task_level) -> str | None:
     """``grid_refusal`` of a task level's grid on this machine now: with the belief's
     ``dense_limit`` (params/belief.yaml) and the memory available."""
     dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
-    return grid_refusal(task_level.grid, task_level.spacing, dense_limit, available_memory_bytes())
+    return grid_refusal(task_level.grid, task_level.spacing, dense_limit, available_memory_bytes(),
+                        getattr(task_level, "light_cutoff", None))
 
 
 def _gib(n_bytes: float) -> str:
