@@ -288,7 +288,8 @@ class FactorGraphBelief(HistoryBelief):
     # --- events ---------------------------------------------------------------------------
     def _configured_state(self, pred: np.ndarray):
         if self._sparse is not None:
-            return self._sparse.configured(pred)
+            with single_threaded_blas():
+                return self._sparse.configured(pred)
         past = self._carry_over() if self._measurements else self._past
         p = self.params
         sig = p.analytical_sigma(pred)
@@ -321,7 +322,8 @@ class FactorGraphBelief(HistoryBelief):
     def _apply_measurement(self, pos: int, value: float) -> None:
         if self._sparse is not None:
             self._measured.add(pos)
-            self._sparse.measure(pos, value)
+            with single_threaded_blas():
+                self._sparse.measure(pos, value)
             return
         sigma = self.params.measurement_sigma
         a = np.array([[1.0 / sigma]])
@@ -414,7 +416,8 @@ class FactorGraphBelief(HistoryBelief):
         self._require_configuration()
         positions = np.asarray(positions, dtype=int)
         if not self._dense():
-            return self._sparse.covariance_rows(positions)
+            with single_threaded_blas():
+                return self._sparse.covariance_rows(positions)
         n, j = self.n, self.joint_covariance()
         t = j[positions] + j[n + positions]            # rows of T J, T = [I I]
         return t[:, :n] + t[:, n:]
@@ -438,7 +441,8 @@ class FactorGraphBelief(HistoryBelief):
             j = self.joint_covariance()
             t = j[:n] + j[n:]                         # T J with T = [I I]
             return t[:, positions] + t[:, n + positions]
-        return self._sparse.covariance_rows(positions).T
+        with single_threaded_blas():
+            return self._sparse.covariance_rows(positions).T
 
 
 def _subtract_outer(a: np.ndarray, x: np.ndarray, y: np.ndarray, rows: int = 256) -> None:

@@ -13,6 +13,12 @@ weakness) and a Gaussian noise term. Outputs, in the Belief protocol's terms:
 
 Hyperparameters come from ``GPParams``; with ``fit_hyperparameters`` they are re-fitted by
 maximum marginal likelihood after every measurement (deterministic, so ``replay`` reproduces it).
+
+Large maps: up to ``FULL_COVARIANCE_CELLS`` free cells the posterior covariance over all cells is
+formed (n^2, the 13x13 to 40x40 results depend on its exact rounding). Beyond, nothing n^2 is
+kept and the posterior is still exact: with m measurements, ``V = chol(K_mm + noise)^-1 K_mn``
+(m x n) gives the variances ``s^2 - sum_i V_ix^2`` and any covariance rows
+``K(P, .) - V[:, P]^T V`` on demand (O(m n) per step, O(|P| n) per row set).
 """
 from __future__ import annotations
 
@@ -24,6 +30,8 @@ from lightplace_ros.core.belief.factor_graph import HistoryBelief
 from lightplace_ros.core.belief.params import GPParams
 from lightplace_ros.core.light.world import World
 
+#: beyond this many free cells the full n x n posterior covariance is never formed
+FULL_COVARIANCE_CELLS = 2000
 _LOG_BOUNDS = np.log([(0.1, 10.0), (0.1, 1.0e3), (0.1, 100.0)])   # lengthscale, signal, noise
 
 
@@ -52,6 +60,7 @@ class ResidualGPBelief(HistoryBelief):
         self._positions: list[int] = []
         self._residuals: list[float] = []
         self._cache: tuple | None = None
+        self._rowwise = self.n > FULL_COVARIANCE_CELLS     # large map (module docstring)
 
     def _configured_state(self, pred: np.ndarray) -> None:
         return None  # residuals keep the prediction of their own configuration
@@ -78,9 +87,32 @@ class ResidualGPBelief(HistoryBelief):
         self._cache = None
         return self.hyper
 
+    def _large(self) -> bool:
+        return self._rowwise
+
+    def _factor(self) -> tuple[np.ndarray, np.ndarray]:
+        """Large maps: the posterior mean of the residual and V (m x n, module docstring)."""
+        self._require_configuration()
+        if self._cache is None:
+            lengthscale, signal, noise = self.hyper
+            if not self._positions:
+                self._cache = (np.zeros(self.n), np.zeros((0, self.n)))
+            else:
+                x = self._centres[self._positions]
+                k = se_kernel(x, x, lengthscale, signal) + noise ** 2 * np.eye(len(x))
+                chol = np.linalg.cholesky(k)
+                cross = se_kernel(x, self._centres, lengthscale, signal)       # (m, n)
+                alpha = cho_solve((chol, True), np.asarray(self._residuals))
+                self._cache = (cross.T @ alpha, solve_triangular(chol, cross, lower=True))
+        return self._cache
+
     def _posterior(self) -> tuple[np.ndarray, np.ndarray]:
         """GP posterior (mean, covariance) of the residual at all free cells."""
         self._require_configuration()
+        if self._large():
+            mean, v = self._factor()
+            prior = se_kernel(self._centres, self._centres, *self.hyper[:2])
+            return mean, prior - v.T @ v
         if self._cache is None:
             lengthscale, signal, noise = self.hyper
             prior = se_kernel(self._centres, self._centres, lengthscale, signal)
@@ -97,6 +129,8 @@ class ResidualGPBelief(HistoryBelief):
         return self._cache
 
     def mean_unknown(self) -> np.ndarray:
+        if self._large():
+            return self._factor()[0].copy()
         return self._posterior()[0].copy()
 
     def mean_configured(self) -> np.ndarray:
@@ -105,9 +139,29 @@ class ResidualGPBelief(HistoryBelief):
 
     def _variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # Rounding can leave a tiny negative variance at well-measured cells; floor it.
+        if self._large():
+            v = self._factor()[1]
+            var_u = np.maximum(self.hyper[1] ** 2 - np.einsum("ij,ij->j", v, v), 1e-12)
+            return np.zeros(self.n), var_u, var_u
         var_u = np.maximum(np.diag(self._posterior()[1]), 1e-12)
         return np.zeros(self.n), var_u, var_u
 
     def covariance(self) -> np.ndarray:
         """Posterior covariance of L = prediction + residual (the prediction is fixed)."""
         return self._posterior()[1].copy()
+
+    def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
+        """Rows ``positions`` of the covariance of L; on large maps without the n x n matrix."""
+        positions = np.asarray(positions, dtype=int)
+        if not self._large():
+            return super().covariance_rows(positions)
+        v = self._factor()[1]
+        prior = se_kernel(self._centres[positions], self._centres, *self.hyper[:2])
+        return prior - v[:, positions].T @ v
+
+    def covariance_diagonal(self) -> np.ndarray:
+        """The diagonal of the covariance of L (on large maps: the variances, unfloored)."""
+        if not self._large():
+            return super().covariance_diagonal()
+        v = self._factor()[1]
+        return self.hyper[1] ** 2 - np.einsum("ij,ij->j", v, v)
