@@ -29,10 +29,27 @@ def default_config_dir() -> Path:
     return Path(base).expanduser() / "lightplace"
 
 
+class ConfigError(ValueError):
+    """A named config folder that cannot be used (missing, not a folder, no field.yaml)."""
+
+
 def field_params_file(config_dir: str | Path | None = None) -> Path:
-    """The params file a field start reads: the config folder's, once made, else the
-    package's ``params/field.yaml``."""
-    own = Path(config_dir or default_config_dir()).expanduser() / PARAMS_NAME
+    """The params file a field start reads: the config folder's, once made, else (no folder
+    named by ``config_dir`` or ``$LIGHTPLACE_CONFIG_DIR``) the package's
+    ``params/field.yaml``. ConfigError for a named folder that is missing, not a folder or
+    without ``field.yaml``: a typo must not start an uncalibrated run."""
+    folder = Path(config_dir or default_config_dir()).expanduser()
+    own = folder / PARAMS_NAME
+    if config_dir or os.environ.get(CONFIG_ENV):
+        named = f"--config-dir {config_dir}" if config_dir else f"${CONFIG_ENV}={folder}"
+        if not folder.exists():
+            raise ConfigError(f"{named}: no such folder (`lightplace calibrate` makes it; name "
+                              f"none to run on the package's settings)")
+        if not folder.is_dir():
+            raise ConfigError(f"{named}: not a folder")
+        if not own.is_file():
+            raise ConfigError(f"{named}: the folder has no {PARAMS_NAME} (`lightplace "
+                              f"calibrate` makes it)")
     if own.is_file():
         return own
     from lightplace_ros.core.params import params_file

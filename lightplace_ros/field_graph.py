@@ -212,6 +212,9 @@ class FieldRun:
     bag: Path
     resumed: bool = False
     parameters: dict = field(default_factory=dict)   # the params file's content
+    run_id: str = ""           # every checkpoint of the run carries it ('' = an older folder)
+    notes: tuple[str, ...] = ()    # what a resume says (an original changed since the start)
+    start: int = 1             # this start's number, from the folder's record
 
     @property
     def params_file(self) -> Path:
@@ -223,8 +226,8 @@ class FieldRun:
 
     @property
     def log_dir(self) -> Path:
-        """This start's node logs (``logs/start_N``, N counting the starts like the bags)."""
-        return self.folder / "logs" / self.bag.stem.replace("bag", "start")
+        """This start's node logs (``logs/start_N``, N the start's number in the record)."""
+        return self.folder / "logs" / f"start_{self.start}"
 
     def checkpoint(self, node: str) -> Path:
         return self.folder / "checkpoints" / f"{node}.json"
@@ -241,11 +244,29 @@ class FieldRun:
 def prepare_run(params_file: str | Path, options: FieldOptions,
                 runs_dir: str | Path = DEFAULT_RUNS_DIR, resume: str | Path | None = None,
                 now: _dt.datetime | None = None, overrides: dict | None = None) -> FieldRun:
+    """:func:`_prepare_run`; a new folder it made is removed again when it fails (no empty
+    run folder is left by a refusal)."""
+    from lightplace_ros.core.field.run_folder import RunFolderError
+    made: list[Path] = []
+    try:
+        return _prepare_run(params_file, options, runs_dir, resume, now, overrides, made)
+    except (FieldRunError, RunFolderError) as exc:
+        for folder in made:
+            shutil.rmtree(folder, ignore_errors=True)
+        raise FieldRunError(str(exc)) from None
+
+
+def _prepare_run(params_file, options, runs_dir, resume, now, overrides,
+                 made: list[Path]) -> FieldRun:
     """A new timestamped run folder under ``runs_dir`` holding a copy of ``params_file`` (with
     ``overrides`` set for every node) and the options, or with ``resume`` that run's folder as
     it was left (its own settings and options: ``params_file``, ``options`` and ``overrides``
-    are then not used). Raises FieldRunError."""
+    are then not used; ``options.rehearsal`` must be the folder's kind). The folder's record
+    (``core/field/run_folder.py``) says its kind, run id and starts; a resume checks its
+    settings are unedited and its checkpoints are this run's. Raises FieldRunError."""
     import yaml
+
+    from lightplace_ros.core.field import run_folder
 
     from lightplace_ros.core.params import read_yaml
     if resume:
@@ -253,9 +274,21 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
         if not (folder / PARAMS_FILE).is_file() or not (folder / OPTIONS_FILE).is_file():
             raise FieldRunError(f"{folder} is not a field run folder (no {PARAMS_FILE} and "
                                 f"{OPTIONS_FILE} in it)")
+        record = run_folder.read_record(folder)
+        try:
+            saved_options = read_yaml(folder / OPTIONS_FILE)
+        except ValueError as exc:     # an unreadable run.yaml: not judged a field run
+            raise FieldRunError(f"{folder}: cannot tell its kind ({exc})") from None
+        saved_kind = run_folder.folder_kind(folder, record, saved_options
+                                            if isinstance(saved_options, dict) else None)
+        run_folder.check_kind(folder, saved_kind, "rehearsal" if options.rehearsal else "field")
         if (folder / RESULT_FILE).exists():
             raise FieldRunError(f"{folder} has finished: {folder / RESULT_FILE} is written")
         options = FieldOptions.from_file(folder / OPTIONS_FILE)
+        if record is None:       # a folder from before records: adopted as it is now
+            record = run_folder.adopted_record(folder, saved_kind)
+        notes = run_folder.check_settings(folder, record)
+        run_folder.check_checkpoints(folder, record.get("run_id", ""))
     else:
         options.validate()
         source = Path(params_file)
@@ -271,6 +304,7 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
             folder = base / f"{kind}_{stamp}_{suffix}"
         try:
             (folder / "checkpoints").mkdir(parents=True)
+            made.append(folder)
         except OSError as exc:
             raise FieldRunError(f"cannot create the run folder in {base}: "
                                 f"{exc.strerror or exc}") from None
@@ -285,14 +319,19 @@ def prepare_run(params_file: str | Path, options: FieldOptions,
         else:
             shutil.copyfile(source, folder / PARAMS_FILE)   # as it was, comments and all
         (folder / OPTIONS_FILE).write_text(yaml.safe_dump(asdict(options), sort_keys=False))
+        levels = run_folder.copy_levels(folder, folder / PARAMS_FILE)
+        record = run_folder.new_record(folder, kind, source, levels, now)
+        notes = []
     (folder / "checkpoints").mkdir(exist_ok=True)
     try:
         parameters = read_yaml(folder / PARAMS_FILE)
     except ValueError as exc:
         raise FieldRunError(f"params file {exc}") from None
     check_parameter_sections(parameters, folder / PARAMS_FILE)
-    start = max(start_numbers(folder), default=0) + 1
-    return FieldRun(folder, options, folder / f"bag_{start}.mcap", bool(resume), parameters)
+    start = run_folder.start_number(folder, record)
+    run_folder.record_start(folder, record, start, " ".join(["lightplace", *sys.argv[1:]]))
+    return FieldRun(folder, options, folder / f"bag_{start}.mcap", bool(resume), parameters,
+                    run_id=record.get("run_id", ""), notes=tuple(notes), start=start)
 
 
 def check_parameter_sections(parameters, path: Path) -> None:
@@ -344,6 +383,8 @@ def node_parameters(run: FieldRun, node: FieldNode) -> dict:
     files, and in a rehearsal what ties the stand-ins to the room and to the time scale."""
     options = run.options
     values: dict = {"checkpoint_file": str(run.checkpoint(node.name))} if node.checkpointed else {}
+    if node.checkpointed and run.run_id:
+        values["run_id"] = run.run_id
     scale = float(options.time_scale)
     if node.name == "recorder":
         values.update(output=str(run.bag), mission_metadata=True)

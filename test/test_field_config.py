@@ -8,8 +8,9 @@ import sys
 import pytest
 import yaml
 
+from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.light.scenario import make_scenario
-from lightplace_ros.field_config import ensure_config, field_params_file
+from lightplace_ros.field_config import ConfigError, ensure_config, field_params_file
 from lightplace_ros.field_graph import FieldOptions, prepare_run
 
 A = 2500.0   # the sensor of this test: 2500 units at 1 m from a light at full brightness
@@ -26,8 +27,8 @@ def _readings(path):
 def test_calibration_goes_to_the_config_folder_and_a_field_start_uses_it(tmp_path, monkeypatch):
     config = tmp_path / "config"
     monkeypatch.setenv("LIGHTPLACE_CONFIG_DIR", str(config))
-    packaged = field_params_file()
-    assert packaged.parent.name == "params"          # nothing made yet: the package's file
+    with pytest.raises(ConfigError, match="no such folder"):   # named but not made yet
+        field_params_file()
     done = subprocess.run([sys.executable, "-m", "lightplace_ros.cli", "calibrate",
                            str(_readings(tmp_path / "r.csv")), "--no-background"],
                           capture_output=True, text=True, timeout=60)
@@ -43,10 +44,11 @@ def test_calibration_goes_to_the_config_folder_and_a_field_start_uses_it(tmp_pat
     level = data["/**"]["ros__parameters"]["level"]
     assert level == str(config / "levels" / "field.yaml")
     assert make_scenario(level, 1, 0).world.nx == 13
-    # a field start copies the config folder's settings into its run folder
+    # a field start copies the config folder's settings and its level into its run folder
     run = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs")
     assert run.node_setting("light_sensor", "sensor_intensity_constant") == pytest.approx(A, 1e-4)
-    assert run.node_setting("belief", "level") == level
+    assert run.node_setting("belief", "level") == str(run.folder / "level.yaml")
+    assert (run.folder / "level.yaml").read_text() == (config / "levels" / "field.yaml").read_text()
 
 
 def test_config_folder_is_made_once_and_then_left_as_the_user_edited_it(tmp_path):
@@ -60,10 +62,12 @@ def test_config_folder_is_made_once_and_then_left_as_the_user_edited_it(tmp_path
 def test_a_resumed_start_numbers_its_bag_and_logs_after_every_earlier_start(tmp_path, monkeypatch):
     """``bag_N.k.mcap`` (start N's recorder restarted) is still start N: the next start is the
     highest N + 1, whatever the number of files."""
-    monkeypatch.setenv("LIGHTPLACE_CONFIG_DIR", str(tmp_path / "config"))
+    monkeypatch.delenv("LIGHTPLACE_CONFIG_DIR", raising=False)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))    # none made: the package's
     run = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs")
     assert run.bag.name == "bag_1.mcap" and run.log_dir.name == "start_1"
     for name in ("bag_1.mcap", "bag_1.1.mcap", "bag_1.2.mcap"):
         (run.folder / name).write_bytes(b"")
+    save_checkpoint(run.checkpoint("planner"), {"step": 0, "run_id": run.run_id})
     again = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs", resume=run.folder)
     assert again.bag.name == "bag_2.mcap" and again.log_dir.name == "start_2"

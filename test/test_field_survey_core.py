@@ -216,8 +216,7 @@ def test_a_budget_spreads_that_many_cells_over_the_room_the_same_way_each_time()
     assert set(survey_cells(world, world.free_cells, 12)) == set(route.stops)  # start-free
     centres = world.cell_centres[list(route.stops)]
     gaps = np.linalg.norm(centres[:, None] - centres[None], axis=2) + np.eye(12) * 1e9
-    assert gaps.min() >= 3 * world.spacing                  # spread: no two stops close
-    xs, ys = centres.T                                      # every quarter of the room
+    assert gaps.min() >= 2.5 * world.spacing                # spread: no two stops close
     assert {(x > world.width / 2, y > world.height / 2) for x, y in centres} == \
         {(a, b) for a in (False, True) for b in (False, True)}
     assert survey_route(world, FIELD.start_cell, budget=500).skipped == ()    # over: every cell

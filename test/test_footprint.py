@@ -40,13 +40,39 @@ def test_largest_square_grid_is_the_last_that_fits():
     assert 13 < side < 100
 
 
-def test_grids_beyond_the_dense_belief_or_the_memory_are_refused_with_the_grids_that_fit():
+def test_grids_beyond_the_memory_are_refused_with_the_grids_that_fit():
+    """Beyond the dense limit the sparse belief runs: only memory refuses a grid."""
     from lightplace_ros.core.footprint import grid_refusal, largest_dense_side
 
     assert largest_dense_side(4000) == 44 and 2 * 44 * 44 <= 4000 < 2 * 45 * 45
     assert grid_refusal((40, 40), 0.35, 4000, 64 * 2**30) is None
-    why = grid_refusal((80, 80), 0.35, 4000, 64 * 2**30)
-    assert "80x80" in why and "44x44" in why and "dense_limit 4000" in why
+    assert grid_refusal((80, 80), 0.35, 4000, 64 * 2**30) is None
+    assert grid_refusal((100, 100), 0.35, 4000, 24 * 2**30, light_cutoff=10.0) is None
+    why = grid_refusal((100, 100), 0.35, 4000, 2**30, light_cutoff=10.0)
+    assert "100x100" in why and "is available" in why
     why = grid_refusal((40, 40), 0.35, 4000, 2**20)
     assert "is available" in why and "grids up to 1x1" in why
+
+
+def test_sparse_belief_estimate_covers_its_arrays():
+    """Beyond the dense limit the belief term is the sparse one (nothing n^2), and it covers the
+    arrays a sparse belief holds after a configuration, measurements and a set of rows."""
+    from lightplace_ros.core.belief.sparse_posterior import sparse_belief_bytes
+    from lightplace_ros.core.footprint import MEASUREMENTS, REACH_ROWS
+
+    nx, ny, k, rows = 30, 24, 40, 120
+    world = World(nx=nx, ny=ny, spacing=0.35)
+    n = nx * ny
+    for mode in ("paper", "exact"):
+        belief = FactorGraphBelief(world, FactorGraphParams(mode=mode, dense_limit=0))
+        rng = np.random.default_rng(0)
+        for config in range(2):
+            belief.set_configuration(config, rng.uniform(0, 300, n))
+            for cell in rng.choice(n, k):
+                belief.add_measurement(int(cell), 50.0)
+        held = belief._sparse.nbytes() + belief.covariance_rows(np.arange(rows)).nbytes
+        assert held <= sparse_belief_bytes(nx, ny, k, rows)
+    parts = mission_peak_bytes((100, 100), 0.35, 4000, light_cutoff=10.0)
+    assert parts["belief"] == sparse_belief_bytes(100, 100, MEASUREMENTS, REACH_ROWS)
+    assert parts["belief"] < 2**30 < (2 * 100 * 100) ** 2 * 8     # less than one dense joint
 

@@ -32,6 +32,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "rehearse": ("rehearse", "rehearse the field mission against stand-ins of base, sensor, operator"),
     "resume": ("resume", "resume a paused mission (calls the nodes' resume services)"),
     "experiment": ("experiment", "reproduce the paper's experiments: runs, CSV, figures, summary"),
+    "field-study": ("field_study", "rehearse the paper's four field runs over seeds and check its field claims"),
 }
 #: the subcommands that start ROS (rclpy in this process, or node processes): their
 #: environment is checked once, before they run (``ros_env.environment_problem``)

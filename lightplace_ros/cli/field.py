@@ -92,9 +92,12 @@ def run_field(args: argparse.Namespace, options) -> int:
 
     if args.resume and args.steps is not None:
         raise UsageError("--steps cannot change a resumed run (it keeps its own settings)")
-    from lightplace_ros.field_config import field_params_file
-    params_file = checks.yaml_mapping_file("--params-file",
-                                           args.params_file or field_params_file(args.config_dir))
+    from lightplace_ros.field_config import ConfigError, field_params_file
+    try:
+        named = args.params_file or field_params_file(args.config_dir)
+    except ConfigError as exc:      # a named config folder that is not there: no silent default
+        raise UsageError(str(exc)) from None
+    params_file = checks.yaml_mapping_file("--params-file", named)
     runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
     if getattr(args, "seed", None) is not None:      # rehearse --seed
@@ -103,11 +106,24 @@ def run_field(args: argparse.Namespace, options) -> int:
         overrides["seed"] = args.seed
     rehearsal = options.rehearsal
     domain_id = checks.requested_domain_id(args.domain_id, fallback=None if rehearsal else 0)
+    from lightplace_ros.cli.field_checks import check_before_start, hold_run_folder
+    if not args.resume:       # before a folder is made (a resume checks its own copies below)
+        check_before_start(params_file, options, args.part, bool(args.device))
+    lock = hold_run_folder(args, args.resume) if args.resume else None
     try:
         field_run = prepare_run(params_file, options, runs_dir, args.resume, overrides=overrides)
     except FieldRunError as exc:
         raise UsageError(str(exc)) from None
+    if lock is None:
+        hold_run_folder(args, field_run.folder)
+    else:
+        check_before_start(field_run.params_file, field_run.options, args.part, False)
     status(args, f"run folder {field_run.folder}" + (" (resumed)" if field_run.resumed else ""))
+    status(args, "settings: " + (f"the run folder's copies (params.yaml, run.yaml, the level)"
+                                 if field_run.resumed else f"{params_file}"
+                                 f"{_level_shown(field_run)}; copied into the run folder"))
+    for note in field_run.notes:
+        status(args, note)
     status(args, f"ROS_DOMAIN_ID={domain_id} ({_domain_source(args.domain_id, rehearsal)}); "
                  f"resume after a stop with: lightplace "
                  f"{'rehearse' if rehearsal else 'field'} --resume {field_run.folder}; a "
@@ -121,6 +137,8 @@ def run_field(args: argparse.Namespace, options) -> int:
                      f"{domain_id} --params-file {field_run.params_file}")
     steps = int(field_run.node_setting("planner", "steps", 70))
     echo = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
+    from lightplace_ros.cli.field_checks import WaitingLines
+    waiting_lines = WaitingLines()
     with progress_bar(args, steps, "field", "step") as bar:
         def watch(line: str) -> None:
             if (found := _PROGRESS.match(line)) and int(found.group(1)) > bar.n:
@@ -131,6 +149,8 @@ def run_field(args: argparse.Namespace, options) -> int:
                 status(args, line.removeprefix("[operator] "))   # where the phone goes
             elif line.startswith("[launcher] "):
                 status(args, line)     # a node restarted: shown without -v too
+            elif (waiting := waiting_lines(line)) is not None:
+                status(args, waiting)  # what the run waits for (a WARN or ERROR of a node)
         launcher = Launcher(field_specs(field_run, args.part), domain_id=domain_id,
                             run_dir=field_run.log_dir, discovery_range=args.discovery, echo=watch)
         try:
@@ -159,6 +179,18 @@ def survey_scale(args: argparse.Namespace) -> dict:
         raise UsageError("--survey-budget and --survey-stride scale the survey: drop "
                          "--no-survey")
     return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
+
+
+def _level_shown(field_run) -> str:
+    """Where the run's room comes from, for the settings line."""
+    import json as _json
+    record = field_run.folder / "run_record.yaml"
+    try:
+        sources = _json.loads(record.read_text(encoding="utf-8")).get("sources", [])
+    except (OSError, ValueError):
+        return ""
+    levels = [s["source"] for s in sources if s.get("copy", "").startswith("level")]
+    return f", level {', '.join(levels)}" if levels else ""
 
 
 def _domain_source(flag_value: int | None, rehearsal: bool) -> str:

@@ -24,10 +24,31 @@ _SLOTS = (".a", ".b")
 #: path -> (sequence number, slot index) of the newest record this process saved there: the
 #: next save needs not read both slots again (one node process writes each checkpoint)
 _saved: dict[str, tuple[int, int]] = {}
+#: the field key naming the run a checkpoint belongs to (a run folder's run id)
+RUN_ID = "run_id"
+#: this process's run id (:func:`set_run_id`): every save carries it, every load checks it
+_run_id: list[str] = []
 
 
 class CheckpointError(ValueError):
     """A checkpoint file that exists but cannot be used (the message says why)."""
+
+
+def set_run_id(run_id: str) -> None:
+    """Stamp every later save with ``run_id`` and refuse to load a checkpoint of another run
+    ('' = no run id: nothing stamped or checked)."""
+    _run_id[:] = [run_id] if run_id else []
+
+
+def check_run_id(path: str | Path, data: dict, run_id: str) -> None:
+    """Raise CheckpointError unless ``data`` (loaded from ``path``) is of run ``run_id``."""
+    found = data.get(RUN_ID)
+    if found != run_id:
+        names = " and ".join(str(slot) for slot in slot_files(path))
+        raise CheckpointError(f"checkpoint {path} belongs to "
+                              f"{'run ' + repr(found) if found else 'no named run'}, not to "
+                              f"this run {run_id!r} (copied from another run folder?); delete "
+                              f"{names} to start that node afresh")
 
 
 def slot_files(path: str | Path) -> list[Path]:
@@ -80,6 +101,8 @@ def save_checkpoint(path: str | Path, data: dict) -> None:
         records, _ = _records(path)
         _saved[key] = max(((r[0], r[1]) for r in records), default=(0, 1))
     sequence, newest = _saved[key]
+    if _run_id:
+        data = {**data, RUN_ID: _run_id[0]}
     body = json.dumps(data).encode("utf-8")
     record = f"{_MAGIC} {sequence + 1} {len(body)} {zlib.crc32(body)}\n".encode("ascii") + body
     fd = os.open(slot_files(path)[1 - newest], os.O_WRONLY | os.O_CREAT, 0o644)
@@ -107,6 +130,8 @@ def load_checkpoint(path: str | Path) -> dict | None:
     if not isinstance(data, dict):
         raise CheckpointError(f"checkpoint {slot_files(path)[index]} is not a JSON object; "
                               f"delete {names} to start afresh")
+    if _run_id:
+        check_run_id(path, data, _run_id[0])
     return data
 
 

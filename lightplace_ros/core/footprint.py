@@ -11,20 +11,26 @@ used here: a grid is refused before its obstacles are drawn). Float64 throughout
 * factor-graph belief (``core/belief/factor_graph.py``): 2n variables; up to ``dense_limit``
   the dense joint covariance (2n)^2, with the information matrix, its Cholesky factor, the
   inverse and the symmetrised result alive at once while it is formed (about 6 copies);
-  beyond it, the covariance of L by sparse solves (n^2, about 2 copies with the solves);
-* residual-GP belief: kernel and posterior covariance over the cells (about 4 n^2);
+  beyond it ``core/belief/sparse_posterior.py``: block factors (b^2 per block of b, b the
+  grid's shorter side), a few columns of 2n per measurement of a configuration and the
+  covariance rows the planner asks for (``sparse_belief_bytes``), nothing n^2;
+* residual-GP belief: kernel and posterior covariance over the cells (about 4 n^2) up to
+  ``GP_FULL_COVARIANCE_CELLS`` cells; beyond, two m x n arrays for m measurements and the rows;
+* measurements: at most ``MEASUREMENTS`` in a mission (the terms above that grow with them);
 * planner: the snapshot's covariance rows of the cells within the planning depth (at most
   ``REACH_ROWS`` of them) and the stacked rows of the joint they are summed from (3 rows x n).
 
-Calibrated against the peak RSS of 3-step missions (25x25 to 50x50 grids); the estimate is
-meant to be on the safe side. This is the one place to change when large grids get cheaper.
+Calibrated against the peak RSS of 3-step missions (25x25 to 50x50 grids) and, for the sparse
+belief, of 90-measurement runs at 40x40 to 150x150 (``bench.belief.scaling_row``); the estimate
+is meant to be on the safe side. This is the one place to change when large grids get cheaper.
 """
 from __future__ import annotations
 
 import math
 import os
 
-from lightplace_ros.core.belief.params import load_belief_params
+from lightplace_ros.core.belief.params import GP_FULL_COVARIANCE_CELLS, load_belief_params
+from lightplace_ros.core.belief.sparse_posterior import sparse_belief_bytes
 from lightplace_ros.core.params import params_file
 from lightplace_ros.core.light.local_maps import cutoff_bytes
 from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, lattice_spacing_for
@@ -33,8 +39,11 @@ from lightplace_ros.core.light.transport import FLOAT_BYTES, lattice_axis, latti
 BASE_BYTES = 300 * 2**20
 #: copies of the (2n)^2 joint covariance alive while the dense factor-graph belief forms it
 DENSE_COPIES = 6
-#: n^2 copies of the covariance of L: sparse factor-graph path, residual GP
-SPARSE_COPIES, GP_COPIES = 2, 4
+#: n^2 copies of the residual GP's kernel and covariance (up to FULL_COVARIANCE_CELLS cells)
+GP_COPIES = 4
+#: the measurements a mission is sized for (1000 steps; the sparse beliefs keep columns per
+#: measurement)
+MEASUREMENTS = 1000
 #: cells within the default planning depth of 15 moves (a diamond of 2 d (d + 1) + 1 cells),
 #: each with 3 row copies of n values in the planner snapshot
 REACH_ROWS, PLANNER_COPIES = 2 * 15 * 16 + 1, 3
@@ -60,10 +69,14 @@ def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int,
     ``light_cutoff``: the level's (``light_model_bytes``)."""
     nx, ny = (int(v) for v in grid)
     n = nx * ny
-    factor_graph = (DENSE_COPIES * (2 * n) ** 2 if 2 * n <= dense_limit else SPARSE_COPIES * n * n)
+    rows = min(n, REACH_ROWS)
+    factor_graph = (DENSE_COPIES * (2 * n) ** 2 * FLOAT_BYTES if 2 * n <= dense_limit
+                    else sparse_belief_bytes(nx, ny, MEASUREMENTS, rows))
+    gp = (GP_COPIES * n * n if n <= GP_FULL_COVARIANCE_CELLS
+          else 2 * MEASUREMENTS * n + 2 * rows * n) * FLOAT_BYTES
     return {"base": BASE_BYTES,
             "transport basis": light_model_bytes((nx, ny), spacing, light_cutoff),
-            "belief": max(factor_graph, GP_COPIES * n * n) * FLOAT_BYTES,
+            "belief": max(factor_graph, gp),
             "planner": PLANNER_COPIES * min(n, REACH_ROWS) * n * FLOAT_BYTES}
 
 
@@ -88,18 +101,10 @@ def grid_refusal(grid: tuple[int, int], spacing: float, dense_limit: int,
                  available_bytes: float, light_cutoff: float | None = None) -> str | None:
     """Why a mission on a ``grid`` of ``spacing`` m should not start, in one line, or None.
 
-    Two rules: the factor graph must stay dense (beyond ``dense_limit`` variables its exact
-    marginals take sparse solves that cost seconds per step at 50x50 and grow as n^2.5), and
-    the estimated peak memory must fit in ``available_bytes``.
+    One rule: the estimated peak memory must fit in ``available_bytes`` (beyond
+    ``dense_limit`` variables the belief is the sparse one, exact at every size).
     """
     nx, ny = (int(v) for v in grid)
-    if 2 * nx * ny > dense_limit:
-        side = largest_dense_side(dense_limit)
-        return (f"the {nx}x{ny} grid has up to {nx * ny} free cells, but the belief keeps its "
-                f"exact marginals within a robot step only up to {dense_limit // 2} ({side}x{side}; "
-                f"params/belief.yaml dense_limit {dense_limit} variables); beyond, sparse solves "
-                f"cost seconds to minutes per step. Use a coarser spacing (the same floor in "
-                f"fewer cells) or map the floor in parts")
     parts = mission_peak_bytes(grid, spacing, dense_limit, light_cutoff)
     need = sum(parts.values())
     if need > available_bytes:

@@ -62,19 +62,31 @@ def compare(better: Arm, reference: Arm, panel: Panel, rows: dict,
     r = {(x["settings"].env_seed, x["settings"].seed): x[column]
          for x in arm_rows(reference, panel, rows)}
     keys = sorted(set(b) & set(r))
-    if not keys:
+    return compare_values(np.array([k[0] for k in keys]), np.array([b[k] for k in keys]),
+                          np.array([r[k] for k in keys]))
+
+
+def compare_values(envs: np.ndarray, better: np.ndarray, reference: np.ndarray) -> Comparison:
+    """``compare`` on paired values: pair i is environment ``envs[i]`` with ``better[i]`` and
+    ``reference[i]`` (one environment: the improvement of the medians over the pairs; the field
+    study's rooms, ``field_study.py``)."""
+    envs, vb, vr = (np.asarray(a) for a in (envs, better, reference))
+    if not len(envs):
         return Comparison(float("nan"), float("nan"), float("nan"), {}, 0)
-    envs = np.array([k[0] for k in keys])
-    vb, vr = np.array([b[k] for k in keys]), np.array([r[k] for k in keys])
     per_env = {int(e): 100.0 * (np.median(vr[envs == e]) - np.median(vb[envs == e]))
                / np.median(vr[envs == e]) for e in np.unique(envs)}
+    low, high = paired_interval(len(envs), lambda idx: _paper_statistic(envs[idx], vb[idx],
+                                                                         vr[idx]))
+    return Comparison(_paper_statistic(envs, vb, vr), low, high, per_env, len(envs))
+
+
+def paired_interval(pairs: int, statistic, samples: int = BOOTSTRAP_SAMPLES) -> tuple[float, float]:
+    """The 95 % bootstrap interval of ``statistic(idx)`` over ``pairs`` pairs resampled with
+    replacement (``idx``: the indices drawn), ``samples`` times from a fixed seed."""
     rng = np.random.default_rng(20261215)
-    samples = []
-    for _ in range(BOOTSTRAP_SAMPLES):
-        idx = rng.integers(0, len(keys), size=len(keys))
-        samples.append(_paper_statistic(envs[idx], vb[idx], vr[idx]))
-    low, high = np.percentile(samples, [2.5, 97.5])
-    return Comparison(_paper_statistic(envs, vb, vr), float(low), float(high), per_env, len(keys))
+    drawn = [statistic(rng.integers(0, pairs, size=pairs)) for _ in range(samples)]
+    low, high = np.percentile(drawn, [2.5, 97.5])
+    return float(low), float(high)
 
 
 def early_share(got: list[dict]) -> tuple[float, float, float]:

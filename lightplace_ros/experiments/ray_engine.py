@@ -49,9 +49,10 @@ def _mission_task(settings: MissionSettings) -> dict:
 class RayEngine:
     """Missions as Ray tasks of one CPU each on the cluster at ``address``; without an address,
     on a local Ray instance of ``workers`` CPUs (default: the cpu count) that lives as long as
-    the sweep."""
+    the sweep. ``task``: what a task runs on one item of ``todo`` (default: a mission -> its
+    CSV row; the field study's: a rehearsal -> its row)."""
 
-    def __init__(self, address: str | None = None, workers: int | None = None):
+    def __init__(self, address: str | None = None, workers: int | None = None, task=None):
         try:
             import ray
         except ImportError:
@@ -67,6 +68,7 @@ class RayEngine:
         self.address = address
         self.workers = max(1, int(workers or runner.default_workers()))
         self._temp_dir: str | None = None
+        self._task = task or _mission_task
 
     def describe(self) -> str:
         if self.address:
@@ -82,7 +84,7 @@ class RayEngine:
             cpus = int(ray.cluster_resources().get("CPU", 0))
             nodes = sum(node["Alive"] for node in ray.nodes())
             log(f"lightplace experiment: {self.describe()}: {cpus} CPUs on {nodes} node(s)")
-            task = ray.remote(_mission_task).options(num_cpus=1, max_retries=MAX_RETRIES,
+            task = ray.remote(self._task).options(num_cpus=1, max_retries=MAX_RETRIES,
                                                      retry_exceptions=False)
             pending = {task.remote(settings): settings for settings in todo}
             try:

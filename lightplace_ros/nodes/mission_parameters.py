@@ -12,7 +12,7 @@ from dataclasses import fields
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 
-from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint
+from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint, set_run_id
 from lightplace_ros.core.field.pose_source import GridFrame
 from lightplace_ros.core.mission import MissionError, MissionSettings
 from lightplace_ros.core.settings import INT32_MAX
@@ -125,6 +125,11 @@ def declare_checkpoint(node) -> tuple[str, dict | None]:
     path = _checked(node, "checkpoint_file", "", ParameterDescriptor(
         description="file the node saves its state to and resumes from after a restart; "
                     "'' = no checkpoint", read_only=True, type=ParameterType.PARAMETER_STRING))
+    run_id = _checked(node, "run_id", "", ParameterDescriptor(
+        description="the run folder's run id: every checkpoint save carries it and a "
+                    "checkpoint of another run is refused; '' = not checked", read_only=True,
+        type=ParameterType.PARAMETER_STRING))
+    set_run_id(run_id)
     if not path:
         return path, None
     try:

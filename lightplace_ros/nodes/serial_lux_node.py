@@ -24,6 +24,7 @@ import errno
 import os
 import sys
 import termios
+import time
 import tty
 
 from rclpy.node import Node
@@ -42,6 +43,8 @@ _BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 1152
           if hasattr(termios, f"B{b}")}
 _UNPLUGGED = {errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF}
 SKIP_LOG_PERIOD_S = 5.0
+#: a problem that lasts (a device that stays unreadable) is said again this often (s)
+REPEAT_S = 10.0
 
 
 class AccessDenied(Exception):
@@ -90,7 +93,7 @@ class SerialLuxNode(Node):
         self.skipped = dict.fromkeys(SKIP_REASONS, 0)
         self.diagnostics = NodeDiagnostics(self, lambda: {"readings": self.count}, self.skipped,
                                            hardware_id=self.device)
-        self.last_error = ""
+        self.last_error, self.last_error_at = "", 0.0
         self.last_reading = self.get_clock().now()
         self.silent_reports = 0
         self._open()
@@ -180,9 +183,12 @@ class SerialLuxNode(Node):
 
     # --- reporting ------------------------------------------------------------------------
     def _error(self, message: str, force: bool = False) -> None:
-        if message != self.last_error or force:  # a retry loop says it once, not every second
+        # a retry loop says it once, not every second, then again every REPEAT_S while it lasts
+        now = time.monotonic()
+        if message != self.last_error or force or now - self.last_error_at >= REPEAT_S:
             self.get_logger().error(message)
             self.diagnostics.set(ERROR, message)
+            self.last_error_at = now
         self.last_error = message
 
 

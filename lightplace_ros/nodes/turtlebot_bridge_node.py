@@ -83,6 +83,11 @@ from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare
                                                      declare_mission_parameters)
 from lightplace_ros.nodes.qos import HISTORY, LATCHED
 
+#: no pose this long after the start: a WARN (the watcher of ``lightplace field`` shows it),
+#: said again this often while none comes (s)
+NO_POSE_WARN_S = 3.0
+NO_POSE_REPEAT_S = 10.0
+
 #: the frame lightplace messages are expressed in: the grid's (world coordinates)
 KOBUKI_MAX_SPEED = 0.7     # m/s: a pose moving faster than this jumped
 EVENTS_QOS = 100           # the Kobuki driver's event publishers' depth
@@ -165,6 +170,10 @@ class TurtlebotBridgeNode(Node):
         self._action = ActionServer(self, GoToCell, "go_to_cell", self.on_goal,
                                     cancel_callback=self.on_cancel, result_timeout=RESULT_TIMEOUT_S)
         self.create_timer(1.0 / rate, self.on_control)
+        # no pose yet (no Kobuki driver, another ROS domain): a WARN line and on /diagnostics
+        # within NO_POSE_WARN_S, repeated every NO_POSE_REPEAT_S while it lasts
+        self.started_at, self.no_pose_message, self._no_pose_said = self._now(), None, None
+        self.create_timer(1.0, self._check_first_pose)
         self.refused = {"goal": 0}    # goals aborted before the robot moved
         self.diagnostics = NodeDiagnostics(self, lambda: {
             "step": max(self.arrived, default=0), "cell": self.cell,
@@ -243,9 +252,28 @@ class TurtlebotBridgeNode(Node):
         if pose is not None:
             self._on_planar_pose(stamp, pose)
 
+    def _check_first_pose(self) -> None:
+        if self.pose is not None:
+            return
+        now = self._now()
+        waited = now - self.started_at
+        if waited < NO_POSE_WARN_S or (self._no_pose_said is not None
+                                       and now - self._no_pose_said < NO_POSE_REPEAT_S):
+            return
+        self._no_pose_said = now
+        self.no_pose_message = (f"waiting for the robot's pose: none on '{self._pose_topic()}' "
+                                f"for {waited:.0f} s (is the Kobuki driver running, in this "
+                                f"ROS domain?)")
+        self.get_logger().warning(self.no_pose_message)
+        self._update_status()
+
     def _on_planar_pose(self, stamp, pose: tuple[float, float, float]) -> None:
         """A pose (x, y, yaw) of the pose frame, stamped ``stamp``."""
         now = self._now()
+        if self.no_pose_message:
+            self.no_pose_message = None
+            self.get_logger().info(f"pose on '{self._pose_topic()}' arrived")
+            self._update_status()
         self.pose = self.frame.to_grid(*pose)
         self.pose_time = now
         self.live_pose_pub.publish(conversions.pose_stamped_to_msg(*self.pose, stamp))
@@ -376,6 +404,8 @@ class TurtlebotBridgeNode(Node):
             problems.append((ERROR, self.problem))
         if self.gap_message:
             problems.append((WARN, self.gap_message))
+        if self.no_pose_message:
+            problems.append((WARN, self.no_pose_message))
         level = self._battery_level()
         if level != OK:
             problems.append((level, f"battery {'low' if level == WARN else 'critical'}: "

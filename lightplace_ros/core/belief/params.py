@@ -12,6 +12,9 @@ from pathlib import Path
 import yaml
 
 MODES = ("paper", "exact")
+#: residual GP: beyond this many free cells the n x n posterior covariance is never formed
+#: (``residual_gp``'s module docstring; ``core.footprint`` sizes missions by it)
+GP_FULL_COVARIANCE_CELLS = 2000
 
 
 class BeliefError(ValueError):

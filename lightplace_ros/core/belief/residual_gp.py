@@ -27,11 +27,10 @@ from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import minimize
 
 from lightplace_ros.core.belief.factor_graph import HistoryBelief
-from lightplace_ros.core.belief.params import GPParams
+from lightplace_ros.core.belief.params import GP_FULL_COVARIANCE_CELLS, GPParams
 from lightplace_ros.core.light.world import World
 
-#: beyond this many free cells the full n x n posterior covariance is never formed
-FULL_COVARIANCE_CELLS = 2000
+FULL_COVARIANCE_CELLS = GP_FULL_COVARIANCE_CELLS
 _LOG_BOUNDS = np.log([(0.1, 10.0), (0.1, 1.0e3), (0.1, 100.0)])   # lengthscale, signal, noise
 
 

@@ -357,11 +357,12 @@ class SparseFactorGraph:
 
 
 def sparse_belief_bytes(nx: int, ny: int, measurements: int, rows: int) -> int:
-    """Estimated bytes of a ``SparseFactorGraph`` on an nx x ny grid (every cell free): two
-    block factors (S^-1 and G: 2 b n each, b the shorter side) and a third while a configuration
-    is prepared, the measurement columns (2n each, and n more in exact mode) for
-    ``measurements`` measurements of one configuration, and ``rows`` covariance rows (the
-    solves of both factors and their sum: 4 copies of rows x n)."""
-    n, b = nx * ny, min(nx, ny)
+    """Estimated peak bytes of a ``SparseFactorGraph`` on an nx x ny grid (every cell free):
+    block factors of b^2 per block (b the shorter side; S^-1 and G each): those of the
+    configuration in use, of one being prepared, exact mode's static one and the blocks they are
+    formed from (12 block arrays); per measurement of a configuration its scaled column (2n, and
+    a copy while the columns grow), exact mode's A_s^-1 e_p and Woodbury column (n each); and
+    ``rows`` covariance rows (right-hand sides, both solves, their sum and the result: 6 x rows x n)."""
+    n, b = nx * ny, max(1, min(nx, ny))
     blocks = -(-n // b) * b * b
-    return 8 * (3 * 2 * blocks + 3 * 2 * n * measurements + 4 * rows * n)
+    return 8 * (12 * blocks + 6 * n * measurements + 6 * rows * n)

@@ -20,10 +20,12 @@ again) is tried once more at the end of the tour.
 
 A survey at scale measures fewer cells (``survey_cells``): ``stride`` k keeps every k-th
 column and row (counted from the grid's corner cell 0), ``budget`` N at most N cells spread
-over the rest (farthest-point order: first the cell nearest the cells' centroid, then each time
-the one farthest from those already chosen; ties to the lower cell index). Neither depends on
-where the survey starts, so two runs of one room are measured on the same cells. The start cell
-is a stop only when chosen; the cells left out are the route's ``skipped``.
+over the rest, a stratified sample: the cells are split in two along their longer extent, each
+part again, into N parts of about equal size, and each part gives the cell nearest its centroid
+(ties to the lower cell index). Neither depends on where the survey starts, so two runs of one
+room are measured on the same cells. The start cell is a stop only when chosen; the cells left
+out are the route's ``skipped``. On the field level a budget of 4 (6) walks 24-27 (33-34) moves
+from the mission start cells of seeds 0-2, against 161 for every cell.
 """
 from __future__ import annotations
 
@@ -76,7 +78,7 @@ def survey_cells(world: World, cells: Iterable[int], budget: int = 0,
                  stride: int = 1) -> tuple[int, ...]:
     """Which of ``cells`` a survey at scale measures, in increasing order: those on every
     ``stride``-th column and row (from cell 0), then at most ``budget`` of them (0: all),
-    spread by farthest-point order (module docstring). Same input, same cells."""
+    spread as a stratified sample (module docstring). Same input, same cells."""
     if int(budget) < 0 or int(stride) < 1:
         raise ValueError(f"survey budget must be >= 0 and stride >= 1, got {budget}, {stride}")
     cells = np.array(sorted({int(c) for c in cells}), dtype=int)
@@ -84,15 +86,22 @@ def survey_cells(world: World, cells: Iterable[int], budget: int = 0,
     cells = cells[(col % stride == 0) & (row % stride == 0)]
     if not budget or budget >= len(cells):
         return tuple(int(c) for c in cells)
-    centres = world.cell_centres[cells]
-    first = int(np.argmin(np.linalg.norm(centres - centres.mean(axis=0), axis=1)))
-    chosen = [first]
-    nearest = np.linalg.norm(centres - centres[first], axis=1)
-    for _ in range(budget - 1):
-        far = int(np.argmax(nearest))          # the first of equals: the lower cell index
-        chosen.append(far)
-        nearest = np.minimum(nearest, np.linalg.norm(centres - centres[far], axis=1))
-    return tuple(sorted(int(cells[k]) for k in chosen))
+    return tuple(sorted(_stratified(world.cell_centres, cells, int(budget))))
+
+
+def _stratified(centres: np.ndarray, cells: np.ndarray, n: int) -> list[int]:
+    """``n`` of ``cells``: split them in two along their longer extent (in proportion to the
+    picks each side gets), recursively, and take in each of the ``n`` parts the cell nearest its
+    centroid."""
+    xy = centres[cells]
+    if n == 1:
+        return [int(cells[np.argmin(np.linalg.norm(xy - xy.mean(axis=0), axis=1))])]
+    axis = int(np.ptp(xy[:, 1]) > np.ptp(xy[:, 0]))
+    order = np.lexsort((cells, xy[:, axis]))        # along the axis, ties to the lower index
+    half = n // 2
+    k = int(round(len(cells) * half / n))
+    return (_stratified(centres, cells[order[:k]], half)
+            + _stratified(centres, cells[order[k:]], n - half))
 
 
 def survey_route(world: World, start_cell: int, blocked: Iterable[int] = (), budget: int = 0,

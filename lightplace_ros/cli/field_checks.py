@@ -1,0 +1,218 @@
+"""What ``lightplace field`` and ``lightplace rehearse`` check before the graph starts (issue
+36, "fail before the start"): a value the nodes would refuse after the start (exit 1, a dead
+run folder) or wait on forever is one line and exit 2 here, before a run folder is made.
+
+- the params file's values have the types of the package's ``params/field.yaml``
+  (``sensor_intensity_constant: abc``, ``steps: "three"``);
+- ``serial_lux.line_format`` compiles with one capturing group;
+- the level loads;
+- a real run's sensor device exists and is a character device (not a folder, a FIFO, a file);
+- the operator page's and the live view's address and port can be listened on, the ports in
+  1..65535 (0: any free port).
+"""
+from __future__ import annotations
+
+import os
+import re
+import socket
+import stat
+import sys
+from pathlib import Path
+
+from lightplace_ros.cli.boundary import UsageError
+
+#: the serial device a real run reads when neither ``--device`` nor the params file names one
+DEFAULT_DEVICE = "/dev/ttyACM0"
+
+
+def _setting(parameters: dict, node: str, name: str, default=None):
+    for section in (node, "/**"):
+        body = parameters.get(section) if isinstance(parameters, dict) else None
+        values = body.get("ros__parameters") if isinstance(body, dict) else None
+        if isinstance(values, dict) and name in values:
+            return values[name]
+    return default
+
+
+def _kind(value) -> str | None:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, str):
+        return "str"
+    return None
+
+
+_SAYS = {"bool": "true or false", "int": "a whole number", "float": "a number",
+         "str": "a string"}
+
+
+def check_value_types(parameters: dict, path: Path) -> None:
+    """Each value of ``parameters`` that the package's ``params/field.yaml`` also sets must
+    have its type there (a whole number where it has one; a number for a float)."""
+    from lightplace_ros.core.params import params_file, read_yaml
+    try:
+        reference = read_yaml(params_file("field.yaml"))
+    except (OSError, ValueError):
+        return
+    missing = object()
+    if not isinstance(parameters, dict) or not isinstance(reference, dict):
+        return
+    for section, body in parameters.items():
+        values = body.get("ros__parameters") if isinstance(body, dict) else None
+        if not isinstance(values, dict):
+            continue
+        for name, value in values.items():
+            model = _setting(reference, str(section), name, missing)
+            want, got = _kind(model), _kind(value)
+            if model is missing or want is None or want == got or (want, got) == ("float", "int"):
+                continue
+            raise UsageError(f"params file {path}: {section}.{name} must be {_SAYS[want]} "
+                             f"(like the package's {model!r}), got {value!r}")
+
+
+def check_line_format(parameters: dict, path: Path) -> None:
+    from lightplace_ros.core.field.serial_lines import DEFAULT_LINE_FORMAT, compile_line_format
+    text = _setting(parameters, "serial_lux", "line_format", DEFAULT_LINE_FORMAT)
+    if not isinstance(text, str):
+        raise UsageError(f"params file {path}: serial_lux.line_format must be a string, got "
+                         f"{text!r}")
+    try:
+        compile_line_format(text)
+    except ValueError as exc:
+        raise UsageError(f"params file {path}: serial_lux.line_format {exc}, got "
+                         f"{text!r}") from None
+
+
+def check_level(parameters: dict) -> None:
+    """The level every node builds loads (ScenarioError: exit 2 at the boundary)."""
+    from lightplace_ros.core.light.scenario import load_level
+    level = _setting(parameters, "belief", "level")
+    if level is not None:
+        load_level(str(level))
+
+
+def device_problem(device: str) -> str | None:
+    """Why ``device`` cannot be a serial sensor, or None."""
+    try:
+        mode = os.stat(device).st_mode
+    except FileNotFoundError:
+        return ("no such device (is the sensor plugged in? `ls /dev/ttyACM* /dev/ttyUSB*` "
+                "lists the serial devices)")
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if stat.S_ISDIR(mode):
+        return "is a folder, not a device"
+    if not stat.S_ISCHR(mode):
+        return "is not a character device (a serial sensor is one, e.g. /dev/ttyACM0)"
+    return None
+
+
+def check_device(device: str, flag: bool) -> None:
+    problem = device_problem(device)
+    if problem:
+        where = "--device" if flag else "serial_lux.device"
+        raise UsageError(f"{where} {device}: {problem}")
+
+
+def check_port(flag: str, port) -> None:
+    if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
+        raise UsageError(f"{flag} {port}: a TCP port is 1..65535 (0: any free port)")
+
+
+def check_listen(flag: str, host: str, port: int) -> None:
+    """UsageError unless ``host``:``port`` can be listened on now (the port is then freed)."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise UsageError(f"{flag} {host!r}: not an address of this machine "
+                         f"({getattr(exc, 'strerror', None) or exc})") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            raise UsageError(f"{flag}: cannot listen on {host}:{port} "
+                             f"({exc.strerror or exc})") from None
+
+
+def check_before_start(path: Path, options, part: str, device_flag: bool = False) -> None:
+    """Every check above for a run of ``options`` on the params file at ``path``, for the
+    nodes of ``part`` (``device_flag``: the device came from ``--device``)."""
+    from lightplace_ros.core.params import read_yaml
+    try:
+        parameters = read_yaml(path)
+    except ValueError as exc:
+        raise UsageError(f"params file {exc}") from None
+    check_value_types(parameters, path)
+    check_level(parameters)
+    robot, workstation = part in ("all", "robot"), part in ("all", "workstation")
+    if robot:
+        check_line_format(parameters, path)
+    if robot and not options.rehearsal:
+        device = options.device or _setting(parameters, "serial_lux", "device", DEFAULT_DEVICE)
+        check_device(str(device), bool(options.device))
+    if workstation and options.operator == "web":
+        check_port("--web-port", options.web_port)
+        check_listen("--web-bind/--web-port", options.web_bind, int(options.web_port))
+    if workstation and options.foxglove_port is not None:
+        check_port("--foxglove", options.foxglove_port)
+        check_listen("--foxglove", getattr(options, "foxglove_bind", "127.0.0.1"),
+                     int(options.foxglove_port))
+
+
+def hold_run_folder(args, folder) -> "object":
+    """Lock the run folder ``folder`` for this command until it exits (UsageError naming the
+    holder when a graph runs on it); says so when it takes over a dead holder's lock."""
+    import atexit
+
+    from lightplace_ros.cli.console import status
+    from lightplace_ros.core.field.run_folder import (RunFolderError, acquire_lock,
+                                                      describe_holder)
+    folder = Path(folder).expanduser().resolve()
+    if not folder.is_dir():
+        return None          # prepare_run says what it is not
+    try:
+        lock = acquire_lock(folder, " ".join(["lightplace", *sys.argv[1:]]))
+    except RunFolderError as exc:
+        raise UsageError(str(exc)) from None
+    atexit.register(lock.release)
+    if lock.taken_over:
+        status(args, f"took over the lock of {describe_holder(lock.taken_over)}: that process "
+                     f"is no longer running")
+    return lock
+
+
+# --- speak during it: what the run waits for, on the screen -------------------------------
+#: a node's log line as the launcher echoes it: ``[node] [WARN] [stamp] [logger]: message``
+_LOG_LINE = re.compile(r"^\[([\w/]+)\] \[(WARN|ERROR|FATAL)\] \[[0-9.]+\] \[[^\]]*\]: (.*)$")
+#: a problem that lasts is shown again at most this often (the nodes repeat it more often)
+SHOW_AGAIN_S = 10.0
+
+
+class WaitingLines:
+    """Turns the nodes' WARN and ERROR log lines into screen lines (``node: WARN: ...``), each
+    kind of line (its text with the numbers taken out) at most once per ``SHOW_AGAIN_S``: what
+    the run waits for (no pose, a silent or unreadable sensor, lines that never match) is on
+    the screen, one line each, repeated while it lasts, without ``-v``."""
+
+    def __init__(self, clock=None):
+        import time
+        self.clock = clock or time.monotonic
+        self.shown: dict[tuple[str, str], float] = {}
+
+    def __call__(self, line: str) -> str | None:
+        found = _LOG_LINE.match(line)
+        if found is None:
+            return None
+        node, level, message = found.groups()
+        key = (node, re.sub(r"[0-9.]+", "#", message))
+        now = self.clock()
+        if now - self.shown.get(key, -SHOW_AGAIN_S) < SHOW_AGAIN_S:
+            return None
+        self.shown[key] = now
+        return f"{node}: {level}: {message}"
