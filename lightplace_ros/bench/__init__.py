@@ -20,7 +20,7 @@ class BenchRow:
     seconds: float          # median wall time of one call (bytes when unit is "bytes")
     budget_seconds: float | None = None   # the target from the issues, if any (same unit)
     note: str = ""          # extra context (sizes, memory, errors against the exact model)
-    unit: str = "s"         # "s", or "bytes" for a peak-memory row
+    unit: str = "s"         # "s", "bytes" for a peak-memory row, "exponent" for a fitted growth n^k
 
 
 def median_time(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> float:

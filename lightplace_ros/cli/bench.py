@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _format(value: float, unit: str) -> str:
+    if unit == "exponent":
+        return f"{'n^' + format(value, '.2f'):>11}"
     if unit == "bytes":
         return f"{value / 2**30:8.2f} GiB" if value >= 2**30 else f"{value / 2**20:8.1f} MiB"
     return _format_seconds(value)
