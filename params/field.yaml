@@ -1,5 +1,6 @@
 # Field mission (paper section VI, Field Tests) on a Turtlebot2: ROS 2 params file for
-# launch/field.launch.py and `lightplace operator --params-file params/field.yaml`.
+# launch/field.launch.py, `lightplace field` and `lightplace operator`; `lightplace config init`
+# copies it into the config folder, where it is edited (docs/reference/field-files.md).
 # `/**` = every node: all build the same scenario (params/levels/field.yaml) from the seeds.
 /**:
   ros__parameters:
@@ -10,11 +11,11 @@
     model: "factor-graph"
     trigger: "logprob"
     trigger_param: 1.07
-    # Re-placement budget: each re-placement is a walk to move four lights (a few minutes),
-    # and Logprob 1.07 alone fires on most steps. At most 4 re-placements, at least 10 steps
-    # (about a quarter of an hour of driving) apart: five walks in a 70-step run, the belief
-    # has ten new measurements before each re-placement, and the last one can still come at
-    # step 40-70 where the belief is best.
+    # Re-configuration budget: the operator moves four lights for each re-configuration (a few
+    # minutes), and Logprob 1.07 alone has no limit (RESULTS.md, trigger study). At most 4
+    # re-configurations, at least 10 steps (about a quarter of an hour of driving) apart: five
+    # placements by hand in a 70-step run, the belief has ten new measurements before each
+    # re-configuration, and the last one can still come at step 40-70 where the belief is best.
     max_reconfigurations: 4
     min_steps_between_reconfigurations: 10
     placer: "improved"
