@@ -33,8 +33,10 @@ factor_graph:
   # paper: unary previous-configuration factors on v_u (posterior mean, variance) at measured
   # cells. exact: keep the joint v_u information of old configurations (old v_s eliminated).
   mode: paper
-  # Above this many variables (2 per free cell) covariances use sparse LU solves of the needed
-  # columns instead of a dense inverse: 13x13 and 25x25 stay dense, 50x50 goes sparse.
+  # Up to this many variables (2 per free cell) the belief keeps the dense (2n)^2 joint
+  # covariance; beyond, core/belief/sparse_posterior.py gives the same posterior exactly from
+  # block factors (nothing n^2): 13x13 to 44x44 stay dense (their results unchanged), 57x57 and
+  # up go sparse. The sparse path is cheaper from about 40x40 on (docs/performance.md, large maps).
   dense_limit: 4000
   # On the dense path above this many variables, the means follow each measurement by the exact
   # Kalman step from the kept joint covariance, O(n), instead of a gtsam re-solve (a sparse

@@ -97,25 +97,101 @@ def _timing_rows(quick: bool) -> list[BenchRow]:
     ]
 
 
+#: grid sides of the belief's scaling rows (full bench; quick: the first two)
+SCALING_SIZES = (13, 25, 40, 57, 80, 100)
+
+
+def scaling_row(size: int, mode: str = "paper", configs: int = 3, per_config: int = 30,
+                seed: int = 1, depth: int = 15) -> dict:
+    """The factor-graph belief's costs on a ``size`` x ``size`` grid (``_world``: two boxes),
+    measured in this process with params/belief.yaml's limits (dense up to ``dense_limit``
+    variables, the sparse posterior beyond): ``configs`` configurations of ``per_config``
+    measurements along a random walk. Per measurement, ``step``: the update and every marginal
+    (means, stds of L, L^u and L^s, the covariance diagonal, the trigger's log-likelihood);
+    ``rows``: the planner's covariance rows within ``depth`` moves; ``reconfiguration``: each
+    configuration after the first. Seconds; ``peak_bytes``: this process's VmHWM at the end.
+    What ``bench.scaling`` or a child process (``python -m lightplace_ros.bench.belief SIZE``)
+    calls."""
+    from dataclasses import replace as _replace
+
+    from lightplace_ros.core.belief.params import load_belief_params
+    from lightplace_ros.core.decision.planner import reachable_positions
+    from lightplace_ros.core.params import params_file
+
+    rng = np.random.default_rng(seed)
+    world = _world(size)
+    params = _replace(load_belief_params(params_file("belief.yaml"))[0], mode=mode)
+    start = time.perf_counter()
+    b = FactorGraphBelief(world, params)
+    setup = time.perf_counter() - start
+    desired = rng.uniform(10, 300, b.n)
+    walk = iter(_walk(world, rng, configs * per_config))
+    steps, rows, recfg, n_rows = [], [], [], []
+    for config in range(configs):
+        pred = rng.uniform(10, 300, b.n)
+        start = time.perf_counter()
+        b.set_configuration(config, pred)
+        if config:
+            recfg.append(time.perf_counter() - start)
+        for _ in range(per_config):
+            cell = next(walk)
+            start = time.perf_counter()
+            b.add_measurement(cell, float(rng.uniform(20, 300)))
+            b.mean(), b.std(), b.std_unknown(), b.std_configured(), b.covariance_diagonal()
+            b.log_likelihood(desired)
+            steps.append(time.perf_counter() - start)
+            reach = reachable_positions(world, cell, depth)
+            start = time.perf_counter()
+            b.covariance_rows(reach)
+            rows.append(time.perf_counter() - start)
+            n_rows.append(reach.size)
+    return {"size": size, "mode": mode, "free": int(b.n), "path": "dense" if b._dense() else "sparse",
+            "setup": setup, "step_median": float(np.median(steps)),
+            "step_p95": float(np.percentile(steps, 95)), "rows_median": float(np.median(rows)),
+            "rows_p95": float(np.percentile(rows, 95)), "rows_count": int(np.median(n_rows)),
+            "reconfiguration_median": float(np.median(recfg)) if recfg else float("nan"),
+            "peak_bytes": _peak_bytes()}
+
+
+def _peak_bytes() -> int:
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+def scaling_row_in_child(size: int, mode: str = "paper", timeout: float = 900.0) -> dict | None:
+    """``scaling_row`` in a process of its own (so the peak is that size's own), or None if it
+    failed or took longer than ``timeout`` seconds."""
+    import json
+    import subprocess
+    import sys
+    try:
+        done = subprocess.run([sys.executable, "-m", "lightplace_ros.bench.belief", str(size), mode],
+                              capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        return None
+    if done.returncode != 0:
+        return None
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def _scaling_rows(quick: bool) -> list[BenchRow]:
     rows = []
-    for size in (13, 25) if quick else (13, 25, 50):
-        rng = np.random.default_rng(1)
-        world = _world(size)
-        b = _loaded(world, FactorGraphParams(), 30, rng)
-        cells = iter(_walk(world, rng, 50))
-        update = median_time(lambda: (b.add_measurement(next(cells), 100.0), b.mean()), 3, 1)
-        marg = _after(lambda: b.add_measurement(next(cells), 100.0), b.std, 3)
-        if b._dense():
-            memory, how = (2 * b.n) ** 2 * 8, "dense joint covariance"
-        else:
-            lu = b._cache["lu"]
-            memory, how = (lu.L.nnz + lu.U.nnz) * 12, "sparse LU factors (chunked column solves)"
-        start = time.perf_counter()
-        b.set_configuration(1, rng.uniform(10, 300, b.n))
-        recfg = time.perf_counter() - start
-        note = f"{b.n} free, {2 * b.n} vars; all std {marg * 1e3:.1f} ms; re-configuration {recfg * 1e3:.0f} ms; {how} {memory / 2**20:.1f} MiB"
-        rows.append(BenchRow(f"belief FG scaling {size}x{size}: update (means)", update, None, note))
+    for size in SCALING_SIZES[:2] if quick else SCALING_SIZES:
+        r = scaling_row_in_child(size)
+        if r is None:
+            rows.append(BenchRow(f"belief FG scaling {size}x{size}: failed or timed out", float("nan")))
+            continue
+        note = (f"{r['free']} free, {r['path']} path; p95 {r['step_p95'] * 1e3:.0f} ms; covariance "
+                f"rows ({r['rows_count']}) {r['rows_median'] * 1e3:.0f} ms; re-configuration "
+                f"{r['reconfiguration_median'] * 1e3:.0f} ms; peak {r['peak_bytes'] / 2**20:.0f} MiB")
+        rows.append(BenchRow(f"belief FG scaling {size}x{size}: update + every marginal", r["step_median"],
+                             None, note))
     return rows
 
 
@@ -171,3 +247,9 @@ def rows(quick: bool) -> list[BenchRow]:
                             f"RMSE {avg['rmse']:.1f}, mean std {avg['mean_std']:.1f}, "
                             f"{100 * avg['within_2std']:.0f}% within 2 std, {len(results)} seeds"))
     return out
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+    print(json.dumps(scaling_row(int(sys.argv[1]), *(sys.argv[2:3] or ["paper"]))))
