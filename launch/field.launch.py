@@ -19,6 +19,8 @@ the operator with stand-ins (``time_scale:=`` runs them faster; ``operator:=prom
 real prompt). ``operator:=web`` serves the operator page from the launch (for a phone; with
 ``web_bind:=0.0.0.0`` its URL and token are in the operator's output). ``device:=`` overrides the params file's ``serial_lux.device`` only when given.
 ``part:=robot`` starts only the robot laptop's nodes, ``part:=workstation`` the others.
+``system:=baseline`` (or ``proposed``, ``proposed-improved``) runs that system and ``level:=``
+that room (``field-no-unknown``): docs/field-day.md, "The paper's four field runs".
 The nodes run in the environment's ``ROS_DOMAIN_ID`` (0 when unset), as the Kobuki driver does.
 ``ros2 launch lightplace_ros field.launch.py --show-args`` lists every argument with its default.
 """
@@ -29,7 +31,7 @@ from launch_ros.actions import Node
 from lightplace_ros.field_graph import (DEFAULT_RUNS_DIR, FINISHER, GOAL_CLIENTS, FieldOptions,
                                         field_nodes, foxglove_refusal, prepare_run,
                                         write_node_parameters)
-from lightplace_ros.field_config import field_params_file
+from lightplace_ros.field_config import field_level, field_params_file
 from lightplace_ros.launch_rules import PART_ARGUMENT, RESPAWN, run_rules
 from lightplace_ros.ros_env import enclave
 
@@ -57,7 +59,9 @@ def _graph(context):
                            foxglove_port=int(arg["foxglove_port"]) if arg["foxglove_port"]
                            else None,
                            foxglove_bind=_foxglove_bind(arg),
-                           device=arg["device"])
+                           device=arg["device"], system=arg["system"],
+                           level=field_level(arg["level"], arg["config_dir"] or None)
+                           if arg["level"] else "")
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
     run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
     specs = field_nodes(run.options, arg["part"])
@@ -105,6 +109,10 @@ def generate_launch_description() -> LaunchDescription:
                                            "Foxglove server has no token, anyone reaching the "
                                            "port can read every topic"),
         ("device", "", "serial device of the lux sensor ('' = the params file's)"),
+        ("system", "", "proposed, baseline or proposed-improved: its belief, trigger and "
+                       "placer override the params file's ('' = the params file's settings)"),
+        ("level", "", "the room: field (two unknown lights), field-no-unknown or a level "
+                      "file ('' = the params file's)"),
     )
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)

@@ -18,6 +18,9 @@ from pathlib import Path
 CONFIG_ENV = "LIGHTPLACE_CONFIG_DIR"
 PARAMS_NAME = "field.yaml"
 LEVEL_NAME = Path("levels") / "field.yaml"
+#: the paper's other field room (no unknown lights, five configured; the same boxes and
+#: desired map), copied into the config folder beside ``field.yaml``
+OTHER_ROOMS = (Path("levels") / "field-no-unknown.yaml",)
 
 
 def default_config_dir() -> Path:
@@ -69,8 +72,25 @@ def ensure_config(config_dir: str | Path | None = None) -> tuple[Path, Path, boo
         level.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(params_file(str(LEVEL_NAME)), level)
         made = True
+    for room in OTHER_ROOMS:      # --level field-no-unknown then finds the folder's copy
+        if not (folder / room).is_file():
+            shutil.copyfile(params_file(str(room)), folder / room)
     if not params.is_file():
         text = params_file(PARAMS_NAME).read_text(encoding="utf-8")
         params.write_text(update_params_text(text, {"level": str(level)}), encoding="utf-8")
         made = True
     return params, level, made
+
+
+def field_level(name_or_file: str, config_dir: str | Path | None = None) -> str:
+    """What a run's ``level`` parameter says for ``--level NAME_OR_FILE``: an existing file as
+    an absolute path (the nodes may start elsewhere), a name with a file in the config
+    folder's ``levels/`` that file (the room as calibrated and measured there), else the name
+    (a built-in level or one of the package's ``params/levels``)."""
+    path = Path(name_or_file).expanduser()
+    if path.is_file():
+        return str(path.resolve())
+    own = Path(config_dir or default_config_dir()).expanduser() / "levels" / f"{name_or_file}.yaml"
+    if "/" not in str(name_or_file) and own.is_file():
+        return str(own.resolve())
+    return str(name_or_file)

@@ -149,6 +149,19 @@ class FieldOptions:
     device: str = ""               # the lux sensor's serial device; '' = the params file's
     #: the simulated sensor's noise (model units; rehearsal only)
     sensor_noise_std: float = 1.0
+    #: the system that runs (core.settings.SYSTEMS: its belief, trigger and parameter, placer
+    #: override the params file's for every node); '' = the params file's settings
+    system: str = ""
+    #: the room (a level name or file, e.g. field-no-unknown); '' = the params file's level
+    level: str = ""
+
+    def mission_overrides(self) -> dict:
+        """The mission parameters the options set for every node (system and level)."""
+        from lightplace_ros.core.settings import system_settings
+        values = system_settings(self.system) if self.system else {}
+        if self.level:
+            values["level"] = self.level
+        return values
 
     @classmethod
     def from_file(cls, path: Path) -> "FieldOptions":
@@ -201,6 +214,10 @@ class FieldOptions:
                                 f"{self.survey_budget} and {self.survey_stride}")
         if not self.sensor_noise_std >= 0:
             raise FieldRunError(f"sensor_noise_std must be >= 0, got {self.sensor_noise_std}")
+        from lightplace_ros.core.settings import SYSTEMS
+        if self.system and self.system not in SYSTEMS:
+            raise FieldRunError(f"system must be one of {', '.join(SYSTEMS)} (or '' for the "
+                                f"params file's settings), got {self.system!r}")
         return self
 
 
@@ -284,7 +301,13 @@ def _prepare_run(params_file, options, runs_dir, resume, now, overrides,
         run_folder.check_kind(folder, saved_kind, "rehearsal" if options.rehearsal else "field")
         if (folder / RESULT_FILE).exists():
             raise FieldRunError(f"{folder} has finished: {folder / RESULT_FILE} is written")
-        options = FieldOptions.from_file(folder / OPTIONS_FILE)
+        asked, options = options, FieldOptions.from_file(folder / OPTIONS_FILE)
+        for name in ("system", "level"):    # a resumed run keeps its system and room
+            wanted, saved = getattr(asked, name), getattr(options, name)
+            if wanted and wanted != saved:
+                ran = repr(saved) if saved else "the params file's"
+                raise FieldRunError(f"{folder} ran with {ran} {name}: a resumed run keeps "
+                                    f"its {name}, so {name} {wanted!r} cannot be used with it")
         if record is None:       # a folder from before records: adopted as it is now
             record = run_folder.adopted_record(folder, saved_kind)
         notes = run_folder.check_settings(folder, record)
@@ -308,6 +331,7 @@ def _prepare_run(params_file, options, runs_dir, resume, now, overrides,
         except OSError as exc:
             raise FieldRunError(f"cannot create the run folder in {base}: "
                                 f"{exc.strerror or exc}") from None
+        overrides = {**(overrides or {}), **options.mission_overrides()}
         if overrides:
             try:
                 parameters = read_yaml(source)
@@ -315,6 +339,10 @@ def _prepare_run(params_file, options, runs_dir, resume, now, overrides,
                 raise FieldRunError(f"params file {exc}") from None
             everyone = parameters.setdefault("/**", {}).setdefault("ros__parameters", {})
             everyone.update(overrides)
+            for section in parameters.values():   # a node's own setting would beat /**
+                own = (section or {}).get("ros__parameters") if isinstance(section, dict) else None
+                if isinstance(own, dict):
+                    own.update({k: v for k, v in overrides.items() if k in own})
             (folder / PARAMS_FILE).write_text(yaml.safe_dump(parameters, sort_keys=False))
         else:
             shutil.copyfile(source, folder / PARAMS_FILE)   # as it was, comments and all

@@ -42,6 +42,14 @@ def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True
                         help="continue this stopped run (its own settings are used)")
     parser.add_argument("--steps", type=checks.positive_int, default=None,
                         help="mission steps (default: the params file's)")
+    from lightplace_ros.core.settings import SYSTEMS
+    parser.add_argument("--system", choices=list(SYSTEMS), default=None,
+                        help="the system that runs: its belief, trigger and placer override the "
+                             "params file's (docs/concepts.md, The systems; default: the params "
+                             "file's settings)")
+    parser.add_argument("--level", default=None, metavar="NAME_OR_FILE",
+                        help="the room: field (two unknown lights), field-no-unknown, or a "
+                             "level file (default: the params file's)")
     parser.add_argument("--no-survey", action="store_true",
                         help="end after the last step, without the final survey")
     parser.add_argument("--survey-budget", type=checks.positive_int, default=0, metavar="N",
@@ -100,6 +108,7 @@ def run_field(args: argparse.Namespace, options) -> int:
     params_file = checks.yaml_mapping_file("--params-file", named)
     runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
+    options = _with_system_and_level(args, options, params_file)
     if getattr(args, "seed", None) is not None:      # rehearse --seed
         if args.resume:
             raise UsageError("--seed cannot change a resumed run (it keeps its own settings)")
@@ -237,6 +246,26 @@ def survey_scale(args: argparse.Namespace) -> dict:
         raise UsageError("--survey-budget and --survey-stride scale the survey: drop "
                          "--no-survey")
     return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
+
+
+def _with_system_and_level(args: argparse.Namespace, options, params_file: Path):
+    """``options`` with ``--system`` and ``--level`` (the level checked: it loads and its grid
+    is the params file's), UsageError otherwise."""
+    from dataclasses import replace
+
+    from lightplace_ros.core.params import read_yaml
+    from lightplace_ros.field_config import field_level
+    level = ""
+    if args.level is not None:
+        level = field_level(args.level, args.config_dir)
+        task_level = checks.level_that_fits("--level", level)
+        everyone = (read_yaml(params_file).get("/**") or {}).get("ros__parameters") or {}
+        grid = (everyone.get("grid_nx"), everyone.get("grid_ny"))
+        if None not in grid and tuple(grid) != tuple(task_level.grid):
+            raise UsageError(f"--level {args.level}: its grid is {task_level.grid[0]}x"
+                             f"{task_level.grid[1]}, the params file's {grid[0]}x{grid[1]} "
+                             f"({params_file})")
+    return replace(options, system=args.system or "", level=level)
 
 
 def print_field_summary(result: dict, folder: Path) -> None:

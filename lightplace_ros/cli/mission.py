@@ -15,8 +15,8 @@ import json
 from lightplace_ros.cli import checks
 from lightplace_ros.cli.boundary import UsageError
 from lightplace_ros.cli.console import abbreviated, progress_bar
-from lightplace_ros.core.settings import (MODELS, PLACERS, PLANNERS, STATISTICS, SYSTEMS, TRIGGERS,
-                                          MissionSettings)
+from lightplace_ros.core.settings import (DEFAULT_SYSTEM, MODELS, PLACERS, PLANNERS, STATISTICS,
+                                          SYSTEMS, TRIGGERS, MissionSettings)
 
 #: triggers whose behaviour a --trigger-param sets
 PARAMETRISED_TRIGGERS = ("logprob", "every")
@@ -38,8 +38,11 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     add_seed_arguments(parser)
     parser.add_argument("--steps", type=checks.positive_int, default=MissionSettings.steps,
                         help="mission steps (move + sense)")
-    parser.add_argument("--system", choices=sorted(SYSTEMS), default="proposed",
-                        help="proposed = factor graph + Logprob 1.07; baseline = residual GP + Every 10")
+    parser.add_argument("--system", choices=list(SYSTEMS), default=DEFAULT_SYSTEM,
+                        help="belief, trigger and placer together (docs/concepts.md, The "
+                             "systems): proposed = factor graph + Logprob 1.07, baseline = "
+                             "residual GP + Every 10, both with the paper's Nelder-Mead placer; "
+                             "proposed-improved (default) = proposed with our placer")
     parser.add_argument("--model", choices=MODELS, help="override the system's belief model")
     parser.add_argument("--trigger", choices=TRIGGERS, help="override the system's trigger")
     parser.add_argument("--trigger-param", type=checks.finite_float,
@@ -49,7 +52,8 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trigger-statistic", choices=STATISTICS,
                         help="what Logprob watches (default: authors; docs/concepts.md, Trigger)")
     parser.add_argument("--placer", choices=PLACERS,
-                        help="placement optimiser (default: improved; nelder-mead is the paper's)")
+                        help="override the system's placement optimiser (improved or the "
+                             "paper's nelder-mead)")
     parser.add_argument("--planner", choices=PLANNERS, help="path planner (default: pomcpow)")
     parser.add_argument("--fixed-brightness", type=checks.unit_float, default=0.0,
                         help="brightness in (0, 1] of lights that cannot be dimmed: all of them "

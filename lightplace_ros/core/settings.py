@@ -11,11 +11,19 @@ import numpy as np
 
 from lightplace_ros.core.seeding import component_rng
 
-#: named systems: (model, trigger, trigger parameter)
+#: named systems: (model, trigger, trigger parameter, placer). The paper's two systems use the
+#: paper's Nelder-Mead placer, as in the system study (experiments/studies.py); the proposed
+#: system with our placer is the third, and the default of ``lightplace mission``/``graph``.
+#: What each one is: docs/concepts.md, "The systems".
 SYSTEMS = {
-    "proposed": ("factor-graph", "logprob", 1.07),
-    "baseline": ("gp", "every", 10),
+    "proposed": ("factor-graph", "logprob", 1.07, "nelder-mead"),
+    "baseline": ("gp", "every", 10, "nelder-mead"),
+    "proposed-improved": ("factor-graph", "logprob", 1.07, "improved"),
 }
+#: the system of ``lightplace mission``/``graph`` without ``--system`` (= MissionSettings())
+DEFAULT_SYSTEM = "proposed-improved"
+#: the settings a system fixes, in the order of its SYSTEMS tuple
+SYSTEM_SETTINGS = ("model", "trigger", "trigger_param", "placer")
 #: the parameter a trigger takes when the system's is for another trigger (Logprob alpha,
 #: Every-n period; first and last take none)
 TRIGGER_DEFAULT_PARAMS = {"logprob": 1.07, "every": 10, "first": 0.0, "last": 0.0}
@@ -59,11 +67,11 @@ class MissionSettings:
     def for_system(cls, system: str, **overrides) -> "MissionSettings":
         if system not in SYSTEMS:
             raise MissionError(f"unknown system {system!r}; choose one of {sorted(SYSTEMS)}")
-        model, trigger, param = SYSTEMS[system]
+        model, trigger, param, placer = SYSTEMS[system]
         if overrides.get("trigger") not in (None, trigger):
             trigger = overrides["trigger"]
             param = TRIGGER_DEFAULT_PARAMS.get(trigger, param)
-        base = cls(model=model, trigger=trigger, trigger_param=param)
+        base = cls(model=model, trigger=trigger, trigger_param=param, placer=placer)
         return replace(base, **{k: v for k, v in overrides.items() if v is not None})
 
     def validate(self) -> None:
@@ -96,3 +104,21 @@ class MissionSettings:
     def rng(self, component: str) -> np.random.Generator:
         """The random stream of one component of this mission."""
         return component_rng(component, self.env_seed, self.seed)
+
+
+def system_settings(system: str) -> dict:
+    """The settings ``system`` fixes ({model, trigger, trigger_param, placer}); MissionError
+    for an unknown name."""
+    if system not in SYSTEMS:
+        raise MissionError(f"unknown system {system!r}; choose one of {', '.join(SYSTEMS)}")
+    return dict(zip(SYSTEM_SETTINGS, SYSTEMS[system]))
+
+
+def system_of(settings) -> str | None:
+    """The name of the system whose settings ``settings`` (MissionSettings or a dict of them)
+    has, or None when they are no named system's (a component study's arm, an override)."""
+    get = settings.get if isinstance(settings, dict) else lambda name: getattr(settings, name)
+    for name, values in SYSTEMS.items():
+        if all(get(key) == value for key, value in zip(SYSTEM_SETTINGS, values)):
+            return name
+    return None

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from lightplace_ros.core.mission import MissionSettings
+from lightplace_ros.core.settings import SYSTEMS
 
 STUDY_NAMES = ("model", "trigger", "system")
 #: the order runs are executed in, within each regime (regimes in ``REGIMES`` order): the
@@ -45,13 +46,11 @@ TRIGGER_ARMS = (
       for statistic, label in STATISTIC_LABELS.items() if statistic != DEFAULT_STATISTIC),
 )
 
-#: the systems of the system study: label -> (model, trigger, parameter, placer)
-SYSTEM_ARMS = {
-    "baseline": ("gp", "every", 10.0, PAPER_PLACER),
-    "proposed": ("factor-graph", "logprob", 1.07, PAPER_PLACER),
-    # the proposed system with our placer: isolates what the placer adds
-    "improved": ("factor-graph", "logprob", 1.07, STRONG_PLACER),
-}
+#: the systems of the system study: label -> (model, trigger, parameter, placer), the named
+#: systems of core.settings.SYSTEMS ("improved" is "proposed-improved": the proposed system
+#: with our placer, which isolates what the placer adds)
+SYSTEM_ARMS = {label: SYSTEMS[system] for label, system in (
+    ("baseline", "baseline"), ("proposed", "proposed"), ("improved", "proposed-improved"))}
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 # The paper's field trial (section VI, Field Tests): Turtlebot2 in a warehouse, 13x13 grid at
 # 0.35 m, five 0.5 x 0.5 m cardboard boxes, a desired map from three lights, four configured
-# 1440-lumen lights (the environment with two purposely placed unknown lights; use 5 configured
-# and 0 unknown for the other one). Obstacles and target lights are drawn from env_seed like the
-# simulated levels unless listed (the measured layout, commented out at the end; see
+# 1440-lumen lights (the environment with two purposely placed unknown lights; the other one,
+# five configured and none unknown, is field-no-unknown.yaml, same boxes and desired map).
+# Obstacles and target lights are drawn from env_seed like the simulated levels unless listed (the measured layout, commented out at the end; see
 # params/levels/README.md); the unknown lights only feed the simulated truth (a real run
 # measures the real ones). reflectivity: the authors' field fit (0.61-0.65); rerun
 # `lightplace calibrate ... --level-file params/levels/field.yaml` to replace it.
