@@ -81,6 +81,25 @@ def test_scalable_posterior_equals_the_dense_one_at_40x40(mode):
     _compare(_world(40, 40), mode, configs=2, per_config=3, seed=3)
 
 
+def test_scalable_rows_do_not_depend_on_what_was_asked_before():
+    """Covariance columns are kept between calls (in fixed tiles): the rows after a history
+    are bit for bit the same whether or not, and which, rows were asked for along the way."""
+    world = _world(20, 18)
+    params = FactorGraphParams(dense_limit=0)
+    asked, fresh = FactorGraphBelief(world, params), FactorGraphBelief(world, params)
+    rng = np.random.default_rng(9)
+    events = _events(world, configs=2, per_config=5, seed=9)
+    for kind, a, b in events:
+        for belief in (asked, fresh):
+            (belief.set_configuration if kind == "configuration" else belief.add_measurement)(a, b)
+        asked.covariance_rows(rng.choice(asked.n, 40, replace=False))
+    rows = np.sort(rng.choice(asked.n, 30, replace=False))
+    np.testing.assert_array_equal(asked.covariance_rows(rows), fresh.covariance_rows(rows))
+    replayed = FactorGraphBelief.replay(world, params, fresh.history())
+    np.testing.assert_array_equal(replayed.covariance_rows(rows), fresh.covariance_rows(rows))
+    np.testing.assert_array_equal(replayed.std(), asked.std())
+
+
 def _hand_posterior(world: World, params: FactorGraphParams, events):
     """Mean and covariance of [v_s; v_u] from the factors, dense numpy, no gtsam: information
     matrix and vector of each configuration; a re-configuration carries over, in paper mode, the

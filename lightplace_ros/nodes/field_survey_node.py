@@ -18,7 +18,10 @@ and the survey goes on. The result says how many stops were tried again (``retri
 When every stop is measured or unreached it writes ``result_file`` (JSON,
 ``core.field.field_result.field_result``: per cell desired, measured and its spread, the
 belief's mean and std, the error; the summary statistics; the route, its timing and the
-configuration surveyed) and the figure beside it (same stem, ``.png``), logs the summary and
+configuration surveyed; what the run was, for ``lightplace field-report``
+(``core.field.field_report``): the system, the room with its grid, boxes, desired map and
+target lights (a rehearsal's simulated unknown lights too), the re-placements, the operator's
+time per placement and the run's time) and the figure beside it (same stem, ``.png``), logs the summary and
 exits 0, which ends the launch. ``survey: false`` writes the result without cells as soon as
 the mission has ended. ``simulated_truth: true`` (a rehearsal) adds the noise-free simulated
 light of the surveyed configuration per cell and its RMSE, so the survey itself can be judged.
@@ -55,9 +58,11 @@ from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration, Measu
 
 from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
+from lightplace_ros.core.field.field_report import room_facts, run_timing
 from lightplace_ros.core.field.field_result import field_result, summary_line
 from lightplace_ros.core.field.survey import SurveyRoute, survey_route, worth_retrying
 from lightplace_ros.core.mission import SimulatedEnvironment, configuration_dict
+from lightplace_ros.core.settings import system_of
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
@@ -104,6 +109,7 @@ class FieldSurveyNode(Node):
         self.unreached: dict[int, str] = {}           # step -> why its stop was not reached
         self.failed: dict[int, str] = {}      # step -> why its first try failed: tried again
         self.route: SurveyRoute | None = None
+        self.answered: dict[int, float] = {}    # config_id -> when it was applied (report)
         self.goal: ResentGoal | None = None
         self.goal_step = 0
         self.stopping = False
@@ -126,6 +132,8 @@ class FieldSurveyNode(Node):
 
     # --- inputs -------------------------------------------------------------------------------
     def on_report(self, msg: StepReport) -> None:
+        if msg.reconfigured:    # made once the configuration was applied: the operator's end
+            self.answered[msg.config_id] = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
         if msg.step == self.steps:
             self.last_report = msg
             self._advance()
@@ -276,6 +284,9 @@ class FieldSurveyNode(Node):
             unreached=unreached, route=self.route, seconds=seconds,
             configuration=configuration_dict(configuration), config_id=report.config_id,
             settings=asdict(self.settings), truth=truth, retried=len(self.failed))
+        facts = self._run_facts(measured)
+        result["timing"].update(facts.pop("timing"))
+        result.update(facts)
         with open(self.result_file, "w", encoding="utf-8") as f:
             json.dump(result, f, indent=1)
         from lightplace_ros.field_figure import field_result_figure   # matplotlib: only now
@@ -283,6 +294,21 @@ class FieldSurveyNode(Node):
         self.get_logger().info(summary_line(result))
         self.get_logger().info(f"field result written to {self.result_file}")
         raise NodeFinished(0)
+
+
+    def _run_facts(self, measured: list) -> dict:
+        """What the result says about its run beside the survey (core.field.field_report):
+        the system, the room, the operator's and the run's time."""
+        seconds = lambda stamp: Time.from_msg(stamp).nanoseconds * 1e-9   # noqa: E731
+        asked = {c: seconds(m.header.stamp) for c, m in self.configurations.items()}
+        timing = run_timing(
+            {c: (asked[c], t) for c, t in self.answered.items() if c in asked},
+            None if self.run is None else self.run[0] + self.run[1] * 1e-9,
+            seconds(self.start_pose.header.stamp),
+            max((seconds(m.header.stamp) for m in measured), default=None))
+        return {"system": system_of(self.settings) or "", "replacements": int(
+            self.last_report.config_id), "timing": timing,
+            **room_facts(self.scenario, bool(self.simulated_truth))}
 
 
 def _writable_json(path: str) -> bool:

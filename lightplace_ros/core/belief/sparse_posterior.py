@@ -21,7 +21,9 @@ dense path (the same factors, see ``factor_graph``'s module docstring), computed
   costs one solve with each factor plus the earlier steps' columns (O(b n + k n) for the k-th
   measurement of a configuration); the means, the variances of v_s, v_u and L and the
   cross terms cov(v_s, v_u) of every cell then change in O(n).
-* ``covariance_rows(P)``: one solve per row with each factor, less the low-rank terms.
+* ``covariance_rows(P)``: the configuration's covariance columns by solves with each factor, in
+  fixed tiles of ``TILE`` positions kept for the next call (a robot's next rows are mostly the
+  same), less the low-rank terms.
 
 Nothing here depends on which outputs were asked for when: the state after each event is a
 function of the event history only.
@@ -35,6 +37,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
+
+#: covariance columns are solved, and kept, in tiles of this many consecutive free positions
+TILE = 32
 
 __all__ = ["BlockTridiagonal", "SparseFactorGraph", "SparseConfiguration", "band_order",
            "sparse_belief_bytes"]
@@ -182,6 +187,7 @@ class SparseFactorGraph:
         self.state: SparseConfiguration | None = None
         self._reset_measurements()
         self._measured: list[int] = []       # free positions measured under any configuration
+        self._tiles: dict[int, np.ndarray] = {}   # covariance columns of the configuration
 
     # --- the configuration ----------------------------------------------------------------
     def _factor(self, diagonal: np.ndarray, link: np.ndarray) -> BlockTridiagonal:
@@ -223,6 +229,7 @@ class SparseFactorGraph:
 
     def adopt(self, state: SparseConfiguration) -> None:
         self.state = state
+        self._tiles = {}
         self._reset_measurements()
         self.mean = state.mean.copy()
         self.var_s, self.var_u = state.var_s.copy(), state.var_u.copy()
@@ -331,24 +338,43 @@ class SparseFactorGraph:
     def variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.var_s, self.var_u, self.var_s + self.var_u + 2.0 * self.cross
 
+    def _tile(self, tile: int) -> np.ndarray:
+        """Columns ``tile * TILE ...`` of ``A_s^-1 + A_u^-1`` (n, <= TILE): always solved as one
+        batch of the same columns, so a tile's values do not depend on which rows were asked
+        for before; kept while the configuration lasts and the last call used it."""
+        if tile not in self._tiles:
+            st = self.state
+            cols = np.arange(tile * TILE, min((tile + 1) * TILE, self.n))
+            e = np.zeros((self.n, cols.size))
+            e[cols, np.arange(cols.size)] = 1.0
+            self._tiles[tile] = st.factor_s.solve(e) + st.factor_u.solve(e)
+        return self._tiles[tile]
+
     def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
-        """Rows ``positions`` of the covariance of L, (len(positions), n)."""
+        """Rows ``positions`` of the covariance of L, (len(positions), n): the configuration's
+        (``_tile``, less the Woodbury term) less this configuration's measurements' terms."""
         n, st = self.n, self.state
         positions = np.asarray(positions, dtype=int)
-        e = np.zeros((n, positions.size))
-        e[positions, np.arange(positions.size)] = 1.0
-        both = st.factor_s.solve(e) + st.factor_u.solve(e)
-        rows = both.T
-        if st.correction.shape[1]:
-            rows -= st.correction[positions] @ st.correction.T
+        rows = np.empty((positions.size, n))
+        tiles = positions // TILE
+        used = {}
+        for tile in np.unique(tiles):
+            at = np.flatnonzero(tiles == tile)
+            used[int(tile)] = self._tile(int(tile))
+            rows[at] = used[int(tile)][:, positions[at] - tile * TILE].T
+        self._tiles = used
+        low_rank = [st.correction] if st.correction.shape[1] else []
         if len(self._w):
-            d = self._w[:, :n] + self._w[:, n:]
-            rows -= d[:, positions].T @ d
+            low_rank.append((self._w[:, :n] + self._w[:, n:]).T)
+        if low_rank:
+            g = low_rank[0] if len(low_rank) == 1 else np.hstack(low_rank)
+            rows -= g[positions] @ g.T
         return rows
 
     def nbytes(self) -> int:
         st = self.state
         total = self._w.nbytes + sum(g.nbytes for g in self._g)
+        total += sum(t.nbytes for t in self._tiles.values())
         if st is not None:
             total += st.factor_s.nbytes + st.factor_u.nbytes + st.correction.nbytes
         if self._static_u is not None:
@@ -362,7 +388,8 @@ def sparse_belief_bytes(nx: int, ny: int, measurements: int, rows: int) -> int:
     configuration in use, of one being prepared, exact mode's static one and the blocks they are
     formed from (12 block arrays); per measurement of a configuration its scaled column (2n, and
     a copy while the columns grow), exact mode's A_s^-1 e_p and Woodbury column (n each); and
-    ``rows`` covariance rows (right-hand sides, both solves, their sum and the result: 6 x rows x n)."""
+    ``rows`` covariance rows of a planner's diamond (the result, the tiles it touches: up to
+    two per grid row of the diamond, about 4 x rows columns, and a tile's solves: 8 x rows x n)."""
     n, b = nx * ny, max(1, min(nx, ny))
     blocks = -(-n // b) * b * b
-    return 8 * (12 * blocks + 6 * n * measurements + 6 * rows * n)
+    return 8 * (12 * blocks + 6 * n * measurements + 8 * rows * n)
