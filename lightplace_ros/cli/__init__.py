@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "operator": ("operator", "the operator placement prompt that serves light configurations (field)"),
     "field": ("field", "run a field mission on the robot: run folder, bag, survey, result, resume"),
     "rehearse": ("rehearse", "rehearse the field mission against stand-ins of base, sensor, operator"),
+    "field-report": ("field_report", "compare finished field runs: figure and table of their errors"),
     "resume": ("resume", "resume a paused mission (calls the nodes' resume services)"),
     "experiment": ("experiment", "reproduce the paper's experiments: runs, CSV, figures, summary"),
     "field-study": ("field_study", "rehearse the paper's four field runs over seeds and check its field claims"),
