@@ -31,6 +31,8 @@ FILES = {
     "level.yaml": _LEVEL,
     "graph.yaml": "nodes:\n  - {name: a, module: lightplace_ros.nodes.smoke_talker}\n",
     "plain.txt": "text\n",
+    "params_types.yaml": "light_sensor:\n  ros__parameters:\n    sensor_intensity_constant: abc\n",
+    "params_line_format.yaml": "serial_lux:\n  ros__parameters:\n    line_format: '([0-9]+)(x)'\n",
 }
 _BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
@@ -319,10 +321,27 @@ OTHER = [
      "--foxglove-allow-remote"),
     ("rehearse-foxglove-bind-alone", ["rehearse", "--foxglove-bind", "0.0.0.0"], USAGE,
      "add --foxglove"),
+    # issue 36: fail before the start (config folder, device, ports, settings' types)
+    ("field-config-dir-missing", ["field", "--config-dir", "{folder}/no_such_config"], USAGE,
+     "no such folder"),
+    ("rehearse-config-dir-file", ["rehearse", "--config-dir", "{folder}/plain.txt"], USAGE,
+     "not a folder"),
+    ("field-device-folder", ["field", "--device", "{folder}/a_folder.yaml"], USAGE, "is a folder"),
+    ("field-device-fifo", ["field", "--device", "{folder}/fifo"], USAGE, "not a character device"),
+    ("field-device-missing", ["field", "--device", "{folder}/no_device"], USAGE, "no such device"),
+    ("rehearse-foxglove-port", ["rehearse", "--foxglove", "70000"], USAGE, "1..65535"),
+    ("rehearse-web-bind-foreign", ["rehearse", "--operator", "web", "--web-bind", "192.0.2.1"],
+     USAGE, "cannot listen on 192.0.2.1"),
+    ("rehearse-params-types", ["rehearse", "--params-file", "{folder}/params_types.yaml"], USAGE,
+     "sensor_intensity_constant must be a number"),
+    ("rehearse-params-line-format", ["rehearse", "--params-file",
+                                     "{folder}/params_line_format.yaml"], USAGE, "line_format"),
 ]
 
 CASES: list[Case] = [
     *[Case(name, argv, code, names) for name, argv, code, names in OTHER],
+    Case("rehearse-config-env-missing", ["rehearse"], USAGE, "no such folder",
+         env={"LIGHTPLACE_CONFIG_DIR": "{folder}/no_such_config"}),
     *_environment_cases(),
     *_flag_cases(),
     *_file_cases(),
