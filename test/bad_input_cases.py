@@ -303,6 +303,20 @@ OTHER = [
     ("field-params-folder", ["field", "--params-file", "{folder}/a_folder.yaml"], USAGE, "is a folder"),
     ("field-params-bomb", ["field", "--params-file", "{folder}/level_alias_bomb.yaml"], USAGE, "aliases"),
     ("rehearse-steps", ["rehearse", "--steps", "0"], USAGE, "--steps"),
+    # flags a resumed run (or a rehearsal) would ignore: refused, naming them (issue 36)
+    ("rehearse-resume-time-scale", ["rehearse", "--resume", "{folder}", "--time-scale", "2"], USAGE,
+     "--time-scale cannot change a resumed run"),
+    ("rehearse-resume-operator-noise", ["rehearse", "--resume", "{folder}", "--operator", "prompt",
+                                        "--sensor-noise", "2"], USAGE, "--operator, --sensor-noise"),
+    ("field-resume-operator", ["field", "--resume", "{folder}", "--operator", "web"], USAGE,
+     "--operator cannot change"),
+    ("field-resume-runs-dir", ["field", "--resume", "{folder}/a_folder.yaml", "--runs-dir", "/tmp"],
+     USAGE, "--runs-dir cannot change"),
+    ("rehearse-device", ["rehearse", "--device", "/dev/ttyACM0"], USAGE, "a rehearsal reads the simulated"),
+    ("operator-param-unparsable", ["operator", "-p", "response_timeout:=[1,2"], USAGE,
+     "response_timeout:=[1,2"),
+    ("operator-param-refused", ["operator", "-p", "response_timeout:=-1.0"], USAGE,
+     "parameter error: parameter 'response_timeout'"),
     ("resume-timeout-nan", ["resume", "--timeout", "nan"], USAGE, "'nan'"),
     ("scenario-output-folder", ["scenario", "-o", "{folder}/a_folder.mcap"], USAGE, "a_folder.mcap"),
     ("field-system", ["field", "--system", "best"], USAGE, "'best'"),
@@ -340,6 +354,10 @@ OTHER = [
 
 CASES: list[Case] = [
     *[Case(name, argv, code, names) for name, argv, code, names in OTHER],
+    # the recorder node refuses it (after the status line): the command's own prefix, no bag
+    Case("record-param-refused", ["record", "-o", "{folder}/refused.mcap", "--ros-args", "-p",
+                                  "flush_period:=abc"], USAGE, "lightplace record: parameter error: flush_period",
+         status_lines=True),
     Case("rehearse-config-env-missing", ["rehearse"], USAGE, "no such folder",
          env={"LIGHTPLACE_CONFIG_DIR": "{folder}/no_such_config"}),
     *_environment_cases(),

@@ -143,7 +143,8 @@ def test_planner_avoids_the_cell_of_a_failed_goal(ros_isolation):
     try:
         p.node.create_subscription(CellPose, "robot_pose", poses.append, HISTORY)
         relay = GoalRelay(p.node, GoToCell, "go_to_cell", fail=lambda g: GoToCell.Result(
-            success=False, cell=poses[-1].cell, message="blocked: a box") if g.cell == target
+            success=False, cell=poses[-1].cell, message="a box", reason=GoToCell.Result.BLOCKED)
+            if g.cell == target
             else None)
         with launcher(ros_isolation, specs, "graph") as graph:
             p.spin_until(lambda: graph.poll() is not None, 180.0, "the mission to end")

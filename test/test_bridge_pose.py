@@ -21,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from rclpy.time import Time  # noqa: E402
 from geometry_msgs.msg import Twist  # noqa: E402
 from tf2_msgs.msg import TFMessage  # noqa: E402
+from lightplace_msgs.action import GoToCell  # noqa: E402
 
 from field_helpers import START_TIMEOUT, goal_outcome, launcher  # noqa: E402
 
@@ -80,6 +81,7 @@ def test_a_mission_with_each_pose_source_and_a_jump_stops_it(ros_isolation, sour
             assert not result.success
             assert result.message.startswith("pose jumped "), result.message
             assert "driver restart or relocalisation?" in result.message
+            assert result.reason == GoToCell.Result.POSE_JUMP
             if source == "mocap":
                 assert result.message.startswith(f"pose jumped {math.hypot(1.0, 0.5):.2f} m")
             elif source == "amcl_pose":   # corrected odometry: the robot moved meanwhile

@@ -137,6 +137,7 @@ def test_a_goal_counts_as_reached_only_with_the_robot_at_rest_near_its_centre(la
 rclpy = pytest.importorskip("rclpy")
 
 from lightplace_ros.core.checkpoint import load_checkpoint  # noqa: E402
+from lightplace_msgs.action import GoToCell  # noqa: E402
 
 from bridge_helpers import ORIGIN, BridgeProbe, bridge, grid_xy, standin  # noqa: E402
 from field_helpers import START_TIMEOUT, goal_outcome, launcher, send_goal  # noqa: E402
@@ -157,6 +158,7 @@ def test_mission_starts_at_the_robots_cell_and_routes_around_an_obstacle(ros_iso
             assert result.success and result.cell == target, result.message
             moves = len(grid_path(WORLD, start, target)) - 1
             assert result.message.startswith("arrived in") and f"({moves} moves)" in result.message
+            assert result.reason == GoToCell.Result.REACHED
             p.spin_until(lambda: len(p.poses) == 2, 10.0, "the arrival pose", [run])
             assert (p.poses[1].step, p.poses[1].cell) == (1, target)
             assert not WORLD.in_obstacle(np.array([grid_xy(m) for m in p.odoms])).any()

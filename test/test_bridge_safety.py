@@ -15,6 +15,7 @@ rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import Twist  # noqa: E402
 from kobuki_ros_interfaces.msg import BumperEvent  # noqa: E402
+from lightplace_msgs.action import GoToCell  # noqa: E402
 
 from field_helpers import START_TIMEOUT, goal_outcome, launcher  # noqa: E402
 
@@ -67,6 +68,7 @@ def test_a_bump_stops_within_a_tick_backs_off_and_blocks_the_cell(ros_isolation)
             assert not result.success
             assert result.message.startswith(f"bumper: centre: stopped; cell {ROW[3]} marked "
                                              "blocked; backed off 0.0"), result.message
+            assert result.reason == GoToCell.Result.BUMPER
             # the probe sees the event and the commands in either order: at most one forward
             # command after the event, then a zero Twist, then only the back-off
             pressed_at = next(n for state, n in bumps if state == BumperEvent.PRESSED)
@@ -80,6 +82,7 @@ def test_a_bump_stops_within_a_tick_backs_off_and_blocks_the_cell(ros_isolation)
             refused = p.goal(2, ROW[3], [run])
             assert refused.message == (f"cell {ROW[3]} is blocked (the robot was stopped "
                                        "driving into it)")
+            assert refused.reason == GoToCell.Result.NOT_FREE
             assert "Traceback" not in run.stderr("turtlebot_bridge")
         finally:
             p.close()
@@ -108,12 +111,15 @@ def test_a_cliff_or_wheel_drop_stops_aborts_and_refuses_goals_until_clear(
             assert not result.success
             assert result.message.startswith(f"{reason}: stopped; cell "), result.message
             assert "backed off" not in result.message            # only after a bump
+            code = GoToCell.Result.CLIFF if reason.startswith("cliff") else GoToCell.Result.WHEEL_DROP
+            assert result.reason == code
             seen = len(p.commands)
             p.spin_until(lambda: p.status_with(f"{reason}: no goals"), 10.0, "ERROR", [run])
             assert p.status_with(reason).level == ERROR
             assert p.commands[-1].linear.x == 0.0
             refused = p.goal(2, ROW[0], [run])
             assert refused.message == f"{reason}: the base is not safe to drive"
+            assert refused.reason == code
             assert not any(t.linear.x != 0 for t in p.commands[seen:])
             p.trigger(clear, [run])
             p.spin_until(lambda: "no goals" not in p.statuses[-1].message, 10.0,
@@ -137,5 +143,6 @@ def test_low_battery_warns_and_critical_refuses_the_next_goal(ros_isolation):
             assert p.status_with("battery critical").level == ERROR
             refused = p.goal(2, ROW[2], [run])
             assert refused.message == "battery critical: 13.0 V < 13.2 V: charge the base"
+            assert refused.reason == GoToCell.Result.REJECTED
         finally:
             p.close()

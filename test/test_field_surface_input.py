@@ -193,3 +193,26 @@ def test_operator_at_the_end_of_its_input_says_so_and_exits_1(capsys, monkeypatc
         front.idle()
     assert finished.value.code == EXIT_INPUT_CLOSED == 1
     assert "closed" in finished.value.message
+
+
+# --- the serial sensor node ----------------------------------------------------------------
+def test_a_folder_as_the_sensor_device_is_refused_for_good(tmp_path):
+    """``device`` naming a folder: opening it works on Linux, the first read raised
+    IsADirectoryError (a traceback, three respawns); it is refused at open, not retried."""
+    pytest.importorskip("rclpy")
+    from lightplace_ros.nodes.serial_lux_node import DeviceRefused, open_device
+    with pytest.raises(DeviceRefused, match="is a folder, not a device"):
+        open_device(str(tmp_path))
+
+
+def test_the_serial_node_on_a_folder_exits_2_with_one_line(tmp_path, ros_isolation):
+    """Exit 2 (the launcher respawns no exit 2) and one line naming the folder."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "lightplace_ros.nodes.serial_lux_node",
+                           "--ros-args", "-r", "__node:=serial_lux", "-p", f"device:={tmp_path}"],
+                          env=ros_isolation.env, capture_output=True, text=True, timeout=90)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith("serial_lux: ") and f"{tmp_path} is a folder" in lines[0]

@@ -172,23 +172,18 @@ def test_a_run_without_survey_says_so():
     assert summary_line(result).startswith("no survey (survey: false): configuration 2")
 
 
-@pytest.mark.parametrize("message, again", [
-    ("no pose on '/odom' for 10.3 s (pose_wait 10 s): stopped", True),
-    ("timeout: goal not reached within 60 s (2 moves, 0.31 m to go)", True),
-    ("pose jumped 1.12 m: driver restart or relocalisation? ...", True),
-    ("goal rejected", True),
-    ("another goal is still running", True),
-    ("blocked: no progress for 5 s on the way to cell 12 (0.20 m to go)", False),
-    ("bumper: centre: stopped; cell 40 marked blocked; backed off 0.05 m", False),
-    ("cliff: left: stopped", False),
-    ("wheel drop: right: stopped", False),
-    ("cell 7 is blocked (the robot was stopped driving into it)", False),
-    ("cell 3 is not a free cell of the grid", False),
-    ("no route over free cells from cell 1 to cell 9 (blocked cells: [5])", False),
+@pytest.mark.parametrize("reason, again", [
+    ("POSE_GAP", True), ("TIMEOUT", True), ("POSE_JUMP", True), ("REJECTED", True),
+    ("CANCELED", True), ("UNKNOWN", True), ("BLOCKED", False), ("BUMPER", False),
+    ("CLIFF", False), ("WHEEL_DROP", False), ("NOT_FREE", False), ("NO_ROUTE", False),
 ])
-def test_a_stop_is_tried_again_only_after_a_passing_failure(message, again):
-    """The bridge's own failure messages (turtlebot_bridge_node, go_to_cell)."""
-    assert worth_retrying(message) is again
+def test_a_stop_is_tried_again_only_after_a_passing_failure(reason, again):
+    """Decided on the result's reason code (the bridge's failures: turtlebot_bridge_node),
+    not on its message: a message starting like a blocking one does not count."""
+    from lightplace_ros.core.field.goal_reasons import GoalReason
+    assert worth_retrying(GoalReason[reason]) is again
+    assert worth_retrying(int(GoalReason[reason])) is again
+    assert worth_retrying(99) is True   # a code from a newer server: one more try
 
 
 # --- a survey at scale (survey_budget, survey_stride) -------------------------------------------

@@ -42,9 +42,9 @@ POSES = [SCENARIO.start_cell, *WORLD.move_graph[SCENARIO.start_cell][:1]]
 POSES.append(WORLD.move_graph[POSES[1]][-1])
 ROUTE = survey_route(WORLD, POSES[STEPS])
 FAILED_STOP = 5                      # its goal fails
-FAILURE = "blocked by the fake base"
+FAILURE = "the fake base's failure"  # reason BLOCKED: the message is not looked at
 RETRIED_STOP = 8                     # its goal fails every other time, for a passing reason
-PASSING = "no pose on '/odom' for 10.2 s (pose_wait 10 s): stopped"
+PASSING = "blocked, it seems"   # reason POSE_GAP: a message like a blocking one
 RNG = np.random.default_rng(11)
 VALUES = {STEPS + 1 + i: (float(RNG.uniform(0, 400)), float(RNG.uniform(1, 9)))
           for i in range(len(ROUTE.stops))}          # step -> (value, variance) measured
@@ -105,10 +105,12 @@ class FakeGraph:
         self.goals.append(goal.step)
         if goal.step == STEPS + 1 + FAILED_STOP:
             handle.abort()
-            return GoToCell.Result(success=False, cell=-1, message=FAILURE)
+            return GoToCell.Result(success=False, cell=-1, message=FAILURE,
+                                   reason=GoToCell.Result.BLOCKED)
         if goal.step == STEPS + 1 + RETRIED_STOP and self.goals.count(goal.step) % 2:
             handle.abort()
-            return GoToCell.Result(success=False, cell=-1, message=PASSING)
+            return GoToCell.Result(success=False, cell=-1, message=PASSING,
+                                   reason=GoToCell.Result.POSE_GAP)
         if goal.step not in self.served:    # a repeated step: already there, measured once
             self.served[goal.step] = goal.cell
             now = self.node.get_clock().now().to_msg()

@@ -34,7 +34,9 @@ SAMPLES = [
     act.ApplyConfiguration.Result(accepted=True, message="ok", applied=_config()),
     act.ApplyConfiguration.Feedback(state="waiting for the operator", waited=12.5),
     act.GoToCell.Goal(step=5, cell=12),
-    act.GoToCell.Result(success=True, cell=12, message="arrived"),
+    act.GoToCell.Result(success=True, cell=12, message="arrived", reason=act.GoToCell.Result.REACHED),
+    act.GoToCell.Result(success=False, cell=3, message="bumper: left: stopped",
+                        reason=act.GoToCell.Result.BUMPER),
     act.GoToCell.Feedback(distance_remaining=0.35),
 ]
 
@@ -52,3 +54,12 @@ def test_interface_definitions_are_installed_for_bag_writers():
         assert (share / "msg" / f"{name}.json").is_file()  # carries the type hash
     assert (share / "action" / "ApplyConfiguration.action").is_file()
     assert (share / "action" / "GoToCell.action").is_file()
+
+
+def test_the_goal_reason_codes_are_the_action_definitions():
+    """core.field.goal_reasons (plain Python, for the survey and the planner) and
+    GoToCell.action's constants name the same codes with the same numbers."""
+    from lightplace_ros.core.field.goal_reasons import GoalReason
+    defined = {name: getattr(act.GoToCell.Result, name) for name in dir(act.GoToCell.Result)
+               if name.isupper() and isinstance(getattr(act.GoToCell.Result, name), int)}
+    assert defined == {r.name: r.value for r in GoalReason}

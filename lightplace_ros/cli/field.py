@@ -100,6 +100,8 @@ def run_field(args: argparse.Namespace, options) -> int:
 
     if args.resume and args.steps is not None:
         raise UsageError("--steps cannot change a resumed run (it keeps its own settings)")
+    from lightplace_ros.cli.field_flags import refuse_flags_the_run_ignores
+    refuse_flags_the_run_ignores(args, options.rehearsal)
     from lightplace_ros.field_config import ConfigError, field_params_file
     try:
         named = args.params_file or field_params_file(args.config_dir)

@@ -10,8 +10,8 @@ latched; the field graph's ``desired_map`` too, from the start), logs its length
 one ``go_to_cell`` goal per stop, stop i with step
 ``steps + 1 + i`` (the belief node ignores steps past the mission). The light sensor measures
 each new pose step once: the ``measurement`` of that step is the stop's. A goal that fails
-for a passing reason (``core.field.survey.worth_retrying``: a pose gap, a timeout, a jump) is
-tried once more, with the same step, after the last stop, in tour order; one that fails again,
+for a passing reason (``core.field.survey.worth_retrying`` on the result's ``reason`` code: a
+pose gap, a timeout, a jump) is tried once more, with the same step, after the last stop, in tour order; one that fails again,
 or for good (an obstacle, a bump, a cliff), marks its stop unreached with the bridge's message,
 and the survey goes on. The result says how many stops were tried again (``retried``).
 
@@ -219,21 +219,22 @@ class FieldSurveyNode(Node):
         self.goal = ResentGoal(self, self.goal_client, GoToCell.Goal(step=step, cell=cell),
                                f"survey goal of step {step}",
                                lambda outcome: self._on_goal_done(step, outcome),
-                               lambda: self._failed(step, "goal rejected"),
+                               lambda: self._failed(step, "goal rejected",
+                                                    GoToCell.Result.REJECTED),
                                self.acceptance_timeout)
 
     def _on_goal_done(self, step: int, outcome) -> None:
         # cancelled: by on_shutdown, the stop is still to be surveyed
         if not outcome.result.success and outcome.status != GoalStatus.STATUS_CANCELED:
-            self._failed(step, outcome.result.message or "goal failed")
+            self._failed(step, outcome.result.message or "goal failed", outcome.result.reason)
 
-    def _failed(self, step: int, why: str) -> None:
-        """A stop's goal failed: tried again at the end the first time it failed for a
-        passing reason, else unreached."""
+    def _failed(self, step: int, why: str, reason: int) -> None:
+        """A stop's goal failed (``why``: the result's message, ``reason``: its code): tried
+        again at the end the first time it failed for a passing reason, else unreached."""
         if step in self.measured or step in self.unreached:
             return
         cell = self.route.stops[step - self.steps - 1]
-        if step in self.failed or not worth_retrying(why):
+        if step in self.failed or not worth_retrying(reason):
             self.get_logger().warning(f"survey stop of step {step} (cell {cell}) not reached: "
                                       f"{why}; going on with the next stop")
             self.unreached[step] = why

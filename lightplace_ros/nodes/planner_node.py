@@ -30,11 +30,14 @@ cell, or the real cell the Turtlebot bridge found), and nothing is planned befor
 Pauses (``nodes/_pause.py``: ``~/paused``, ``~/resume``): a goal the server rejects pauses the
 mission, and so does a failed goal (the robot could not reach the cell) with ``on_blocked``
 "pause" (default); ``~/resume`` sends the same goal again. With ``on_blocked`` "avoid" the
-failed goal's cell is blocked for the rest of the run (``Navigator.block``: no plan moves into
+cell of a goal that failed because it is in the way (the result's ``reason`` code:
+``BLOCKED``, ``BUMPER``, ``CLIFF``, ``WHEEL_DROP``, ``core.field.goal_reasons.cell_in_the_way``;
+or not said, from a server without codes) is blocked for the rest of the run (``Navigator.block``: no plan moves into
 it again, and the checkpoint keeps it), the robot's cell becomes the one it stopped at (the
 result's ``cell``) and the same step's goal goes out to a cell planned from there, on the
-snapshot of the last decision; a robot that stopped in the goal's cell itself, or a re-plan
-that finds no move, pauses instead (``~/resume`` then tries again).
+snapshot of the last decision; a robot that stopped in the goal's cell itself, a failure that
+passes (a timeout, a pose gap or jump), or a re-plan that finds no move, pauses instead
+(``~/resume`` then tries again).
 """
 from __future__ import annotations
 
@@ -50,6 +53,7 @@ from lightplace_ros import conversions
 from lightplace_ros.nodes.qos import BELIEF, HISTORY, LATCHED
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.decision.planner_base import PlannerError
+from lightplace_ros.core.field.goal_reasons import GoalReason, cell_in_the_way
 from lightplace_ros.core.mission import Navigator, ProposedPlan
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._pause import Pause
@@ -228,7 +232,9 @@ class PlannerNode(Node):
             return   # arrived, or canceled by on_shutdown: the node is stopping
         failed = f"goal of step {step} failed: {result.message}"
         stopped = int(result.cell)
-        if (self.on_blocked == "avoid" and stopped != cell and 0 <= stopped < self.world.n_cells
+        in_the_way = cell_in_the_way(result.reason) or result.reason == GoalReason.UNKNOWN
+        if (self.on_blocked == "avoid" and in_the_way and stopped != cell
+                and 0 <= stopped < self.world.n_cells
                 and self.world.free_mask[stopped]):
             self.navigator.block(cell)
             self.cell = stopped

@@ -15,13 +15,15 @@ In both cases nothing is published, so the ingestion node publishes no measureme
 mission pauses until readings resume. A device that is there but not ours to open
 (EACCES/EPERM) ends the node at once, exit code 2 and one line saying how to get access (the
 ``dialout`` group or a udev rule): retrying cannot help, a new group only counts from the next
-login. Code 2, as for a bad parameter: the setup must change before a rerun (1 would be a node
-that failed by itself).
+login; so does a ``device`` that is a folder (the launcher does not respawn an exit 2). Code
+2, as for a bad parameter: the setup must change before a rerun (1 would be a node that failed
+by itself).
 """
 from __future__ import annotations
 
 import errno
 import os
+import stat
 import sys
 import termios
 import time
@@ -47,20 +49,33 @@ SKIP_LOG_PERIOD_S = 5.0
 REPEAT_S = 10.0
 
 
-class AccessDenied(Exception):
+class DeviceRefused(Exception):
+    """The device path can never be read as a sensor (retrying cannot help): exit 2."""
+
+
+class AccessDenied(DeviceRefused):
     """The device exists but this user may not open it."""
 
 
 def open_device(device: str) -> int:
     """``device`` opened for non-blocking reads; PermissionError (EACCES/EPERM) becomes
-    :class:`AccessDenied`, other OSErrors (missing device) propagate."""
+    :class:`AccessDenied`, a folder :class:`DeviceRefused`, other OSErrors (missing device)
+    propagate."""
     try:
-        return os.open(device, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        fd = os.open(device, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
     except PermissionError as exc:
         raise AccessDenied(
             f"permission denied opening light sensor device {device} ({exc.strerror}): add your "
             f"user to the dialout group (sudo usermod -aG dialout $USER, then log out and in "
             f"again) or give it access with a udev rule; not retrying") from None
+    except IsADirectoryError:
+        fd = None
+    if fd is None or stat.S_ISDIR(os.fstat(fd).st_mode):
+        if fd is not None:
+            os.close(fd)
+        raise DeviceRefused(f"light sensor device {device} is a folder, not a device: give the "
+                            f"sensor's serial device (e.g. /dev/ttyACM0); not retrying")
+    return fd
 
 
 class SerialLuxNode(Node):
@@ -104,7 +119,7 @@ class SerialLuxNode(Node):
     def _open(self) -> None:
         try:
             fd = open_device(self.device)
-        except AccessDenied as exc:
+        except DeviceRefused as exc:   # no access, a folder: one line, exit 2, no respawn
             print(f"{self.get_name()}: {exc}", file=sys.stderr, flush=True)
             raise NodeFinished(EXIT_PARAMETER_ERROR) from None
         except OSError as exc:

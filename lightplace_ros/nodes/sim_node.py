@@ -232,7 +232,7 @@ class SimNode(Node):
         self.trace("goal received", goal.step)
         result = GoToCell.Result(cell=self.cell)
         if goal_handle.is_cancel_requested:
-            result.message = "canceled before it ran"
+            result.message, result.reason = "canceled before it ran", result.CANCELED
             self.get_logger().info(f"goal for step {goal.step} {result.message}")
             goal_handle.canceled()
             return result
@@ -240,7 +240,7 @@ class SimNode(Node):
         if visited == goal.cell:
             # a restarted planner repeating a goal it sent before dying: no second move or reading
             result.success, result.cell = True, goal.cell
-            result.message = f"step {goal.step} already done"
+            result.message, result.reason = f"step {goal.step} already done", result.REACHED
             goal_handle.succeed()
             return result
         if self.env.true_total is None:
@@ -264,8 +264,10 @@ class SimNode(Node):
             self.trace("reading published", goal.step)
             self._publish_live_pose(pose)
             result.success, result.cell, result.message = True, self.cell, "arrived"
+            result.reason = result.REACHED
             goal_handle.succeed()
             return result
+        result.reason = result.REJECTED   # not a goal the simulator can take now
         self.get_logger().warning(f"goal for step {goal.step} aborted: {result.message}")
         self.refused["goal"] += 1
         goal_handle.abort()

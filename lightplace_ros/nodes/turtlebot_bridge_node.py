@@ -36,10 +36,13 @@
   ``/diagnostics``), then drives on from where the pose says the robot is, the time waited
   counting towards neither ``goal_timeout`` nor ``stall_timeout``
   (``core.field.pose_source.PoseWait``).
-Failure outcomes (the goal is aborted, the robot stopped, the message says which): ``timeout``,
-``blocked`` (no progress for ``stall_timeout``), no pose (none for ``pose_wait``), a safety
-event, a pose jump, a goal cell that is not free or blocked, no route, or a goal while another
-one runs. The planner then pauses the mission with that message. A goal repeating a step
+Failure outcomes (the goal is aborted, the robot stopped, the message says which and the
+result's ``reason`` code, GoToCell.action's constants, says it to the clients): ``timeout``
+(TIMEOUT), ``blocked`` (no progress for ``stall_timeout``: BLOCKED), no pose (none for
+``pose_wait``: POSE_GAP), a safety event (BUMPER, CLIFF, WHEEL_DROP), a pose jump (POSE_JUMP), a
+goal cell that is not free or blocked (NOT_FREE), no route (NO_ROUTE), or a goal while another
+one runs, the battery critical or no start pose (REJECTED); an arrival is REACHED, a cancel
+CANCELED. The planner then pauses the mission with that message. A goal repeating a step
 already arrived at succeeds at once; one repeating the goal under way (its client restarted)
 gets the outcome of that drive. Cancel: the robot stops (a zero Twist on the next control
 tick) and the goal ends canceled, its result naming the cell the robot stopped nearest to.
@@ -91,6 +94,9 @@ NO_POSE_REPEAT_S = 10.0
 #: the frame lightplace messages are expressed in: the grid's (world coordinates)
 KOBUKI_MAX_SPEED = 0.7     # m/s: a pose moving faster than this jumped
 EVENTS_QOS = 100           # the Kobuki driver's event publishers' depth
+#: a route's end -> the goal result's reason code
+ROUTE_REASONS = {Outcome.ARRIVED: GoToCell.Result.REACHED, Outcome.TIMEOUT: GoToCell.Result.TIMEOUT,
+                 Outcome.BLOCKED: GoToCell.Result.BLOCKED}
 
 
 class TurtlebotBridgeNode(Node):
@@ -156,6 +162,7 @@ class TurtlebotBridgeNode(Node):
         self.gap_message: str | None = None       # WARN while a goal waits for a pose
         self.backoff: Backoff | None = None
         self.halt_message = ""
+        self.halt_code = GoToCell.Result.UNKNOWN
         self.goal_handle = None
         self.done: Future | None = None
         self.cmd_pub = self.create_publisher(Twist, "commands/velocity", 10)
@@ -336,26 +343,28 @@ class TurtlebotBridgeNode(Node):
                    f"is now taken to be at ({x:.2f}, {y:.2f}) m, cell {self._nearest_cell()}: "
                    f"check it stands there before resuming")
         self.get_logger().error(message)
-        if not self._halt(message, mark_blocked=False):
+        if not self._halt(message, mark_blocked=False, code=GoToCell.Result.POSE_JUMP):
             self.jump_message = message     # the next goal is aborted with it
 
     # --- safety -----------------------------------------------------------------------------
     def on_bumper(self, msg: BumperEvent) -> None:
         reason = self.hazards.on_bumper(msg.bumper, msg.state == BumperEvent.PRESSED)
         if reason is not None:
-            self._halt(reason, back_off=True)
+            self._halt(reason, back_off=True, code=GoToCell.Result.BUMPER)
 
     def on_cliff(self, msg: CliffEvent) -> None:
-        self._on_latched(self.hazards.on_cliff(msg.sensor, msg.state == CliffEvent.CLIFF))
+        self._on_latched(self.hazards.on_cliff(msg.sensor, msg.state == CliffEvent.CLIFF),
+                         GoToCell.Result.CLIFF)
 
     def on_wheel_drop(self, msg: WheelDropEvent) -> None:
-        self._on_latched(self.hazards.on_wheel_drop(msg.wheel, msg.state == WheelDropEvent.DROPPED))
+        self._on_latched(self.hazards.on_wheel_drop(msg.wheel, msg.state == WheelDropEvent.DROPPED),
+                         GoToCell.Result.WHEEL_DROP)
 
-    def _on_latched(self, reason: str | None) -> None:
+    def _on_latched(self, reason: str | None, code: int) -> None:
         if reason is None:
             self._update_status()      # cleared: goals are accepted again
         else:
-            self._halt(reason)
+            self._halt(reason, code=code)
 
     def on_sensors(self, msg: SensorState) -> None:
         volts = battery_volts(msg.battery)
@@ -369,9 +378,10 @@ class TurtlebotBridgeNode(Node):
             return OK
         return WARN if self.battery >= self.battery_critical else ERROR
 
-    def _halt(self, reason: str, back_off: bool = False, mark_blocked: bool = True) -> bool:
-        """Stop now; end the running goal with ``reason`` (after backing off from a bump where
-        safe). False when no goal was running."""
+    def _halt(self, reason: str, back_off: bool = False, mark_blocked: bool = True,
+              code: int = GoToCell.Result.UNKNOWN) -> bool:
+        """Stop now; end the running goal with ``reason`` and its ``code`` (after backing off
+        from a bump where safe). False when no goal was running."""
         self.cmd_pub.publish(Twist())
         self.problem = reason
         self.get_logger().error(f"{reason}: robot stopped")
@@ -389,9 +399,9 @@ class TurtlebotBridgeNode(Node):
         if back_off and self.backoff_distance > 0 and behind_is_free(
                 self.world, x, y, yaw, self.backoff_distance, self.blocked):
             self.backoff = Backoff(x, y, self.backoff_distance, self.backoff_speed, self._now())
-            self.halt_message = message
+            self.halt_message, self.halt_code = message, code
         else:
-            self.done.set_result((False, message))
+            self.done.set_result((False, message, code))
         return True
 
     def _update_status(self) -> None:
@@ -420,24 +430,27 @@ class TurtlebotBridgeNode(Node):
     def on_cancel(_goal_handle) -> CancelResponse:
         return CancelResponse.ACCEPT     # on_control stops the robot and ends the goal
 
-    def _refusal(self, goal) -> str | None:
-        """Why ``goal`` cannot start (None: it can)."""
+    def _refusal(self, goal) -> tuple[str, int] | None:
+        """Why ``goal`` cannot start, and the reason code (None: it can)."""
+        reason = GoToCell.Result
         if self.start_error:
-            return self.start_error
+            return self.start_error, reason.REJECTED
         if self.hazards.refusal():
-            return f"{self.hazards.refusal()}: the base is not safe to drive"
+            return (f"{self.hazards.refusal()}: the base is not safe to drive",
+                    reason.WHEEL_DROP if self.hazards.dropped else reason.CLIFF)
         if self._battery_level() == ERROR:
             return (f"battery critical: {self.battery:.1f} V < {self.battery_critical:g} V: "
-                    f"charge the base")
+                    f"charge the base", reason.REJECTED)
         if self.jump_message:
             message, self.jump_message = self.jump_message, None
-            return message
+            return message, reason.POSE_JUMP
         if not 0 <= goal.cell < self.world.n_cells or not self.world.free_mask[goal.cell]:
-            return f"cell {goal.cell} is not a free cell of the grid"
+            return f"cell {goal.cell} is not a free cell of the grid", reason.NOT_FREE
         if goal.cell in self.blocked:
-            return f"cell {goal.cell} is blocked (the robot was stopped driving into it)"
+            return (f"cell {goal.cell} is blocked (the robot was stopped driving into it)",
+                    reason.NOT_FREE)
         if self.route is not None:
-            return "another goal is still running"
+            return "another goal is still running", reason.REJECTED
         return None
 
     async def on_goal(self, goal_handle):
@@ -446,27 +459,31 @@ class TurtlebotBridgeNode(Node):
         if self.arrived.get(goal.step) == goal.cell:
             # a restarted planner repeating a goal it sent before dying: already there
             result.success, result.cell = True, goal.cell
-            result.message = f"step {goal.step} already done"
+            result.message, result.reason = f"step {goal.step} already done", result.REACHED
             goal_handle.succeed()
             return result
         running = self.goal_handle
         if running is not None and (running.request.step, running.request.cell) == \
                 (goal.step, goal.cell):
             # a restarted planner or survey repeating the goal under way: the drive answers both
-            success, message = await self.done
-            result.success, result.message = success, message
+            success, message, code = await self.done
+            result.success, result.message, result.reason = success, message, code
             result.cell = int(goal.cell) if success else self._nearest_cell()
             goal_handle.succeed() if success else goal_handle.abort()
             return result
-        reason = await self._wait_for_pose(goal_handle) if self._pose_stale() else None
+        refused = await self._wait_for_pose(goal_handle) if self._pose_stale() else None
         path = []
-        reason = reason or self._refusal(goal)
-        if reason is None:
+        refused = refused or self._refusal(goal)
+        if refused is None:
             try:
                 path = grid_path(self.world, self.cell, goal.cell, self.blocked - {self.cell})
             except NoRoute as exc:
-                reason = f"{exc} (blocked cells: {sorted(self.blocked) or 'none'})"
-        if reason is not None:
+                refused = (f"{exc} (blocked cells: {sorted(self.blocked) or 'none'})",
+                           result.NO_ROUTE)
+        if refused is not None:
+            reason, result.reason = refused
+            if goal_handle.is_cancel_requested:
+                result.reason = result.CANCELED
             result.message = reason
             self.get_logger().error(f"goal of step {goal.step} aborted: {reason}")
             self.refused["goal"] += 1
@@ -476,7 +493,8 @@ class TurtlebotBridgeNode(Node):
                                      self._now(), self.params)
         self.gap = PoseWait(self.pose_timeout, self.pose_wait, self._now())
         self.goal_handle, self.done = goal_handle, Future()
-        success, message = await self.done
+        success, message, code = await self.done
+        result.reason = code
         self.route = self.goal_handle = self.gap = None
         if success:
             self.cell = self.arrived[goal.step] = int(goal.cell)
@@ -496,11 +514,12 @@ class TurtlebotBridgeNode(Node):
         goal_handle.abort()
         return result
 
-    async def _wait_for_pose(self, goal_handle) -> str | None:
+    async def _wait_for_pose(self, goal_handle) -> tuple[str, int] | None:
         """A goal that came while no pose comes waits for one (``on_control`` watches):
-        None once it is back, else why the goal ends (``pose_wait`` passed, canceled)."""
+        None once it is back, else why the goal ends (``pose_wait`` passed, canceled) and
+        the reason code."""
         if self.waiting is not None or self.route is not None:
-            return "another goal is still running"
+            return "another goal is still running", GoToCell.Result.REJECTED
         self.waiting = (goal_handle, PoseWait(self.pose_timeout, self.pose_wait, self._now()),
                         Future())
         try:
@@ -541,11 +560,12 @@ class TurtlebotBridgeNode(Node):
         if back.done():
             return
         if goal_handle.is_cancel_requested:
-            back.set_result("canceled while waiting for a pose")
+            back.set_result(("canceled while waiting for a pose", GoToCell.Result.CANCELED))
             return
         state, seconds = self._pose_gap(gap, now)
         if state != WAIT:
-            back.set_result(None if state == DRIVE else self._lost(seconds))
+            back.set_result(None if state == DRIVE else
+                            (self._lost(seconds), GoToCell.Result.POSE_GAP))
 
     def on_shutdown(self) -> list:
         """Asked to stop (run_node): a zero Twist, so the base does not keep the last command;
@@ -570,18 +590,18 @@ class TurtlebotBridgeNode(Node):
             self._send(command or Command())
             if command is None:
                 self.done.set_result((False, f"{self.halt_message}; backed off "
-                                             f"{self.backoff.travelled:.2f} m"))
+                                             f"{self.backoff.travelled:.2f} m", self.halt_code))
                 self.backoff = None
             return
         if self.goal_handle.is_cancel_requested:
             self._send(Command())
-            self.done.set_result((False, "canceled: robot stopped"))
+            self.done.set_result((False, "canceled: robot stopped", GoToCell.Result.CANCELED))
             return
         state, seconds = self._pose_gap(self.gap, now)
         if state != DRIVE:
             self._send(Command())       # no fresh pose: stand still while waiting for one
             if state == LOST:
-                self.done.set_result((False, self._lost(seconds)))
+                self.done.set_result((False, self._lost(seconds), GoToCell.Result.POSE_GAP))
             return
         self.route.pause(seconds)
         command, outcome = self.route.update(*self.pose, now)
@@ -590,7 +610,8 @@ class TurtlebotBridgeNode(Node):
             self.goal_handle.publish_feedback(
                 GoToCell.Feedback(distance_remaining=self.route.distance))
         else:
-            self.done.set_result((outcome is Outcome.ARRIVED, self.route.describe(now)))
+            self.done.set_result((outcome is Outcome.ARRIVED, self.route.describe(now),
+                                  ROUTE_REASONS[outcome]))
 
 
 def _planar(pose) -> tuple[float, float, float]:

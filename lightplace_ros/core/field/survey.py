@@ -34,19 +34,17 @@ from typing import Iterable
 
 import numpy as np
 
+from lightplace_ros.core.field import goal_reasons
 from lightplace_ros.core.field.grid_route import NoRoute, grid_path, move_distances
 from lightplace_ros.core.light.world import World
 
 
-#: how the Turtlebot bridge's failures start when the cell itself cannot be reached: no progress
-#: (an obstacle), a safety stop, the cell blocked or not free, no route to it
-BLOCKING = ("blocked", "bumper:", "cliff:", "wheel drop:", "cell ", "no route")
-
-
-def worth_retrying(message: str) -> bool:
-    """Whether a survey stop whose goal failed with the bridge's ``message`` may be reached
-    later (the failure passes: a pose gap, a timeout, a jump, a rejected goal)."""
-    return not message.startswith(BLOCKING)
+def worth_retrying(reason: int) -> bool:
+    """Whether a survey stop whose goal failed with the result's ``reason`` code may be
+    reached later (the failure passes: a pose gap, a timeout, a jump, a rejected goal; not an
+    obstacle, a safety stop, a cell blocked or not free, no route): decided on the code
+    (``core.field.goal_reasons``), not on the message."""
+    return goal_reasons.worth_retrying(reason)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,57 @@
+"""Flags of ``lightplace field`` / ``rehearse`` that a run cannot take, refused in one line
+before anything starts instead of being ignored without a word.
+
+- With ``--resume`` the run keeps the settings it started with (its folder's ``run.yaml`` and
+  ``params.yaml``): a flag that would change one of them (``--time-scale``, ``--operator``,
+  ``--sensor-noise``, ``--device``, ``--web-port``, ...) or say where a new folder goes
+  (``--runs-dir``, but for the folder the run is in; ``--params-file``, ``--config-dir``) is
+  refused, naming it.
+- A rehearsal reads the simulated sensor behind its pseudo-terminal: ``--device`` (the real
+  sensor's serial device) is refused there.
+Flags that only say how this start runs (``--domain-id``, ``--timeout``, ``--part``, ``--json``,
+``-v``) are taken with ``--resume``.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lightplace_ros.cli.boundary import UsageError
+
+#: the destinations of the flags a resumed run cannot change (``--steps``, ``--seed``,
+#: ``--system``, ``--level`` have their own checks)
+KEPT_BY_THE_RUN = ("runs_dir", "params_file", "config_dir", "no_survey", "survey_budget",
+                   "survey_stride", "device", "web_bind", "web_port", "foxglove", "foxglove_bind",
+                   "foxglove_allow_remote", "operator", "time_scale", "sensor_noise")
+
+
+def _given(args: argparse.Namespace, rehearsal: bool) -> dict[str, str]:
+    """dest -> flag of the flags in KEPT_BY_THE_RUN given a value other than their default."""
+    from lightplace_ros.cli import field, rehearse
+    from lightplace_ros.cli.boundary import Parser
+    parser = Parser(prog="lightplace rehearse" if rehearsal else "lightplace field")
+    (rehearse if rehearsal else field).add_arguments(parser)
+    given = {}
+    for action in parser._actions:
+        if action.dest in KEPT_BY_THE_RUN and action.option_strings and \
+                getattr(args, action.dest, action.default) != action.default:
+            given[action.dest] = max(action.option_strings, key=len)
+    return given
+
+
+def refuse_flags_the_run_ignores(args: argparse.Namespace, rehearsal: bool) -> None:
+    """UsageError naming the flags this start would ignore (module docstring)."""
+    if rehearsal and getattr(args, "device", ""):
+        raise UsageError(f"--device {args.device}: a rehearsal reads the simulated sensor (its "
+                         f"pseudo-terminal), not a device; --device is for lightplace field")
+    if not args.resume:
+        return
+    given = _given(args, rehearsal)
+    if "runs_dir" in given and Path(args.runs_dir).expanduser().resolve() == \
+            Path(args.resume).expanduser().resolve().parent:
+        del given["runs_dir"]     # it names where the resumed folder is: it agrees
+    flags = list(given.values())
+    if flags:
+        raise UsageError(f"{', '.join(flags)} cannot change a resumed run: it keeps the settings "
+                         f"it started with ({args.resume}/run.yaml, params.yaml); resume without "
+                         f"{'them' if len(flags) > 1 else 'it'}, or start a new run")
