@@ -46,13 +46,13 @@ def field_params_file(config_dir: str | Path | None = None) -> Path:
     if config_dir or os.environ.get(CONFIG_ENV):
         named = f"--config-dir {config_dir}" if config_dir else f"${CONFIG_ENV}={folder}"
         if not folder.exists():
-            raise ConfigError(f"{named}: no such folder (`lightplace calibrate` makes it; name "
-                              f"none to run on the package's settings)")
+            raise ConfigError(f"{named}: no such folder (`lightplace config init` makes it; "
+                              f"name none to run on the package's settings)")
         if not folder.is_dir():
             raise ConfigError(f"{named}: not a folder")
         if not own.is_file():
             raise ConfigError(f"{named}: the folder has no {PARAMS_NAME} (`lightplace "
-                              f"calibrate` makes it)")
+                              f"config init` makes it)")
     if own.is_file():
         return own
     from lightplace_ros.core.params import params_file

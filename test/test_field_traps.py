@@ -50,10 +50,13 @@ def test_field_runs_in_domain_0_like_the_driver_rehearse_in_its_own(
         monkeypatch, tmp_path, capsys, command, expected):
     import lightplace_ros.launcher as launcher
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    assert main(["config", "init", "--config-dir", str(tmp_path / "config")]) == 0
     monkeypatch.setenv("LIGHTPLACE_CONFIG_DIR", str(tmp_path / "config"))
     monkeypatch.setattr(launcher, "Launcher", _Launcher)
     _Launcher.domains = []
-    code = main([command, "--runs-dir", str(tmp_path), "--steps", "2"])
+    # the workstation's half: a real run checks the robot's serial device before it starts
+    part = ["--part", "workstation"] if command == "field" else []
+    code = main([command, "--runs-dir", str(tmp_path), "--steps", "2", *part])
     assert code == 1                                  # the stand-in launcher failed the run
     err = capsys.readouterr().err
     (domain,) = _Launcher.domains
