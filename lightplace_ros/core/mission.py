@@ -108,7 +108,10 @@ class Reconfigurer:
         self._basis = basis
         self._rng = rng
         self._params = load_placement_params()
-        self._prediction = scenario.prediction_model()
+        # on a cut-off level the placer's model, whose cache holds the placed lights' maps
+        # (the same values as a fresh model's: a map does not depend on the cache)
+        self._prediction = (basis.model if isinstance(basis, CutoffMaps)
+                            else scenario.prediction_model())
         self._points = scenario.world.cell_centres[scenario.world.free_cells]
         self.trigger = build_trigger(settings)
         self.likelihood = DesiredMapLikelihood(scenario.desired, settings.trigger_statistic)
