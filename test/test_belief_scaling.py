@@ -210,6 +210,7 @@ def test_block_factor_solves_and_inverts_a_banded_matrix():
     rhs = rng.normal(size=(n, 3))
     _close(factor.solve(rhs), inv @ rhs, "solve")
     _close(factor.column(4), inv[:, 4], "column")
+    _close(factor.columns(np.array([0, 9, 5, 30])), inv[:, [0, 9, 5, 30]], "columns")
 
 
 def test_gp_large_map_path_equals_the_full_covariance_path(monkeypatch):

@@ -38,7 +38,8 @@ from scipy.linalg import lapack
 
 from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
 
-#: covariance columns are solved, and kept, in tiles of this many consecutive free positions
+#: covariance columns are computed, and kept, in tiles of this many positions consecutive in
+#: the band order
 TILE = 32
 
 __all__ = ["BlockTridiagonal", "SparseFactorGraph", "SparseConfiguration", "band_order",
@@ -66,7 +67,10 @@ def band_order(n: int, edges: np.ndarray,
 class BlockTridiagonal:
     """Exact factor of an SPD matrix that is block tridiagonal in blocks of ``b`` (after a
     permutation): ``S_k = D_k - B_k S_{k-1}^-1 B_k^T`` (dense Cholesky, LAPACK potrf/potri),
-    ``G_k = S_k^-1 B_{k+1}^T``. Solves and the diagonal of the inverse follow from it."""
+    ``G_k = S_k^-1 B_{k+1}^T``, and the same from the last block up, ``T_k = D_k - B_{k+1}^T
+    T_{k+1}^-1 B_{k+1}``, ``H_k = T_k^-1 B_k``. Solves, the diagonal blocks of the inverse
+    (``Sigma_k = S_k^-1 + G_k Sigma_{k+1} G_k^T``) and its columns (from ``Sigma_k`` up by
+    ``Sigma_jk = -G_j Sigma_{j+1,k}``, down by ``Sigma_jk = -H_j Sigma_{j-1,k}``) follow."""
 
     def __init__(self, diagonal: np.ndarray, lower: np.ndarray, order: np.ndarray, b: int) -> None:
         """``diagonal`` (n,) and ``lower`` ((i, j, value) arrays of the strictly-lower couplings,
@@ -109,16 +113,41 @@ class BlockTridiagonal:
             self.sinv[k] = np.tril(inv) + np.tril(inv, -1).T
             if k + 1 < nb:
                 self.g[k] = self.sinv[k] @ off[k + 1].T
+        self.h = np.zeros((nb, b, b))
+        for k in range(nb - 1, 0, -1):
+            t = d[k] if k == nb - 1 else d[k] - off[k + 1].T @ self.h[k + 1]
+            chol, status = lapack.dpotrf(0.5 * (t + t.T), lower=1)
+            if status != 0:
+                raise BeliefError("information matrix is not positive definite")
+            self.h[k] = lapack.dpotrs(chol, off[k], lower=1)[0]
+        self.sigma = np.empty((nb, b, b))             # diagonal blocks of the inverse
+        self.sigma[-1] = self.sinv[-1]
+        for k in range(nb - 2, -1, -1):
+            block = self.sinv[k] + self.g[k] @ self.sigma[k + 1] @ self.g[k].T
+            self.sigma[k] = 0.5 * (block + block.T)
 
     def inverse_diagonal(self) -> np.ndarray:
-        """diag(A^-1) in position order: ``Sigma_k = S_k^-1 + G_k Sigma_{k+1} G_k^T``."""
-        out = np.empty((self.nb, self.b))
-        sigma = self.sinv[-1]
-        out[-1] = np.diag(sigma)
-        for k in range(self.nb - 2, -1, -1):
-            sigma = self.sinv[k] + self.g[k] @ sigma @ self.g[k].T
-            out[k] = np.diag(sigma)
-        return out.reshape(-1)[self.rank]
+        """diag(A^-1) in position order."""
+        return np.diagonal(self.sigma, axis1=1, axis2=2).reshape(-1)[self.rank].copy()
+
+    def columns(self, positions: np.ndarray) -> np.ndarray:
+        """A^-1[:, positions] (n, len(positions)), 2 b n flops per column."""
+        ranks = self.rank[np.asarray(positions, dtype=int)]
+        out = np.empty((self.nb, self.b, ranks.size))
+        blocks = ranks // self.b
+        for k in np.unique(blocks):
+            at = np.flatnonzero(blocks == k)
+            first = self.sigma[k][:, ranks[at] - k * self.b]
+            out[k][:, at] = first
+            x = first
+            for j in range(k - 1, -1, -1):
+                x = -(self.g[j] @ x)
+                out[j][:, at] = x
+            x = first
+            for j in range(k + 1, self.nb):
+                x = -(self.h[j] @ x)
+                out[j][:, at] = x
+        return out.reshape(self.nb * self.b, ranks.size)[self.rank]
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """A^-1 rhs, ``rhs`` (n,) or (n, m) in position order."""
@@ -141,13 +170,11 @@ class BlockTridiagonal:
 
     def column(self, pos: int) -> np.ndarray:
         """A^-1 e_pos."""
-        e = np.zeros(self.n)
-        e[pos] = 1.0
-        return self.solve(e)
+        return self.columns(np.array([pos]))[:, 0]
 
     @property
     def nbytes(self) -> int:
-        return self.sinv.nbytes + self.g.nbytes
+        return self.sinv.nbytes + self.g.nbytes + self.h.nbytes + self.sigma.nbytes
 
 
 @dataclass(frozen=True)
@@ -175,6 +202,8 @@ class SparseFactorGraph:
         self.edges = edges
         self.noise = params.measurement_sigma ** 2
         self.order, self.b = band_order(n, edges, coords)
+        self._rank = np.empty(n, dtype=int)
+        self._rank[self.order] = np.arange(n)
         self._link_s = 1.0 / edge_sigma ** 2
         self._link_u = 1.0 / unknown_sigma ** 2
         prior = 1.0 / params.unknown_prior_sigma ** 2
@@ -339,15 +368,14 @@ class SparseFactorGraph:
         return self.var_s, self.var_u, self.var_s + self.var_u + 2.0 * self.cross
 
     def _tile(self, tile: int) -> np.ndarray:
-        """Columns ``tile * TILE ...`` of ``A_s^-1 + A_u^-1`` (n, <= TILE): always solved as one
-        batch of the same columns, so a tile's values do not depend on which rows were asked
-        for before; kept while the configuration lasts and the last call used it."""
+        """The columns of ``A_s^-1 + A_u^-1`` (n, <= TILE) at the positions of band ranks
+        ``tile * TILE ...``: always computed as one batch of the same columns, so a tile's
+        values do not depend on which rows were asked for before; kept while the
+        configuration lasts and the last call used it."""
         if tile not in self._tiles:
             st = self.state
-            cols = np.arange(tile * TILE, min((tile + 1) * TILE, self.n))
-            e = np.zeros((self.n, cols.size))
-            e[cols, np.arange(cols.size)] = 1.0
-            self._tiles[tile] = st.factor_s.solve(e) + st.factor_u.solve(e)
+            cols = self.order[tile * TILE:(tile + 1) * TILE]
+            self._tiles[tile] = st.factor_s.columns(cols) + st.factor_u.columns(cols)
         return self._tiles[tile]
 
     def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
@@ -356,12 +384,13 @@ class SparseFactorGraph:
         n, st = self.n, self.state
         positions = np.asarray(positions, dtype=int)
         rows = np.empty((positions.size, n))
-        tiles = positions // TILE
+        ranks = self._rank[positions]
+        tiles = ranks // TILE
         used = {}
         for tile in np.unique(tiles):
             at = np.flatnonzero(tiles == tile)
             used[int(tile)] = self._tile(int(tile))
-            rows[at] = used[int(tile)][:, positions[at] - tile * TILE].T
+            rows[at] = used[int(tile)][:, ranks[at] - tile * TILE].T
         self._tiles = used
         low_rank = [st.correction] if st.correction.shape[1] else []
         if len(self._w):
