@@ -28,7 +28,7 @@ from pathlib import Path
 
 import pytest
 
-from launch_args import declared_arguments
+from lightplace_ros.docs_gen.launch_arguments import declared_arguments
 
 ROOT = Path(__file__).resolve().parent.parent
 GLOSSARY = ROOT / "docs" / "glossary.md"
@@ -382,3 +382,11 @@ def test_the_field_files_page_is_generated_from_the_files():
     text = field_files.render()
     for key in ("grid_origin_x", "n_configured_lights", "line_format", "max_reconfigurations"):
         assert key in text, key
+
+
+def test_the_launch_arguments_page_is_generated_from_the_launch_files():
+    from lightplace_ros.docs_gen import launch_arguments
+    assert launch_arguments.OUTPUT.read_text(encoding="utf-8") == launch_arguments.render(), \
+        "docs/reference/launch-arguments.md is stale: run python -m lightplace_ros.docs_gen"
+    field = declared_arguments(ROOT / "launch" / "field.launch.py")
+    assert all(f"| `{name}` |" in launch_arguments.render() for name in field)

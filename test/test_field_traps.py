@@ -149,7 +149,7 @@ def test_config_init_in_an_unwritable_place_is_one_line(tmp_path):
 
 
 def test_field_launch_declares_every_argument_with_a_default_and_a_description():
-    from launch_args import declared_arguments
+    from lightplace_ros.docs_gen.launch_arguments import declared_arguments
     declared = declared_arguments(ROOT / "launch" / "field.launch.py")
     for name, (default, description) in declared.items():
         assert len(description) > 10, name

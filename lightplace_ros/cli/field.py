@@ -34,8 +34,9 @@ def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True
                         help="ROS params file of the field mission (default: the config "
                              "folder's field.yaml, else the package's params/field.yaml)")
     parser.add_argument("--config-dir", default=None,
-                        help="the field config folder `lightplace calibrate` writes (default: "
-                             "$LIGHTPLACE_CONFIG_DIR, else ~/.config/lightplace)")
+                        help="the field config folder `lightplace config init` makes and "
+                             "`lightplace calibrate` writes (default: $LIGHTPLACE_CONFIG_DIR, "
+                             "else ~/.config/lightplace)")
     parser.add_argument("--runs-dir", default=str(DEFAULT_RUNS_DIR),
                         help="where the run folder is made")
     parser.add_argument("--resume", metavar="RUN_FOLDER", default=None,

@@ -4,7 +4,7 @@ Reads each run folder's ``field_result.json`` (and ``run.yaml``) and writes into
 ``field_report.png`` (the desired map; each run's measured light with its placed lights and, in
 a rehearsal, the unknown lights; the point-based absolute error of every run as box plots on
 one axis), ``field_report.md`` and ``field_report.json`` (per run: folder, system, room, RMSE,
-median, upper quartile and max |error|, cells measured, re-placements, operator time, run
+median, upper quartile and max |error|, cells measured, re-configurations, operator time, run
 time). Prints the Markdown table on stdout. Exits 0 with the files written, 2 for a folder
 without ``field_result.json`` or runs that are not comparable (another desired map, other boxes
 or another grid: the line names the difference and the two folders), before ``--out`` is made.

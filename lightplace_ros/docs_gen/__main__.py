@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import sys
 
-from lightplace_ros.docs_gen import (commands, field_files, graph_interfaces, node_graph_figure,
-                                     nodes, sros2_policy)
+from lightplace_ros.docs_gen import (commands, field_files, graph_interfaces, launch_arguments,
+                                     node_graph_figure, nodes, sros2_policy)
 
 #: each generator's main(), the snapshot of the running graphs first
-GENERATORS = (graph_interfaces, node_graph_figure, sros2_policy, commands, nodes, field_files)
+GENERATORS = (graph_interfaces, node_graph_figure, sros2_policy, commands, nodes, field_files,
+              launch_arguments)
 
 
 def main() -> int:

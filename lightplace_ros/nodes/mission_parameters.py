@@ -34,7 +34,7 @@ _DESCRIPTIONS = {
     "sensor_noise_std": "simulated sensor noise standard deviation (sensor units)",
     "planner_depth": "planning horizon in moves; 0 = params/planner.yaml's (field: 7)",
     "fixed_brightness": "brightness of lights that cannot be dimmed, in (0, 1]; 0 = dimmable",
-    "max_reconfigurations": "re-placements allowed after the initial placement; 0 = unlimited",
+    "max_reconfigurations": "re-configurations allowed after the initial placement; 0 = unlimited",
     "min_steps_between_reconfigurations": "steps from one placement to the next at least; "
                                           "0 = any",
 }
