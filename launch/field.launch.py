@@ -47,6 +47,25 @@ def _foxglove_bind(arg) -> str:
     return arg["foxglove_bind"]
 
 
+#: the run folder's lock, held while this launch runs (core/field/run_folder.py)
+_HELD: list = []
+
+
+def _hold(folder):
+    """Lock the run folder (RuntimeError naming the holder when a graph runs on it)."""
+    from pathlib import Path
+
+    from lightplace_ros.core.field.run_folder import RunFolderError, acquire_lock
+    folder = Path(folder).expanduser().resolve()
+    if not folder.is_dir():
+        return None                       # prepare_run says what it is not
+    try:
+        _HELD.append(acquire_lock(folder, "ros2 launch lightplace_ros field.launch.py"))
+    except RunFolderError as exc:
+        raise RuntimeError(str(exc)) from None
+    return _HELD[-1]
+
+
 def _graph(context):
     arg = context.launch_configurations
     rehearsal = arg["rehearsal"].lower() in _TRUE
@@ -63,7 +82,10 @@ def _graph(context):
                            level=field_level(arg["level"], arg["config_dir"] or None)
                            if arg["level"] else "")
     params_file = arg["params_file"] or field_params_file(arg["config_dir"] or None)
-    run = prepare_run(params_file, options, arg["runs_dir"], arg["resume"] or None)
+    resume = arg["resume"] or None
+    held = _hold(resume) if resume else None      # before the folder is touched
+    run = prepare_run(params_file, options, arg["runs_dir"], resume)
+    held = held or _hold(run.folder)
     specs = field_nodes(run.options, arg["part"])
     own = str(write_node_parameters(run, specs))    # after the params file, so it wins
     nodes = [Node(package="lightplace_ros", executable=node.executable, name=node.name,
