@@ -18,15 +18,18 @@ Large maps: up to ``FULL_COVARIANCE_CELLS`` free cells the posterior covariance 
 formed (n^2, the 13x13 to 40x40 results depend on its exact rounding). Beyond, nothing n^2 is
 kept and the posterior is still exact: with m measurements, ``V = chol(K_mm + noise)^-1 K_mn``
 (m x n) gives the variances ``s^2 - sum_i V_ix^2`` and any covariance rows
-``K(P, .) - V[:, P]^T V`` on demand (O(m n) per step, O(|P| n) per row set).
+``K(P, .) - V[:, P]^T V`` on demand; the factor, V and ``chol^-1 r`` grow by one row per
+measurement (O(m n) per step, O(|P| (m + 1) n) per row set).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import minimize
 
-from lightplace_ros.core.belief.factor_graph import HistoryBelief
+from lightplace_ros.core.belief.factor_graph import HistoryBelief, single_threaded_blas
 from lightplace_ros.core.belief.params import GP_FULL_COVARIANCE_CELLS, GPParams
 from lightplace_ros.core.light.world import World
 
@@ -37,6 +40,12 @@ _LOG_BOUNDS = np.log([(0.1, 10.0), (0.1, 1.0e3), (0.1, 100.0)])   # lengthscale,
 def se_kernel(a: np.ndarray, b: np.ndarray, lengthscale: float, signal_sigma: float) -> np.ndarray:
     """Squared-exponential kernel ``s^2 exp(-|a - b|^2 / (2 l^2))`` between point sets."""
     d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+    return signal_sigma ** 2 * np.exp(-0.5 * d2 / lengthscale ** 2)
+
+
+def kernel_rows(a: np.ndarray, b: np.ndarray, lengthscale: float, signal_sigma: float) -> np.ndarray:
+    """``se_kernel`` of 2-D points without the (len(a), len(b), 2) difference array (large maps)."""
+    d2 = (a[:, 0, None] - b[None, :, 0]) ** 2 + (a[:, 1, None] - b[None, :, 1]) ** 2
     return signal_sigma ** 2 * np.exp(-0.5 * d2 / lengthscale ** 2)
 
 
@@ -60,6 +69,9 @@ class ResidualGPBelief(HistoryBelief):
         self._residuals: list[float] = []
         self._cache: tuple | None = None
         self._rowwise = self.n > FULL_COVARIANCE_CELLS     # large map (module docstring)
+        # large maps: chol(K_mm + noise) (m, m), V (m, n) and z = chol^-1 r (m,), grown by one
+        # row per measurement (rebuilt whole when the hyperparameters change)
+        self._grown: tuple | None = None
 
     def _configured_state(self, pred: np.ndarray) -> None:
         return None  # residuals keep the prediction of their own configuration
@@ -72,7 +84,28 @@ class ResidualGPBelief(HistoryBelief):
         self._residuals.append(value - float(self._prediction[pos]))
         if self.params.fit_hyperparameters and len(self._residuals) >= 2:
             self.fit_hyperparameters()
+        elif self._large():
+            with single_threaded_blas():
+                self._grow()
         self._cache = None
+
+    def _grow(self) -> None:
+        """Large maps: the Cholesky factor, V and z with the newest measurement, O(m n)."""
+        lengthscale, signal, noise = self.hyper
+        new = self._centres[self._positions[-1]]
+        k_new = kernel_rows(new[None], self._centres, lengthscale, signal)[0]     # (n,)
+        r = self._residuals[-1]
+        if self._grown is None:
+            d = math.sqrt(signal ** 2 + noise ** 2)
+            self._grown = (np.array([[d]]), (k_new / d)[None], np.array([r / d]))
+            return
+        chol, v, z = self._grown
+        l = solve_triangular(chol, k_new[self._positions[:-1]], lower=True)
+        d = math.sqrt(signal ** 2 + noise ** 2 - float(l @ l))
+        m = chol.shape[0]
+        grown = np.zeros((m + 1, m + 1))
+        grown[:m, :m], grown[m, :m], grown[m, m] = chol, l, d
+        self._grown = (grown, np.vstack([v, (k_new - l @ v) / d]), np.append(z, (r - l @ z) / d))
 
     def fit_hyperparameters(self) -> tuple[float, float, float]:
         """Maximise the log marginal likelihood over (lengthscale, signal, noise) from the current
@@ -84,6 +117,7 @@ class ResidualGPBelief(HistoryBelief):
         self.hyper = tuple(float(v) for v in np.exp(res.x))
         self.measurement_variance = self.hyper[2] ** 2
         self._cache = None
+        self._grown = None
         return self.hyper
 
     def _large(self) -> bool:
@@ -96,6 +130,9 @@ class ResidualGPBelief(HistoryBelief):
             lengthscale, signal, noise = self.hyper
             if not self._positions:
                 self._cache = (np.zeros(self.n), np.zeros((0, self.n)))
+            elif self._grown is not None and not self.params.fit_hyperparameters:
+                _, v, z = self._grown
+                self._cache = (v.T @ z, v)
             else:
                 x = self._centres[self._positions]
                 k = se_kernel(x, x, lengthscale, signal) + noise ** 2 * np.eye(len(x))
@@ -155,8 +192,9 @@ class ResidualGPBelief(HistoryBelief):
         if not self._large():
             return super().covariance_rows(positions)
         v = self._factor()[1]
-        prior = se_kernel(self._centres[positions], self._centres, *self.hyper[:2])
-        return prior - v[:, positions].T @ v
+        prior = kernel_rows(self._centres[positions], self._centres, *self.hyper[:2])
+        with single_threaded_blas():
+            return prior - v[:, positions].T @ v
 
     def covariance_diagonal(self) -> np.ndarray:
         """The diagonal of the covariance of L (on large maps: the variances, unfloored)."""
