@@ -67,9 +67,9 @@ def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True
     parser.add_argument("--web-bind", default="127.0.0.1", metavar="HOST",
                         help="with --operator web: the page's address (another than localhost "
                              "needs the token printed at start)")
-    parser.add_argument("--web-port", type=checks.non_negative_int, default=8642, metavar="N",
+    parser.add_argument("--web-port", type=checks.tcp_port, default=8642, metavar="N",
                         help="with --operator web: the page's TCP port")
-    parser.add_argument("--foxglove", nargs="?", type=checks.non_negative_int, const=8765,
+    parser.add_argument("--foxglove", nargs="?", type=checks.tcp_port, const=8765,
                         default=None, metavar="PORT",
                         help="serve the run live to the Foxglove app on ws://HOST:PORT "
                              "(default port 8765; HOST: --foxglove-bind)")

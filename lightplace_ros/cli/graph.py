@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "else a free-looking random one)")
     parser.add_argument("--record", metavar="BAG.mcap", default=None,
                         help="record the whole mission to this rosbag2-compatible MCAP bag")
-    parser.add_argument("--foxglove", nargs="?", type=checks.non_negative_int, const=8765,
+    parser.add_argument("--foxglove", nargs="?", type=checks.tcp_port, const=8765,
                         default=None, metavar="PORT",
                         help="serve the graph's topics to the Foxglove app on "
                              "ws://127.0.0.1:PORT (default port 8765)")

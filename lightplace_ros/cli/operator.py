@@ -47,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bind", default=None, metavar="HOST",
                         help="with --web: the address to serve on (default 127.0.0.1, this "
                              "machine only; any other needs the printed token)")
-    parser.add_argument("--port", type=int, default=None, metavar="N",
+    parser.add_argument("--port", type=checks.tcp_port, default=None, metavar="N",
                         help="with --web: the TCP port (default 8642; 0: any free one)")
     parser.add_argument("ros_args", nargs=argparse.REMAINDER,
                         help="anything after is passed to ROS as is (e.g. --ros-args -r ...)")
