@@ -109,7 +109,9 @@ def scaling_row(size: int, mode: str = "paper", configs: int = 3, per_config: in
     measurements along a random walk. Per measurement, ``step``: the update and every marginal
     (means, stds of L, L^u and L^s, the covariance diagonal, the trigger's log-likelihood);
     ``rows``: the planner's covariance rows within ``depth`` moves; ``reconfiguration``: each
-    configuration after the first. Seconds; ``peak_bytes``: this process's VmHWM at the end.
+    configuration after the first. Seconds of wall time, and the same as this process's CPU
+    time (``*_cpu``: what a loaded machine's wall time hides); ``peak_bytes``: this process's
+    VmHWM at the end. ``mode`` "gp": the residual-GP baseline instead.
     What ``bench.scaling`` or a child process (``python -m lightplace_ros.bench.belief SIZE``)
     calls."""
     from dataclasses import replace as _replace
@@ -120,37 +122,43 @@ def scaling_row(size: int, mode: str = "paper", configs: int = 3, per_config: in
 
     rng = np.random.default_rng(seed)
     world = _world(size)
-    params = _replace(load_belief_params(params_file("belief.yaml"))[0], mode=mode)
-    start = time.perf_counter()
-    b = FactorGraphBelief(world, params)
-    setup = time.perf_counter() - start
+    graph_params, gp_params = load_belief_params(params_file("belief.yaml"))
+    clock = time.perf_counter, time.process_time
+    start = [c() for c in clock]
+    b = (ResidualGPBelief(world, gp_params) if mode == "gp"
+         else FactorGraphBelief(world, _replace(graph_params, mode=mode)))
+    setup = [c() - s for c, s in zip(clock, start)]
     desired = rng.uniform(10, 300, b.n)
     walk = iter(_walk(world, rng, configs * per_config))
     steps, rows, recfg, n_rows = [], [], [], []
     for config in range(configs):
         pred = rng.uniform(10, 300, b.n)
-        start = time.perf_counter()
+        start = [c() for c in clock]
         b.set_configuration(config, pred)
         if config:
-            recfg.append(time.perf_counter() - start)
+            recfg.append([c() - s for c, s in zip(clock, start)])
         for _ in range(per_config):
             cell = next(walk)
-            start = time.perf_counter()
+            start = [c() for c in clock]
             b.add_measurement(cell, float(rng.uniform(20, 300)))
             b.mean(), b.std(), b.std_unknown(), b.std_configured(), b.covariance_diagonal()
             b.log_likelihood(desired)
-            steps.append(time.perf_counter() - start)
+            steps.append([c() - s for c, s in zip(clock, start)])
             reach = reachable_positions(world, cell, depth)
-            start = time.perf_counter()
+            start = [c() for c in clock]
             b.covariance_rows(reach)
-            rows.append(time.perf_counter() - start)
+            rows.append([c() - s for c, s in zip(clock, start)])
             n_rows.append(reach.size)
-    return {"size": size, "mode": mode, "free": int(b.n), "path": "dense" if b._dense() else "sparse",
-            "setup": setup, "step_median": float(np.median(steps)),
-            "step_p95": float(np.percentile(steps, 95)), "rows_median": float(np.median(rows)),
-            "rows_p95": float(np.percentile(rows, 95)), "rows_count": int(np.median(n_rows)),
-            "reconfiguration_median": float(np.median(recfg)) if recfg else float("nan"),
-            "peak_bytes": _peak_bytes()}
+    path = "gp" if mode == "gp" else "dense" if b._dense() else "sparse"
+    out = {"size": size, "mode": mode, "free": int(b.n), "path": path, "rows_count": int(np.median(n_rows)),
+           "peak_bytes": _peak_bytes()}
+    for k, suffix in enumerate(("", "_cpu")):
+        out["setup" + suffix] = setup[k]
+        for name, values in (("step", steps), ("rows", rows), ("reconfiguration", recfg)):
+            v = np.array([t[k] for t in values]) if values else np.array([np.nan])
+            out[f"{name}_median{suffix}"] = float(np.median(v))
+            out[f"{name}_p95{suffix}"] = float(np.percentile(v, 95))
+    return out
 
 
 def _peak_bytes() -> int:
@@ -187,9 +195,10 @@ def _scaling_rows(quick: bool) -> list[BenchRow]:
         if r is None:
             rows.append(BenchRow(f"belief FG scaling {size}x{size}: failed or timed out", float("nan")))
             continue
-        note = (f"{r['free']} free, {r['path']} path; p95 {r['step_p95'] * 1e3:.0f} ms; covariance "
-                f"rows ({r['rows_count']}) {r['rows_median'] * 1e3:.0f} ms; re-configuration "
-                f"{r['reconfiguration_median'] * 1e3:.0f} ms; peak {r['peak_bytes'] / 2**20:.0f} MiB")
+        note = (f"{r['free']} free, {r['path']} path; p95 {r['step_p95'] * 1e3:.0f} ms (CPU: median "
+                f"{r['step_median_cpu'] * 1e3:.0f} ms); covariance rows ({r['rows_count']}) "
+                f"{r['rows_median'] * 1e3:.0f} ms; re-configuration {r['reconfiguration_median'] * 1e3:.0f}"
+                f" ms; peak {r['peak_bytes'] / 2**20:.0f} MiB")
         rows.append(BenchRow(f"belief FG scaling {size}x{size}: update + every marginal", r["step_median"],
                              None, note))
     return rows
