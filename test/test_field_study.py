@@ -136,6 +136,7 @@ def test_a_study_folder_keeps_its_settings(tmp_path):
 
 @pytest.mark.slow(reason="four rehearsals of the field rooms (3 steps, 4 survey cells each): "
                          "minutes")
+@pytest.mark.timeout(3600)    # a rehearsal took 6-8 min at a load of 30-50 on 2 CPUs
 def test_the_quick_study_runs_end_to_end_and_resumes(tmp_path, ros_isolation):
     out = tmp_path / "study"
     command = [sys.executable, "-m", "lightplace_ros.cli", "field-study", "--out", str(out),
