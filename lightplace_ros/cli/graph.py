@@ -1,7 +1,7 @@
 """``lightplace graph``: a simulated mission through the ROS 2 node graph (headless).
 
-Same flags and the same JSON as ``lightplace mission``; the in-process mission is the oracle
-the graph reproduces for the same seeds. Node output goes to the run folder (``-v`` echoes it
+Same flags and the same JSON as ``lightplace mission``; the graph equals the in-process
+mission for the same seeds. Node output goes to the run folder (``-v`` echoes it
 on stderr); a progress bar follows the sim's steps.
 
 Prints on stdout the summary or the ``--json`` object of ``lightplace mission``; stderr gets the
