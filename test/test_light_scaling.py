@@ -38,7 +38,7 @@ def test_cutoff_single_light_is_the_inverse_square_law_within_the_radius():
 
 
 @pytest.mark.parametrize("reflections", [1, 5])
-def test_cutoff_equals_the_exact_model_within_the_radius_with_obstacles(reflections):
+def test_cutoff_matches_the_exact_model_within_the_radius_with_obstacles(reflections):
     boxes = (Box(1.5, 1.5, 0.3, 0.6), Box(3.2, 2.4, 0.5, 0.2), Box(2.0, 3.6, 0.25, 0.25))
     world = World(nx=13, ny=13, spacing=0.35, obstacles=boxes)
     points = _points(world)
@@ -48,8 +48,13 @@ def test_cutoff_equals_the_exact_model_within_the_radius_with_obstacles(reflecti
     cut = LightModel(world, reflections, P, CLIP, cutoff=radius)
     got = cut.unit_maps(lights, points)
     within = np.linalg.norm(points[None] - lights[:, None], axis=2) <= radius
-    np.testing.assert_allclose(got[within], exact[within], rtol=1e-12, atol=0.0)
+    # within R only light that travelled farther than R differs (bounces off a box wholly
+    # beyond R are left out): each such path carries at most 0.35 P / R^2
+    assert np.max(np.abs(got[within] - exact[within])) <= 0.35 * P / radius ** 2
     assert np.all(got[~within] == 0.0)
+    # a cut-off past the whole room keeps every box in every window: the exact model
+    whole = LightModel(world, reflections, P, CLIP, cutoff=7.0).unit_maps(lights, points)
+    np.testing.assert_allclose(whole, exact, rtol=1e-12, atol=0.0)
     # beyond the radius the direct light alone is below P / R^2; with the bounces the exact
     # model stays within (1 + 0.35 per bounce and face seen) of that: here below 2 P / R^2
     assert np.max(exact[~within]) <= 2 * P / radius ** 2

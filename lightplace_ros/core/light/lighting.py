@@ -25,24 +25,26 @@ Estimator (why it does not depend on the ray count or on the query points):
   them mirrors with ``World.wall_reflectivity``.
 
 Cut-off (large maps, issue 34; the level field ``light_cutoff``): with ``cutoff`` = R metres, a
-light's map is the exact value above at the points within R of it and 0 beyond, computed for
-nearby lights at once on the points of their window only (a point's value does not depend on
-which other points are asked, see above), and cached per light position and point set
-(``CACHE_BYTES``). Time and memory then grow with the lights and the cells within R, not with
-the lights times all cells. The error is the light beyond R: at most P b / R^2 per light and
-cell from the direct term (and 0.35 of that per bounce); ``lightplace bench --only scaling``
-prints it against the exact model. ``cutoff=None`` (every level that does not set it, the
+light's map is the value above at the points within R of it and 0 beyond, computed for nearby
+lights at once on the points of their window only (a point's value does not depend on which
+other points are asked, see above) and with the obstacles that reach into that window only
+(``_window_model``), and cached per light position and point set (``CACHE_BYTES``). Time and
+memory then grow with the lights and the cells and obstacles within R, not with the lights
+times all cells (or all racks). The error is light that travelled farther than R: the cells
+beyond R (at most P b / R^2 per light and cell from the direct term), and within R the rare
+bounces off an obstacle wholly beyond R (each at most R_obstacle P b / R^2);
+``lightplace bench --only scaling`` prints it against the exact model. ``cutoff=None`` (every level that does not set it, the
 13x13 levels among them) is the exact model, unchanged.
 """
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import sparse
 
-from lightplace_ros.core.light.world import World
+from lightplace_ros.core.light.world import Box, World
 
 _PUSH = 1e-9        # move a reflected ray's origin off the surface it left (metres)
 _V_RESOLUTION = 1e-7  # virtual sources closer than this are one source (metres)
@@ -187,13 +189,40 @@ class LightModel:
             lo = positions[members].min(axis=0) - r
             hi = positions[members].max(axis=0) + r
             window = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
-            maps = (self.exact_unit_maps(positions[members], points[window]) if window.size
-                    else np.zeros((members.size, 0)))
+            maps = (self._window_model(lo, hi).exact_unit_maps(positions[members], points[window])
+                    if window.size else np.zeros((members.size, 0)))
             for row, i in enumerate(members):
                 d = np.hypot(points[window, 0] - positions[i, 0], points[window, 1] - positions[i, 1])
                 near = np.flatnonzero(d <= r)
                 out[positions[i].tobytes()] = (window[near].astype(np.int32), maps[row, near])
         return out
+
+    def _window_model(self, lo: np.ndarray, hi: np.ndarray) -> "LightModel":
+        """The exact model of this world with only the obstacles that reach into the square
+        [lo, hi] (a tile's lights grown by the cut-off): an obstacle wholly outside it is
+        farther than the cut-off from every light of the tile, so only light that travelled
+        more than the cut-off bounces off it, and no segment between two points of the square
+        crosses it. Kept per obstacle subset."""
+        extent = self.__dict__.get("_extent")
+        if extent is None:
+            boxes = [(o.cx, o.cy, o.half_w, o.half_h) if isinstance(o, Box)
+                     else (o.cx, o.cy, o.radius, o.radius) for o in self.world.obstacles]
+            b = np.array(boxes, dtype=float).reshape(-1, 4)
+            extent = self._extent = (b[:, :2] - b[:, 2:], b[:, :2] + b[:, 2:])
+            self._window_models = {}
+        reach = np.flatnonzero(np.all((extent[1] >= lo) & (extent[0] <= hi), axis=1))
+        if reach.size == len(self.world.obstacles):
+            return self
+        key = reach.tobytes()
+        model = self._window_models.get(key)
+        if model is None:
+            world = replace(self.world, obstacles=tuple(self.world.obstacles[i] for i in reach))
+            model = LightModel(world, self.n_reflections, self.intensity_constant,
+                               self.clip_distance, self.n_rays)
+            if len(self._window_models) > 256:
+                self._window_models.clear()
+            self._window_models[key] = model
+        return model
 
     def _store(self, key, entry) -> None:
         self._cache[key] = entry
