@@ -43,7 +43,7 @@ def _finite(test):
 non_negative_int = _number_type(int, lambda v: 0 <= v <= INT32_MAX, f"an integer in 0..{INT32_MAX}")
 positive_int = _number_type(int, lambda v: 1 <= v <= INT32_MAX, f"an integer in 1..{INT32_MAX}")
 #: a TCP port to serve on (0: any free one)
-tcp_port = _number_type(int, lambda v: 0 <= v <= 65535, "a TCP port in 0..65535 (0: any free one)")
+tcp_port = _number_type(int, lambda v: 0 <= v <= 65535, "a TCP port in 1..65535 (0: any free one)")
 domain_id = _number_type(int, lambda v: v in DOMAIN_IDS,
                          f"an integer in {DOMAIN_IDS.start}..{DOMAIN_IDS.stop - 1}")
 #: timeouts, rates, periods
