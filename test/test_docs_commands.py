@@ -298,7 +298,11 @@ def test_placeholders_and_synopses_pass():
 #: a term's first line in docs/glossary.md: ``- **term**`` (its other spellings after ``/``)
 _TERM = re.compile(r"^- \*\*(?P<terms>[^*]+)\*\*", re.M)
 #: words the glossary retired in favour of one word per meaning
-RETIRED = {r"\bre-?placements?\b": "re-configuration", r"\bwalks?\b(?! the room)": "re-configuration"}
+RETIRED = {r"\bre-?placements?\b": "re-configuration",
+           # 'walk' as the count of re-configurations (five walks, a walk for the operator), not
+           # a person walking somewhere
+           r"\b(?:\d+|one|two|three|four|five|several|many|a)\s+walks?\b(?!\s+(?:to|the|through|"
+           r"over|out|across)\b)": "re-configuration"}
 
 
 def glossary_terms(glossary: Path = GLOSSARY) -> dict[str, re.Pattern]:
