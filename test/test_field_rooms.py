@@ -73,7 +73,8 @@ def test_a_field_run_folder_names_its_system_and_room_and_keeps_them_on_resume(t
         assert params[section]["ros__parameters"]["placer"] == "nelder-mead"
     everyone = params["/**"]["ros__parameters"]
     assert {k: everyone[k] for k in ("model", "trigger", "trigger_param", "placer")} == {
-        "model": "gp", "trigger": "every", "trigger_param": 10, "placer": "nelder-mead"}
+        "model": "gp", "trigger": "every", "trigger_param": 10.0, "placer": "nelder-mead"}
+    assert isinstance(everyone["trigger_param"], float)   # a ROS double: 10 would stop the nodes
     assert load_level(everyone["level"]).name == "field-no-unknown"   # (or the folder's copy)
     assert params["placer"]["ros__parameters"]["other"] == 1
     saved = yaml.safe_load((run.folder / "run.yaml").read_text())

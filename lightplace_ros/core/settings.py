@@ -107,11 +107,14 @@ class MissionSettings:
 
 
 def system_settings(system: str) -> dict:
-    """The settings ``system`` fixes ({model, trigger, trigger_param, placer}); MissionError
-    for an unknown name."""
+    """The settings ``system`` fixes ({model, trigger, trigger_param, placer}), the parameter
+    a float (the nodes declare it as a ROS double: an integer 10 in a params file stops them);
+    MissionError for an unknown name."""
     if system not in SYSTEMS:
         raise MissionError(f"unknown system {system!r}; choose one of {', '.join(SYSTEMS)}")
-    return dict(zip(SYSTEM_SETTINGS, SYSTEMS[system]))
+    values = dict(zip(SYSTEM_SETTINGS, SYSTEMS[system]))
+    values["trigger_param"] = float(values["trigger_param"])
+    return values
 
 
 def system_of(settings) -> str | None:
