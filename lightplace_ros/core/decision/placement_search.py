@@ -234,8 +234,15 @@ class _LazyGram:
 
     def __init__(self, maps) -> None:
         self.maps = maps
+        #: the maps by cell: column x lists the candidates that light cell x
+        self.by_cell = maps.tocsc()
         self.columns: dict[int, np.ndarray] = {}
         self.others: dict[bytes, np.ndarray] = {}
+
+    def _times(self, cells: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """``maps @ v`` for a v that is ``values`` at ``cells`` and 0 elsewhere: only the
+        candidates that light those cells are read."""
+        return self.by_cell[:, cells] @ values
 
     def off_lattice(self, position: np.ndarray, unit_map: np.ndarray) -> np.ndarray:
         """``maps @ unit_map`` of a light off the lattice, kept per position (a light the
@@ -243,13 +250,15 @@ class _LazyGram:
         key = np.asarray(position, dtype=float).tobytes()
         column = self.others.get(key)
         if column is None:
-            column = self.others[key] = self.maps @ unit_map
+            cells = np.flatnonzero(unit_map)
+            column = self.others[key] = self._times(cells, unit_map[cells])
         return column
 
     def __getitem__(self, k: int) -> np.ndarray:
         column = self.columns.get(int(k))
         if column is None:
-            column = self.columns[int(k)] = self.maps @ self.maps[int(k)].toarray().ravel()
+            row = self.maps[int(k)]
+            column = self.columns[int(k)] = self._times(row.indices, row.data)
         return column
 
 
@@ -308,9 +317,14 @@ class ImprovedSearch:
         inserted here at its best candidate given the ones before, whether that helps or not."""
         layout = _Layout(self.problem, np.repeat(self.candidates[:1], n, axis=0), np.zeros(n), 0)
         if self.fixed is not None:
+            # a lazy Gram (cut-off maps): the projections follow the inserted lights' columns
+            lazy = isinstance(self.gram, _LazyGram)
+            running = self.gram.maps @ (self.problem.target - layout.total) if lazy else None
             for i in range(n):
                 layout.try_move(i, self.candidates, self.candidate_maps, -np.inf,
-                                self.candidate_power, lattice=True)
+                                self.candidate_power, running, lattice=True)
+                if lazy:
+                    running = running - layout.brightness[i] * self.gram[layout.candidate[i]]
                 self.evaluations += len(self.candidates)
         return layout
 
