@@ -10,7 +10,6 @@ help formatter, so it depends on neither the terminal's width nor the Python ver
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
 from lightplace_ros.docs_gen.markdown import (REFERENCE, code, docstring_markdown,
