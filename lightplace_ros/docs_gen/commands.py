@@ -23,14 +23,8 @@ SHARED_RULES = "behaviour.md"
 
 def command_parser(name: str):
     """``(module, parser)`` of subcommand ``name``, built as ``lightplace`` builds it."""
-    from lightplace_ros.cli import SUBCOMMANDS, add_common_arguments
-    from lightplace_ros.cli.boundary import Parser
-    module_name, help_text = SUBCOMMANDS[name]
-    module = importlib.import_module(f"lightplace_ros.cli.{module_name}")
-    parser = Parser(prog=f"lightplace {name}", description=module.__doc__ or help_text)
-    module.add_arguments(parser)
-    add_common_arguments(parser)
-    return module, parser
+    from lightplace_ros.cli import subcommand_parser
+    return subcommand_parser(name)
 
 
 def _metavar(action: argparse.Action, choices: bool = True) -> str:
