@@ -59,6 +59,9 @@ RESULT_FILE = "field_result.json"
 PAUSED = "mission paused"
 #: seconds between looks at a running rehearsal's logs
 WATCH_SECONDS = 5.0
+#: pauses resumed in one start of a run before the study gives up on it (stops the child:
+#: the folder stays, a re-run continues it)
+MAX_RESUMES = 10
 CSV_COLUMNS = ("key", "room", "system", "seed", "rmse", "median_abs_error",
                "upper_quartile_abs_error", "max_abs_error", "simulated_true_rmse",
                "cells_measured", "cells_unreached", "cells_skipped", "replacements",
@@ -188,12 +191,19 @@ def run_one(spec: FieldRunSpec) -> dict:
             child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=err, text=True,
                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
             try:
-                seen = _pauses(spec)
+                seen, resumed = _pauses(spec), 0
                 while child.poll() is None:
                     time.sleep(WATCH_SECONDS)
                     if _pauses(spec) > seen:        # a failed goal paused the mission
                         seen = _pauses(spec)
+                        if resumed == MAX_RESUMES:
+                            err.write(f"lightplace field-study: paused {resumed + 1} times; "
+                                      f"stopping the run\n")
+                            child.terminate()
+                            break
+                        resumed += 1
                         _resume_mission(domain_id, err)
+                child.wait()
             except BaseException:
                 child.terminate()      # Ctrl-C: the child stops its graph; the folder stays
                 child.wait()
