@@ -216,3 +216,69 @@ def test_the_serial_node_on_a_folder_exits_2_with_one_line(tmp_path, ros_isolati
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert lines[0].startswith("serial_lux: ") and f"{tmp_path} is a folder" in lines[0]
+
+
+# --- a Ray sweep's end ---------------------------------------------------------------------
+def test_a_ray_instance_process_left_after_shutdown_is_ended(tmp_path, monkeypatch):
+    """``ray.shutdown()`` does not wait for every process of a local instance (under load one
+    was left after SIGHUP): the engine ends whatever still names the instance's session
+    folder, even a process that ignores SIGTERM, and only then removes the folder."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from lightplace_ros.experiments import ray_engine
+    session = tmp_path / "lightplace-ray-test"
+    session.mkdir()
+    # a 'raylet' naming the session folder, and its 'worker', retitled: found as its child
+    stray = subprocess.Popen([sys.executable, "-c", "import signal, subprocess, sys, time; "
+                              "signal.signal(signal.SIGTERM, signal.SIG_IGN); w = subprocess.Popen("
+                              "[sys.executable, '-c', 'import signal, time; signal.signal(signal."
+                              "SIGTERM, signal.SIG_IGN); print(1, flush=True); time.sleep(120)']); "
+                              "time.sleep(120)", f"--temp-dir={session}"], stdout=subprocess.PIPE)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        assert stray.stdout.readline() == b"1\n"     # the worker's SIGTERM handler is set
+        worker = ray_engine.instance_processes(str(session)) - {
+            (stray.pid, ray_engine._identity(stray.pid)[2])}
+        assert len(worker) == 1
+        (worker_pid, _), = worker
+
+        class FakeRay:   # a sweep with nothing to run but its instance's end
+            class exceptions:
+                RayTaskError = RayError = RuntimeError
+
+            @staticmethod
+            def cluster_resources():
+                return {"CPU": 1}
+
+            @staticmethod
+            def nodes():
+                return [{"Alive": True}]
+
+            @staticmethod
+            def shutdown():   # ends the 'raylet' but not its worker, which ignores SIGTERM
+                stray.kill()
+                stray.wait()
+
+        engine = ray_engine.RayEngine.__new__(ray_engine.RayEngine)
+        engine._ray, engine.address, engine.workers, engine._task = FakeRay, None, 1, None
+        monkeypatch.setattr(ray_engine, "END_GRACE_S", 0.5)
+
+        def connect():
+            engine._temp_dir = str(session)
+            raise KeyboardInterrupt   # the SIGHUP arrives right after the instance started
+        engine._connect = connect
+        with pytest.raises(KeyboardInterrupt):
+            engine.run([object()], lambda *a, **k: None, lambda line: None)
+        assert not ray_engine._alive(worker_pid), "the instance's worker is left"
+        assert other.poll() is None, "a process of no instance is not touched"
+        assert not session.exists()
+    finally:
+        for proc in (stray, other):
+            proc.kill()
+            proc.wait()
+        for pid, _ in locals().get("worker", ()):
+            if ray_engine._alive(pid):
+                os.kill(pid, signal.SIGKILL)

@@ -13,7 +13,12 @@ each task returns its row and ``runner.run_missions`` appends it, as for the loc
   signal handlers of its own (its C++ core worker's SIGTERM handler dumps a stack and aborts,
   exit 134), so the handlers in place before it (the CLI boundary's) are put back after it;
 - a local Ray instance keeps its session (logs, sockets, spilled objects) in a temporary folder
-  of its own, removed with the instance: nothing is left in ``/tmp/ray``.
+  of its own, removed with the instance: nothing is left in ``/tmp/ray``. ``ray.shutdown()``
+  signals the instance's processes but does not wait for all of them (under load a worker or
+  the raylet was seen still alive after the sweep's exit line), so the engine then ends every
+  process of the instance still alive, those naming that folder on their command line and
+  their children before the shutdown (:func:`end_instance_processes`:
+  SIGTERM, then SIGKILL), and waits until they are gone before it removes the folder.
 Missions draw every seed from their settings, never from the worker, so a row is the same
 whichever worker or host runs it. Needs the optional extra: ``scripts/bootstrap.sh ray``.
 """
@@ -38,6 +43,103 @@ WAIT_SECONDS = 1.0
 REACH_SECONDS = 10.0
 #: signals whose handlers ray.init replaces and the engine puts back
 KEPT_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+#: seconds the instance's processes get after SIGTERM, then after SIGKILL
+END_GRACE_S = 5.0
+END_KILL_S = 5.0
+
+
+def _state(pid: int) -> bytes:
+    """The process's state letter (``/proc/PID/stat``), b"" when there is no such process."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return b""
+
+
+def _alive(pid: int) -> bool:
+    return _state(pid) not in (b"", b"Z", b"X")   # a zombie has ended
+
+
+def _identity(pid: int) -> tuple[int, int, bytes] | None:
+    """(pid, parent pid, start time) of a live process, None when there is none."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+        return pid, int(fields[1]), fields[19]
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def instance_processes(temp_dir: str) -> set[tuple[int, bytes]]:
+    """(pid, start time) of the local Ray instance's processes: those naming its session
+    folder ``temp_dir`` on their command line (head, raylet, monitors) and every process below
+    them (the workers, which retitle theirs ``ray::...``)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and (ident := _identity(int(entry))) is not None:
+            parents[ident[0]] = (ident[1], ident[2])
+    below = frontier = set(_processes_naming(temp_dir)) & set(parents)
+    while frontier:
+        frontier = {pid for pid, (ppid, _) in parents.items() if ppid in frontier} - below
+        below = below | frontier
+    return {(pid, parents[pid][1]) for pid in below}
+
+
+def _processes_naming(text: str) -> list[int]:
+    """The live processes (not this one) whose command line contains ``text``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmdline = fh.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:         # ended meanwhile
+            continue
+        if text in cmdline and _alive(int(entry)):
+            found.append(int(entry))
+    return found
+
+
+def _wait_gone(pids: list[int], seconds: float) -> list[int]:
+    """Wait up to ``seconds`` for ``pids`` to end (reaping those that are this process's
+    children); the ones still alive then."""
+    import time
+    deadline = time.monotonic() + seconds
+    while True:
+        for pid in pids:
+            try:
+                os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                pass
+        alive = [pid for pid in pids if _alive(pid)]
+        if not alive or time.monotonic() >= deadline:
+            return alive
+        time.sleep(0.05)
+
+
+def end_instance_processes(temp_dir: str, started: set[tuple[int, bytes]] = frozenset()) -> int:
+    """End every process of the local Ray instance whose session folder is ``temp_dir``: those
+    naming it on their command line, and of ``started`` (:func:`instance_processes` before the
+    shutdown) those still alive as the same process. SIGTERM, then
+    SIGKILL for those alive after END_GRACE_S; returns once they are gone (or END_KILL_S
+    later). How many were still there."""
+    same = [pid for pid, start in started
+            if (ident := _identity(pid)) is not None and ident[2] == start and _alive(pid)]
+    found = pids = sorted(set(_processes_naming(temp_dir)) | set(same))
+    for signum, wait in ((signal.SIGTERM, END_GRACE_S), (signal.SIGKILL, END_KILL_S)):
+        for pid in pids:
+            try:
+                os.kill(pid, signum)
+            except ProcessLookupError:
+                pass
+        pids = _wait_gone(pids, wait)
+        if not pids:
+            break
+    return len(found)
 
 
 def _mission_task(settings: MissionSettings) -> dict:
@@ -105,8 +207,12 @@ class RayEngine:
                     ray.cancel(ref, force=True)
                 raise
         finally:
+            # the instance's processes, taken before the shutdown ends the raylet: a worker
+            # (its command line retitled ray::...) is a child of the raylet until then
+            started = instance_processes(self._temp_dir) if self._temp_dir else set()
             ray.shutdown()
             if self._temp_dir:
+                end_instance_processes(self._temp_dir, started)
                 shutil.rmtree(self._temp_dir, ignore_errors=True)
                 self._temp_dir = None
 
