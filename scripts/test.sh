@@ -3,13 +3,14 @@
 # experiment engine tests need; a no-op of a fraction of a second when nothing changed), then
 # run the whole test suite (docs/testing.md: what each tier costs and when to run which).
 #   scripts/test.sh             everything (CI calls this)
-#   scripts/test.sh --quick     the quick tier: every test not marked slow (before a commit)
+#   scripts/test.sh --quick     the quick tier, before each commit: no slow test, and of the
+#                               tests that start node processes only those marked quick
 # Further arguments go to pytest (e.g. scripts/test.sh -k launcher, scripts/test.sh --quick -x).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 tier=()
 if [[ "${1:-}" == "--quick" ]]; then
-    tier=(-m "not slow")
+    tier=(-m "not slow and (not graph or quick)")    # the markers: pytest.ini
     shift
 fi
 "$ROOT/scripts/bootstrap.sh" ray

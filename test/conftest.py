@@ -1,6 +1,15 @@
-"""Shared fixtures: per-test ROS isolation and Fast DDS shared-memory hygiene.
+"""Shared fixtures: per-test ROS isolation and Fast DDS shared-memory hygiene; the test tiers.
 
 Nothing here imports rclpy, so the pure-core tests pay nothing for it.
+
+Tiers (docs/testing.md): a test that needs over 60 s carries ``@pytest.mark.slow(reason=...)``;
+a test that starts node processes is marked ``graph`` (here, for every test that uses the
+``ros_isolation`` or ``ray_head`` fixture; by hand for one that starts them through a command,
+e.g. ``lightplace graph`` in a subprocess); the quick tier
+(``scripts/test.sh --quick``: ``-m "not slow and (not graph or quick)"``) leaves both out, except
+the few graph tests marked ``quick``. A slow marker without its reason is a collection error; a
+test that took over 60 s without the marker is named at the end of the run (a note, not a
+failure: a loaded machine stretches every test).
 """
 from __future__ import annotations
 
@@ -29,6 +38,23 @@ def _fastdds_shm_hygiene():
     ros_env.clean_fastdds_shm(min_age_s=1.0)
 
 
+@pytest.fixture(scope="session")
+def reference_mission():
+    """``reference_mission(settings)``: the in-process mission's JSON (no timings) for these
+    MissionSettings, computed once per session however many tests compare a graph run to it
+    (a copy each time, so a test may change what it gets)."""
+    import copy
+    runs: dict[str, dict] = {}
+
+    def reference(settings) -> dict:
+        key = repr(settings)
+        if key not in runs:
+            from lightplace_ros.core.mission import run_mission
+            runs[key] = run_mission(settings).to_json_dict(timings=False)
+        return copy.deepcopy(runs[key])
+    return reference
+
+
 @pytest.fixture
 def ros_isolation(tmp_path, monkeypatch) -> RosTestEnv:
     """A fresh domain id, localhost-only discovery and a log dir in this test's tmp dir,
@@ -40,3 +66,39 @@ def ros_isolation(tmp_path, monkeypatch) -> RosTestEnv:
                 "FASTRTPS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION"):
         monkeypatch.setenv(key, env[key])
     return RosTestEnv(domain_id=domain_id, run_dir=run_dir, env=env)
+
+
+#: a test needing more than this (setup, call and teardown, in s) belongs in the slow tier
+SLOW_S = 60.0
+_unmarked_slow: list[tuple[str, float]] = []
+_durations: dict[str, float] = {}
+
+
+#: a test using one of these starts node processes (or a Ray instance): marked ``graph``
+GRAPH_FIXTURES = ("ros_isolation", "ray_head")
+
+
+@pytest.hookimpl(tryfirst=True)      # before ``-m`` selects on the markers
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if set(GRAPH_FIXTURES) & set(getattr(item, "fixturenames", ())) and \
+                item.get_closest_marker("graph") is None:
+            item.add_marker(pytest.mark.graph)
+        for mark in item.iter_markers("slow"):
+            if not (mark.kwargs.get("reason") or mark.args):
+                raise pytest.UsageError(f"{item.nodeid}: @pytest.mark.slow needs its reason "
+                                        "(@pytest.mark.slow(reason=\"...\"))")
+
+
+def pytest_runtest_logreport(report):
+    _durations[report.nodeid] = _durations.get(report.nodeid, 0.0) + report.duration
+    if report.when == "teardown" and _durations[report.nodeid] > SLOW_S \
+            and "slow" not in report.keywords:
+        _unmarked_slow.append((report.nodeid, _durations[report.nodeid]))
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _unmarked_slow:
+        terminalreporter.section(f"over {SLOW_S:g} s without @pytest.mark.slow")
+        for nodeid, seconds in sorted(_unmarked_slow, key=lambda t: -t[1]):
+            terminalreporter.write_line(f"{seconds:7.1f} s  {nodeid}")

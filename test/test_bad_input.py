@@ -93,6 +93,7 @@ def run_lightplace(argv, timeout=240, **kwargs) -> subprocess.CompletedProcess:
                           stdin=subprocess.DEVNULL, **kwargs)
 
 
+@pytest.mark.graph       # lightplace graph in a subprocess
 def test_values_reach_the_nodes_typed(tmp_path):
     """A run folder and a bag whose names hold `` #`` keep their names (not cut at the YAML
     comment), and a brightness written ``1e-05`` reaches the nodes as a number."""
@@ -281,6 +282,7 @@ def test_ctrl_c_on_smoke_before_its_check_is_no_success():
     assert "worked" not in out and err.strip().splitlines()[-1] == "lightplace smoke: interrupted"
 
 
+@pytest.mark.graph
 def test_sighup_to_graph_removes_its_run_folder():
     proc, shown = _started(["graph", "--steps", "50", "--figure", "", "-v"], "measured step 1 ")
     run_dir = Path(re.search(r"run folder (\S+)", shown).group(1))
@@ -305,6 +307,7 @@ def _session_pids(sid: int) -> list[int]:
     return pids
 
 
+@pytest.mark.graph       # a local Ray instance
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
 def test_a_stop_signal_to_a_ray_sweep_is_one_exit_line_and_leaves_nothing(tmp_path, signum):
     """SIGTERM (SIGHUP) to ``experiment --engine ray`` once its local Ray instance runs: exit

@@ -314,6 +314,7 @@ def test_ctrl_c_on_a_mission_exits_130_with_one_line():
     assert proc.stdout.read() == ""
 
 
+@pytest.mark.graph       # lightplace graph in a subprocess
 def test_graph_on_a_terminal_shows_progress_and_cleans_its_run_folder(tmp_path):
     """A 2-step graph mission with stderr on a terminal: a progress bar, the summary and the
     figure, and its temporary run folder (printed) removed at the end."""
@@ -331,6 +332,7 @@ def test_graph_on_a_terminal_shows_progress_and_cleans_its_run_folder(tmp_path):
     assert "final RMSE" in out and figure.is_file()
 
 
+@pytest.mark.graph       # lightplace graph in a subprocess
 def test_ctrl_c_on_a_graph_stops_its_nodes_and_exits_130():
     proc, primary = _on_terminal(["graph", "--steps", "100", "--figure", ""])
     try:
@@ -348,6 +350,7 @@ def test_ctrl_c_on_a_graph_stops_its_nodes_and_exits_130():
     assert nodes.returncode == 1, "no node of the run is left"
 
 
+@pytest.mark.graph
 def test_graph_in_a_reused_run_folder_runs_a_new_mission(tmp_path):
     """A second mission in the same --run-dir starts afresh (the first one's checkpoints name
     another run: left in place, the sim and the placer each waited for the other)."""
@@ -361,6 +364,7 @@ def test_graph_in_a_reused_run_folder_runs_a_new_mission(tmp_path):
     assert results[0]["rmse_per_step"] == results[1]["rmse_per_step"]
 
 
+@pytest.mark.graph
 def test_graph_json_stays_valid_with_verbose_node_output():
     proc = run_lightplace(["graph", "--steps", "1", "--json", "-v", "--keep-run-dir"], timeout=240)
     assert proc.returncode == 0, proc.stderr

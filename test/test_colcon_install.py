@@ -24,7 +24,9 @@ from lightplace_ros.ros_env import strip_wheels_bootstrap
 
 from oracle import assert_equals_mission
 
-pytestmark = pytest.mark.timeout(600)
+pytestmark = [pytest.mark.timeout(600),
+              pytest.mark.slow(reason="every test needs the module's plain colcon build of both "
+                                      "packages (rosidl's C++: about a minute) first")]
 
 REPO = Path(__file__).resolve().parents[1]
 ROS_UNDERLAY = Path("/opt/ros/jazzy/setup.bash")

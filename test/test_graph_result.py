@@ -33,6 +33,7 @@ def _same(graph, mission, where: str = "") -> None:
         assert graph == mission, where
 
 
+@pytest.mark.quick       # the quick tier's mission through the whole sim graph (3 steps)
 def test_the_monitors_result_is_the_mission_json_document(ros_isolation, capsys):
     settings = MissionSettings(level="A", env_seed=1, seed=0, steps=3)
     graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,

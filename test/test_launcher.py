@@ -36,6 +36,7 @@ def _launcher(iso, nodes, **kwargs) -> Launcher:
     return Launcher(nodes, domain_id=iso.domain_id, run_dir=iso.run_dir, **kwargs)
 
 
+@pytest.mark.quick       # the quick tier's launcher run: start, exchange, stop
 def test_healthy_graph_exchanges_and_stops_within_10s_of_sigint(ros_isolation):
     with _launcher(ros_isolation, [TALKER, LISTENER]) as run:
         run.wait_for(lambda: ANSWERED in run.stdout("listener"), timeout=60)

@@ -143,6 +143,7 @@ def test_simulated_lux_refuses_a_device_link_that_is_a_file(ros_isolation, tmp_p
     assert taken.read_text() == "not a link"
 
 
+@pytest.mark.quick       # the quick tier's field nodes: a stand-in and the serial driver
 def test_simulated_lux_through_the_serial_driver(ros_isolation, tmp_path):
     """Cyclic readings of the true light in the robot's cell (from odometry), none from the
     banner (the driver's skipped lines, counted on /diagnostics), and the same cycle from a

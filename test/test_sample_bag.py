@@ -18,6 +18,7 @@ pytestmark = pytest.mark.timeout(300)
 SAMPLE = Path(__file__).resolve().parents[1] / "bags" / "level_a_12_steps.mcap"
 
 
+@pytest.mark.graph       # lightplace graph --record in a subprocess
 def test_the_sample_bag_has_every_topic_the_graph_publishes(tmp_path):
     bag = tmp_path / "now.mcap"
     proc = subprocess.run([str(Path(sys.executable).with_name("lightplace")), "graph", "--steps",

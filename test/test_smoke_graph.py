@@ -5,9 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 LIGHTPLACE = str(Path(sys.executable).parent / "lightplace")  # the venv's console script
 
 
+@pytest.mark.quick       # the quick tier's end-to-end check of the launcher and two nodes
 def test_smoke_command_exchanges_message_and_action(ros_isolation):
     proc = subprocess.run([LIGHTPLACE, "smoke",
                            "--domain-id", str(ros_isolation.domain_id),
