@@ -282,3 +282,41 @@ def test_a_ray_instance_process_left_after_shutdown_is_ended(tmp_path, monkeypat
         for pid, _ in locals().get("worker", ()):
             if ray_engine._alive(pid):
                 os.kill(pid, signal.SIGKILL)
+
+
+# --- settings every node would refuse at its start ------------------------------------------
+@pytest.mark.parametrize("command", ["rehearse", "field"])
+@pytest.mark.parametrize("line, value, named", [
+    ("steps:", "0", "steps must be an integer in 1..2147483647, got 0"),
+    ("trigger:", "sometimes", "trigger must be one of"),
+    ("fixed_brightness:", "2.0", "fixed_brightness must be in [0, 1]"),
+])
+def test_a_mission_setting_the_nodes_refuse_is_refused_before_the_start(
+        tmp_path, monkeypatch, capsys, command, line, value, named):
+    """A params file whose mission setting every node refuses at its start (``steps: 0``):
+    one line and exit 2 before the graph starts or a run folder is made, not exit 1 from
+    inside a started graph."""
+    import re
+
+    from lightplace_ros.cli import main
+    from lightplace_ros.core.params import params_file
+    text = params_file("field.yaml").read_text()
+    edited = re.sub(rf"^(\s+){re.escape(line)} .*$", rf"\g<1>{line} {value}", text, count=1,
+                    flags=re.M)
+    assert edited != text
+    params = tmp_path / "params.yaml"
+    params.write_text(edited)
+    device = tmp_path / "no_device"      # field: a missing device would be refused first
+    monkeypatch.chdir(tmp_path)
+    argv = [command, "--params-file", str(params), "--runs-dir", str(tmp_path / "runs")]
+    if command == "field":
+        import os
+        device = "/dev/null" if os.path.exists("/dev/null") else str(device)
+        argv += ["--device", device]
+    code = main(argv)
+    err = capsys.readouterr().err
+    if command == "field" and "device" in err and named not in err:
+        pytest.skip(f"this machine's device check comes first: {err.strip()}")
+    assert code == 2, err
+    assert err.startswith(f"lightplace {command}: params file {params}") and named in err, err
+    assert not list((tmp_path / "runs").glob("*")) if (tmp_path / "runs").exists() else True

@@ -10,6 +10,10 @@ before anything starts instead of being ignored without a word.
   sensor's serial device) is refused there.
 Flags that only say how this start runs (``--domain-id``, ``--timeout``, ``--part``, ``--json``,
 ``-v``) are taken with ``--resume``.
+
+And the params file's mission settings that every node would refuse at its start
+(:func:`check_mission_values`): refused before the graph starts, not after (exit 1, a dead run
+folder).
 """
 from __future__ import annotations
 
@@ -55,3 +59,38 @@ def refuse_flags_the_run_ignores(args: argparse.Namespace, rehearsal: bool) -> N
         raise UsageError(f"{', '.join(flags)} cannot change a resumed run: it keeps the settings "
                          f"it started with ({args.resume}/run.yaml, params.yaml); resume without "
                          f"{'them' if len(flags) > 1 else 'it'}, or start a new run")
+
+
+def check_mission_values(params_file, overrides: dict) -> None:
+    """UsageError naming the params file, the section and the value, for mission settings every
+    node would refuse at its start (``steps: 0``, ``trigger: sometimes``, ``fixed_brightness:
+    2``, ...: ``MissionSettings.validate``, the nodes' own check), with ``overrides`` (``--steps``,
+    ``--seed``, ``--system``) applied as the run applies them. Types are
+    ``field_checks.check_value_types``'s; a value of the wrong type is left to it."""
+    from dataclasses import fields, replace
+
+    from lightplace_ros.core.params import read_yaml
+    from lightplace_ros.core.settings import MissionError, MissionSettings
+    try:
+        parameters = read_yaml(params_file)
+    except ValueError:
+        return                   # the params file checks say why
+    sections = parameters if isinstance(parameters, dict) else {}
+
+    def values(section) -> dict:
+        body = sections.get(section)
+        body = body.get("ros__parameters") if isinstance(body, dict) else None
+        return body if isinstance(body, dict) else {}
+    names = {f.name for f in fields(MissionSettings)}
+    everyone = {**values("/**"), **overrides}
+    for section in sections:
+        given = {**everyone, **({} if section == "/**" else values(section)), **overrides}
+        given = {k: v for k, v in given.items() if k in names}
+        try:
+            replace(MissionSettings(), **given).validate()
+        except MissionError as exc:
+            where = "" if section == "/**" else f" (node {section})"
+            raise UsageError(f"params file {params_file}{where}: {exc}; every node would refuse "
+                             f"it at its start") from None
+        except (TypeError, ValueError):
+            continue             # a wrong type: check_value_types names it
