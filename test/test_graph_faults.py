@@ -255,7 +255,8 @@ RESUMED = {"sim": "resuming at step", "planner": "resuming after the decision of
 
 
 @pytest.mark.parametrize("victim", [name for name, _ in SIM_GRAPH] + ["mission_monitor"])
-def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation, victim):
+def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolation, victim,
+                                                                      reference_mission):
     """Any one node of the sim graph, killed mid-mission and restarted, and the mission still
     ends exactly as in-process: the belief node rebuilds its belief from the replayed event
     history, the monitor its result; sim, planner and placer resume from their checkpoints;
@@ -268,7 +269,7 @@ def test_node_killed_and_restarted_mission_completes_with_same_result(ros_isolat
     # restarted planner cannot re-make its early decisions and must use its checkpoint
     settings = MissionSettings(level="A", env_seed=1, seed=0, steps=16, trigger="every",
                                trigger_param=4.0)  # float: the nodes declare it DOUBLE
-    oracle = run_mission(settings).to_json_dict(timings=False)
+    oracle = reference_mission(settings)      # one in-process run for all seven victims
     assert len(oracle["placement_steps"]) >= 3
     result_file = ros_isolation.run_dir / "result.json"
     specs = sim_graph_specs(settings, result_file)
