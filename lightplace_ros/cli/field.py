@@ -86,7 +86,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.cli.field_flags import refuse_flags_the_run_ignores
     from lightplace_ros.field_graph import FieldOptions
+    refuse_flags_the_run_ignores(args, False, add_arguments)
     return run_field(args, FieldOptions(survey=not args.no_survey, **survey_scale(args),
                                         device=args.device,
                                         operator=args.operator, web_bind=args.web_bind,
@@ -101,8 +103,6 @@ def run_field(args: argparse.Namespace, options) -> int:
 
     if args.resume and args.steps is not None:
         raise UsageError("--steps cannot change a resumed run (it keeps its own settings)")
-    from lightplace_ros.cli.field_flags import refuse_flags_the_run_ignores
-    refuse_flags_the_run_ignores(args, options.rehearsal)
     from lightplace_ros.field_config import ConfigError, field_params_file
     try:
         named = args.params_file or field_params_file(args.config_dir)

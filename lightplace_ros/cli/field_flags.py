@@ -29,12 +29,12 @@ KEPT_BY_THE_RUN = ("runs_dir", "params_file", "config_dir", "no_survey", "survey
                    "foxglove_allow_remote", "operator", "time_scale", "sensor_noise")
 
 
-def _given(args: argparse.Namespace, rehearsal: bool) -> dict[str, str]:
-    """dest -> flag of the flags in KEPT_BY_THE_RUN given a value other than their default."""
-    from lightplace_ros.cli import field, rehearse
+def _given(args: argparse.Namespace, add_arguments) -> dict[str, str]:
+    """dest -> flag of the flags in KEPT_BY_THE_RUN given a value other than their default
+    (the defaults of the parser ``add_arguments`` builds, the command's own)."""
     from lightplace_ros.cli.boundary import Parser
-    parser = Parser(prog="lightplace rehearse" if rehearsal else "lightplace field")
-    (rehearse if rehearsal else field).add_arguments(parser)
+    parser = Parser(prog="lightplace")
+    add_arguments(parser)
     given = {}
     for action in parser._actions:
         if action.dest in KEPT_BY_THE_RUN and action.option_strings and \
@@ -43,14 +43,15 @@ def _given(args: argparse.Namespace, rehearsal: bool) -> dict[str, str]:
     return given
 
 
-def refuse_flags_the_run_ignores(args: argparse.Namespace, rehearsal: bool) -> None:
-    """UsageError naming the flags this start would ignore (module docstring)."""
+def refuse_flags_the_run_ignores(args: argparse.Namespace, rehearsal: bool, add_arguments) -> None:
+    """UsageError naming the flags this start would ignore (module docstring); ``add_arguments``:
+    the command's own (field's or rehearse's), for the flags' defaults."""
     if rehearsal and getattr(args, "device", ""):
         raise UsageError(f"--device {args.device}: a rehearsal reads the simulated sensor (its "
                          f"pseudo-terminal), not a device; --device is for lightplace field")
     if not args.resume:
         return
-    given = _given(args, rehearsal)
+    given = _given(args, add_arguments)
     if "runs_dir" in given and Path(args.runs_dir).expanduser().resolve() == \
             Path(args.resume).expanduser().resolve().parent:
         del given["runs_dir"]     # it names where the resumed folder is: it agrees

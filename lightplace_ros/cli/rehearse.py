@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.cli.boundary import UsageError
+    from lightplace_ros.cli.field_flags import refuse_flags_the_run_ignores
+    refuse_flags_the_run_ignores(args, True, add_arguments)
     from lightplace_ros.field_graph import MAX_TIME_SCALE, FieldOptions
     if args.time_scale > MAX_TIME_SCALE:
         raise UsageError(f"argument --time-scale: must be <= {MAX_TIME_SCALE:g} (the bridge's "
