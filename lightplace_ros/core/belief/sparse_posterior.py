@@ -331,7 +331,8 @@ class SparseFactorGraph:
         self._positions: list[int] = []
         self._values: list[float] = []
         self._g: list[np.ndarray] = []          # A_s^-1 e_p of each measurement (exact mode)
-        self._w = np.zeros((0, 2 * self.n))     # c_k / sqrt(s_k) of each measurement
+        self._w_rows = np.zeros((0, 2 * self.n))   # c_k / sqrt(s_k) of each measurement, and
+        self._w = self._w_rows[:0]                   # spare rows (doubled when full)
 
     def _prior_column(self, pos: int) -> np.ndarray:
         """Sigma_0 h, h = e_s[pos] + e_u[pos], of the configuration (before its measurements)."""
@@ -356,7 +357,13 @@ class SparseFactorGraph:
         self.var_s = self.var_s - cs * cs / innovation
         self.var_u = self.var_u - cu * cu / innovation
         self.cross = self.cross - cs * cu / innovation
-        self._w = np.vstack([self._w, c / math.sqrt(innovation)])
+        k = len(self._w)
+        if k == len(self._w_rows):
+            grown = np.empty((max(8, 2 * k), 2 * n))
+            grown[:k] = self._w
+            self._w_rows = grown
+        self._w_rows[k] = c / math.sqrt(innovation)
+        self._w = self._w_rows[:k + 1]
         self._positions.append(pos)
         self._values.append(value)
         if self.params.mode == "exact":
@@ -402,7 +409,7 @@ class SparseFactorGraph:
 
     def nbytes(self) -> int:
         st = self.state
-        total = self._w.nbytes + sum(g.nbytes for g in self._g)
+        total = self._w_rows.nbytes + sum(g.nbytes for g in self._g)
         total += sum(t.nbytes for t in self._tiles.values())
         if st is not None:
             total += st.factor_s.nbytes + st.factor_u.nbytes + st.correction.nbytes
