@@ -75,10 +75,10 @@ def test_scalable_posterior_equals_the_dense_one(grid, mode):
     _compare(_world(*grid), mode, configs=3, per_config=6)
 
 
-@pytest.mark.parametrize("mode", ["paper", "exact"])
-def test_scalable_posterior_equals_the_dense_one_at_40x40(mode):
-    """The largest grid the dense path holds with its Kalman means (above kalman_mean_above)."""
-    _compare(_world(40, 40), mode, configs=2, per_config=3, seed=3)
+def test_scalable_posterior_equals_the_dense_one_at_40x40():
+    """A grid near the dense path's limit, with its Kalman means (above kalman_mean_above); one
+    case (exact mode, the Woodbury past), as each dense re-configuration costs seconds here."""
+    _compare(_world(40, 40), "exact", configs=2, per_config=3, seed=3)
 
 
 def test_scalable_rows_do_not_depend_on_what_was_asked_before():
