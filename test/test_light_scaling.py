@@ -146,3 +146,19 @@ def test_footprint_light_term_of_a_cutoff_level_is_far_below_the_basis():
     assert basis > 3e9 and cut < 0.5e9
     assert mission_peak_bytes((100, 100), 0.35, 4000, 10.0)["transport basis"] == cut
     assert mission_peak_bytes((13, 13), 0.35, 4000)["transport basis"] == light_model_bytes((13, 13), 0.35)
+
+
+def test_bench_growth_is_the_least_squares_exponent_and_skips_sizes_that_did_not_run():
+    from lightplace_ros.bench.scaling import fitted_exponent, growth_rows
+    assert fitted_exponent([100, 200, 400], [3.0, 12.0, 48.0]) == pytest.approx(2.0)
+    light = {"free_cells": 100, "predicted": 1.0, "truth": 2.0, "reconf_brightness": 1.0,
+             "reconf_positions": 1.0, "first_brightness": 1.0, "peak_bytes": 1.0}
+    rows = growth_rows({13: {"light": light, "mission": "refused: ..."},
+                        25: {"light": {**light, "free_cells": 400, "predicted": 4.0},
+                             "mission": "refused: ..."},
+                        40: {"light": "did not finish", "mission": "refused: ..."}})
+    by_name = {r.component: r for r in rows}
+    assert by_name["scaling: growth of predicted map with n"].seconds == pytest.approx(1.0)
+    assert by_name["scaling: growth of truth with n"].seconds == pytest.approx(0.0, abs=1e-12)
+    assert np.isnan(by_name["scaling: growth of compute per step with n"].seconds)
+    assert all(r.unit == "exponent" for r in rows)
