@@ -39,6 +39,8 @@ def _result(run) -> dict:
     return json.loads((run.folder / "field_result.json").read_text())
 
 
+@pytest.mark.slow(reason="the one full rehearsal: a 70-step mission and the field level's "
+                         "158-stop survey at time scale 10 (about 3.5 min)")
 def test_seventy_step_rehearsal_and_survey_end_by_themselves_and_judge_the_light(ros_isolation,
                                                                                   tmp_path):
     everyone = FIELD["/**"]["ros__parameters"]
@@ -90,9 +92,16 @@ def test_seventy_step_rehearsal_and_survey_end_by_themselves_and_judge_the_light
 
 
 # --- resume after SIGKILL -------------------------------------------------------------------
-#: a short mission that re-places the lights twice, so a prompt can be killed mid-mission
+#: a short mission that re-places the lights twice, so a prompt can be killed mid-mission; the
+#: bridge's wall-clock stall and goal timeouts (5 s, 30 s: a real robot's) made long enough that
+#: a machine loaded by other work does not pause the mission (nothing here is blocked)
 SHORT = {"/**": {"steps": 12, "max_reconfigurations": 2, "min_steps_between_reconfigurations": 4},
-         "operator": {"delay": 10.0}}
+         "operator": {"delay": 10.0},
+         "turtlebot_bridge": {"stall_timeout": 60.0, "goal_timeout": 300.0}}
+#: the runs below survey 50 of the 158 cells (spread over the room: --survey-budget), still past
+#: the last kill point ("survey: 40 of"): the whole survey is most of a short run's time, and
+#: the one full rehearsal above has it
+BUDGET = ("--survey-budget", "50")
 
 
 def _outcome(run) -> dict:
@@ -126,7 +135,7 @@ def uninterrupted(tmp_path_factory, short_params):
     domain = ros_env.pick_domain_id()
     iso = RosTestEnv(domain, base / "ros", ros_env.isolated_env(base / "ros", domain))
     run = start_rehearsal(iso, base / "runs", "--params-file", short_params, "--time-scale",
-                          TIME_SCALE, "-q")
+                          TIME_SCALE, *BUDGET, "-q")
     assert run.wait(900) == 0, run.stderr()[-4000:]
     return _outcome(run)
 
@@ -139,12 +148,14 @@ KILL_POINTS = {
 }
 
 
+@pytest.mark.slow(reason="a killed and a resumed rehearsal (12 steps, 50-stop survey), and once "
+                         "for the module the uninterrupted one")
 @pytest.mark.parametrize("point", list(KILL_POINTS))
 def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
         ros_isolation, tmp_path, short_params, uninterrupted, point):
     runs = tmp_path / "runs"
     first = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
-                            TIME_SCALE, "-q", name="first")
+                            TIME_SCALE, *BUDGET, "-q", name="first")
     node, line = KILL_POINTS[point]
     wait_for_log(first, node, line, 600)
     kill_all(first)
@@ -177,6 +188,8 @@ ONE_AT_A_TIME = (
 )
 
 
+@pytest.mark.slow(reason="one rehearsal (12 steps, 50-stop survey) in which eleven nodes are "
+                         "killed and restarted in turn")
 def test_each_field_node_killed_alone_is_restarted_alone_and_the_run_ends_as_uninterrupted(
         ros_isolation, tmp_path, short_params, uninterrupted):
     """A node that dies is started again alone (the launcher says so in its log) and picks up
@@ -186,7 +199,7 @@ def test_each_field_node_killed_alone_is_restarted_alone_and_the_run_ends_as_uni
     names = {node.module.rsplit(".", 1)[1]: node.name
              for node in (*FIELD_GRAPH, *STAND_INS, SCRIPTED_OPERATOR)}
     run = start_rehearsal(ros_isolation, tmp_path / "runs", "--params-file", short_params,
-                          "--time-scale", TIME_SCALE, "-q")
+                          "--time-scale", TIME_SCALE, *BUDGET, "-q")
     for victim, node, line in ONE_AT_A_TIME:
         wait_for_log(run, node, line, 600)
         kill_node(run, victim)
