@@ -320,3 +320,19 @@ def test_a_mission_setting_the_nodes_refuse_is_refused_before_the_start(
     assert code == 2, err
     assert err.startswith(f"lightplace {command}: params file {params}") and named in err, err
     assert not list((tmp_path / "runs").glob("*")) if (tmp_path / "runs").exists() else True
+
+
+def test_lightplace_operator_with_its_input_closed_exits_1_with_one_line(ros_isolation):
+    """``lightplace operator < /dev/null``: it said it was ready and exited 0 (or waited
+    forever); now one line under the command's name, exit 1."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    proc = subprocess.run([str(Path(sys.executable).parent / "lightplace"), "operator"],
+                          stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120,
+                          env=ros_isolation.env)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1] == ("lightplace operator: the input (stdin) is closed: nobody can answer a "
+                         "light request here; run lightplace operator in a terminal, or with --web")
+    assert "Traceback" not in proc.stderr
