@@ -252,7 +252,7 @@ def test_a_real_runs_device_and_ports_are_checked_before_the_start(tmp_path):
         _one_line(_cli(tmp_path, "field", *runs, "--device", str(device)), "field",
                   f"--device {device}", says)
     _one_line(_cli(tmp_path, "field", *runs, "--device", "/dev/null", "--foxglove", "70000"),
-              "field", "--foxglove 70000", "1..65535")
+              "field", "--foxglove", "70000", "1..65535")
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
@@ -276,6 +276,9 @@ def test_what_the_run_waits_for_is_shown_once_per_period():
     assert lines("[belief] [INFO] [17.5] [belief]: factor-graph belief") is None
     assert lines("[turtlebot_bridge] [WARN] [18.0] [turtlebot_bridge]: waiting for the "
                  "robot's pose") is not None                 # another wait: its own line
+    skipped = "[serial_lux] [WARN] [19.0] [serial_lux]: skipped a line from /dev/x (no match, {} so far): {!r}"
+    assert lines(skipped.format(1, "Light: 412 lx")) is not None
+    assert lines(skipped.format(9, "Light: 415 lx")) is None  # another line, the same cause
     now[0] = SHOW_AGAIN_S + 0.5
     assert lines(silent.format(12.0)).endswith("12.0 s")     # it lasts: said again
 
@@ -297,6 +300,7 @@ def test_a_named_config_folder_that_is_missing_or_no_folder_is_an_error(tmp_path
 
 
 # --- speak during it, and one graph at a time (real graphs) -----------------------------------------
+@pytest.mark.timeout(1200)
 @pytest.mark.slow(reason="starts the field graph (about 10 nodes) until both waits are shown")
 def test_a_field_run_without_robot_and_sensor_says_what_it_waits_for(ros_isolation, tmp_path):
     """No Kobuki driver, a sensor device (a pseudo-terminal) that never writes: both are on the
@@ -333,6 +337,7 @@ def _started_lock_holder(folder: Path, proc: subprocess.Popen, timeout: float) -
         time.sleep(0.05)
 
 
+@pytest.mark.timeout(1500)
 @pytest.mark.slow(reason="a short rehearsal, killed after its first step and resumed")
 def test_two_resumes_of_one_folder_the_second_refused_the_first_ends_with_its_result(
         ros_isolation, tmp_path):
@@ -340,8 +345,8 @@ def test_two_resumes_of_one_folder_the_second_refused_the_first_ends_with_its_re
     runs = tmp_path / "runs"
     try:
         first = start_rehearsal(ros_isolation, runs, "--steps", "2", "--no-survey",
-                                "--time-scale", "10", "-q", name="first")
-        wait_for_log(first, "light_sensor", r"measured step 0\b", 600)
+                                "--time-scale", "4", "-q", name="first")
+        wait_for_log(first, "light_sensor", r"measured step 1\b", 600)
         kill_all(first)
         folder = first.folder
         resumed = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q",

@@ -123,7 +123,7 @@ def run_field(args: argparse.Namespace, options) -> int:
         check_before_start(params_file, options, args.part, bool(args.device))
         from lightplace_ros.cli.field_flags import check_mission_values
         check_mission_values(params_file, {**overrides, **options.mission_overrides()})
-    lock = hold_run_folder(args, args.resume) if args.resume else None
+    lock = hold_run_folder(args, args.resume, options.rehearsal) if args.resume else None
     try:
         field_run = prepare_run(params_file, options, runs_dir, args.resume, overrides=overrides)
     except FieldRunError as exc:

@@ -165,18 +165,22 @@ def check_before_start(path: Path, options, part: str, device_flag: bool = False
                      int(options.foxglove_port))
 
 
-def hold_run_folder(args, folder) -> "object":
+def hold_run_folder(args, folder, rehearsal: bool | None = None) -> "object":
     """Lock the run folder ``folder`` for this command until it exits (UsageError naming the
-    holder when a graph runs on it); says so when it takes over a dead holder's lock."""
+    holder when a graph runs on it); says so when it takes over a dead holder's lock. With
+    ``rehearsal`` (a resume) the folder's kind is checked first: the other command's folder is
+    refused as such, held or not."""
     import atexit
 
     from lightplace_ros.cli.console import status
     from lightplace_ros.core.field.run_folder import (RunFolderError, acquire_lock,
-                                                      describe_holder)
+                                                      check_kind_of, describe_holder)
     folder = Path(folder).expanduser().resolve()
     if not folder.is_dir():
         return None          # prepare_run says what it is not
     try:
+        if rehearsal is not None:
+            check_kind_of(folder, "rehearsal" if rehearsal else "field")
         lock = acquire_lock(folder, " ".join(["lightplace", *sys.argv[1:]]))
     except RunFolderError as exc:
         raise UsageError(str(exc)) from None
@@ -196,7 +200,8 @@ SHOW_AGAIN_S = 10.0
 
 class WaitingLines:
     """Turns the nodes' WARN and ERROR log lines into screen lines (``node: WARN: ...``), each
-    kind of line (its text with the numbers taken out) at most once per ``SHOW_AGAIN_S``: what
+    kind of line (its text without numbers and a quoted line at its end) at most once per
+    ``SHOW_AGAIN_S``: what
     the run waits for (no pose, a silent or unreadable sensor, lines that never match) is on
     the screen, one line each, repeated while it lasts, without ``-v``."""
 
@@ -210,7 +215,7 @@ class WaitingLines:
         if found is None:
             return None
         node, level, message = found.groups()
-        key = (node, re.sub(r"[0-9.]+", "#", message))
+        key = (node, re.sub(r"[0-9.]+", "#", re.sub(r"'[^']*'$", "'...'", message)))
         now = self.clock()
         if now - self.shown.get(key, -SHOW_AGAIN_S) < SHOW_AGAIN_S:
             return None

@@ -93,6 +93,21 @@ def check_kind(folder: Path, kind: str, wanted: str) -> None:
                              f"resume it with {COMMAND_OF[kind]} --resume {folder}")
 
 
+def check_kind_of(folder: Path, wanted: str) -> None:
+    """:func:`check_kind` on the folder's record or ``run.yaml`` (a folder that is neither is
+    left to ``prepare_run`` to refuse)."""
+    import yaml
+    record = read_record(folder)
+    if record is None:
+        try:
+            options = yaml.safe_load((folder / "run.yaml").read_text(encoding="utf-8"))
+        except (OSError, ValueError, yaml.YAMLError):
+            return
+        if not isinstance(options, dict):
+            return
+    check_kind(folder, folder_kind(folder, record, None if record else options), wanted)
+
+
 def start_number(folder: Path, record: dict | None) -> int:
     """The next start's number: one after the record's starts, and after every start whose
     bag or logs are in the folder (a start that never got into the record still keeps its
