@@ -107,12 +107,14 @@ def test_small_normal_equations_give_the_bounded_least_squares_minimiser():
     assert e_small == pytest.approx(e_big, rel=1e-9)
 
 
+@pytest.mark.parametrize("lazy_gram", [True, False])
 @pytest.mark.parametrize("fixed", [None, 1.0])
-def test_large_map_placer_finds_the_brute_force_optimum(monkeypatch, fixed):
-    """A 6x6 room on the cut-off path (0.7 m candidates: 9 of them), two lights, the target
-    made by two candidates: brute force over every pair is 0 there; so is the placer (its lazy
-    Gram forced on)."""
-    monkeypatch.setattr(placement_search, "GRAM_MIN_ENTRIES", 0)
+def test_large_map_placer_finds_the_brute_force_optimum(monkeypatch, fixed, lazy_gram):
+    """A 6x6 room on the cut-off path (0.7 m candidates: 9 of them, held sparse), two lights,
+    the target made by two candidates: brute force over every pair is 0 there; so is the
+    placer, with its lazy Gram (forced on) and without."""
+    if lazy_gram:
+        monkeypatch.setattr(placement_search, "GRAM_MIN_ENTRIES", 0)
     world = World(nx=6, ny=6, spacing=0.35)
     maps = CutoffMaps(LightModel(world, 1, P, CLIP, cutoff=1.2), _points(world))
     xs = np.arange(0.35, 2.1, 0.7)

@@ -226,6 +226,28 @@ class _Layout:
         return True
 
 
+class _SparseRows:
+    """Candidate maps held as a sparse matrix (C, n) (cut-off maps, L2): what the search reads
+    of them - a row, some rows (dense), a product with a vector - without the dense C x n
+    array (800 MB at 150x150)."""
+
+    def __init__(self, maps) -> None:
+        self.maps = maps
+        self.shape = maps.shape
+        self.size = maps.shape[0] * maps.shape[1]
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, k):
+        if isinstance(k, (int, np.integer)):
+            return self.maps[int(k)].toarray().ravel()
+        return self.maps[np.asarray(k)].toarray()
+
+    def __matmul__(self, vector: np.ndarray) -> np.ndarray:
+        return self.maps @ vector
+
+
 class _LazyGram:
     """The Gram matrix of the candidate maps, a column when first asked for: on a cut-off
     map (``core/light/local_maps.py``, thousands of candidates) the full C x C product costs
@@ -270,11 +292,17 @@ class ImprovedSearch:
                  min_improvement: float):
         self.problem = problem
         self.candidates = problem.lattice(candidate_spacing)
-        self.candidate_maps = problem.maps.unit_maps(self.candidates)
-        self.candidate_power = np.einsum("cx,cx->c", self.candidate_maps, self.candidate_maps)
+        cutoff = getattr(problem.maps, "cutoff", None) is not None
+        if cutoff and problem.norm == "l2":    # cut-off maps: the candidates' maps stay sparse
+            held = problem.maps.sparse_unit_maps(self.candidates)
+            self.candidate_maps = _SparseRows(held)
+            self.candidate_power = np.asarray(held.multiply(held).sum(axis=1)).ravel()
+        else:
+            self.candidate_maps = problem.maps.unit_maps(self.candidates)
+            self.candidate_power = np.einsum("cx,cx->c", self.candidate_maps, self.candidate_maps)
         large = self.candidate_maps.size >= GRAM_MIN_ENTRIES and problem.norm == "l2"
-        if large and getattr(problem.maps, "cutoff", None) is not None:
-            self.gram = _LazyGram(problem.maps.sparse_unit_maps(self.candidates))
+        if large and cutoff:
+            self.gram = _LazyGram(self.candidate_maps.maps)
         else:
             self.gram = self.candidate_maps @ self.candidate_maps.T if large else None
         self.restarts = restarts

@@ -55,12 +55,13 @@ def cells_within(cutoff: float, spacing: float) -> int:
 
 def cutoff_bytes(grid: tuple[int, int], spacing: float, cutoff: float,
                  candidate_spacing: float) -> int:
-    """Estimated peak bytes of the cut-off light model of a mission: the cache (the placer's
+    """Estimated peak bytes of the cut-off light model of a mission: the caches (the placer's
     candidate maps, the configured lights', the truth's), at most ``CACHE_BYTES`` per model
-    (prediction and truth), and the placer's dense candidate maps (candidates x cells)."""
+    (prediction and truth), and the placer's sparse candidate maps, by candidate and by cell
+    (2 copies), with the lazy Gram's columns (candidates x candidates at most, float64)."""
     nx, ny = (int(v) for v in grid)
     n = nx * ny
     per_map = min(cells_within(cutoff, spacing), n) * ENTRY_BYTES
     candidates = math.ceil(nx * spacing / candidate_spacing) * math.ceil(ny * spacing / candidate_spacing)
     cache = min(candidates * per_map, CACHE_BYTES)
-    return 2 * cache + candidates * n * 8
+    return 2 * cache + 2 * candidates * per_map + candidates * candidates * 8
