@@ -416,22 +416,25 @@ def write_results(out: Path, rows: list[dict]) -> tuple[Path, Path]:
 
 
 def seed_report(out: Path, rows: list[dict]) -> tuple[int, dict] | None:
-    """A's figure and table of the four runs of the lowest seed that has all four finished,
-    in ``out/seed_<s>/``: (seed, {kind: path}), or None."""
+    """``lightplace field-report``'s figure and table of the four runs of the lowest seed that
+    has all four finished (else of the seed with the most finished), in ``out/seed_<s>/``:
+    (seed, {kind: path}), or None without a finished run."""
     by_seed: dict[int, list[dict]] = {}
     for row in rows:
         by_seed.setdefault(row["seed"], []).append(row)
-    complete = [s for s, got in sorted(by_seed.items()) if len(got) == len(ROOMS) * len(SYSTEMS)]
-    if not complete:
+    if not by_seed:
         return None
-    seed = complete[0]
+    seed = min(by_seed, key=lambda s: (-len(by_seed[s]), s))
+    finished = len(by_seed[seed])
     from lightplace_ros.core.field.field_report import load_field_runs
     from lightplace_ros.field_report import write_field_report
     order = sorted(by_seed[seed], key=lambda r: (list(ROOMS).index(r["room"]),
                                                  SYSTEMS.index(r["system"])))
     runs = load_field_runs([r["folder"] for r in order])
-    return seed, write_field_report(runs, Path(out) / f"seed_{seed}",
-                                    title=f"Rehearsed field runs, seed {seed}")
+    whole = len(ROOMS) * len(SYSTEMS)
+    return seed, write_field_report(runs, Path(out) / f"seed_{seed}", title=(
+        f"Rehearsed field runs, seed {seed}" + ("" if finished == whole else
+                                                f" ({finished} of {whole} runs finished)")))
 
 
 def _num(value, spec=".2f") -> str:
@@ -459,7 +462,7 @@ def summary_markdown(settings: StudySettings, seeds: int, rows: list[dict],
     if seed_files:
         seed, paths = seed_files
         rel = {k: os.path.relpath(p, out) for k, p in paths.items()}
-        lines += [f"## The four runs of seed {seed}", "",
+        lines += [f"## The runs of seed {seed}", "",
                   f"![field runs of seed {seed}]({rel['figure']})", "",
                   f"Table: [{rel['markdown']}]({rel['markdown']}).", ""]
     lines += ["## Every run", "",
