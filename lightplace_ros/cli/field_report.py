@@ -15,7 +15,7 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("folders", nargs="+", metavar="RUN_FOLDER",
+    parser.add_argument("run_folder", nargs="+",
                         help="finished field or rehearsal run folders (field_result.json in each)")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="where field_report.png, .md and .json are written (made if missing)")
@@ -28,7 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from lightplace_ros.core.field.field_report import (FieldReportError, field_table,
                                                         load_field_runs, table_markdown)
     try:
-        runs = load_field_runs(args.folders)
+        runs = load_field_runs(args.run_folder)
     except FieldReportError as exc:
         raise UsageError(str(exc)) from None
     out = checks.output_folder("--out", args.out)
