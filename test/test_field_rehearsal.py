@@ -214,6 +214,8 @@ def test_each_field_node_killed_alone_is_restarted_alone_and_the_run_ends_as_uni
     assert len(measured) == len(set(measured)), "a step was measured twice"
 
 
+@pytest.mark.slow(reason="a 12-step rehearsal answered from the operator page (113 s, 54 s of "
+                         "CPU, at a load of 17-31)")
 def test_a_rehearsal_is_operated_from_the_operator_page_to_the_end(ros_isolation, tmp_path,
                                                                    short_params):
     """Issue 28: the graph serves the operator page (``--operator web``); a client of the
