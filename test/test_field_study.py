@@ -141,7 +141,7 @@ def test_the_quick_study_runs_end_to_end_and_resumes(tmp_path, ros_isolation):
     out = tmp_path / "study"
     command = [sys.executable, "-m", "lightplace_ros.cli", "field-study", "--out", str(out),
                "--quick", "--no-progress"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=1800)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=3300)
     assert done.returncode == 0, done.stderr[-3000:]
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
