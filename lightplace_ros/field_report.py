@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from lightplace_ros.core.field.field_report import (FieldReportError, FieldRun,  # noqa: F401
-                                                    IncomparableRuns, field_table,
+                                                    IncomparableRuns, cells_note, field_table,
                                                     load_field_runs, table_markdown)
 
 REPORT_FILES = {"figure": "field_report.png", "markdown": "field_report.md",
@@ -38,8 +38,10 @@ def write_field_report(runs: list[FieldRun], out_dir, title: str = "Field runs")
     out.mkdir(parents=True, exist_ok=True)
     rows = field_table(runs)
     paths = {kind: out / name for kind, name in REPORT_FILES.items()}
-    paths["markdown"].write_text(table_markdown(rows, title), encoding="utf-8")
-    paths["json"].write_text(json.dumps({"title": title, "runs": rows}, indent=1) + "\n",
+    note = cells_note(runs)
+    paths["markdown"].write_text(table_markdown(rows, title, note), encoding="utf-8")
+    paths["json"].write_text(json.dumps({"title": title, "runs": rows, "note": note},
+                                        indent=1) + "\n",
                              encoding="utf-8")
     field_report_figure(runs, rows, paths["figure"], title)
     return paths

@@ -77,6 +77,10 @@ def test_the_table_holds_each_runs_own_numbers(four_runs, tmp_path):
     assert json.loads(paths["json"].read_text())["runs"] == json.loads(json.dumps(rows))
     text = paths["markdown"].read_text()
     assert "# four runs" in text and "baseline" in text and "3 min 20 s" in text
+    assert "different cells" not in text    # all four measured the same 40 cells
+    other, _, _ = _write_run(tmp_path / "fewer", cells=30)
+    fewer = write_field_report(load_field_runs([four_runs[0][0], other]), tmp_path / "r2")
+    assert "(30 cells in all of them, 40 in any)" in fewer["markdown"].read_text()
 
 
 def test_runs_of_other_rooms_are_refused_naming_the_difference_and_both_folders(tmp_path):

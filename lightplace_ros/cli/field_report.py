@@ -25,8 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.cli import checks
     from lightplace_ros.cli.boundary import UsageError
-    from lightplace_ros.core.field.field_report import (FieldReportError, field_table,
-                                                        load_field_runs, table_markdown)
+    from lightplace_ros.core.field.field_report import (FieldReportError, cells_note,
+                                                        field_table, load_field_runs,
+                                                        table_markdown)
     try:
         runs = load_field_runs(args.run_folder)
     except FieldReportError as exc:
@@ -34,6 +35,6 @@ def run(args: argparse.Namespace) -> int:
     out = checks.output_folder("--out", args.out)
     from lightplace_ros.field_report import write_field_report   # matplotlib: only now
     paths = write_field_report(runs, out, title=args.title)
-    print(table_markdown(field_table(runs), args.title), end="")
+    print(table_markdown(field_table(runs), args.title, cells_note(runs)), end="")
     print(f"\nwritten: {', '.join(str(p) for p in paths.values())}")
     return 0

@@ -317,8 +317,19 @@ def _cell(key: str, value) -> str:
     return str(value)
 
 
-def table_markdown(rows: list[dict], title: str = "Field runs") -> str:
-    """The table as Markdown, with the error unit and what each time is."""
+def cells_note(runs: list[FieldRun]) -> str:
+    """A sentence when the runs measured different cells (unreached or skipped ones differ),
+    else ''."""
+    sets = [{c["cell"] for c in run.cells} for run in runs]
+    if not sets or all(cells == sets[0] for cells in sets):
+        return ""
+    common = set.intersection(*sets)
+    return (f"The runs measured different cells ({len(common)} cells in all of them, "
+            f"{len(set.union(*sets))} in any): their errors are over different cells.")
+
+
+def table_markdown(rows: list[dict], title: str = "Field runs", note: str = "") -> str:
+    """The table as Markdown, with the error unit and what each time is (and ``note``)."""
     lines = [f"# {title}", "",
              "|" + "|".join(label for _, label in COLUMNS) + "|",
              "|" + "|".join("---" for _ in COLUMNS) + "|"]
@@ -327,7 +338,7 @@ def table_markdown(rows: list[dict], title: str = "Field runs") -> str:
               "median, upper quartile and max of it per run. Re-placements: configurations "
               "after the initial one. Operator time: placing the lights, all placements; run "
               "time: step 0 to the last survey measurement (on the run's clock: a rehearsal's "
-              "stand-ins run --time-scale times faster)."]
+              "stand-ins run --time-scale times faster)."] + ([note] if note else [])
     for row in rows:
         lines.append(f"- `{Path(row['folder']).name}`: {row['folder']}")
     return "\n".join(lines) + "\n"
