@@ -464,7 +464,8 @@ def summary_markdown(settings: StudySettings, seeds: int, rows: list[dict],
         rel = {k: os.path.relpath(p, out) for k, p in paths.items()}
         lines += [f"## The runs of seed {seed}", "",
                   f"![field runs of seed {seed}]({rel['figure']})", "",
-                  f"Table: [{rel['markdown']}]({rel['markdown']}).", ""]
+                  f"Its table (`lightplace field-report`'s): `{rel['markdown']}` in the study "
+                  f"folder; the same numbers per run are below.", ""]
     lines += ["## Every run", "",
               "| room | system | seed | RMSE | median | upper quartile | max | simulated true "
               "RMSE | cells measured | unreached | skipped | re-placements | resumed | wall |",
