@@ -184,6 +184,14 @@ CASES = [
     ("rehearse-operator", ["rehearse", "--operator", "robot"], USAGE, "'robot'"),
     ("rehearse-sensor-noise-negative", ["rehearse", "--sensor-noise", "-1"], USAGE, "--sensor-noise"),
     ("resume-domain-id-big", ["resume", "--domain-id", "999"], USAGE, "'999'"),
+    # config, field-report, field-study
+    ("config-dir-is-file", ["config", "init", "--config-dir", "{folder}/plain.txt"], USAGE, "plain.txt"),
+    ("field-report-no-result", ["field-report", "{folder}", "--out", "{folder}/report"], USAGE,
+     "no field_result.json"),
+    ("field-report-no-folder", ["field-report", "--out", "{folder}/report"], USAGE, "run_folder"),
+    ("field-study-seeds-zero", ["field-study", "--seeds", "0", "--out", "{folder}/study"], USAGE, "--seeds"),
+    ("field-study-time-scale-big", ["field-study", "--time-scale", "25", "--out", "{folder}/study"],
+     USAGE, "--time-scale"),
     ("resume-timeout-zero", ["resume", "--timeout", "0"], USAGE, "--timeout"),
     # experiment
     ("experiment-study", ["experiment", "everything", "--out", "{folder}/exp"], USAGE, "'everything'"),

@@ -227,7 +227,9 @@ def test_calibration_reaches_a_field_run_from_a_plain_install(workspace, ros_iso
     used = yaml.safe_load((folder / "params.yaml").read_text())
     assert used["light_sensor"]["ros__parameters"]["sensor_intensity_constant"] == \
         pytest.approx(2500.0, rel=1e-4)
-    assert used["/**"]["ros__parameters"]["level"] == str(config / "levels" / "field.yaml")
+    level = Path(used["/**"]["ros__parameters"]["level"])     # the run folder's own copy
+    assert level.parent == folder
+    assert level.read_text() == (config / "levels" / "field.yaml").read_text()
     assert json.loads((folder / "field_result.json").read_text())["survey"] is False
 
 

@@ -9,6 +9,7 @@ do not start a mission together. Plus the shared parsing of ``-p`` on its own.
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -75,6 +76,11 @@ def test_command_line_parameters_reads_p_after_ros_args():
                                                                  Parameter.Type.STRING]
 
 
+#: runs a module as ``python -m`` would, with stdin a pipe whose write end stays open
+_OPEN_STDIN = ("import os, runpy; read_end, _write_end = os.pipe(); os.dup2(read_end, 0); "
+               "runpy.run_module({!r}, run_name='__main__', alter_sys=True)")
+
+
 def test_p_overrides_the_params_file_for_every_node(ros_isolation, tmp_path):
     # a "/**" section first, as in params/field.yaml: rcl merges -p into it, and a section of
     # the node's own that comes after it used to win
@@ -85,7 +91,11 @@ def test_p_overrides_the_params_file_for_every_node(ros_isolation, tmp_path):
         file_entries[f"/{node}_ns/{node}"] = {"ros__parameters": {name: in_file, **others}}
         package = "lightplace_ros" if module == "operator_prompt" else "lightplace_ros.nodes"
         extra = {"output": str(tmp_path / "bag.mcap")} if module == "recorder_node" else {}
-        specs.append(dict(name=node, module=f"{package}.{module}",
+        # the prompt ends at once on a closed input (the launcher's stdin is /dev/null): give
+        # it a pipe nobody closes
+        start = (dict(command=(sys.executable, "-c", _OPEN_STDIN.format(f"{package}.{module}")))
+                 if module == "operator_prompt" else dict(module=f"{package}.{module}"))
+        specs.append(dict(name=node, **start,
                           params_file=str(tmp_path / "params.yaml"),
                           parameters={name: on_command_line, **extra},
                           remaps={"__ns": f"/{node}_ns"}))
