@@ -4,9 +4,11 @@ every free cell, the run folder holds the bag, checkpoints, settings and result,
 killed with SIGKILL anywhere resumes to the same result as an uninterrupted one."""
 from __future__ import annotations
 
+import copy
 import json
 import math
 import re
+from pathlib import Path
 
 import pytest
 import yaml
@@ -58,7 +60,14 @@ def test_seventy_step_rehearsal_and_survey_end_by_themselves_and_judge_the_light
         assert (folder / name).is_file(), name
     for node in ("turtlebot_bridge", "light_sensor", "planner", "placer", "field_survey", "kobuki"):
         assert list((folder / "checkpoints").glob(f"{node}.json.*")), node
-    assert yaml.safe_load((folder / "params.yaml").read_text()) == FIELD
+    # the settings used are the params file's, its level pointing at the room copied in
+    used = yaml.safe_load((folder / "params.yaml").read_text())
+    assert Path(used["/**"]["ros__parameters"].pop("level")) == folder / "level.yaml"
+    expected = copy.deepcopy(FIELD)
+    level = expected["/**"]["ros__parameters"].pop("level")
+    assert used == expected
+    assert (folder / "level.yaml").read_text() == \
+        (FIELD_PARAMS.parent / "levels" / f"{level}.yaml").read_text()
     # every free cell the robot can reach was surveyed once, from the final configuration
     summary = result["summary"]
     cells = result["cells"]
