@@ -231,7 +231,9 @@ def _check_result(result: dict, truth, retried: int | None = 1) -> None:
     if retried is not None:
         assert result["retried"] == retried
     assert result["route"] == {"start_cell": POSES[STEPS], "stops": len(stops),
-                               "moves": ROUTE.moves, "length_m": ROUTE.length_m, "cells": stops}
+                               "moves": ROUTE.moves, "length_m": ROUTE.length_m, "cells": stops,
+                               "budget": 0, "stride": 1}     # every cell: no budget, stride 1
+    assert result["skipped"] == []
     assert result["timing"]["seconds"] > 0
     assert result["config_id"] == 1 and result["configuration"] == configuration_dict(LIGHTS[1])
     assert result["settings"]["steps"] == STEPS and result["settings"]["level"] == "field"
