@@ -13,6 +13,10 @@ failure: a loaded machine stretches every test).
 """
 from __future__ import annotations
 
+import json
+import os
+import resource
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,6 +92,32 @@ def pytest_collection_modifyitems(config, items):
             if not (mark.kwargs.get("reason") or mark.args):
                 raise pytest.UsageError(f"{item.nodeid}: @pytest.mark.slow needs its reason "
                                         "(@pytest.mark.slow(reason=\"...\"))")
+
+
+#: ``LIGHTPLACE_TEST_COSTS=FILE``: one JSON line per test (wall time, and the CPU time of
+#: this process and of the child processes it reaped, setup to teardown), to find where a
+#: run's time goes: ``scripts/test_costs.py FILE`` tabulates it (docs/testing.md)
+COSTS_FILE = os.environ.get("LIGHTPLACE_TEST_COSTS")
+
+
+def _cpu_s() -> float:
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    if not COSTS_FILE:
+        yield
+        return
+    wall0, cpu0 = time.monotonic(), _cpu_s()
+    yield
+    line = {"test": item.nodeid, "wall_s": round(time.monotonic() - wall0, 3),
+            "cpu_s": round(_cpu_s() - cpu0, 3),
+            "worker": os.environ.get("PYTEST_XDIST_WORKER", "")}
+    with open(COSTS_FILE, "a", encoding="utf-8") as out:
+        out.write(json.dumps(line) + "\n")
 
 
 def pytest_runtest_logreport(report):
