@@ -18,7 +18,7 @@
     fixed_brightness: 0.0      # lights that cannot be dimmed shine at this (0, 1]; 0 = dimmable
     trigger_statistic: "authors"   # what Logprob watches: authors (sigma_s + sigma_u) | exact | placement
     regime: "default"          # study regime (params/regimes.yaml): default | dim-unknown
-    max_reconfigurations: 0    # re-placements allowed after the initial one; 0 = unlimited
+    max_reconfigurations: 0    # re-configurations allowed after the initial one; 0 = unlimited
     min_steps_between_reconfigurations: 0   # steps from one placement to the next; 0 = any
     sensor_noise_std: 1.0      # simulated sensor noise (sensor units)
     grid_nx: 13                # must match the level's grid (checked at start)

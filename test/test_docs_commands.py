@@ -106,6 +106,11 @@ def _words(text: str) -> list[str]:
     for word in words:
         if word in _SHELL_END or word.startswith(("2>", ">")):
             break
+        if word.startswith("(") and out:     # a command in a sentence: "... (then ...)"
+            break
+        if word.endswith((";", ",")) and out:     # "... live.mcap; with a full ROS install"
+            out.append(word[:-1])
+            break
         out.append(word)
     return out
 

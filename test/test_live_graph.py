@@ -94,6 +94,8 @@ def test_attached_subscriber_sees_reports_diagnostics_and_stamps(ros_isolation, 
             graph.kill()
         p.close()
     assert graph.returncode == 0, err
+    # what a pip install can run (it has no ros2 command), and the full ROS install's line
+    assert f"to attach: ROS_DOMAIN_ID={domain} lightplace record -o live.mcap" in err
     assert f"ROS_DOMAIN_ID={domain} ros2 topic echo /step_report" in err
     result = json.loads(out)
     oracle = run_mission(MissionSettings(steps=STEPS)).to_json_dict(timings=False)

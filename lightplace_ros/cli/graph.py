@@ -61,8 +61,9 @@ def run(args: argparse.Namespace) -> int:
     make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
     domain_id = checks.requested_domain_id(args.domain_id)
     # how to watch the run from another terminal (stderr: stdout is the result)
-    status(args, f"ROS_DOMAIN_ID={domain_id}; to attach: ROS_DOMAIN_ID={domain_id} ros2 topic echo "
-                 f"/step_report")
+    status(args, f"ROS_DOMAIN_ID={domain_id}; to attach: ROS_DOMAIN_ID={domain_id} lightplace record "
+                 f"-o live.mcap (then lightplace bag-info live.mcap; a full ROS install: "
+                 f"ROS_DOMAIN_ID={domain_id} ros2 topic echo /step_report)")
     status(args, f"running level {settings.level}, env {settings.env_seed}, seed {settings.seed}, "
                  f"{settings.steps} steps through the node graph ...")
     echo = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None

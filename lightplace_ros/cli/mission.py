@@ -110,7 +110,7 @@ def print_summary(result: dict) -> None:
     most = result["settings"]["max_reconfigurations"]
     apart = result["settings"]["min_steps_between_reconfigurations"]
     if most or apart:
-        print(f"re-placement budget: {most or 'unlimited'} after the initial placement, at least "
+        print(f"re-configuration budget: {most or 'unlimited'} after the initial placement, at least "
               f"{apart} steps apart")
     per_step = sorted(sum(s.values()) for s in result.get("step_seconds", []))
     if per_step:   # in-process runs (a graph run's compute is spread over its nodes)

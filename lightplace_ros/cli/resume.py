@@ -6,7 +6,9 @@ Finds the graph's ``*/resume`` services (std_srvs/srv/Trigger: the planner's and
 "not paused". It waits until both the planner's and the placer's are discovered (or the timeout
 passes): discovery on a loaded robot laptop can bring the second one seconds after the first. Exits 0 when a node resumed, 1 when none was paused or no such service was found
 within ``--timeout``. Run it in the graph's ROS domain (``--domain-id``, else
-``$ROS_DOMAIN_ID``); ``ros2 topic echo /planner/paused`` says why a node paused.
+``$ROS_DOMAIN_ID``). Why a node paused: its error line on the screen of ``lightplace field``
+(or in its log), and on ``/planner/paused`` / ``/placer/paused`` (with a full ROS install:
+``ros2 topic echo /planner/paused``).
 """
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from lightplace_ros.docs_gen.markdown import (REFERENCE, code, docstring_markdown,
-                                              generated_line, table, write_page)
+                                              generated_line, page_main, table)
 
 OUTPUT = REFERENCE / "commands.md"
 COMMAND = "python -m lightplace_ros.docs_gen.commands"
@@ -118,6 +118,8 @@ def _default_text(action: argparse.Action) -> str:
         return "off" if default in (False, None) else code(default)
     if default is None or default == []:
         return "none"
+    if default == "":
+        return "`''` (empty)"
     return code(default)
 
 
@@ -176,9 +178,7 @@ def render() -> str:
     return "\n\n".join(parts) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    write_page(OUTPUT, render())
-    return 0
+main = page_main(OUTPUT, render)
 
 
 if __name__ == "__main__":

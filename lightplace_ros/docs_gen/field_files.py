@@ -10,7 +10,7 @@ import sys
 
 import yaml
 
-from lightplace_ros.docs_gen.markdown import REFERENCE, ROOT, cell, generated_line, table, write_page
+from lightplace_ros.docs_gen.markdown import REFERENCE, ROOT, cell, generated_line, page_main, table
 
 OUTPUT = REFERENCE / "field-files.md"
 COMMAND = "python -m lightplace_ros.docs_gen.field_files"
@@ -81,9 +81,7 @@ def render() -> str:
     return "\n".join(parts)
 
 
-def main(argv: list[str] | None = None) -> int:
-    write_page(OUTPUT, render())
-    return 0
+main = page_main(OUTPUT, render)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import ast
 import sys
 from pathlib import Path
 
-from lightplace_ros.docs_gen.markdown import REFERENCE, ROOT, cell, generated_line, table, write_page
+from lightplace_ros.docs_gen.markdown import REFERENCE, ROOT, cell, generated_line, page_main, table
 
 OUTPUT = REFERENCE / "launch-arguments.md"
 COMMAND = "python -m lightplace_ros.docs_gen.launch_arguments"
@@ -94,9 +94,7 @@ def render() -> str:
     return "\n".join(parts)
 
 
-def main(argv: list[str] | None = None) -> int:
-    write_page(OUTPUT, render())
-    return 0
+main = page_main(OUTPUT, render)
 
 
 if __name__ == "__main__":

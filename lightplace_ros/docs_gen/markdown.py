@@ -8,6 +8,7 @@ from __future__ import annotations
 import inspect
 import re
 from pathlib import Path
+from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "docs" / "reference"
@@ -24,10 +25,18 @@ def docstring_markdown(doc: str | None) -> str:
     """A module docstring as Markdown: ````x```` becomes `x`, an indented block a code block."""
     lines = inspect.cleandoc(doc or "").splitlines()
     out: list[str] = []
+    prose: list[str] = []       # the prose lines since the last code block
     in_code = False
+
+    def flush_prose() -> None:
+        # ``x`` as `x` over the whole run of prose lines: a span may wrap onto the next line
+        if prose:
+            out.extend(re.sub(r"``(.+?)``", r"`\1`", "\n".join(prose), flags=re.S).split("\n"))
+            prose.clear()
     for i, line in enumerate(lines):
         indented = line.startswith("    ")
         if indented and not in_code and (i == 0 or not lines[i - 1].strip()):
+            flush_prose()
             out.append("```")
             in_code = True
         elif in_code and line.strip() and not indented:
@@ -35,7 +44,11 @@ def docstring_markdown(doc: str | None) -> str:
                 out.pop()
             out += ["```", ""]
             in_code = False
-        out.append(line[4:] if in_code else re.sub(r"``(.+?)``", r"`\1`", line))
+        if in_code:
+            out.append(line[4:])
+        else:
+            prose.append(line)
+    flush_prose()
     if in_code:
         out.append("```")
     return "\n".join(out).strip()
@@ -68,3 +81,11 @@ def write_page(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text, encoding="utf-8")
     print(f"wrote {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+
+
+def page_main(path: Path, render: Callable[[], str]) -> Callable[[list[str] | None], int]:
+    """The ``main(argv)`` of a generator of one page: writes ``render()`` to ``path``."""
+    def main(argv: list[str] | None = None) -> int:
+        write_page(path, render())
+        return 0
+    return main

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from lightplace_ros.docs_gen import graph_interfaces
 from lightplace_ros.docs_gen.markdown import (REFERENCE, ROOT, code, first_paragraph,
-                                              generated_line, table, write_page)
+                                              generated_line, page_main, table)
 from lightplace_ros.docs_gen.node_descriptors import OPERATOR_MODULE
 
 OUTPUT = REFERENCE / "nodes.md"
@@ -223,9 +223,7 @@ def generate() -> str:
     return render(found, read_descriptors([p.module for p in found]), graph_interfaces.load())
 
 
-def main(argv: list[str] | None = None) -> int:
-    write_page(OUTPUT, generate())
-    return 0
+main = page_main(OUTPUT, generate)
 
 
 if __name__ == "__main__":

@@ -468,7 +468,7 @@ def summary_markdown(settings: StudySettings, seeds: int, rows: list[dict],
                   f"folder; the same numbers per run are below.", ""]
     lines += ["## Every run", "",
               "| room | system | seed | RMSE | median | upper quartile | max | simulated true "
-              "RMSE | cells measured | unreached | skipped | re-placements | resumed | wall |",
+              "RMSE | cells measured | unreached | skipped | re-configurations | resumed | wall |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['room']} | {r['system']} | {r['seed']} | " + " | ".join(

@@ -263,7 +263,7 @@ def _stat(errors: np.ndarray, what: str) -> float | None:
 def field_table(runs: list[FieldRun]) -> list[dict]:
     """One row per run: folder, system, level (room), rehearsal, RMSE, median, upper
     quartile and max of |measured - desired| over the surveyed cells (computed from the cells),
-    cells measured, cells not reached, re-placements (configurations after the initial one),
+    cells measured, cells not reached, re-configurations (configurations after the initial one),
     operator seconds (placing the lights, all placements) and run seconds (step 0 to the last
     survey measurement); None where a result does not say."""
     rows = []
@@ -288,7 +288,7 @@ def field_table(runs: list[FieldRun]) -> list[dict]:
 COLUMNS = (("folder", "run folder"), ("system", "system"), ("level", "room"),
            ("rmse", "RMSE"), ("median_abs_error", "median"),
            ("upper_quartile_abs_error", "upper quartile"), ("max_abs_error", "max"),
-           ("cells_measured", "cells measured"), ("replacements", "re-placements"),
+           ("cells_measured", "cells measured"), ("replacements", "re-configurations"),
            ("operator_seconds", "operator time"), ("run_seconds", "run time"))
 
 
@@ -335,10 +335,10 @@ def table_markdown(rows: list[dict], title: str = "Field runs", note: str = "") 
              "|" + "|".join("---" for _ in COLUMNS) + "|"]
     lines += ["|" + "|".join(_cell(key, row[key]) for key, _ in COLUMNS) + "|" for row in rows]
     lines += ["", "Errors: |measured - desired| over the surveyed cells (model units); RMSE, "
-              "median, upper quartile and max of it per run. Re-placements: configurations "
-              "after the initial one. Operator time: placing the lights, all placements; run "
-              "time: step 0 to the last survey measurement (on the run's clock: a rehearsal's "
-              "stand-ins run --time-scale times faster)."] + ([note] if note else [])
+              "median, upper quartile and max of it per run. Re-configurations: "
+              "configurations after the initial one. Operator time: placing the lights, all "
+              "placements; run time: step 0 to the last survey measurement (on the run's clock: "
+              "a rehearsal's stand-ins run --time-scale times faster)."] + ([note] if note else [])
     for row in rows:
         lines.append(f"- `{Path(row['folder']).name}`: {row['folder']}")
     return "\n".join(lines) + "\n"
