@@ -1,0 +1,273 @@
+"""Facts the hand-written docs quote from the code, checked against the code (issue 35's
+"docs that cannot drift", for what the command check of test_docs_commands.py cannot see).
+
+Pure and fast (no ROS graph, no node process): the node parameters come from the generated
+docs/reference/nodes.md (test_reference_docs.py keeps it equal to the nodes' own descriptors),
+the CLI defaults from the ``lightplace`` parsers, the pins from requirements/*.txt.
+
+- **Pins**: every ``package==version`` a page shows is the pin of requirements/.
+- **Parameters**: a value quoted beside a parameter's name (```backoff_distance`` (0.05 m)`,
+  ```odom_timeout``, 1 s`, ```buffer_size`` 15`, ```light_cutoff: 10```) is that parameter's
+  default in the node (nodes.md) or a value a shipped params or level file (params/) sets; a
+  name quoted with a value, or set with ``name:=value``, is a node parameter, a params or level
+  file key or a launch argument.
+- **CLI defaults**: the defaults the prose pages quote for a flag (QUOTED_DEFAULTS) are the
+  parsers' (or, where the parser's default is None, the one its help names).
+"""
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+import yaml
+
+from lightplace_ros.docs_gen.launch_arguments import declared_arguments
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def hand_written_pages(root: Path = ROOT) -> list[Path]:
+    """README, RESULTS and docs/ without the generated pages (their first line says so) and
+    the generated results."""
+    pages = [root / "README.md", root / "RESULTS.md", *sorted((root / "docs").rglob("*.md"))]
+    return [p for p in pages if "results" not in p.relative_to(root).parts
+            and not p.read_text(encoding="utf-8").startswith("<!-- generated")]
+
+
+def _line(text: str, position: int) -> int:
+    return text.count("\n", 0, position) + 1
+
+
+def _same(quoted: str, actual) -> bool:
+    """A quoted value equals a value of the code: numbers by value, text as text."""
+    quoted = str(quoted).strip("'\"")
+    try:
+        return float(quoted) == float(actual)
+    except (TypeError, ValueError):
+        return quoted == str(actual).strip("'\"")
+
+
+# ---- pins -----------------------------------------------------------------------------------
+
+_PIN = re.compile(r"(?<![\w.-])([A-Za-z][A-Za-z0-9_.-]*)==([0-9][A-Za-z0-9.+!-]*)")
+
+
+def _norm(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+@lru_cache(maxsize=None)
+def requirement_pins() -> dict[str, str]:
+    pins = {}
+    for path in sorted((ROOT / "requirements").glob("*.txt")):
+        for line in path.read_text(encoding="utf-8").splitlines():
+            match = _PIN.match(line.split("#")[0].strip())
+            if match:
+                pins[_norm(match.group(1))] = match.group(2)
+    return pins
+
+
+def pin_problems(text: str) -> list[tuple[int, str]]:
+    """(line, what is wrong) for every pin in ``text`` that is not requirements/' pin."""
+    pins, problems = requirement_pins(), []
+    for match in _PIN.finditer(text):
+        name, version = _norm(match.group(1)), match.group(2)
+        if name not in pins:
+            problems.append((_line(text, match.start()),
+                             f"{match.group(0)}: not pinned in requirements/"))
+        elif pins[name] != version:
+            problems.append((_line(text, match.start()),
+                             f"{match.group(0)}: requirements/ pins {pins[name]}"))
+    return problems
+
+
+def test_every_pin_a_page_shows_is_the_requirements_pin():
+    problems = [f"{page.relative_to(ROOT)}:{line}: {what}" for page in hand_written_pages()
+                for line, what in pin_problems(page.read_text(encoding="utf-8"))]
+    assert not problems, "\n".join(problems)
+
+
+def test_a_stale_or_unpinned_pin_is_reported():
+    problems = pin_problems("    pip install numpy \\\n        gtsam==0.0.1 nothing-here==1.0\n")
+    assert problems == [(2, f"gtsam==0.0.1: requirements/ pins {requirement_pins()['gtsam']}"),
+                        (2, "nothing-here==1.0: not pinned in requirements/")]
+
+
+# ---- parameters -----------------------------------------------------------------------------
+
+_NODES_ROW = re.compile(r"^\| `([a-z][a-z0-9_]*)` \| [^|]+ \| `([^`]*)` \|", re.M)
+
+
+def _yaml_leaves(data, out: dict[str, set]) -> None:
+    """Every key of ``data`` (at any depth) -> the values it is given (a list of plain values
+    is one value)."""
+    if isinstance(data, list):
+        for item in data:
+            _yaml_leaves(item, out)
+    elif isinstance(data, dict):
+        for key, value in data.items():
+            values = out.setdefault(str(key), set())
+            if isinstance(value, dict) or (isinstance(value, list) and any(
+                    isinstance(v, (dict, list)) for v in value)):
+                _yaml_leaves(value, out)
+            else:
+                values.add(str(value))
+
+
+@lru_cache(maxsize=None)
+def known_values() -> dict[str, frozenset]:
+    """name -> the values the code gives it: every node parameter with its default (nodes.md),
+    every key of a shipped params or level file with the values set there."""
+    values: dict[str, set] = {}
+    nodes = (ROOT / "docs" / "reference" / "nodes.md").read_text(encoding="utf-8")
+    for name, default in _NODES_ROW.findall(nodes):
+        values.setdefault(name, set()).add(default.strip('"'))
+    for path in sorted((ROOT / "params").rglob("*.yaml")):
+        try:
+            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except yaml.YAMLError:
+            continue
+        _yaml_leaves(data, values)
+    return {name: frozenset(v) for name, v in values.items()}
+
+
+@lru_cache(maxsize=None)
+def launch_arguments() -> frozenset:
+    return frozenset(name for path in (ROOT / "launch").glob("*.launch.py")
+                     for name in declared_arguments(path))
+
+
+_NAME = r"`([a-z][a-z0-9]*(?:_[a-z0-9]+)+)`"
+_NUMBER = r"(-?[0-9]+(?:\.[0-9]+)?(?:e[-+]?[0-9]+)?)"
+#: a value quoted beside a parameter's name
+QUOTES = (re.compile(_NAME + r"\s*\(" + _NUMBER + r"(?=[\s,;)])"),     # `name` (0.05 m)
+          re.compile(_NAME + r",\s+" + _NUMBER + r"\s*(?:s|m|V|ms|Hz)\b"),   # `name`, 1 s
+          re.compile(_NAME + r"\s+" + _NUMBER + r"(?=[\s,;)])"),     # `name` 15
+          re.compile(r"`([a-z][a-z0-9_]*): " + _NUMBER + r"`"))        # `name: 10`
+#: a name given a value: ``name:=value`` (-p, ros2 launch)
+SETS = re.compile(r"(?<![\w/-])([a-z][a-z0-9_]*):=")
+
+
+def parameter_problems(page: Path, root: Path = ROOT) -> list[str]:
+    text = page.read_text(encoding="utf-8")
+    known, problems = known_values(), []
+    where = lambda m: f"{page.relative_to(root)}:{_line(text, m.start())}"  # noqa: E731
+    for pattern in QUOTES:
+        for match in pattern.finditer(text):
+            name, value = match.group(1), match.group(2)
+            if text[max(0, match.start() - 5):match.start()] == "with ":
+                continue        # "with `dense_limit: 0` there": a setting tried, not the code's
+            if name not in known:
+                problems.append(f"{where(match)}: `{name}` ({value}): no node parameter or "
+                                f"params/level file key of that name")
+            elif not any(_same(value, v) for v in known[name]):
+                problems.append(f"{where(match)}: `{name}` quoted as {value}, the code has "
+                                f"{', '.join(sorted(known[name]))}")
+    for match in SETS.finditer(text):
+        name = match.group(1)
+        if name not in known and name not in launch_arguments() and name != "name":
+            problems.append(f"{where(match)}: {name}:= sets no node parameter or launch argument")
+    return problems
+
+
+def test_every_parameter_value_a_page_quotes_is_the_codes():
+    problems = [p for page in hand_written_pages() for p in parameter_problems(page)]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_pages_quote_parameters():
+    """The check sees the quotes it is for (a pattern that matched nothing would pass)."""
+    text = (ROOT / "docs" / "field-day.md").read_text(encoding="utf-8")
+    seen = {m.group(1) for pattern in QUOTES for m in pattern.finditer(text)}
+    assert {"backoff_distance", "battery_warn_v", "odom_timeout", "pose_wait",
+            "buffer_size"} <= seen, seen
+
+
+@pytest.mark.parametrize("planted, reported", [
+    ("A bump backs off `backoff_distance` (0.5 m).\n", "quoted as 0.5"),
+    ("No pose for `odom_timeout`, 3 s stops it.\n", "quoted as 3"),
+    ("The sensor waits `silence_timeot` (2 s).\n", "no node parameter"),
+    ("    lightplace operator -p respons_timeout:=300.0\n", "respons_timeout:= sets no"),
+])
+def test_a_planted_wrong_parameter_is_reported(tmp_path, planted, reported):
+    page = tmp_path / "docs" / "page.md"
+    page.parent.mkdir()
+    page.write_text("# A page\n\n" + planted, encoding="utf-8")
+    problems = parameter_problems(page, tmp_path)
+    assert len(problems) == 1 and reported in problems[0], problems
+    assert problems[0].startswith("docs/page.md:3:")
+
+
+# ---- CLI defaults ---------------------------------------------------------------------------
+
+#: (page, pattern whose groups are quoted defaults, the (subcommand, flag) of each group)
+QUOTED_DEFAULTS = (
+    ("README.md", r"\(level (\w), env (\d+), seed (\d+), (\d+) steps\)",
+     [("mission", "--level"), ("mission", "--env-seed"), ("mission", "--seed"),
+      ("mission", "--steps")]),
+    ("docs/getting-started.md", r"running level (\w), env (\d+), seed (\d+), (\d+) steps",
+     [("graph", "--level"), ("graph", "--env-seed"), ("graph", "--seed"), ("graph", "--steps")]),
+    ("docs/reference/behaviour.md", r"`--env-seed` \(the world:[^;]*; default (\d+)\)",
+     [("mission", "--env-seed")]),
+    ("docs/reference/behaviour.md", r"`--seed` \(the run:[^;]*; default (\d+)\)",
+     [("mission", "--seed")]),
+    ("docs/field-day.md", r"`lightplace operator --web \[--bind HOST\] \[--port N\]`, default "
+                          r"([0-9.]+):(\d+)", [("operator", "--bind"), ("operator", "--port")]),
+    ("docs/field-day.md", r"`field_<date>_<time>` under `([^`]+)`, `--runs-dir` to change",
+     [("field", "--runs-dir")]),
+    ("docs/field-day.md", r"Without `--time-scale` the stand-ins run in real time \((\d+)\)",
+     [("rehearse", "--time-scale")]),
+    ("docs/experiments.md", r"experiment all --out results\s+# (\d+) envs x (\d+) seeds",
+     [("experiment", "--envs"), ("experiment", "--seeds")]),
+    ("docs/experiments.md", r"field-study --out field_study\s+# (\d+) seeds, (\d+) steps, every "
+                            r"cell, time scale (\d+)",
+     [("field-study", "--seeds"), ("field-study", "--steps"), ("field-study", "--time-scale")]),
+    ("docs/experiments.md", r"`--survey-budget N`[^;]*; (\d+) \(the default\)",
+     [("field-study", "--survey-budget")]),
+)
+
+
+def cli_default(subcommand: str, flag: str):
+    """The parser's default of ``flag``, or where that is None the default its help names
+    (``(default 8642; ...)``, ``(default: 5; quick 1)``)."""
+    from lightplace_ros.cli import subcommand_parser
+    _, parser = subcommand_parser(subcommand)
+    action = parser._option_string_actions[flag]
+    if action.default is not None:
+        return action.default
+    match = re.search(r"\(default:? ([^;),\s]+)", action.help or "")
+    assert match, f"lightplace {subcommand} {flag}: no default, none named in its help"
+    return match.group(1)
+
+
+def quoted_default_problems(text: str, pattern: str, flags) -> list[str]:
+    """What ``text`` quotes wrong of the defaults ``pattern``'s groups quote (``flags``)."""
+    match = re.search(pattern, text)
+    if not match:
+        return [f"no longer quotes these defaults ({flags}): update the row of "
+                f"QUOTED_DEFAULTS, or drop it with the quote"]
+    problems = []
+    for (subcommand, flag), quoted in zip(flags, match.groups()):
+        actual = cli_default(subcommand, flag)
+        if not _same(quoted, actual):
+            problems.append(f"line {_line(text, match.start())}: quotes {quoted} for lightplace "
+                            f"{subcommand} {flag}, its default is {actual}")
+    return problems
+
+
+@pytest.mark.parametrize("page, pattern, flags", QUOTED_DEFAULTS,
+                         ids=[f"{p}:{f[0][0]} {f[0][1]}" for p, _, f in QUOTED_DEFAULTS])
+def test_a_default_a_page_quotes_is_the_parsers(page, pattern, flags):
+    problems = quoted_default_problems((ROOT / page).read_text(encoding="utf-8"), pattern, flags)
+    assert not problems, f"{page}: " + "\n".join(problems)
+
+
+def test_a_wrong_quoted_default_is_reported():
+    page, pattern, flags = QUOTED_DEFAULTS[0]
+    text = (ROOT / page).read_text(encoding="utf-8").replace("seed 0, 100 steps",
+                                                             "seed 0, 70 steps")
+    problems = quoted_default_problems(text, pattern, flags)
+    assert len(problems) == 1 and "quotes 70 for lightplace mission --steps, its default is 100" \
+        in problems[0], problems
