@@ -11,6 +11,8 @@ the CLI defaults from the ``lightplace`` parsers, the pins from requirements/*.t
   default in the node (nodes.md) or a value a shipped params or level file (params/) sets; a
   name quoted with a value, or set with ``name:=value``, is a node parameter, a params or level
   file key or a launch argument.
+- **Files**: every source, params or docs file a page names by its path (```core/field/survey.py```,
+  ```params/levels/README.md```) exists.
 - **CLI defaults**: the defaults the prose pages quote for a flag (QUOTED_DEFAULTS) are the
   parsers' (or, where the parser's default is None, the one its help names).
 """
@@ -198,6 +200,45 @@ def test_a_planted_wrong_parameter_is_reported(tmp_path, planted, reported):
     problems = parameter_problems(page, tmp_path)
     assert len(problems) == 1 and reported in problems[0], problems
     assert problems[0].startswith("docs/page.md:3:")
+
+
+# ---- files ----------------------------------------------------------------------------------
+
+#: a path with a folder, of a source, params, build or docs file, as a page writes it in code
+_PATH = re.compile(r"`((?:[\w.*-]+/)+[\w.*-]+\.(?:py|yaml|yml|md|xml|json|txt|sh|bash|svg|png|"
+                   r"rviz|mcap|cmake|csv|msg|action))`")
+#: where a page's path may be relative to: the repository, the package, its core, the
+#: interface package (and the page's own folder)
+_BASES = (ROOT, ROOT / "lightplace_ros", ROOT / "lightplace_ros" / "core", ROOT / "msg_defs")
+#: paths of files outside the repository: the config folder's, the Kobuki driver's
+ELSEWHERE = {"levels/field.yaml", "config/kobuki_node_params.yaml"}
+
+
+def path_problems(page: Path, root: Path = ROOT) -> list[str]:
+    text = page.read_text(encoding="utf-8")
+    problems = []
+    for match in _PATH.finditer(text):
+        path = match.group(1)
+        if path in ELSEWHERE or path.split("/")[0].isupper():     # DIR/runs.csv: a placeholder
+            continue
+        if not any(list(base.glob(path)) for base in (*_BASES, page.parent)):
+            problems.append(f"{page.relative_to(root)}:{_line(text, match.start())}: `{path}`: "
+                            f"no such file in the repository")
+    return problems
+
+
+def test_every_file_a_page_names_exists():
+    problems = [p for page in hand_written_pages() for p in path_problems(page)]
+    assert not problems, "\n".join(problems)
+
+
+def test_a_file_that_moved_is_reported(tmp_path):
+    page = tmp_path / "docs" / "page.md"
+    page.parent.mkdir()
+    page.write_text("The bridge (`core/field/go_to_cel.py`, `core/field/go_to_cell.py`).\n",
+                    encoding="utf-8")
+    assert path_problems(page, tmp_path) == [
+        "docs/page.md:1: `core/field/go_to_cel.py`: no such file in the repository"]
 
 
 # ---- CLI defaults ---------------------------------------------------------------------------
