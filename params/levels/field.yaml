@@ -4,8 +4,8 @@
 # five configured and none unknown, is field-no-unknown.yaml, same boxes and desired map).
 # Obstacles and target lights are drawn from env_seed like the simulated levels unless listed (the measured layout, commented out at the end; see
 # params/levels/README.md); the unknown lights only feed the simulated truth (a real run
-# measures the real ones). reflectivity: the authors' field fit (0.61-0.65); rerun
-# `lightplace calibrate ... --level-file params/levels/field.yaml` to replace it.
+# measures the real ones). reflectivity: the authors' field fit (0.61-0.65); `lightplace
+# calibrate` replaces it in the config folder's copy (docs/field-day.md, Calibrate).
 name: field
 n_obstacles: 5
 obstacle_side_range: [0.5, 0.5]
