@@ -30,72 +30,8 @@ from lightplace_ros.core.light.local_maps import CutoffMaps
 from lightplace_ros.core.light.transport import TransportBasis
 from lightplace_ros.core.decision.trigger import ReconfigurationBudget, make_trigger
 from lightplace_ros.core.decision.trigger_statistic import BeliefMaps, DesiredMapLikelihood
-
-def configuration_dict(configuration: LightConfiguration) -> dict:
-    """A configuration as plain JSON data."""
-    return {"positions": configuration.positions.tolist(),
-            "brightness": configuration.brightness.tolist()}
-
-
-def configuration_from_dict(data: dict) -> LightConfiguration:
-    """The configuration ``configuration_dict`` wrote."""
-    return LightConfiguration(positions=np.array(data["positions"], dtype=float),
-                              brightness=np.array(data["brightness"], dtype=float))
-
-
-def rmse(desired: np.ndarray, actual: np.ndarray) -> float:
-    """Root mean square difference over free cells."""
-    return float(np.sqrt(np.mean((np.asarray(desired) - np.asarray(actual)) ** 2)))
-
-
-class SimulatedEnvironment:
-    """The simulated truth: 5-reflection light of the configured lights + unknown light + noise."""
-
-    def __init__(self, scenario: Scenario, noise_std: float, rng: np.random.Generator):
-        self.scenario = scenario
-        self.world = scenario.world
-        self._truth = scenario.truth_model()
-        self._points = scenario.world.cell_centres[scenario.world.free_cells]
-        self._noise_std = float(noise_std)
-        self._rng = rng
-        self.configuration: LightConfiguration | None = None
-        self._true_total: np.ndarray | None = None
-
-    def apply_configuration(self, configuration: LightConfiguration) -> None:
-        """Validate and apply a configuration (raises LightingError for an invalid one). Its
-        true light is computed when first asked for (``true_total``), so the sim node can
-        answer the request first and compute it while the belief and the planner work."""
-        configuration.validate(self.world)
-        self.configuration = configuration
-        self._true_total = None
-
-    @property
-    def true_total(self) -> np.ndarray | None:
-        """The true light at the free cells under the applied configuration (None before one)."""
-        if self._true_total is None and self.configuration is not None:
-            self._true_total = (self.scenario.unknown
-                                + self._truth.intensity(self.configuration, self._points))
-        return self._true_total
-
-    def state(self) -> dict:
-        """The noise stream's position and the applied configuration, as plain JSON data."""
-        return {"rng": self._rng.bit_generator.state,
-                "configuration": (None if self.configuration is None
-                                  else configuration_dict(self.configuration))}
-
-    def restore(self, state: dict) -> None:
-        """Continue from a ``state()``: the same readings follow, bit for bit."""
-        self._rng.bit_generator.state = state["rng"]
-        if state["configuration"] is not None:
-            self.apply_configuration(configuration_from_dict(state["configuration"]))
-
-    def measure(self, cell: int) -> float:
-        """One noisy reading of the total light at a free cell."""
-        true_value = self.true_total[self.world.free_index[self.world.require_free_cell(cell)]]
-        return float(true_value + self._noise_std * self._rng.standard_normal())
-
-    def rmse(self) -> float:
-        return rmse(self.scenario.desired, self.true_total)
+from lightplace_ros.core.light.simulated_environment import (  # noqa: F401 (re-exported)
+    SimulatedEnvironment, configuration_dict, configuration_from_dict, rmse)
 
 
 class Reconfigurer:
@@ -305,11 +241,21 @@ def make_belief(model: str, world):
     return ResidualGPBelief(world, gp_params)
 
 
+#: above this many free cells a planner snapshot carries the covariance among the reachable
+#: cells only (``covariance_block``), not their whole rows: the search reads no other column,
+#: and its plans stay those of the whole rows up to here bit for bit (the 13x13 to 40x40
+#: levels' results; the search's sums over fewer columns may round differently)
+BLOCK_SNAPSHOT_ABOVE = 2000
+
+
 def snapshot_of(belief, cell: int, depth: int) -> BeliefSnapshot:
     """What a planner of ``depth`` moves at ``cell`` needs from a belief: the mean of L, its
-    variance, the covariance rows of the cells it can reach, and the sensor noise."""
+    variance, the covariance rows of the cells it can reach (on a map of more than
+    ``BLOCK_SNAPSHOT_ABOVE`` free cells, only at those cells' columns), and the sensor noise."""
     rows = reachable_positions(belief.world, cell, depth)
-    return BeliefSnapshot(mean=belief.mean(), covariance=belief.covariance_rows(rows),
+    covariance = (belief.covariance_block(rows) if belief.n > BLOCK_SNAPSHOT_ABOVE
+                  else belief.covariance_rows(rows))
+    return BeliefSnapshot(mean=belief.mean(), covariance=covariance,
                           measurement_variance=belief.measurement_variance, rows=rows,
                           variance=belief.covariance_diagonal())
 

@@ -61,7 +61,7 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field.field_report import room_facts, run_timing
 from lightplace_ros.core.field.field_result import field_result, summary_line
 from lightplace_ros.core.field.survey import SurveyRoute, survey_route, worth_retrying
-from lightplace_ros.core.mission import SimulatedEnvironment, configuration_dict
+from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment, configuration_dict
 from lightplace_ros.core.settings import system_of
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._spin import NodeFinished, declare, run_node

@@ -14,8 +14,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 
 from lightplace_ros.core.checkpoint import CheckpointError, load_checkpoint, set_run_id
 from lightplace_ros.core.field.pose_source import GridFrame
-from lightplace_ros.core.mission import MissionError, MissionSettings
-from lightplace_ros.core.settings import INT32_MAX
+from lightplace_ros.core.settings import INT32_MAX, MissionError, MissionSettings
 from lightplace_ros.core.light.scenario import Scenario, make_scenario
 from lightplace_ros.nodes._spin import ParameterError, declare
 

@@ -41,7 +41,7 @@ from nav_msgs.msg import OccupancyGrid
 
 from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
-from lightplace_ros.core.mission import SimulatedEnvironment
+from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
 from lightplace_ros.nodes._spin import events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,

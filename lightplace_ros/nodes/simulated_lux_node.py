@@ -46,7 +46,7 @@ from lightplace_ros import conversions
 from lightplace_ros.core.field.pose_source import yaw_of
 from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_noise,
                                                          reading_line)
-from lightplace_ros.core.mission import SimulatedEnvironment
+from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_double, declare_grid_frame,

@@ -38,6 +38,7 @@ import numpy as np
 from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
+from lightplace_ros.core.belief.gaussian import gaussian_log_likelihood
 from lightplace_ros.core.belief.params import BeliefError, FactorGraphParams
 from lightplace_ros.core.belief.sparse_posterior import SparseFactorGraph
 from lightplace_ros.core.light.world import World
@@ -60,12 +61,6 @@ def single_threaded_blas():
     if _BLAS is None:
         _BLAS = ThreadpoolController()
     return _BLAS.limit(limits=1, user_api="blas")
-
-
-def gaussian_log_likelihood(values: np.ndarray, mean: np.ndarray, std: np.ndarray) -> float:
-    """sum_x log N(values_x | mean_x, std_x): independent Gaussians per cell."""
-    var = std * std
-    return float(-0.5 * np.sum((values - mean) ** 2 / var + np.log(2.0 * np.pi * var)))
 
 
 def condition_on_measurement(cov: np.ndarray, pos: int, measurement_variance: float) -> np.ndarray:
@@ -226,6 +221,12 @@ class HistoryBelief:
     def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
         """Rows ``positions`` of the covariance of L (what a planner snapshot carries)."""
         return self.covariance()[np.asarray(positions, dtype=int)]
+
+    def covariance_block(self, positions: np.ndarray) -> np.ndarray:
+        """The covariance of L among ``positions``, (len(positions), len(positions)): what a
+        large map's planner snapshot carries (``core.mission.snapshot_of``)."""
+        positions = np.asarray(positions, dtype=int)
+        return self.covariance_rows(positions)[:, positions]
 
     def covariance_diagonal(self) -> np.ndarray:
         """The diagonal of the covariance of L."""
@@ -413,14 +414,29 @@ class FactorGraphBelief(HistoryBelief):
     def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
         """Rows ``positions`` of the covariance of L, (len(positions), n_free): on the dense path
         bit-identical to ``covariance()[positions]`` at a fraction of its cost."""
+        return self._covariance_at(positions, block=False)
+
+    def covariance_block(self, positions: np.ndarray) -> np.ndarray:
+        """The covariance of L among ``positions``: ``covariance_rows(positions)[:, positions]``
+        without the rows' other columns (on the dense path bit for bit, on the sparse one to
+        rounding: ``SparseFactorGraph.covariance_block``)."""
+        return self._covariance_at(positions, block=True)
+
+    def _covariance_at(self, positions: np.ndarray, block: bool) -> np.ndarray:
         self._require_configuration()
         positions = np.asarray(positions, dtype=int)
         if not self._dense():
             with single_threaded_blas():
-                return self._sparse.covariance_rows(positions)
+                sparse = self._sparse
+                return (sparse.covariance_block if block else sparse.covariance_rows)(positions)
         n, j = self.n, self.joint_covariance()
-        t = j[positions] + j[n + positions]            # rows of T J, T = [I I]
-        return t[:, :n] + t[:, n:]
+        if block:      # the columns of v_s and v_u at positions
+            columns = np.concatenate([positions, n + positions])
+            t = j[np.ix_(positions, columns)] + j[np.ix_(n + positions, columns)]
+        else:
+            t = j[positions] + j[n + positions]            # rows of T J, T = [I I]
+        half = t.shape[1] // 2
+        return t[:, :half] + t[:, half:]
 
     def covariance_diagonal(self) -> np.ndarray:
         """The diagonal of the covariance of L; on the dense path bit-identical to

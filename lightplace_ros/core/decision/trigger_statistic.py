@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lightplace_ros.core.belief.factor_graph import gaussian_log_likelihood
+from lightplace_ros.core.belief.gaussian import gaussian_log_likelihood
 from lightplace_ros.core.settings import STATISTICS
 
 
