@@ -204,7 +204,9 @@ def test_reachable_positions_are_those_within_depth_moves():
 @pytest.mark.parametrize("depth", [1, 3, 6])
 def test_a_snapshot_of_the_reachable_rows_gives_the_same_plan_bit_for_bit(depth):
     """The planner reads only the covariance rows within its depth: the rows alone (plus the
-    whole diagonal) give the same plan, values and p-values as the whole matrix."""
+    whole diagonal) give the same plan, values and p-values as the whole matrix; so does the
+    block of those rows at their own columns (a large map's snapshot), to rounding (its sums
+    run over fewer columns)."""
     from lightplace_ros.core.decision.planner import reachable_positions
 
     world = World(nx=9, ny=9, spacing=0.35, obstacles=(Box(1.2, 1.4, 0.2, 0.4),))
@@ -215,12 +217,16 @@ def test_a_snapshot_of_the_reachable_rows_gives_the_same_plan_bit_for_bit(depth)
     assert rows.size < len(cov)
     full = BeliefSnapshot(mean, cov, 0.1)
     part = BeliefSnapshot(mean, cov[rows], 0.1, rows=rows, variance=np.diag(cov))
+    block = BeliefSnapshot(mean, cov[np.ix_(rows, rows)], 0.1, rows=rows, variance=np.diag(cov))
     for name in ("pomcpow", "greedy"):
         planner = make_planner(name, world, PlannerParams(depth=depth, rollouts=40))
         a = planner.plan(start, full, np.random.default_rng(2))
         b = planner.plan(start, part, np.random.default_rng(2))
         assert a == b or (a.cells == b.cells and a.root_visits == b.root_visits)
         assert np.array_equal(np.array(a.root_values), np.array(b.root_values), equal_nan=True)
+        c = planner.plan(start, block, np.random.default_rng(2))
+        assert (c.cells, c.root_cells, c.root_visits) == (a.cells, a.root_cells, a.root_visits)
+        np.testing.assert_allclose(c.root_values, a.root_values, rtol=1e-12)
 
 
 def test_snapshot_rows_are_checked():
@@ -232,3 +238,8 @@ def test_snapshot_rows_are_checked():
     snap = BeliefSnapshot(np.zeros(4), cov[[0, 2]], 0.1, rows=[0, 2], variance=np.ones(4))
     with pytest.raises(PlannerError, match="no covariance row for free position 1"):
         snap.row(1)
+    with pytest.raises(PlannerError, match=r"\(rows, n\) or \(rows, rows\)"):
+        BeliefSnapshot(np.zeros(4), cov[[0, 2]][:, :3], 0.1, rows=[0, 2], variance=np.ones(4))
+    block = BeliefSnapshot(np.zeros(4), cov[np.ix_([0, 2], [0, 2])], 0.1, rows=[0, 2],
+                           variance=np.ones(4))
+    assert list(block.column_of) == [0, -1, 1, -1] and list(snap.column_of) == [0, 1, 2, 3]

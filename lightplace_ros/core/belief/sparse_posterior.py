@@ -23,7 +23,9 @@ dense path (the same factors, see ``factor_graph``'s module docstring), computed
   cross terms cov(v_s, v_u) of every cell then change in O(n).
 * ``covariance_rows(P)``: the configuration's covariance columns by solves with each factor, in
   fixed tiles of ``TILE`` positions kept for the next call (a robot's next rows are mostly the
-  same), less the low-rank terms.
+  same), less the low-rank terms. ``covariance_block(P)``, the planner's (P x P), computes a
+  tile only over the blocks that hold P (``_Tile``: widened when a later P needs more), and
+  the low-rank terms only at P: O(b^2 |P| (blocks of P) + m |P|^2), nothing n-long per row.
 
 Nothing here depends on which outputs were asked for when: the state after each event is a
 function of the event history only.
@@ -175,6 +177,62 @@ class BlockTridiagonal:
     @property
     def nbytes(self) -> int:
         return self.sinv.nbytes + self.g.nbytes + self.h.nbytes + self.sigma.nbytes
+
+
+class _Tile:
+    """One tile's columns of ``A_s^-1 + A_u^-1`` (rows in band-rank order, ``values``), computed
+    only over the blocks ``lo..hi`` and widened on demand: outward from each column's own block
+    by ``BlockTridiagonal.columns``' recursion (the same products in the same order), from the
+    outermost blocks it keeps, so every block holds the values the whole columns have, however
+    far the tile was widened before."""
+
+    def __init__(self, factors: tuple[BlockTridiagonal, BlockTridiagonal], cols: np.ndarray) -> None:
+        self.factors = factors
+        first = factors[0]
+        b = first.b
+        self.size = cols.size
+        ranks = first.rank[cols]
+        blocks = ranks // b
+        homes = np.unique(blocks)
+        self.values = np.empty((first.nb, b, cols.size))
+        self.lo, self.hi = int(homes[0]), int(homes[-1])
+        # per group of columns in one block: its columns, and each factor's outermost blocks
+        self._groups: list[tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]] = []
+        for k in homes:
+            at = np.flatnonzero(blocks == k)
+            x = [f.sigma[k][:, ranks[at] - k * b] for f in factors]
+            self._write(int(k), at, x)
+            down, up = x, x
+            for j in range(int(k) - 1, self.lo - 1, -1):
+                down = [-(f.g[j] @ v) for f, v in zip(factors, down)]
+                self._write(j, at, down)
+            for j in range(int(k) + 1, self.hi + 1):
+                up = [-(f.h[j] @ v) for f, v in zip(factors, up)]
+                self._write(j, at, up)
+            self._groups.append((at, list(down), list(up)))
+
+    def _write(self, j: int, at: np.ndarray, x: list[np.ndarray]) -> None:
+        self.values[j][:, at] = x[0] + x[1]
+
+    def widen(self, lo: int, hi: int) -> None:
+        """Compute the blocks ``lo..hi`` too."""
+        factors = self.factors
+        for at, down, up in self._groups:
+            for j in range(self.lo - 1, lo - 1, -1):
+                down[:] = [-(f.g[j] @ v) for f, v in zip(factors, down)]
+                self._write(j, at, down)
+            for j in range(self.hi + 1, hi + 1):
+                up[:] = [-(f.h[j] @ v) for f, v in zip(factors, up)]
+                self._write(j, at, up)
+        self.lo, self.hi = min(self.lo, lo), max(self.hi, hi)
+
+    def at_ranks(self, ranks: np.ndarray) -> np.ndarray:
+        """The tile's rows at band ``ranks`` (all within its blocks), (len(ranks), size)."""
+        return self.values.reshape(-1, self.size)[ranks]
+
+    @property
+    def nbytes(self) -> int:
+        return (self.hi - self.lo + 1) * self.values.shape[1] * self.size * 8
 
 
 @dataclass(frozen=True)
@@ -374,21 +432,34 @@ class SparseFactorGraph:
     def variances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.var_s, self.var_u, self.var_s + self.var_u + 2.0 * self.cross
 
-    def _tile(self, tile: int) -> np.ndarray:
-        """The columns of ``A_s^-1 + A_u^-1`` (n, <= TILE) at the positions of band ranks
-        ``tile * TILE ...``: always computed as one batch of the same columns, so a tile's
-        values do not depend on which rows were asked for before; kept while the
-        configuration lasts and the last call used it."""
+    def _tile(self, tile: int, lo: int, hi: int) -> _Tile:
+        """The columns of ``A_s^-1 + A_u^-1`` at the positions of band ranks ``tile * TILE
+        ...``, over the blocks ``lo..hi`` at least: always computed as one batch of the same
+        columns, so a tile's values do not depend on which rows were asked for before; kept
+        while the configuration lasts and the last call used it."""
         if tile not in self._tiles:
             st = self.state
             cols = self.order[tile * TILE:(tile + 1) * TILE]
-            self._tiles[tile] = st.factor_s.columns(cols) + st.factor_u.columns(cols)
-        return self._tiles[tile]
+            self._tiles[tile] = _Tile((st.factor_s, st.factor_u), cols)
+        found = self._tiles[tile]
+        found.widen(lo, hi)
+        return found
+
+    def _low_rank(self, positions: np.ndarray) -> np.ndarray | None:
+        """G at ``positions`` (len(positions), r) with the covariance of L = the
+        configuration's tiles - G G^T: the Woodbury term and this configuration's measurements."""
+        n, st = self.n, self.state
+        low_rank = [st.correction[positions]] if st.correction.shape[1] else []
+        if len(self._w):
+            low_rank.append((self._w[:, positions] + self._w[:, n + positions]).T)
+        if not low_rank:
+            return None
+        return low_rank[0] if len(low_rank) == 1 else np.hstack(low_rank)
 
     def covariance_rows(self, positions: np.ndarray) -> np.ndarray:
         """Rows ``positions`` of the covariance of L, (len(positions), n): the configuration's
         (``_tile``, less the Woodbury term) less this configuration's measurements' terms."""
-        n, st = self.n, self.state
+        n, nb = self.n, self.state.factor_s.nb
         positions = np.asarray(positions, dtype=int)
         rows = np.empty((positions.size, n))
         ranks = self._rank[positions]
@@ -396,16 +467,35 @@ class SparseFactorGraph:
         used = {}
         for tile in np.unique(tiles):
             at = np.flatnonzero(tiles == tile)
-            used[int(tile)] = self._tile(int(tile))
-            rows[at] = used[int(tile)][:, ranks[at] - tile * TILE].T
+            used[int(tile)] = self._tile(int(tile), 0, nb - 1)
+            rows[at] = used[int(tile)].at_ranks(self._rank)[:, ranks[at] - tile * TILE].T
         self._tiles = used
-        low_rank = [st.correction] if st.correction.shape[1] else []
-        if len(self._w):
-            low_rank.append((self._w[:, :n] + self._w[:, n:]).T)
-        if low_rank:
-            g = low_rank[0] if len(low_rank) == 1 else np.hstack(low_rank)
+        g = self._low_rank(np.arange(n))
+        if g is not None:
             rows -= g[positions] @ g.T
         return rows
+
+    def covariance_block(self, positions: np.ndarray) -> np.ndarray:
+        """The covariance of L among ``positions``, (len(positions), len(positions)): the
+        entries of ``covariance_rows(positions)[:, positions]`` (the tiles' part bit for bit,
+        each tile computed only over the blocks of ``positions``; the low-rank product over
+        fewer columns, so to rounding)."""
+        b = self.state.factor_s.b
+        positions = np.asarray(positions, dtype=int)
+        out = np.empty((positions.size, positions.size))
+        ranks = self._rank[positions]
+        lo, hi = (int(ranks.min()) // b, int(ranks.max()) // b) if ranks.size else (0, -1)
+        tiles = ranks // TILE
+        used = {}
+        for tile in np.unique(tiles):
+            at = np.flatnonzero(tiles == tile)
+            used[int(tile)] = self._tile(int(tile), lo, hi)
+            out[at] = used[int(tile)].at_ranks(ranks)[:, ranks[at] - tile * TILE].T
+        self._tiles = used
+        g = self._low_rank(positions)
+        if g is not None:
+            out -= g @ g.T
+        return out
 
     def nbytes(self) -> int:
         st = self.state

@@ -110,14 +110,15 @@ class _Search:
         self.noise = snapshot.measurement_variance
         self.floor = 1e-12 * max(1.0, float(self.diag.max()))
         self.rng = rng
-        self.w = np.empty((params.depth, self.diag.size))
+        self.column = snapshot.column_of      # W's columns are the snapshot's covariance columns
+        self.w = np.empty((params.depth, snapshot.covariance.shape[1]))
         self.k = 0
 
     def measure(self, c: int) -> float:
         """Variance of L at c given this simulation's earlier measurements; then measure c."""
         k = self.k
         if k:
-            wc = self.w[:k, c]
+            wc = self.w[:k, self.column[c]]
             var = max(self.diag[c] - float(wc @ wc), self.floor)
             self.w[k] = (self.row(c) - wc @ self.w[:k]) / math.sqrt(var + self.noise)
         else:

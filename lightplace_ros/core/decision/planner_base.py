@@ -31,8 +31,11 @@ class BeliefSnapshot:
     ``rows``: the free positions whose covariance rows ``covariance`` holds, ascending; None =
     every row (``covariance`` is then the whole (n, n) matrix). A search from a cell reads only
     the rows within its depth of moves (``planner.reachable_positions``), so a large map sends and
-    builds a few hundred rows instead of n. ``variance``: the diagonal of the covariance of L
-    (n,); None = the diagonal of a whole ``covariance``.
+    builds a few hundred rows instead of n. ``covariance`` is either those rows whole
+    (len(rows), n) or only their columns at ``rows`` too (len(rows), len(rows)): a search
+    measures no other cell, so it reads no other column (``core.mission.snapshot_of`` sends the
+    square block on large maps). ``variance``: the diagonal of the covariance of L (n,); None =
+    the diagonal of a whole ``covariance``.
     """
 
     mean: np.ndarray                 # (n_free,)
@@ -45,9 +48,11 @@ class BeliefSnapshot:
         mean = np.asarray(self.mean, dtype=float)
         cov = np.asarray(self.covariance, dtype=float)
         rows = np.arange(mean.size) if self.rows is None else np.asarray(self.rows, dtype=int)
-        if mean.ndim != 1 or rows.ndim != 1 or cov.shape != (rows.size, mean.size):
-            raise PlannerError(f"snapshot needs mean (n,) and covariance rows (rows, n), got "
-                               f"{mean.shape} and {cov.shape} for {rows.size} rows")
+        if mean.ndim != 1 or rows.ndim != 1 or cov.shape not in ((rows.size, mean.size),
+                                                                  (rows.size, rows.size)):
+            raise PlannerError(f"snapshot needs mean (n,) and covariance rows (rows, n) or "
+                               f"(rows, rows), got {mean.shape} and {cov.shape} for "
+                               f"{rows.size} rows")
         if rows.size and (rows.min() < 0 or rows.max() >= mean.size or np.any(np.diff(rows) <= 0)):
             raise PlannerError("snapshot rows must be ascending free positions")
         if self.variance is None:
@@ -62,15 +67,19 @@ class BeliefSnapshot:
             raise PlannerError(f"measurement_variance must be > 0, got {self.measurement_variance}")
         row_of = np.full(mean.size, -1)
         row_of[rows] = np.arange(rows.size)
+        # the column of each free position in ``covariance`` (-1: not there)
+        column_of = np.arange(mean.size) if cov.shape[1] == mean.size else row_of
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "covariance", cov)
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "variance", variance)
         object.__setattr__(self, "row_of", row_of)
+        object.__setattr__(self, "column_of", column_of)
         object.__setattr__(self, "measurement_variance", float(self.measurement_variance))
 
     def row(self, position: int) -> np.ndarray:
-        """The covariance row of free ``position`` (PlannerError if the snapshot lacks it)."""
+        """The covariance row of free ``position`` (PlannerError if the snapshot lacks it), at
+        the columns of ``covariance`` (``column_of``)."""
         index = self.row_of[position]
         if index < 0:
             raise PlannerError(f"the snapshot has no covariance row for free position {position}")
