@@ -100,6 +100,28 @@ def test_scalable_rows_do_not_depend_on_what_was_asked_before():
     np.testing.assert_array_equal(replayed.std(), asked.std())
 
 
+@pytest.mark.parametrize("mode", ["paper", "exact"])
+def test_scalable_covariance_block_is_that_of_the_rows(mode):
+    """A large map's planner snapshot: the covariance among some positions equals those rows
+    at those columns (to rounding: the low-rank term's product runs over fewer columns), and
+    its tiles, computed over the blocks of the positions only and widened when asked for
+    more, give the same block bit for bit however they were widened before."""
+    from lightplace_ros.core.decision.planner import reachable_positions
+    world = _world(24, 20)
+    params = FactorGraphParams(mode=mode, dense_limit=0)
+    asked, fresh = FactorGraphBelief(world, params), FactorGraphBelief(world, params)
+    rng = np.random.default_rng(4)
+    for kind, a, b in _events(world, configs=2, per_config=4, seed=4):
+        for belief in (asked, fresh):
+            (belief.set_configuration if kind == "configuration" else belief.add_measurement)(a, b)
+        asked.covariance_block(reachable_positions(world, int(rng.choice(world.free_cells)), 2))
+    positions = reachable_positions(world, int(world.free_cells[200]), 6)
+    block = asked.covariance_block(positions)
+    _close(block, fresh.covariance_rows(positions)[:, positions], "covariance block")
+    np.testing.assert_array_equal(block, FactorGraphBelief.replay(
+        world, params, fresh.history()).covariance_block(positions))
+
+
 def _hand_posterior(world: World, params: FactorGraphParams, events):
     """Mean and covariance of [v_s; v_u] from the factors, dense numpy, no gtsam: information
     matrix and vector of each configuration; a re-configuration carries over, in paper mode, the
