@@ -57,12 +57,21 @@ def _code_lines(text: str):
     lines = text.splitlines()
     fenced = False
     pending, start = "", 0
+    # an indented block starts after a blank line (Markdown: it cannot interrupt a paragraph,
+    # so a list item's indented continuation line is prose)
+    in_block, after_blank = False, True
     for number, line in enumerate(lines, 1):
         if line.lstrip().startswith("```"):
             fenced = not fenced
             continue
-        indented = line.startswith("    ") and not line.lstrip().startswith(("-", "|", "*"))
-        if fenced or indented:
+        indented = line.startswith("    ")
+        if indented and (in_block or (after_blank and not line.lstrip().startswith(
+                ("-", "|", "*")))):     # not a nested list item or table; within a block any
+            in_block = True              # line (``    --enclave ...`` continuing a command)
+        elif line.strip():
+            in_block = False
+        after_blank = not line.strip()
+        if fenced or in_block:
             code = line.strip()
             if pending:
                 code, number = pending + " " + code, start

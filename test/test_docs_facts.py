@@ -12,7 +12,8 @@ the CLI defaults from the ``lightplace`` parsers, the pins from requirements/*.t
   name quoted with a value, or set with ``name:=value``, is a node parameter, a params or level
   file key or a launch argument.
 - **Files**: every source, params or docs file a page names by its path (```core/field/survey.py```,
-  ```params/levels/README.md```) exists.
+  ```params/levels/README.md```) exists, and so does every module or attribute a page names by
+  its dotted name (```core.mission.run_mission```).
 - **CLI defaults**: the defaults the prose pages quote for a flag (QUOTED_DEFAULTS) are the
   parsers' (or, where the parser's default is None, the one its help names).
 """
@@ -239,6 +240,67 @@ def test_a_file_that_moved_is_reported(tmp_path):
                     encoding="utf-8")
     assert path_problems(page, tmp_path) == [
         "docs/page.md:1: `core/field/go_to_cel.py`: no such file in the repository"]
+
+
+#: a dotted name in code: ``core.mission.run_mission``, ``graph.cpu_layout`` (a module of the
+#: package, or of its core, then attributes or submodules)
+_DOTTED = re.compile(r"`([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)(?:\(\))?`")
+_PACKAGES = ("lightplace_ros", "lightplace_ros.core", "lightplace_ros.core.light",
+             "lightplace_ros.core.belief", "lightplace_ros.core.decision",
+             "lightplace_ros.core.field", "lightplace_ros.nodes", "lightplace_ros.cli")
+#: the last part of a file name, not an attribute
+_EXTENSIONS = {"json", "yaml", "yml", "py", "md", "png", "mcap", "csv", "svg", "xml", "txt",
+               "sh", "bash", "rviz", "toml", "cfg", "a", "b", "k"}
+
+
+def _resolves(module: str, attributes: list[str]) -> bool:
+    import importlib
+    obj = importlib.import_module(module)
+    for name in attributes:
+        if hasattr(obj, name):
+            obj = getattr(obj, name)
+            continue
+        try:
+            obj = importlib.import_module(f"{obj.__name__}.{name}")
+        except (ImportError, AttributeError):
+            return False
+    return True
+
+
+def dotted_name_problem(dotted: str) -> str | None:
+    """Why ``dotted`` names nothing in the package, or None (also for a name that is not the
+    package's: ``Navigator.propose``, ``field_result.json``)."""
+    import importlib.util
+    parts = dotted.split(".")
+    if parts[-1] in _EXTENSIONS:
+        return None
+    if parts[0] == "lightplace_ros":
+        candidates = ["lightplace_ros"]
+    else:
+        candidates = [f"{package}.{parts[0]}" for package in _PACKAGES
+                      if importlib.util.find_spec(f"{package}.{parts[0]}") is not None]
+        if not candidates:
+            return None
+    if any(_resolves(module, parts[1:]) for module in candidates):
+        return None
+    return f"`{dotted}`: no such module or attribute in lightplace_ros"
+
+
+def test_every_dotted_name_a_page_gives_exists():
+    problems = []
+    for page in hand_written_pages():
+        text = page.read_text(encoding="utf-8")
+        for match in _DOTTED.finditer(text):
+            problem = dotted_name_problem(match.group(1))
+            if problem:
+                problems.append(f"{page.relative_to(ROOT)}:{_line(text, match.start())}: {problem}")
+    assert not problems, "\n".join(problems)
+
+
+def test_a_dotted_name_that_moved_is_reported():
+    assert dotted_name_problem("core.event_order.EventSequencer") is not None
+    assert dotted_name_problem("core.belief.event_order.EventSequencer") is None
+    assert dotted_name_problem("Navigator.propose") is None      # not a module path
 
 
 # ---- CLI defaults ---------------------------------------------------------------------------
