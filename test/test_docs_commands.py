@@ -347,15 +347,16 @@ def glossary_problems(root: Path = ROOT) -> list[str]:
     terms = glossary_terms(glossary)
     problems = []
     for page in pages(root):
-        if {"reference", "results"} & set(page.parts):    # generated: their sources' words
-            continue
+        # generated pages (the code's help, descriptors and result tables): their words are
+        # the code's, so only the retired words are looked for there
+        generated = bool({"reference", "results"} & set(page.parts))
         name = str(page.relative_to(root))
         raw = page.read_text(encoding="utf-8")
         text = _prose(raw)
         link = re.search(r"\]\((?:\.\./)?(?:docs/)?glossary\.md[)#]", raw)
         for term, pattern in terms.items():
-            if page == glossary:      # it defines them all (a definition may name a later one)
-                continue
+            if page == glossary or generated:  # the glossary defines them all (a definition
+                continue                       # may name a later one)
             limit = link.start() if link else len(raw)
             use = pattern.search(text)
             if use and use.start() < limit:
@@ -389,6 +390,17 @@ def test_a_term_used_before_the_glossary_link_is_reported(tmp_path):
     page.write_text("The oracle, first.\n\n" + page.read_text(encoding="utf-8"), encoding="utf-8")
     problems = [p for p in glossary_problems(root) if p.startswith("docs/bags.md")]
     assert problems == ["docs/bags.md:1: 'oracle' used before the page links docs/glossary.md"]
+
+
+def test_a_retired_word_in_a_generated_page_is_reported(tmp_path):
+    """The generated pages carry the code's own words (help, descriptors, result tables), so a
+    retired word there is one the code still prints."""
+    root = _copy_docs(tmp_path)
+    page = root / "docs" / "reference" / "commands.md"
+    page.write_text(page.read_text(encoding="utf-8") + "\nPrints the re-placement budget.\n",
+                    encoding="utf-8")
+    problems = [p for p in glossary_problems(root) if p.startswith("docs/reference/")]
+    assert len(problems) == 1 and "'re-placement'" in problems[0], problems
 
 
 def test_the_field_files_page_is_generated_from_the_files():
