@@ -374,3 +374,26 @@ def test_a_wrong_quoted_default_is_reported():
     problems = quoted_default_problems(text, pattern, flags)
     assert len(problems) == 1 and "quotes 70 for lightplace mission --steps, its default is 100" \
         in problems[0], problems
+
+
+# ---- the systems ----------------------------------------------------------------------------
+
+#: the words of docs/concepts.md's systems table for the settings' values
+_SYSTEM_WORDS = {"factor graph": "factor-graph", "residual GP": "gp", "Logprob": "logprob",
+                 "Every n": "every", "Nelder-Mead": "nelder-mead", "improved": "improved"}
+
+
+def test_the_systems_table_is_core_settings_systems():
+    """docs/concepts.md "The systems" (the page every command's --system help points to) shows
+    core.settings.SYSTEMS row for row, and names the default of mission and graph."""
+    from lightplace_ros.core.settings import DEFAULT_SYSTEM, SYSTEMS
+    text = (ROOT / "docs" / "concepts.md").read_text(encoding="utf-8")
+    section = text.split("## The systems", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| `([a-z-]+)` \| ([^|]+) \| ([^|]+) \| [a-z]+ =? ?([0-9.]+) \| "
+                      r"([^|]+) \| ([^|]+) \|$", section, re.M)
+    shown = {name: (_SYSTEM_WORDS[belief.strip()], _SYSTEM_WORDS[trigger.strip()], float(param),
+                    _SYSTEM_WORDS[placer.strip()]) for name, belief, trigger, param, placer, _
+             in rows}
+    assert shown == {name: (m, t, float(p), pl) for name, (m, t, p, pl) in SYSTEMS.items()}
+    default_rows = [name for name, *_, what in rows if "the default of `mission`" in what]
+    assert default_rows == [DEFAULT_SYSTEM]
