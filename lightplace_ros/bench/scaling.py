@@ -13,16 +13,17 @@ own (so its peak memory is its own):
   candidate maps) and a re-configuration after the unknown light is known (warm, from the
   first), with dimmable lights and positions only (brightness 1, the field case); the peak
   resident memory;
-* a short default mission (``measure``, the belief through its interface): the median
-  compute of one step (belief update, trigger statistic, planner snapshot, plan), by component;
-  the median placement of its re-configurations; the peak resident memory.
+* a short default mission (``scaling_steps.measure``, the belief through its interface): the
+  median and 95th percentile of the compute of one step (belief update, trigger statistic,
+  planner snapshot, plan), by component, with the process CPU time of a step beside them; the
+  median placement of its re-configurations; the peak resident memory.
 
 A size ``lightplace mission`` refuses (``core.footprint.grid_refusal``) gets one mission row
 with the refusal line and how long the command took to give it; one whose mission does not
 finish within ``TIMEOUT_SECONDS`` gets a row saying so. The last rows fit each column's growth
 with the free cells n (least squares of log cost on log n over the sizes that ran) and print
-the exponent. Budgets (issue 34) apply at 100x100: 100 ms per step, 10 s per re-configuration
-(belief + placement), 2 GB peak.
+the exponent. Budgets (issue 34) apply at 100x100: 100 ms per step (median), 200 ms (95th
+percentile), 10 s per re-configuration (belief + placement), 2 GB peak.
 """
 from __future__ import annotations
 
@@ -39,17 +40,16 @@ from pathlib import Path
 import numpy as np
 
 from lightplace_ros.bench import BenchRow
+from lightplace_ros.bench.scaling_steps import measure, mission_rows
 
 SIZES = (13, 25, 40, 57, 80, 100, 150)
 QUICK_SIZES = (13, 25)
 STEPS, QUICK_STEPS = 30, 10
 TIMEOUT_SECONDS = 900
 #: issue 34's budgets, at 100x100
-BUDGETS = {100: {"step": 0.100, "placement": 10.0, "memory": 2 * 2**30}}
+BUDGETS = {100: {"step": 0.100, "step_p95": 0.200, "placement": 10.0, "memory": 2 * 2**30}}
 #: free cells the cut-off maps are compared with the exact model on (seeded sample)
 ERROR_CELLS = 400
-#: the per-step components, in table order
-STEP_COMPONENTS = ("belief", "trigger", "snapshot", "planning")
 
 
 @contextlib.contextmanager
@@ -71,32 +71,6 @@ def level_for(size: int):
         yield str(path)
     finally:
         path.unlink(missing_ok=True)
-
-
-def measure(level: str, steps: int) -> dict:
-    """Run the mission on ``level`` (a name or a level file) in this process; its costs as
-    plain data."""
-    from lightplace_ros.core.mission import MissionSettings, run_mission
-    result = run_mission(MissionSettings(level=level, steps=steps))
-    free_cells = _free_cells(level)
-    per_step = result.step_seconds
-    plain = [s for s in per_step if "placement" not in s]
-    placements = [s["placement"] for s in per_step if "placement" in s]
-    initial = result.component_seconds.get("placement", 0.0) - sum(placements)
-    return {
-        "free_cells": free_cells,
-        "steps": steps,
-        "step": float(np.median([sum(s.values()) for s in per_step])),
-        "components": {c: float(np.median([s.get(c, 0.0) for s in plain] or [0.0]))
-                       for c in STEP_COMPONENTS},
-        "placement": float(np.median(placements)) if placements else initial,
-        "placements": len(placements), "initial_placement": initial,
-        "reconfiguration_step": float(np.median([sum(s.values()) for s in per_step
-                                                 if "placement" in s] or [0.0])),
-        "scenario": result.component_seconds.get("scenario", 0.0),
-        "basis": result.component_seconds.get("transport basis", 0.0),
-        "peak_bytes": peak_rss_bytes(),
-    }
 
 
 def peak_rss_bytes() -> int:
@@ -217,10 +191,6 @@ def _run_light(size: int) -> dict | str:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _ms(seconds: float) -> str:
-    return f"{seconds * 1e3:.1f} ms"
-
-
 def _error(e: dict) -> str:
     return f"rms {e['rms']:.2f}, max {e['max']:.2f} (mean {e['mean']:.1f})"
 
@@ -250,25 +220,6 @@ def light_rows(size: int, got: dict | str) -> list[BenchRow]:
                  f"(maps cached) {got['first_positions']:.2f} s; the belief's re-configuration "
                  "adds to it"),
         BenchRow(f"{name}: peak memory, light model and placement", got["peak_bytes"],
-                 budget.get("memory"), "VmHWM of its process", unit="bytes"),
-    ]
-
-
-def mission_rows(size: int, got: dict | str) -> list[BenchRow]:
-    name = f"scaling {size}x{size}"
-    if isinstance(got, str):
-        return [BenchRow(f"{name}: mission", float("nan"), None, got)]
-    budget = BUDGETS.get(size, {})
-    parts = ", ".join(f"{c} {_ms(v)}" for c, v in got["components"].items())
-    return [
-        BenchRow(f"{name}: compute per step (median of {got['steps']})", got["step"],
-                 budget.get("step"), f"{got['free_cells']} free cells; steps without a "
-                 f"placement: {parts}; a re-configuration step {got['reconfiguration_step']:.2f} s"),
-        BenchRow(f"{name}: one placement in the mission (median of {got['placements']})",
-                 got["placement"], None,
-                 f"initial placement {got['initial_placement']:.2f} s; world set-up: scenario "
-                 f"{got['scenario']:.1f} s, light model set-up {got['basis']:.1f} s"),
-        BenchRow(f"{name}: peak memory of the mission process", got["peak_bytes"],
                  budget.get("memory"), "VmHWM of its process", unit="bytes"),
     ]
 
@@ -309,7 +260,7 @@ def rows(quick: bool) -> list[BenchRow]:
         light = _run_light(size)
         mission = _run_size(size, steps)
         results[size] = {"light": light, "mission": mission}
-        out += light_rows(size, light) + mission_rows(size, mission)
+        out += light_rows(size, light) + mission_rows(size, mission, BUDGETS.get(size, {}))
     return out + growth_rows(results)
 
 
