@@ -212,7 +212,7 @@ _PATH = re.compile(r"`((?:[\w.*-]+/)+[\w.*-]+\.(?:py|yaml|yml|md|xml|json|txt|sh
 #: interface package (and the page's own folder)
 _BASES = (ROOT, ROOT / "lightplace_ros", ROOT / "lightplace_ros" / "core", ROOT / "msg_defs")
 #: paths of files outside the repository: the config folder's, the Kobuki driver's
-ELSEWHERE = {"levels/field.yaml", "config/kobuki_node_params.yaml"}
+ELSEWHERE = {"levels/field.yaml", "levels/field-no-unknown.yaml", "config/kobuki_node_params.yaml"}
 
 
 def path_problems(page: Path, root: Path = ROOT) -> list[str]:

@@ -129,7 +129,8 @@ def test_config_init_makes_the_folder_and_says_which_files(tmp_path, capsys):
     folder = tmp_path / "cfg"
     assert main(["config", "init", "--config-dir", str(folder)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines == [f"wrote {folder / 'field.yaml'}", f"wrote {folder / 'levels' / 'field.yaml'}"]
+    assert lines == [f"wrote {folder / 'field.yaml'}", f"wrote {folder / 'levels' / 'field.yaml'}",
+                     f"wrote {folder / 'levels' / 'field-no-unknown.yaml'}"]
     level = read_yaml(folder / "field.yaml")["/**"]["ros__parameters"]["level"]
     assert Path(level) == folder / "levels" / "field.yaml"
     assert field_params_file(folder) == folder / "field.yaml"

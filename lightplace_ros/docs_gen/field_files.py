@@ -46,9 +46,12 @@ def render() -> str:
         "",
         "For whoever edits the field settings: the two files a field run reads, as the package "
         "ships them. `lightplace config init` copies them into the config folder "
-        "(`~/.config/lightplace/field.yaml` and `levels/field.yaml`, or `$LIGHTPLACE_CONFIG_DIR`), "
-        "where they are edited; the copy's `level:` names the folder's level file. The field day "
-        "step by step: [../field-day.md](../field-day.md).",
+        "(`~/.config/lightplace/field.yaml` and `levels/field.yaml`; where the folder is: "
+        "[../glossary.md](../glossary.md)), where they are edited; the copy's `level:` names the "
+        "folder's level file. It also copies the paper's other room, "
+        "`levels/field-no-unknown.yaml` (`--level field-no-unknown`: the same grid and keys, five "
+        "configured lights and no unknown ones), where the same measured boxes and target lights "
+        "go. The field day step by step: [../field-day.md](../field-day.md).",
         "",
         "## The params file: `field.yaml`",
         "",
