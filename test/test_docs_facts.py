@@ -397,3 +397,52 @@ def test_the_systems_table_is_core_settings_systems():
     assert shown == {name: (m, t, float(p), pl) for name, (m, t, p, pl) in SYSTEMS.items()}
     default_rows = [name for name, *_, what in rows if "the default of `mission`" in what]
     assert default_rows == [DEFAULT_SYSTEM]
+
+
+# ---- the core's interfaces ------------------------------------------------------------------
+
+def core_interface_problems(text: str) -> list[str]:
+    """Every name docs/core-interfaces.md's table gives as a module's key API (``make_planner``,
+    ``Planner.plan``, ``LightConfiguration.validate``) is defined in that module (or in a
+    module beside it: ``ScenarioError`` of the level files is scenario.py's)."""
+    import importlib
+    import pkgutil
+    problems = []
+    for line in text.splitlines():
+        if not re.match(r"^\| `[\w/]+\.py`", line):
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        names = [n.replace("/", ".") for n in re.findall(r"`([\w/]+)\.py`", cells[0])]
+        modules = [importlib.import_module(f"lightplace_ros.core.{n}") for n in names]
+        package = importlib.import_module(modules[0].__name__.rpartition(".")[0])
+        beside = [importlib.import_module(f"{package.__name__}.{m.name}")
+                  for m in pkgutil.iter_modules(package.__path__)]
+        for api in re.findall(r"`([^`]+)`", cells[-1]):
+            match = re.match(r"([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*)", api)
+            if not match:
+                continue                 # `.unit_maps(...)`: a method of the one before
+            path = match.group(1).split(".")
+
+            def defines(module) -> bool:
+                obj = module
+                for part in path:
+                    if not hasattr(obj, part):
+                        return False
+                    obj = getattr(obj, part)
+                return True
+            if not any(defines(m) for m in modules) and not any(defines(m) for m in beside):
+                problems.append(f"{cells[0]}: `{api}`: {match.group(1)} is not defined there")
+    return problems
+
+
+def test_every_key_api_of_the_core_interfaces_page_exists():
+    text = (ROOT / "docs" / "core-interfaces.md").read_text(encoding="utf-8")
+    assert text.count("\n| `") > 15         # the table is there
+    problems = core_interface_problems(text)
+    assert not problems, "\n".join(problems)
+
+
+def test_a_renamed_core_function_is_reported():
+    row = "| `decision/planner.py` | POMCPOW | `plan_route(cell, snapshot, rng)`, `make_planner(name)` |"
+    assert core_interface_problems(row) == [
+        "`decision/planner.py`: `plan_route(cell, snapshot, rng)`: plan_route is not defined there"]
