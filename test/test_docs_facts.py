@@ -446,3 +446,79 @@ def test_a_renamed_core_function_is_reported():
     row = "| `decision/planner.py` | POMCPOW | `plan_route(cell, snapshot, rng)`, `make_planner(name)` |"
     assert core_interface_problems(row) == [
         "`decision/planner.py`: `plan_route(cell, snapshot, rng)`: plan_route is not defined there"]
+
+
+# ---- the topics bags.md describes -----------------------------------------------------------
+
+def _snapshot() -> dict:
+    import json
+    return json.loads((ROOT / "docs" / "reference" / "graph_interfaces.json").read_text(
+        encoding="utf-8"))
+
+
+def topic_table_problems(text: str, snapshot: dict) -> list[str]:
+    """bags.md's "What each topic carries" against the running graphs' snapshot: every topic
+    of a row is published in the graph the row names by the node it names, with one of the
+    row's types; every topic a lightplace node publishes (the rehearsal's stand-ins of the
+    Kobuki driver and the sensor aside) has a row."""
+    publishers: dict[tuple[str, str], dict[str, str]] = {}    # (graph, topic) -> node -> type
+    for graph in ("sim", "field"):
+        for node, interfaces in snapshot[graph].items():
+            for topic, types in interfaces["publishers"].items():
+                publishers.setdefault((graph, topic), {})[node] = types[0]
+    section = text.split("## What each topic carries", 1)[1].split("\n## ", 1)[0]
+    problems, shown = [], set()
+    for row in re.findall(r"^\| (`.*)$", section, re.M):
+        topics_cell, types_cell, _, by = [c.strip() for c in row.rstrip("|").split(" | ")]
+        if types_cell == "actions":
+            continue
+        topics = ["/" + t.lstrip("/") for t in re.findall(r"`([^`]+)`", topics_cell)]
+        shown.update(topics)
+        if by == "every mission node":
+            continue
+        # "`sim` (field: `turtlebot_bridge`)", "`planner`, `placer`" (one per topic),
+        # "`sim` (field: `desired_map` from `field_survey`)" (the field note on one topic only),
+        # "field: `field_survey`" (the field graph only)
+        sim_part, _, field_part = by.partition("field:")
+        sim_nodes = re.findall(r"`([^`]+)`", sim_part)
+        field_names = re.findall(r"`([^`]+)`", field_part)
+        noted = ["/" + n for n in field_names if "/" + n in topics]
+        field_nodes = [n for n in field_names if "/" + n not in topics]
+        pick = lambda nodes, i: nodes[i] if len(nodes) == len(topics) else nodes[0]  # noqa: E731
+        for i, topic in enumerate(topics):
+            expected = {"sim": pick(sim_nodes, i)} if sim_nodes else {}
+            if not field_part:
+                expected["field"] = pick(sim_nodes, i)      # the same node in both graphs
+            elif not noted or topic in noted:
+                expected["field"] = pick(field_nodes, i)
+            for graph, node in expected.items():
+                published = publishers.get((graph, topic), {})
+                if node not in published:
+                    problems.append(f"{topic}: not published by {node} in the {graph} graph "
+                                    f"(publishers: {sorted(published) or 'none'})")
+                elif published[node].rsplit("/", 1)[-1] not in {
+                        t.strip().split(" ")[0].rsplit("/", 1)[-1]
+                        for t in types_cell.split(",")}:
+                    problems.append(f"{topic}: type {published[node]}, the row says {types_cell}")
+    stand_ins = set(snapshot.get("rehearsal_only", {}))
+    ours = {topic for (graph, topic), nodes in publishers.items() if set(nodes) - stand_ins}
+    problems += [f"{topic}: published, but bags.md has no row for it" for topic in
+                 sorted(ours - shown)]
+    return problems
+
+
+def test_the_topic_table_of_bags_md_is_the_running_graphs():
+    text = (ROOT / "docs" / "bags.md").read_text(encoding="utf-8")
+    problems = topic_table_problems(text, _snapshot())
+    assert not problems, "\n".join(problems)
+
+
+def test_a_wrong_publisher_or_a_missing_row_is_reported():
+    text = (ROOT / "docs" / "bags.md").read_text(encoding="utf-8")
+    text = text.replace("| `lights` | MarkerArray (latched) | the placed lights | `placer` |",
+                        "| `lights` | MarkerArray (latched) | the placed lights | `belief` |")
+    text = re.sub(r"^\| `survey/route` .*\n", "", text, flags=re.M)
+    assert sorted(topic_table_problems(text, _snapshot())) == [
+        "/lights: not published by belief in the field graph (publishers: ['placer'])",
+        "/lights: not published by belief in the sim graph (publishers: ['placer'])",
+        "/survey/route: published, but bags.md has no row for it"]
