@@ -522,3 +522,23 @@ def test_a_wrong_publisher_or_a_missing_row_is_reported():
         "/lights: not published by belief in the field graph (publishers: ['placer'])",
         "/lights: not published by belief in the sim graph (publishers: ['placer'])",
         "/survey/route: published, but bags.md has no row for it"]
+
+
+def test_the_node_table_of_concepts_md_is_the_running_sim_graph():
+    """docs/concepts.md "The node graph": every topic or action a node's row names under "in"
+    is one it subscribes to or serves, under "out" one it publishes or sends goals to."""
+    snapshot = _snapshot()["sim"]
+    text = (ROOT / "docs" / "concepts.md").read_text(encoding="utf-8")
+    section = text.split("## The node graph", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| `([a-z_]+)`[^|]*\| (.*) \| (.*) \|$", section, re.M)
+    assert {node for node, _, _ in rows} == set(snapshot)
+    problems = []
+    for node, inputs, outputs in rows:
+        interfaces = snapshot[node]
+        for column, kinds, where in ((inputs, ("subscriptions", "action_servers"), "in"),
+                                     (outputs, ("publishers", "action_clients"), "out")):
+            have = {name for kind in kinds for name in interfaces[kind]}
+            problems += [f"{node} {where}: `{name}` is not one of its {' or '.join(kinds)}"
+                         for name in re.findall(r"`([^`]+)`", column)
+                         if "/" + name.lstrip("/") not in have]
+    assert not problems, "\n".join(problems)
