@@ -542,3 +542,28 @@ def test_the_node_table_of_concepts_md_is_the_running_sim_graph():
                          for name in re.findall(r"`([^`]+)`", column)
                          if "/" + name.lstrip("/") not in have]
     assert not problems, "\n".join(problems)
+
+
+#: (page, pattern whose groups quote the shipped field files, the (file, key) of each group)
+QUOTED_FIELD_SETTINGS = (
+    ("docs/field-day.md", r"13x13 grid at (0\.\d+) m, (\d+) steps, planner depth\s+(\d+)",
+     [("levels/field.yaml", "spacing"), ("field.yaml", "steps"), ("field.yaml", "planner_depth")]),
+    ("docs/field-day.md", r"`params/field\.yaml` sets (\d+) and (\d+)",
+     [("field.yaml", "max_reconfigurations"), ("field.yaml", "min_steps_between_reconfigurations")]),
+    ("docs/concepts.md", r"`params/field\.yaml` sets ([0-9.]+), so placer",
+     [("field.yaml", "fixed_brightness")]),
+)
+
+
+@pytest.mark.parametrize("page, pattern, keys", QUOTED_FIELD_SETTINGS,
+                         ids=[f"{p}:{k[0][1]}" for p, _, k in QUOTED_FIELD_SETTINGS])
+def test_a_field_setting_a_page_quotes_is_the_shipped_files(page, pattern, keys):
+    text = (ROOT / page).read_text(encoding="utf-8")
+    match = re.search(pattern, text)
+    assert match, f"{page} no longer quotes {keys}: update the row of QUOTED_FIELD_SETTINGS"
+    for (name, key), quoted in zip(keys, match.groups()):
+        data = yaml.safe_load((ROOT / "params" / name).read_text(encoding="utf-8"))
+        values = {}
+        _yaml_leaves(data, values)
+        assert any(_same(quoted, v) for v in values[key]), \
+            f"{page}: quotes {key} {quoted}, params/{name} sets {sorted(values[key])}"
