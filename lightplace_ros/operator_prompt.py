@@ -299,6 +299,7 @@ def _make_node(front_factory=None, **node_options):
 
     from lightplace_ros import conversions
     from lightplace_ros.core.light.lighting import LightConfiguration
+    from lightplace_ros.core.node_rules import rule
     from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
     from lightplace_ros.nodes.qos import LATCHED
     from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
@@ -310,7 +311,8 @@ def _make_node(front_factory=None, **node_options):
             settings, scenario = declare_mission_parameters(self)
             self.world = scenario.world
             self.timeout = declare_double(self, "response_timeout", 600.0,
-                                          "abort a request not confirmed within this long (s)", 0.0)
+                                          "abort a request not confirmed within this long (s)",
+                                          rule=rule("operator", "response_timeout"))
             self.feedback_period = declare_double(
                 self, "feedback_period", 1.0, "publish action feedback this often while the "
                 "operator works (s)", POLL_PERIOD_S)

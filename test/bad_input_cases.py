@@ -33,6 +33,12 @@ FILES = {
     "plain.txt": "text\n",
     "params_types.yaml": "light_sensor:\n  ros__parameters:\n    sensor_intensity_constant: abc\n",
     "params_line_format.yaml": "serial_lux:\n  ros__parameters:\n    line_format: '([0-9]+)(x)'\n",
+    # values a node's rule refuses (core.node_rules), refused before the start
+    "params_on_blocked.yaml": "planner:\n  ros__parameters:\n    on_blocked: sideways\n",
+    "params_everyone.yaml": "/**:\n  ros__parameters:\n    baud: 1234\n",
+    "params_int_double.yaml": "light_sensor:\n  ros__parameters:\n    pose_timeout: 1\n",
+    "params_yaw_nan.yaml": "turtlebot_bridge:\n  ros__parameters:\n    grid_yaw: .nan\n",
+    "params_section_list.yaml": "planner: [1, 2]\n",
 }
 _BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
@@ -361,6 +367,30 @@ OTHER = [
      "sensor_intensity_constant must be a number"),
     ("rehearse-params-line-format", ["rehearse", "--params-file",
                                      "{folder}/params_line_format.yaml"], USAGE, "line_format"),
+    # a node parameter its node's rule refuses, refused before the start (core.node_rules)
+    ("rehearse-params-on-blocked", ["rehearse", "--params-file", "{folder}/params_on_blocked.yaml"],
+     USAGE, "planner.on_blocked must be 'pause'"),
+    ("field-params-everyone-baud", ["field", "--params-file", "{folder}/params_everyone.yaml",
+                                    "--device", "/dev/null"], USAGE, "(for node serial_lux) must be one of"),
+    ("rehearse-params-int-for-double", ["rehearse", "--params-file",
+                                        "{folder}/params_int_double.yaml"], USAGE, "decimal point (1.0"),
+    ("rehearse-params-nan", ["rehearse", "--params-file", "{folder}/params_yaw_nan.yaml"], USAGE,
+     "grid_yaw must be a number (finite"),
+    ("field-params-section-list", ["field", "--params-file", "{folder}/params_section_list.yaml"],
+     USAGE, "section 'planner' must be a mapping"),
+    # a blank value is no value (read as a path it is the current folder)
+    ("graph-run-dir-blank", ["graph", "--run-dir", ""], USAGE, "--run-dir: must not be empty"),
+    ("bag-info-blank", ["bag-info", " "], USAGE, "bag: must not be empty"),
+    ("field-params-file-blank", ["field", "--params-file", ""], USAGE, "must not be empty"),
+    ("experiment-address-blank", [*_EXP, "{folder}/exp_x", "--address", ""], USAGE,
+     "--address: must not be empty"),
+    # a topic name that can match no topic (a file name, a dot, a digit first)
+    ("record-topic-file-name", ["record", "-o", "{folder}/t.mcap", "run.mcap"], USAGE,
+     "'run.mcap': not a ROS topic name"),
+    ("replay-topics-digit", ["replay", "--topics", "/1a", SAMPLE_BAG], USAGE, "not a ROS topic name"),
+    # the runs folder is checked, not made, before the other checks (it was made as ./~)
+    ("rehearse-runs-dir-file", ["rehearse", "--runs-dir", "{folder}/plain.txt/runs"], USAGE,
+     "is a file, not a folder"),
 ]
 
 CASES: list[Case] = [
@@ -369,6 +399,10 @@ CASES: list[Case] = [
     Case("record-param-refused", ["record", "-o", "{folder}/refused.mcap", "--ros-args", "-p",
                                   "flush_period:=abc"], USAGE, "lightplace record: parameter error: flush_period",
          status_lines=True),
+    # the recorder accepted a negative period (no rule); its rule is the flag's
+    Case("record-param-negative", ["record", "-o", "{folder}/negative.mcap", "--ros-args", "-p",
+                                   "flush_period:=-1.0"], USAGE,
+         "lightplace record: parameter error: flush_period must be a number > 0", status_lines=True),
     Case("rehearse-config-env-missing", ["rehearse"], USAGE, "no such folder",
          env={"LIGHTPLACE_CONFIG_DIR": "{folder}/no_such_config"}),
     *_environment_cases(),

@@ -336,3 +336,73 @@ def test_lightplace_operator_with_its_input_closed_exits_1_with_one_line(ros_iso
     assert lines[-1] == ("lightplace operator: the input (stdin) is closed: nobody can answer a "
                          "light request here; run lightplace operator in a terminal, or with --web")
     assert "Traceback" not in proc.stderr
+
+
+# --- node parameters the nodes refuse: refused before the start, by the node's own rule ------
+@pytest.mark.parametrize("command, section, line, named", [
+    ("rehearse", "planner", "on_blocked: sideways", "planner.on_blocked must be 'pause'"),
+    ("rehearse", "/**", "on_blocked: sideways", "/**.on_blocked (for node planner) must be"),
+    ("field", "serial_lux", "baud: 1234", "serial_lux.baud must be one of 9600,"),
+    ("rehearse", "field_survey", "survey_stride: 0", "field_survey.survey_stride must be >= 1"),
+    ("rehearse", "light_sensor", "buffer_timeout: 5", "written with a decimal point (5.0"),
+    ("rehearse", "turtlebot_bridge", "grid_yaw: .inf", "grid_yaw must be a number (finite"),
+    ("rehearse", "planner", None, "section 'planner' must be a mapping"),
+])
+def test_a_node_parameter_the_node_refuses_is_refused_before_a_folder_is_made(
+        tmp_path, monkeypatch, capsys, command, section, line, named):
+    """A params-file value a node refuses at its start (its rule in ``core.node_rules``), a
+    double written as a whole number (rcl types it an integer), a non-finite number, a
+    section that is no mapping: one line and exit 2 before the graph starts, no run folder
+    and nothing in the current folder (``--runs-dir`` was made there as a literal ``~``)."""
+    import yaml
+
+    from lightplace_ros.cli import main
+    from lightplace_ros.core.params import params_file
+    data = yaml.safe_load(params_file("field.yaml").read_text())
+    if line:
+        data.setdefault(section, {"ros__parameters": {}})["ros__parameters"].update(
+            yaml.safe_load(line))
+    else:
+        data[section] = [1, 2]
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(data))
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    argv = [command, "--params-file", str(params)]
+    if command == "field":
+        argv += ["--device", "/dev/null"]
+    start = time.process_time()
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and named in err, err
+    assert err.startswith(f"lightplace {command}: params file "), err
+    assert time.process_time() - start < 5.0
+    assert list(work.iterdir()) == [], "nothing made in the current folder"
+
+
+def test_the_node_and_the_pre_start_check_read_one_rule():
+    """The serial driver's speeds and the bridge's pose sources are the rules' (one
+    definition); a rule's words are what its refusal says."""
+    pytest.importorskip("rclpy")
+    from lightplace_ros.core.field.pose_source import SOURCES
+    from lightplace_ros.core.node_rules import BAUDS, POSE_SOURCES, rule, value_problems
+    from lightplace_ros.nodes import serial_lux_node
+    assert set(serial_lux_node._BAUDS) <= set(BAUDS) and 115200 in serial_lux_node._BAUDS
+    assert set(POSE_SOURCES) == set(SOURCES)
+    assert value_problems("serial_lux", {"baud": 1234}) == [
+        ("serial_lux", "baud", rule("serial_lux", "baud").problem(1234))]
+    assert value_problems("/**", {"baud": 115200, "on_blocked": "avoid", "unruled": 1}) == []
+
+
+def test_the_serial_node_refuses_a_baud_in_the_words_of_the_pre_start_check(ros_isolation):
+    import subprocess
+    import sys
+
+    from lightplace_ros.core.node_rules import rule
+    proc = subprocess.run([sys.executable, "-m", "lightplace_ros.nodes.serial_lux_node",
+                           "--ros-args", "-r", "__node:=serial_lux", "-p", "baud:=1234"],
+                          env=ros_isolation.env, capture_output=True, text=True, timeout=90)
+    assert proc.returncode == 2, proc.stderr
+    assert rule("serial_lux", "baud").problem(1234) in proc.stderr, proc.stderr

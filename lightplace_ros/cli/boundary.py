@@ -71,6 +71,29 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):
         raise UsageError(f"{message} (see {self.prog} --help)")
 
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, rest = super().parse_known_args(args, namespace)
+        self._refuse_blank_values(namespace)
+        return namespace, rest
+
+    def _refuse_blank_values(self, namespace) -> None:
+        """A text value given as '' or blanks (``--run-dir ''``, ``--params-file ' '``, a
+        bag ``''``) is refused: read as a path it is the current folder, read as a name it
+        matches nothing, and an empty one would be taken for "not given". An option whose
+        help says what ``''`` means (``--figure '' for none``) keeps it."""
+        for action in self._actions:
+            if (action.type not in (None, str) or action.nargs in (0, argparse.REMAINDER)
+                    or isinstance(action, argparse._SubParsersAction)
+                    or "''" in (action.help or "")):
+                continue
+            value = getattr(namespace, action.dest, None)
+            if value == action.default:
+                continue
+            for item in value if isinstance(value, list) else [value]:
+                if isinstance(item, str) and not item.strip():
+                    name = "/".join(action.option_strings) or action.dest
+                    self.error(f"argument {name}: must not be empty, got {item!r}")
+
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     """Appends ``(default: X)`` to an option's help unless it has no meaningful default (None,

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 from pathlib import Path
 
 from lightplace_ros.cli.boundary import UsageError
@@ -53,6 +54,22 @@ finite_float = _number_type(float, _finite(lambda v: True), "a finite number")
 unit_float = _number_type(float, _finite(lambda v: 0 <= v <= 1), "a number in 0..1")
 
 
+def ruled(rule):
+    """An argparse type that reads a value by a node's rule (``core.node_rules.Rule``), so the
+    flag refuses exactly what the node that gets it would refuse."""
+    convert = rule.kind if rule.kind in (int, float) else str
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not rule.accepts(value):
+            raise argparse.ArgumentTypeError(f"must be {rule.allowed}, got {text!r}")
+        return value
+    return parse
+
+
 def requested_domain_id(flag_value: int | None, fallback: int | None = None) -> int:
     """The run's ROS_DOMAIN_ID: ``--domain-id``, else a valid ``$ROS_DOMAIN_ID``, else
     ``fallback`` when given (0 for the real robot, the domain of the Kobuki driver started
@@ -92,9 +109,42 @@ def output_file(flag: str, path: str | Path, extensions: tuple[str, ...]) -> Pat
     return path
 
 
+#: a ROS topic name: tokens of letters, digits and _ (not starting with a digit) between
+#: single slashes, optionally absolute or private (``~/``)
+_TOPIC = re.compile(r"^(/|~/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+def topic_names(flag: str, names) -> list[str]:
+    """``names`` if each is a ROS topic name; UsageError naming the first that is not (a
+    file name, a word with a dot or a blank would match no topic and record or replay
+    nothing)."""
+    for name in names or ():
+        if not _TOPIC.match(name):
+            raise UsageError(f"{flag} {name!r}: not a ROS topic name (letters, digits and _ "
+                             f"between single slashes, not starting with a digit, e.g. "
+                             f"/step_report)")
+    return list(names or ())
+
+
+def folder_to_make(flag: str, path: str | Path) -> Path:
+    """``path`` (``~`` expanded) as a folder this run can make later or already has: every
+    part of it that exists is a folder and the deepest one is writable. Nothing is created,
+    so a usage error found after this check leaves no folder behind."""
+    path = Path(path).expanduser()
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise UsageError(f"{flag} {str(path)!r}: {str(existing)!r} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {str(path)!r}: {str(existing)!r} is not writable")
+    return path
+
+
 def output_folder(flag: str, path: str | Path) -> Path:
-    """A folder this run can write into, created (with its parents) if missing."""
-    path = Path(path)
+    """A folder this run can write into, created (with its parents) if missing (``~``
+    expanded)."""
+    path = Path(path).expanduser()
     if path.exists() and not path.is_dir():
         raise UsageError(f"{flag} {str(path)!r} is a file, not a folder")
     try:

@@ -109,7 +109,7 @@ def run_field(args: argparse.Namespace, options) -> int:
     except ConfigError as exc:      # a named config folder that is not there: no silent default
         raise UsageError(str(exc)) from None
     params_file = checks.yaml_mapping_file("--params-file", named)
-    runs_dir = args.runs_dir if args.resume else checks.output_folder("--runs-dir", args.runs_dir)
+    runs_dir = args.runs_dir if args.resume else checks.folder_to_make("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
     options = _with_system_and_level(args, options, params_file)
     if getattr(args, "seed", None) is not None:      # rehearse --seed

@@ -2,8 +2,11 @@
 36, "fail before the start"): a value the nodes would refuse after the start (exit 1, a dead
 run folder) or wait on forever is one line and exit 2 here, before a run folder is made.
 
-- the params file's values have the types of the package's ``params/field.yaml``
-  (``sensor_intensity_constant: abc``, ``steps: "three"``);
+- the params file has ROS's shape (node: ros__parameters: {name: value});
+- its values have the types of the package's ``params/field.yaml`` as ROS types them
+  (``sensor_intensity_constant: abc``, ``steps: "three"``, ``buffer_timeout: 5`` for a
+  double), and pass the rules the nodes declare their parameters with
+  (``core.node_rules``: ``planner: on_blocked: sideways``, ``serial_lux: baud: 1234``);
 - ``serial_lux.line_format`` compiles with one capturing group;
 - the level loads;
 - a real run's sensor device exists and is a character device (not a folder, a FIFO, a file);
@@ -12,10 +15,8 @@ run folder) or wait on forever is one line and exit 2 here, before a run folder 
 """
 from __future__ import annotations
 
-import os
 import re
 import socket
-import stat
 import sys
 from pathlib import Path
 
@@ -34,25 +35,16 @@ def _setting(parameters: dict, node: str, name: str, default=None):
     return default
 
 
-def _kind(value) -> str | None:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    if isinstance(value, str):
-        return "str"
-    return None
-
-
-_SAYS = {"bool": "true or false", "int": "a whole number", "float": "a number",
-         "str": "a string"}
+def _kind(value) -> type | None:
+    return next((kind for kind in (bool, int, float, str) if isinstance(value, kind)), None)
 
 
 def check_value_types(parameters: dict, path: Path) -> None:
     """Each value of ``parameters`` that the package's ``params/field.yaml`` also sets must
-    have its type there (a whole number where it has one; a number for a float)."""
+    have its kind there, as ROS types it (``core.node_rules.Rule``: a whole number where it
+    has one; a finite number with a decimal point for a double, which a node refuses as a
+    whole number)."""
+    from lightplace_ros.core.node_rules import Rule
     from lightplace_ros.core.params import params_file, read_yaml
     try:
         reference = read_yaml(params_file("field.yaml"))
@@ -67,11 +59,24 @@ def check_value_types(parameters: dict, path: Path) -> None:
             continue
         for name, value in values.items():
             model = _setting(reference, str(section), name, missing)
-            want, got = _kind(model), _kind(value)
-            if model is missing or want is None or want == got or (want, got) == ("float", "int"):
-                continue
-            raise UsageError(f"params file {path}: {section}.{name} must be {_SAYS[want]} "
-                             f"(like the package's {model!r}), got {value!r}")
+            want = None if model is missing else _kind(model)
+            problem = Rule(want).problem(value) if want is not None else None
+            if problem:
+                raise UsageError(f"params file {path}: {section}.{name} {problem} (the "
+                                 f"package's params/field.yaml has {model!r})")
+
+
+def check_node_values(parameters: dict, path: Path) -> None:
+    """Each value a node's rule (``core.node_rules.RULES``, what the node declares its
+    parameter with) refuses is refused here, before the start: ``planner: on_blocked:
+    sideways``, ``serial_lux: baud: 1234``; a ``/**`` value against every node's rule."""
+    from lightplace_ros.core.node_rules import value_problems
+    for section, body in parameters.items():
+        values = body.get("ros__parameters") if isinstance(body, dict) else None
+        for node, name, problem in value_problems(str(section), values or {}):
+            where = f"{section}.{name}" + (f" (for node {node})" if section == "/**" else "")
+            raise UsageError(f"params file {path}: {where} {problem}; the node would refuse "
+                             f"it at its start")
 
 
 def check_line_format(parameters: dict, path: Path) -> None:
@@ -97,18 +102,8 @@ def check_level(parameters: dict) -> None:
 
 def device_problem(device: str) -> str | None:
     """Why ``device`` cannot be a serial sensor, or None."""
-    try:
-        mode = os.stat(device).st_mode
-    except FileNotFoundError:
-        return ("no such device (is the sensor plugged in? `ls /dev/ttyACM* /dev/ttyUSB*` "
-                "lists the serial devices)")
-    except OSError as exc:
-        return exc.strerror or str(exc)
-    if stat.S_ISDIR(mode):
-        return "is a folder, not a device"
-    if not stat.S_ISCHR(mode):
-        return "is not a character device (a serial sensor is one, e.g. /dev/ttyACM0)"
-    return None
+    from lightplace_ros.core.params import path_kind_problem
+    return path_kind_problem(device, "device")
 
 
 def check_device(device: str, flag: bool) -> None:
@@ -144,11 +139,15 @@ def check_before_start(path: Path, options, part: str, device_flag: bool = False
     """Every check above for a run of ``options`` on the params file at ``path``, for the
     nodes of ``part`` (``device_flag``: the device came from ``--device``)."""
     from lightplace_ros.core.params import read_yaml
+    from lightplace_ros.field_graph import FieldRunError, check_parameter_sections
     try:
         parameters = read_yaml(path)
-    except ValueError as exc:
-        raise UsageError(f"params file {exc}") from None
+        check_parameter_sections(parameters, path)
+    except (ValueError, FieldRunError) as exc:
+        raise UsageError(str(exc) if isinstance(exc, FieldRunError) else f"params file {exc}") \
+            from None
     check_value_types(parameters, path)
+    check_node_values(parameters, path)
     check_level(parameters)
     robot, workstation = part in ("all", "robot"), part in ("all", "workstation")
     if robot:

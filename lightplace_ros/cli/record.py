@@ -20,13 +20,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("topics", nargs="*", help="topics to record (default: all discovered)")
     parser.add_argument("-o", "--output", required=True, help="the .mcap file to write")
     parser.add_argument("--force", action="store_true", help="overwrite an existing bag")
-    parser.add_argument("--flush-period", type=checks.positive_float, default=1.0,
+    from lightplace_ros.core.node_rules import rule
+    parser.add_argument("--flush-period", type=checks.ruled(rule("recorder", "flush_period")),
+                        default=1.0,
                         help="write the open chunk out after this many seconds (crash safety)")
     parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[], dest="ros_args",
                         help="extra ROS arguments for the recorder node")
 
 
 def run(args: argparse.Namespace) -> int:
+    checks.topic_names("topic", args.topics)
     output = checks.output_file("-o", args.output, checks.BAG_EXTENSIONS)
     if output.exists() and not args.force:
         raise UsageError(f"-o {str(output)!r} exists; --force overwrites it")

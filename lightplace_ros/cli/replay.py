@@ -56,6 +56,7 @@ def _bag_after_topics(args: argparse.Namespace) -> None:
         raise UsageError("the following arguments are required: bag")
     if args.topics == []:
         raise UsageError("--topics needs at least one topic before the bag")
+    checks.topic_names("--topics", args.topics)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -51,22 +51,42 @@ def params_file(name: str) -> Path:
     return share_file(f"params/{name}")
 
 
-def not_a_regular_file(path: str | Path) -> str | None:
-    """Why ``path`` cannot be read as an input file (``no such file``, ``is a folder``, ``is
-    not a regular file``: a FIFO or device would block or never end), or None. Checked
-    before opening: opening a FIFO waits for a writer."""
+#: what path_kind_problem wants -> (its noun, the stat test, why another kind will not do,
+#: what a missing one is called)
+_PATH_KINDS = {
+    "file": ("file", "S_ISREG", "is not a regular file (a FIFO, socket or device)",
+             "no such file"),
+    "device": ("device", "S_ISCHR", "is not a character device (a serial sensor is one, e.g. "
+               "/dev/ttyACM0)", "no such device (is the sensor plugged in? `ls /dev/ttyACM* "
+               "/dev/ttyUSB*` lists the serial devices)"),
+    "folder": ("folder", "S_ISDIR", "is a file, not a folder", "no such folder"),
+}
+
+
+def path_kind_problem(path: str | Path, want: str) -> str | None:
+    """Why ``path`` is not what is wanted (``want``: "file", a regular file to read;
+    "device", a character device such as a serial sensor; "folder"), or None: missing, a
+    folder where a file or device is wanted, another kind, or the reason stat gives.
+    Checked before opening: opening a FIFO waits for a writer, reading a device never ends."""
     import stat
+    noun, test, wrong_kind, missing = _PATH_KINDS[want]
     try:
-        mode = Path(path).stat().st_mode
+        mode = os.stat(path).st_mode
     except FileNotFoundError:
-        return "no such file"
-    except OSError as exc:
-        return exc.strerror or str(exc)
-    if stat.S_ISDIR(mode):
-        return "is a folder, not a file"
-    if not stat.S_ISREG(mode):
-        return "is not a regular file (a FIFO, socket or device)"
+        return missing
+    except (OSError, ValueError) as exc:     # ValueError: a NUL byte in the path
+        return getattr(exc, "strerror", None) or str(exc)
+    if want != "folder" and stat.S_ISDIR(mode):
+        return f"is a folder, not a {noun}"
+    if not getattr(stat, test)(mode):
+        return wrong_kind
     return None
+
+
+def not_a_regular_file(path: str | Path) -> str | None:
+    """Why ``path`` cannot be read as an input file, or None (``path_kind_problem(path,
+    "file")``)."""
+    return path_kind_problem(path, "file")
 
 
 def read_yaml(path: str | Path):

@@ -226,10 +226,14 @@ def _node_name(args: Sequence[str] | None) -> str:
 
 
 def declare(node: Node, name: str, default, check: Callable[[object], bool] | None = None,
-            allowed: str = "", *, description: str):
+            allowed: str = "", *, description: str, rule=None):
     """Declare parameter ``name`` with a descriptor (``description``: what it is for, its units
     and what its values mean; ``allowed`` as its ``additional_constraints``) and return its
-    value; raise ParameterError saying what is ``allowed`` when ``check(value)`` is false."""
+    value; raise ParameterError saying what is ``allowed`` when ``check(value)`` is false.
+    ``rule`` (a ``core.node_rules.Rule``, the definition the CLI's pre-start checks read too)
+    gives both ``check`` and ``allowed``."""
+    if rule is not None:
+        check, allowed = rule.accepts, rule.allowed
     descriptor = ParameterDescriptor(description=description, additional_constraints=allowed)
     try:
         value = node.declare_parameter(name, default, descriptor).value

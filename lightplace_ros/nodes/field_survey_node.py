@@ -64,6 +64,7 @@ from lightplace_ros.core.field.survey import SurveyRoute, survey_route, worth_re
 from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment, configuration_dict
 from lightplace_ros.core.settings import system_of
 from lightplace_ros.nodes._goals import ResentGoal
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
@@ -89,12 +90,12 @@ class FieldSurveyNode(Node):
         self.simulated_truth = declare(self, "simulated_truth", False, description="true (a "
                                        "rehearsal): add the noise-free simulated light of each "
                                        "surveyed cell and its RMSE to the result")
-        self.survey_budget = declare(self, "survey_budget", 0, lambda v: v >= 0, ">= 0",
-                                     description="survey at most this many cells, spread over "
+        self.survey_budget = declare(self, "survey_budget", 0,
+                                     rule=rule("field_survey", "survey_budget"), description="survey at most this many cells, spread over "
                                      "the free cells (core.field.survey.survey_cells); 0: every "
                                      "cell (the paper's survey)")
-        self.survey_stride = declare(self, "survey_stride", 1, lambda v: v >= 1, ">= 1",
-                                     description="survey every k-th column and row of cells "
+        self.survey_stride = declare(self, "survey_stride", 1,
+                                     rule=rule("field_survey", "survey_stride"), description="survey every k-th column and row of cells "
                                      "(from cell 0); 1: every cell")
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "

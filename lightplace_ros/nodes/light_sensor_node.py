@@ -47,6 +47,7 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.light.scenario import INTENSITY_CONSTANT
 from lightplace_ros.core.field.sensor_buffer import StopBuffer
 from lightplace_ros.nodes.qos import HISTORY, LATCHED, READINGS
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import declare_checkpoint, declare_double
@@ -60,21 +61,25 @@ class LightSensorNode(Node):
         self.saturation = declare_double(self, "saturation", 1e6,
                                          "readings at or above this value are dropped (sensor units)", 0.0)
         self.variance = declare_double(self, "measurement_variance", 1.0,
-                                       "variance attached to each measurement (sensor units^2)", 0.0)
+                                       "variance attached to each measurement (sensor units^2)",
+                                       rule=rule("light_sensor", "measurement_variance"))
         self.pose_timeout = declare_double(self, "pose_timeout", 1.0,
-                                           "a pose older than this (s) is not fresh", 0.0)
+                                           "a pose older than this (s) is not fresh",
+                                           rule=rule("light_sensor", "pose_timeout"))
         self.buffer_size = declare(
-            self, "buffer_size", 1, lambda v: v >= 1, ">= 1", description="readings per "
+            self, "buffer_size", 1, rule=rule("light_sensor", "buffer_size"), description="readings per "
             "measurement: 1 = each reading is one (sim); N > 1 = the median of N readings "
             "taken after each stop (field, a streaming driver)")
         self.settle_time = declare_double(
             self, "settle_time", 0.2, "buffered mode: readings taken this long after the stop "
             "count, earlier ones were still integrating light from the move (s)", 0.0, 10.0)
         self.buffer_timeout = declare_double(
-            self, "buffer_timeout", 5.0, "report a silent sensor after this long at a stop (s)", 0.0)
+            self, "buffer_timeout", 5.0, "report a silent sensor after this long at a stop (s)",
+            rule=rule("light_sensor", "buffer_timeout"))
         sensor_constant = declare_double(
             self, "sensor_intensity_constant", 0.0,
-            "calibrated sensor units at 1 m from a light at full brightness; 0 = model units", 0.0)
+            "calibrated sensor units at 1 m from a light at full brightness; 0 = model units",
+            rule=rule("light_sensor", "sensor_intensity_constant"))
         if 0.0 < sensor_constant < 1e-9:
             raise ParameterError(f"sensor_intensity_constant must be 0 or > 0, got {sensor_constant}")
         self.scale = INTENSITY_CONSTANT / sensor_constant if sensor_constant > 0 else 1.0

@@ -89,18 +89,30 @@ def declare_mission_parameters(node) -> tuple[MissionSettings, Scenario]:
 
 
 def declare_double(node, name: str, default: float, description: str, low: float = 0.0,
-                   high: float = 1e12) -> float:
-    """Declare a bounded double parameter; ParameterError naming it when out of range."""
+                   high: float = 1e12, *, rule=None) -> float:
+    """Declare a bounded double parameter; ParameterError naming it when out of range.
+    ``rule`` (a ``core.node_rules.Rule``, the definition the CLI's pre-start checks read too)
+    gives the range instead of ``low`` and ``high``, and its words the descriptor's
+    ``additional_constraints``."""
+    if rule is not None:
+        low, high = rule.float_range
     descriptor = ParameterDescriptor(
         description=description, read_only=True, type=ParameterType.PARAMETER_DOUBLE,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-    return float(_checked(node, name, float(default), descriptor))
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+        additional_constraints=rule.allowed if rule is not None else "")
+    value = float(_checked(node, name, float(default), descriptor))
+    problem = rule.problem(value) if rule is not None else None
+    if problem:
+        raise ParameterError(f"parameter '{name}' {problem}")
+    return value
 
 
 def declare_grid_frame(node) -> GridFrame:
     """Declare where the grid sits in the frame of the robot's poses (``grid_origin_x``,
     ``grid_origin_y``, ``grid_yaw``: the Turtlebot bridge's transform) and return it."""
-    return GridFrame(*(float(declare(node, name, 0.0, description=description))
+    from lightplace_ros.core.node_rules import rule
+    return GridFrame(*(float(declare(node, name, 0.0, description=description,
+                                     rule=rule("turtlebot_bridge", name)))
                        for name, description in _GRID_FRAME))
 
 

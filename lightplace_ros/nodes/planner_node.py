@@ -57,6 +57,7 @@ from lightplace_ros.core.field.goal_reasons import GoalReason, cell_in_the_way
 from lightplace_ros.core.mission import Navigator, ProposedPlan
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._pause import Pause
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
@@ -72,9 +73,7 @@ class PlannerNode(Node):
         self.world = scenario.world
         self.steps = settings.steps
         self.navigator = Navigator(scenario, settings, settings.rng("planner"))
-        self.on_blocked = declare(self, "on_blocked", "pause", lambda v: v in ("pause", "avoid"),
-                                  "'pause' (a failed goal pauses the mission) or 'avoid' (its "
-                                  "cell is blocked and the planner plans around it)",
+        self.on_blocked = declare(self, "on_blocked", "pause", rule=rule("planner", "on_blocked"),
                                   description="what a failed go_to_cell goal (the robot could "
                                   "not reach the cell) does: pause the mission or avoid the cell")
         self.cell: int | None = None   # the robot's, then the latest goal's: from step 0's pose

@@ -34,6 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from lightplace_ros.bag.writer import CHUNK_SIZE, FLUSH_PERIOD_S, BagWriter
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import ParameterError, command_line_parameters, declare
 
 MISSION_METADATA = "lightplace_mission"
@@ -89,9 +90,10 @@ class RecorderNode(Node):
         self.wanted = [t if t.startswith("/") else "/" + t for t in declare(
             self, "topics", [""], description="topics to record; empty = every topic it "
             "discovers except /rosout, /parameter_events and hidden ones") if t]
-        chunk_size = declare(self, "chunk_size", CHUNK_SIZE, description="a chunk is written "
-                             "out when it holds this many bytes")
-        flush_period = declare(self, "flush_period", FLUSH_PERIOD_S, description="a chunk is "
+        chunk_size = declare(self, "chunk_size", CHUNK_SIZE, rule=rule("recorder", "chunk_size"),
+                             description="a chunk is written out when it holds this many bytes")
+        flush_period = declare(self, "flush_period", FLUSH_PERIOD_S,
+                               rule=rule("recorder", "flush_period"), description="a chunk is "
                                "written out when its oldest message is this old (s): a killed "
                                "recorder loses at most this much")
         if not overwrite:   # every parameter checked first: a refused one leaves no file

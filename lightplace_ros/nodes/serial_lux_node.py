@@ -37,12 +37,12 @@ from lightplace_ros.core.field.serial_lines import (DEFAULT_LINE_FORMAT, SKIP_RE
                                                    Skipped, compile_line_format)
 from lightplace_ros.nodes._spin import (EXIT_PARAMETER_ERROR, NodeFinished, ParameterError, declare,
                                         run_node)
+from lightplace_ros.core.node_rules import BAUDS, rule
 from lightplace_ros.nodes.mission_parameters import declare_double
 from lightplace_ros.nodes.diagnostics import ERROR, OK, NodeDiagnostics
 from lightplace_ros.nodes.qos import READINGS
 
-_BAUDS = {b: getattr(termios, f"B{b}") for b in (9600, 19200, 38400, 57600, 115200, 230400)
-          if hasattr(termios, f"B{b}")}
+_BAUDS = {b: getattr(termios, f"B{b}") for b in BAUDS if hasattr(termios, f"B{b}")}
 _UNPLUGGED = {errno.EIO, errno.ENXIO, errno.ENODEV, errno.EBADF}
 SKIP_LOG_PERIOD_S = 5.0
 #: a problem that lasts (a device that stays unreadable) is said again this often (s)
@@ -81,20 +81,21 @@ def open_device(device: str) -> int:
 class SerialLuxNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_serial_lux", **node_options)
-        self.device = declare(self, "device", "/dev/ttyACM0", lambda v: bool(v), "a device path",
+        self.device = declare(self, "device", "/dev/ttyACM0", rule=rule("serial_lux", "device"),
                               description="serial device of the lux sensor's microcontroller "
                               "(one reading per line)")
-        self.baud = declare(self, "baud", 115200, lambda v: v in _BAUDS,
-                            f"one of {sorted(_BAUDS)}", description="serial speed (baud) set "
+        self.baud = declare(self, "baud", 115200, rule=rule("serial_lux", "baud"),
+                            description="serial speed (baud) set "
                             "on the device when it is a terminal")
         self.silence_timeout = declare_double(self, "silence_timeout", 2.0,
-                                              "report a silent sensor after this long (s)", 0.0)
+                                              "report a silent sensor after this long (s)",
+                                              rule=rule("serial_lux", "silence_timeout"))
         self.reopen_period = declare_double(self, "reopen_period", 1.0,
-                                            "retry opening a missing device this often (s)", 0.0)
+                                            "retry opening a missing device this often (s)",
+                                            rule=rule("serial_lux", "reopen_period"))
         self.reading_variance = declare_double(
-            self, "reading_variance", 0.0, "variance put in each Illuminance (0 = unknown)", 0.0)
-        if self.silence_timeout <= 0 or self.reopen_period <= 0:
-            raise ParameterError("silence_timeout and reopen_period must be > 0")
+            self, "reading_variance", 0.0, "variance put in each Illuminance (0 = unknown)",
+            rule=rule("serial_lux", "reading_variance"))
         line_format = declare(self, "line_format", DEFAULT_LINE_FORMAT, description="regex a "
                               "line must match to be a reading, its one capturing group the "
                               "number; default: a number with an optional lx/lux")

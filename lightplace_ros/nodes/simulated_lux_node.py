@@ -47,6 +47,7 @@ from lightplace_ros.core.field.pose_source import yaw_of
 from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_noise,
                                                          reading_line)
 from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_double, declare_grid_frame,
@@ -78,8 +79,7 @@ class SimulatedLuxNode(Node):
             "sensor units at 1 m from a light at full brightness (params/field.yaml's)", 1e-9)
         self.noise_std = declare_double(self, "noise_std", 1.0,
                                         "std of each reading's noise (model units; 0 = none)")
-        self.cycle = declare(self, "cycle", 15, lambda v: v >= 1, ">= 1 (the light sensor's "
-                             "buffer_size: its median is then the same whichever lines it took)",
+        self.cycle = declare(self, "cycle", 15, rule=rule("simulated_lux", "cycle"),
                              description="lines per noise cycle of a dwell: set it to the "
                              "light sensor's buffer_size")
         rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)

@@ -79,6 +79,7 @@ from lightplace_ros.core.field.pose_source import (DRIVE, LOST, SOURCES, WAIT, J
 from lightplace_ros.core.field.safety import (Hazards, battery_volts, behind_is_free,
                                               check_battery_limits)
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
+from lightplace_ros.core.node_rules import RULES, rule
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, OK, WARN, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
@@ -105,8 +106,8 @@ class TurtlebotBridgeNode(Node):
         settings, scenario = declare_mission_parameters(self)
         self.world = scenario.world
         self.frame = declare_grid_frame(self)
-        self.source = declare(self, "pose_source", "odom", lambda v: v in SOURCES,
-                              f"one of {', '.join(SOURCES)}", description="where the robot's "
+        self.source = declare(self, "pose_source", "odom",
+                              rule=rule("turtlebot_bridge", "pose_source"), description="where the robot's "
                               "pose comes from: odom (odometry), amcl_pose (AMCL, odometry "
                               "between its corrections) or mocap (motion capture on pose)")
         odom_frame = declare(self, "odom_frame", "odom", description="frame of the odometry "
@@ -209,10 +210,12 @@ class TurtlebotBridgeNode(Node):
                 ("stall_timeout", "no progress for this long -> blocked (s)"),
                 ("stall_distance", "distance decrease that counts as progress (m)"),
                 ("stall_angle", "heading-error decrease that counts as progress (rad)")):
-            values[name] = declare_double(self, name, getattr(defaults, name), description)
+            values[name] = declare_double(self, name, getattr(defaults, name), description,
+                                          rule=RULES["turtlebot_bridge"].get(name))
         values["timeout"] = declare_double(self, "goal_timeout", defaults.timeout,
                                            "a goal fails when not reached within this long "
-                                           "per move of its route (s)")
+                                           "per move of its route (s)",
+                                           rule=rule("turtlebot_bridge", "goal_timeout"))
         try:
             return ControllerParams(**values).validate()
         except ValueError as exc:
