@@ -53,3 +53,45 @@ def test_graph_equals_in_process_mission(ros_isolation):
     rebuilt = rebuild(bag)
     assert rebuilt["compared"] == rebuilt["recorded"] >= settings.steps
     assert rebuilt["max_mean_diff"] == 0.0 and rebuilt["max_std_diff"] == 0.0
+
+
+#: a hall just past the dense belief's limit (2086 free cells > dense_limit / 2 = 2000): the
+#: sparse belief, the planner's covariance block and the cut-off light model, with few lights
+SPARSE_LEVEL = """name: sparse46
+grid: [46, 46]
+spacing: 0.35
+n_unknown_lights: 1
+n_configured_lights: 2
+unknown_brightness: 0.5
+reflectivity: 0.35
+light_cutoff: 5.0
+obstacles:
+- box: [8.0, 8.0, 1.05, 3.5]
+target_lights:
+- [4.0, 8.0]
+- [12.0, 8.0]
+"""
+
+
+@pytest.mark.slow(reason="a graph start on a 46x46 hall and its in-process oracle: 89 s wall, "
+                         "13.5 s CPU (own and children) at a load of 43 on 2 cores")
+def test_graph_equals_in_process_mission_on_the_sparse_belief_path(ros_isolation, tmp_path):
+    """Past ``dense_limit`` the belief node's snapshot is the block of the reachable cells
+    (``core.mission.BLOCK_SNAPSHOT_ABOVE``) and the belief the sparse posterior: the graph's
+    result is still the mission's bit for bit, through a re-configuration (step 2) and a step
+    planned on it (step 3)."""
+    from lightplace_ros.core.belief.params import load_belief_params
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.core.mission import BLOCK_SNAPSHOT_ABOVE
+    from lightplace_ros.core.params import params_file
+    level = tmp_path / "sparse46.yaml"
+    level.write_text(SPARSE_LEVEL)
+    settings = MissionSettings(level=str(level), steps=3, trigger="every", trigger_param=2)
+    oracle = run_mission(settings).to_json_dict(timings=False)
+    free = make_scenario(str(level), settings.env_seed, settings.seed).world.free_cells.size
+    dense_limit = load_belief_params(params_file("belief.yaml"))[0].dense_limit
+    assert 2 * free > dense_limit and free > BLOCK_SNAPSHOT_ABOVE
+    assert oracle["placement_steps"] == [0, 2]
+    graph = run_graph(settings, timeout=240, run_dir=ros_isolation.run_dir,
+                      domain_id=ros_isolation.domain_id)
+    assert {k: v for k, v in graph.items() if k in oracle} == oracle
