@@ -1,21 +1,22 @@
 """Facts the hand-written docs quote from the code, checked against the code (issue 35's
 "docs that cannot drift", for what the command check of test_docs_commands.py cannot see).
 
-Pure and fast (no ROS graph, no node process): the node parameters come from the generated
+Pure and fast (no ROS graph, no node process): node parameters come from the generated
 docs/reference/nodes.md (test_reference_docs.py keeps it equal to the nodes' own descriptors),
-the CLI defaults from the ``lightplace`` parsers, the pins from requirements/*.txt.
+interfaces from the running graphs' snapshot docs/reference/graph_interfaces.json (kept by
+test_graph_docs.py), CLI defaults from the ``lightplace`` parsers, pins from requirements/.
 
-- **Pins**: every ``package==version`` a page shows is the pin of requirements/.
-- **Parameters**: a value quoted beside a parameter's name (```backoff_distance`` (0.05 m)`,
-  ```odom_timeout``, 1 s`, ```buffer_size`` 15`, ```light_cutoff: 10```) is that parameter's
-  default in the node (nodes.md) or a value a shipped params or level file (params/) sets; a
-  name quoted with a value, or set with ``name:=value``, is a node parameter, a params or level
-  file key or a launch argument.
-- **Files**: every source, params or docs file a page names by its path (```core/field/survey.py```,
-  ```params/levels/README.md```) exists, and so does every module or attribute a page names by
-  its dotted name (```core.mission.run_mission```).
-- **CLI defaults**: the defaults the prose pages quote for a flag (QUOTED_DEFAULTS) are the
-  parsers' (or, where the parser's default is None, the one its help names).
+- Pins: every ``package==version`` a page shows is the pin of requirements/.
+- Parameters: a value quoted beside a parameter's name (backoff_distance (0.05 m),
+  odom_timeout, 1 s; buffer_size 15; light_cutoff: 10) is that parameter's default in the
+  node or a value a shipped params or level file sets; a name quoted with a value, or set
+  with ``name:=value``, is a node parameter, a params or level file key or a launch argument.
+- Names: every source, params or docs file a page names by its path exists, every dotted
+  module or attribute name resolves, every key API of core-interfaces.md is defined.
+- Tables: concepts.md's systems (core.settings.SYSTEMS) and node table (the sim graph),
+  bags.md's topics (both graphs).
+- Quoted settings: the CLI defaults (QUOTED_DEFAULTS) and shipped field settings
+  (QUOTED_FIELD_SETTINGS) the prose quotes are the parsers' and params/'s.
 """
 from __future__ import annotations
 
