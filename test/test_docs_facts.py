@@ -444,7 +444,8 @@ def test_every_key_api_of_the_core_interfaces_page_exists():
 
 
 def test_a_renamed_core_function_is_reported():
-    row = "| `decision/planner.py` | POMCPOW | `plan_route(cell, snapshot, rng)`, `make_planner(name)` |"
+    row = ("| `decision/planner.py` | POMCPOW | `plan_route(cell, snapshot, rng)`, "
+           "`make_planner(name)` |")
     assert core_interface_problems(row) == [
         "`decision/planner.py`: `plan_route(cell, snapshot, rng)`: plan_route is not defined there"]
 
@@ -550,7 +551,8 @@ QUOTED_FIELD_SETTINGS = (
     ("docs/field-day.md", r"13x13 grid at (0\.\d+) m, (\d+) steps, planner depth\s+(\d+)",
      [("levels/field.yaml", "spacing"), ("field.yaml", "steps"), ("field.yaml", "planner_depth")]),
     ("docs/field-day.md", r"`params/field\.yaml` sets (\d+) and (\d+)",
-     [("field.yaml", "max_reconfigurations"), ("field.yaml", "min_steps_between_reconfigurations")]),
+     [("field.yaml", "max_reconfigurations"),
+      ("field.yaml", "min_steps_between_reconfigurations")]),
     ("docs/concepts.md", r"`params/field\.yaml` sets ([0-9.]+), so placer",
      [("field.yaml", "fixed_brightness")]),
 )

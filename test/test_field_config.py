@@ -71,3 +71,22 @@ def test_a_resumed_start_numbers_its_bag_and_logs_after_every_earlier_start(tmp_
     save_checkpoint(run.checkpoint("planner"), {"step": 0, "run_id": run.run_id})
     again = prepare_run(field_params_file(), FieldOptions(), tmp_path / "runs", resume=run.folder)
     assert again.bag.name == "bag_2.mcap" and again.log_dir.name == "start_2"
+
+
+def test_calibration_writes_the_reflectivity_into_both_rooms_of_the_config_folder(tmp_path):
+    """The paper's two field rooms have the same boxes: a fitted reflectivity goes into the
+    config folder's levels/field.yaml and levels/field-no-unknown.yaml alike (it went into the
+    first only, so a field-no-unknown run kept the package's 0.63)."""
+    from lightplace_ros.cli import main
+    config = tmp_path / "config"
+    readings = tmp_path / "r.csv"
+    # a wall 0.5 m behind the light at 1.5 m (path 2.5 m) with reflectivity 0.4, besides the
+    # direct readings of _readings
+    rows = ["distance_m,reading,brightness,reflected_distance_m"] + [
+        f"{d},{A / d**2},1.0," for d in (0.5, 1.0, 1.5, 2.0, 3.0) for _ in range(2)] + [
+        f"1.5,{A / 1.5**2 + 0.4 * A / 2.5**2},1.0,2.5" for _ in range(4)]
+    readings.write_text("\n".join(rows) + "\n")
+    assert main(["calibrate", str(readings), "--no-background", "--config-dir", str(config)]) == 0
+    for room in ("field.yaml", "field-no-unknown.yaml"):
+        level = yaml.safe_load((config / "levels" / room).read_text())
+        assert level["reflectivity"] == pytest.approx(0.4, abs=0.02), room

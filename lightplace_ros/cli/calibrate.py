@@ -7,9 +7,10 @@ lightplace_ros/core/field/calibration.py for the CSV columns), then
     lightplace calibrate readings.csv
 
 prints the fit and writes ``sensor_intensity_constant`` into the field params file and
-``reflectivity`` into the field level file (comments and layout kept) of the config folder
-(``lightplace_ros.field_config``: ``--config-dir``, default ``~/.config/lightplace``, made from
-the package's files on first use), which every field start reads, on a colcon install too.
+``reflectivity`` into the field level files of both rooms (comments and layout kept) of the
+config folder (``lightplace_ros.field_config``: ``--config-dir``, default
+``~/.config/lightplace``, made from the package's files on first use), which every field start
+reads, on a colcon install too.
 ``--params``/``--level-file`` write other files instead. Exit 1 on unusable readings.
 """
 from __future__ import annotations
@@ -50,6 +51,9 @@ def run(args) -> int:
             raise CalibrationError(f"fitted reflectivity {result.reflectivity:.3f} is outside "
                                    "[0, 1]: check the reflected path lengths")
         writes.append((targets.get("--level-file"), {"reflectivity": result.reflectivity}))
+        # the config folder's other room has the same boxes: the same reflectivity
+        writes += [(room, {"reflectivity": result.reflectivity})
+                   for room in targets.get("rooms", ())]
     # all or nothing: every new text is made before the first file is written
     texts = [(path, values, _updated(path, values)) for path, values in writes if path is not None]
     for path, values, text in texts:
@@ -70,9 +74,10 @@ def _updated(path, values: dict) -> str:
 
 
 def _config_files(config_dir: str | None) -> dict:
-    """The config folder's params and level files (made on first use), by flag."""
+    """The config folder's params and level files (made on first use), by flag, and its other
+    rooms' level files (``rooms``)."""
     from lightplace_ros.cli.boundary import CommandFailed
-    from lightplace_ros.field_config import ensure_config
+    from lightplace_ros.field_config import OTHER_ROOMS, ensure_config
     try:
         params, level, made = ensure_config(config_dir)
     except OSError as exc:
@@ -80,4 +85,5 @@ def _config_files(config_dir: str | None) -> dict:
                             f"({exc.filename or config_dir})") from None
     if made:
         print(f"made the field config folder {params.parent} from the package's files")
-    return {"--params": params, "--level-file": level}
+    rooms = [params.parent / room for room in OTHER_ROOMS if (params.parent / room).is_file()]
+    return {"--params": params, "--level-file": level, "rooms": rooms}

@@ -5,9 +5,10 @@ The folder (``--config-dir``, else ``$LIGHTPLACE_CONFIG_DIR``, else
 mission's ROS params file), ``levels/field.yaml`` (the room: grid, boxes, lights) and
 ``levels/field-no-unknown.yaml`` (the paper's other room, ``--level field-no-unknown``: enter
 the same measured boxes and target lights in both), copied from the package's ``params/`` (the
-params file's ``level:`` then names the folder's level file). Every field start (``lightplace field``, ``rehearse``,
-``field.launch.py``) reads them once they exist, and ``lightplace calibrate`` writes its fit into
-them (making them too if this was not run). A file already there is kept as it is.
+params file's ``level:`` then names the folder's level file). Every field start (``lightplace
+field``, ``rehearse``, ``field.launch.py``) reads them once they exist, and ``lightplace
+calibrate`` writes its fit into them (making them too if this was not run). A file already
+there is kept as it is.
 
 Prints one line per file: ``wrote <path>`` or ``kept <path> (already there)``. Exits 0, 1 when
 the folder cannot be written, 2 for a bad flag.
