@@ -39,6 +39,7 @@ FILES = {
     "params_int_double.yaml": "light_sensor:\n  ros__parameters:\n    pose_timeout: 1\n",
     "params_yaw_nan.yaml": "turtlebot_bridge:\n  ros__parameters:\n    grid_yaw: .nan\n",
     "params_section_list.yaml": "planner: [1, 2]\n",
+    "params_set_by_run.yaml": "field_survey:\n  ros__parameters:\n    survey_budget: 30\n",
 }
 _BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, "
@@ -378,6 +379,11 @@ OTHER = [
      "grid_yaw must be a number (finite"),
     ("field-params-section-list", ["field", "--params-file", "{folder}/params_section_list.yaml"],
      USAGE, "section 'planner' must be a mapping"),
+    ("rehearse-params-set-by-the-run", ["rehearse", "--params-file",
+                                        "{folder}/params_set_by_run.yaml"], USAGE,
+     "survey_budget is set by --survey-budget"),
+    ("rehearse-web-port-without-web", ["rehearse", "--web-port", "9000"], USAGE,
+     "--web-port serves the operator page, which runs only with --operator web"),
     # a blank value is no value (read as a path it is the current folder)
     ("graph-run-dir-blank", ["graph", "--run-dir", ""], USAGE, "--run-dir: must not be empty"),
     ("bag-info-blank", ["bag-info", " "], USAGE, "bag: must not be empty"),

@@ -406,3 +406,15 @@ def test_the_serial_node_refuses_a_baud_in_the_words_of_the_pre_start_check(ros_
                           env=ros_isolation.env, capture_output=True, text=True, timeout=90)
     assert proc.returncode == 2, proc.stderr
     assert rule("serial_lux", "baud").problem(1234) in proc.stderr, proc.stderr
+
+
+def test_every_value_a_field_run_sets_itself_is_refused_in_its_params_file(tmp_path):
+    """What ``field_graph.node_parameters`` gives a node of a real run whatever the params
+    file says is in ``field_checks.SET_BY_THE_RUN`` (with the checkpoint parameters), so a
+    params file that sets it is refused instead of being ignored."""
+    from lightplace_ros.cli.field_checks import set_by_the_run
+    from lightplace_ros.core.params import params_file
+    from lightplace_ros.field_graph import FieldOptions, field_nodes, node_parameters, prepare_run
+    run = prepare_run(params_file("field.yaml"), FieldOptions(), tmp_path / "runs")
+    for node in field_nodes(run.options):
+        assert set(node_parameters(run, node)) <= set(set_by_the_run(node.name)), node.name

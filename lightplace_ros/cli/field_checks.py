@@ -79,6 +79,45 @@ def check_node_values(parameters: dict, path: Path) -> None:
                              f"it at its start")
 
 
+#: what a field run gives a node itself, whatever its params file says (``field_graph
+#: .node_parameters``): node -> parameter -> what sets it; a checkpointed node's
+#: ``checkpoint_file`` and ``run_id`` too (the run folder's). A params file that sets one would
+#: be ignored without a word, so it is refused.
+SET_BY_THE_RUN = {
+    "field_survey": {"result_file": "the run folder", "survey": "--no-survey",
+                     "survey_budget": "--survey-budget", "survey_stride": "--survey-stride",
+                     "simulated_truth": "the command (field or rehearse)"},
+    "recorder": {"output": "the run folder (bag_N.mcap)", "mission_metadata": "the run"},
+}
+
+
+def set_by_the_run(node: str) -> dict[str, str]:
+    """``SET_BY_THE_RUN``'s entries of ``node``, with the checkpoint parameters of a
+    checkpointed one."""
+    from lightplace_ros.field_graph import FIELD_GRAPH, STAND_INS
+    checkpointed = {n.name for n in (*FIELD_GRAPH, *STAND_INS) if n.checkpointed}
+    own = {"checkpoint_file": "the run folder", "run_id": "the run folder"} \
+        if node in checkpointed else {}
+    return {**SET_BY_THE_RUN.get(node, {}), **own}
+
+
+def check_values_the_run_sets(parameters: dict, path: Path) -> None:
+    """UsageError for a params-file value the run would replace by its own (``field_survey:
+    survey_budget: 30`` is ``--survey-budget``'s to set)."""
+    from lightplace_ros.field_graph import FIELD_GRAPH, STAND_INS
+    nodes = [n.name for n in (*FIELD_GRAPH, *STAND_INS)]
+    for section, body in parameters.items():
+        values = body.get("ros__parameters") if isinstance(body, dict) else None
+        targets = nodes if str(section).strip("/") == "**" else [str(section).strip("/")]
+        for node in targets:
+            for name in values or {}:
+                setter = set_by_the_run(node).get(name)
+                if setter:
+                    raise UsageError(f"params file {path}: {section}.{name} is set by {setter} "
+                                     f"for node {node}, so this value would be ignored; remove "
+                                     f"it from the params file")
+
+
 def check_line_format(parameters: dict, path: Path) -> None:
     from lightplace_ros.core.field.serial_lines import DEFAULT_LINE_FORMAT, compile_line_format
     text = _setting(parameters, "serial_lux", "line_format", DEFAULT_LINE_FORMAT)
@@ -148,6 +187,7 @@ def check_before_start(path: Path, options, part: str, device_flag: bool = False
             from None
     check_value_types(parameters, path)
     check_node_values(parameters, path)
+    check_values_the_run_sets(parameters, path)
     check_level(parameters)
     robot, workstation = part in ("all", "robot"), part in ("all", "workstation")
     if robot:

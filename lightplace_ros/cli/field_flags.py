@@ -49,9 +49,15 @@ def refuse_flags_the_run_ignores(args: argparse.Namespace, rehearsal: bool, add_
     if rehearsal and getattr(args, "device", ""):
         raise UsageError(f"--device {args.device}: a rehearsal reads the simulated sensor (its "
                          f"pseudo-terminal), not a device; --device is for lightplace field")
+    given = _given(args, add_arguments)
+    page = [given[dest] for dest in ("web_bind", "web_port") if dest in given]
+    if page and getattr(args, "operator", None) != "web":
+        raise UsageError(f"{' and '.join(page)} serve{'' if len(page) > 1 else 's'} the operator "
+                         f"page, which runs only with "
+                         f"--operator web: add it, or leave {'them' if len(page) > 1 else 'it'} "
+                         f"out")
     if not args.resume:
         return
-    given = _given(args, add_arguments)
     if "runs_dir" in given and Path(args.runs_dir).expanduser().resolve() == \
             Path(args.resume).expanduser().resolve().parent:
         del given["runs_dir"]     # it names where the resumed folder is: it agrees
