@@ -570,3 +570,21 @@ def test_a_field_setting_a_page_quotes_is_the_shipped_files(page, pattern, keys)
         _yaml_leaves(data, values)
         assert any(_same(quoted, v) for v in values[key]), \
             f"{page}: quotes {key} {quoted}, params/{name} sets {sorted(values[key])}"
+
+
+def test_the_json_keys_getting_started_lists_are_the_missions():
+    """getting-started.md "Reading the JSON": its table names every top-level key of
+    ``lightplace mission --json`` (MissionResult's fields, and the ``references`` and
+    ``metrics`` the command adds) and nothing else, and every reference point."""
+    from dataclasses import fields
+    from lightplace_ros.core.evaluation import ReferencePoints
+    from lightplace_ros.core.mission import MissionResult
+    text = (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
+    section = text.split("## Reading the JSON", 1)[1].split("\n## ", 1)[0]
+    listed = {key for row in re.findall(r"^\| (`[^|]+) \|", section, re.M)
+              for key in re.findall(r"`([a-z_]+)`", row)}
+    assert listed == {f.name for f in fields(MissionResult)} | {"references", "metrics"}
+    references = section.split("| `references` |", 1)[1].split("\n", 1)[0]
+    words = {"all_off": "all lights off", "floor": "floor", "oracle": "oracle"}
+    for name in (f.name for f in fields(ReferencePoints)):
+        assert words.get(name, f"`{name}`") in references, name
