@@ -588,3 +588,13 @@ def test_the_json_keys_getting_started_lists_are_the_missions():
     words = {"all_off": "all lights off", "floor": "floor", "oracle": "oracle"}
     for name in (f.name for f in fields(ReferencePoints)):
         assert words.get(name, f"`{name}`") in references, name
+
+
+def test_the_readme_lists_every_subcommand():
+    """README.md's command table has a row for every ``lightplace`` subcommand (it lacked
+    field-report), and no row for one that does not exist."""
+    from lightplace_ros.cli import SUBCOMMANDS
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = {row.split()[0] for row in re.findall(r"^\| `lightplace ([a-z-]+(?: [a-z]+)?)` \|",
+                                                 text, re.M)}
+    assert rows == set(SUBCOMMANDS)
