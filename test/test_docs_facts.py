@@ -555,6 +555,13 @@ QUOTED_FIELD_SETTINGS = (
       ("field.yaml", "min_steps_between_reconfigurations")]),
     ("docs/concepts.md", r"`params/field\.yaml` sets ([0-9.]+), so placer",
      [("field.yaml", "fixed_brightness")]),
+    ("docs/field-day.md", r"`n_configured_lights` of the room: (\d+) in `field`, (\d+) in "
+                          r"`field-no-unknown`;\s+they are not dimmed, `fixed_brightness` "
+                          r"([0-9.]+)\)",
+     [("levels/field.yaml", "n_configured_lights"),
+      ("levels/field-no-unknown.yaml", "n_configured_lights"), ("field.yaml", "fixed_brightness")]),
+    ("docs/field-day.md", r"a floor of 13 x 13 cells of\s+(0\.\d+) m",
+     [("levels/field.yaml", "spacing")]),
 )
 
 
