@@ -51,3 +51,15 @@ min_improvement: 1.0e-5
 # and its off-lattice refinement stops at these steps (m).
 large_candidate_spacing: 0.7
 large_refine_steps: [0.175, 0.0875]
+# "nelder-mead" there reads blended lattice maps (local_maps.CutoffLattice: half-cell nodes,
+# each computed once, ~2 ms per evaluation at 100x100 instead of ~0.12 s through each moved
+# light's own map) and stops after this many evaluations per light and placement (shared by
+# the cold starts), not nm_max_evaluations: 1,960 at 100x100 (49 lights), a re-configuration
+# of 4-6 s of CPU. The 13x13 levels keep nm_max_evaluations; the price of this budget,
+# measured there (levels A, B, C, envs 1-3, seed 0; the rule applied to their transport basis,
+# true light re-scored): a re-configuration from the full-budget placement with the true
+# unknown light (400 / 600 / 800 evaluations instead of 3k-30k) left an RMSE 1.56-2.30x the
+# full budget's (mean 1.90x), a first placement (4 cold starts sharing the budget instead of
+# 25k-123k evaluations) 1.13-1.71x (mean 1.43x). In 147 variables (100x100) the bounded
+# search stays near its start: the baseline there is about as good as its random first layout.
+nm_large_evaluations_per_light: 40

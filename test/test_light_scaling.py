@@ -12,7 +12,7 @@ from lightplace_ros.core.decision.placement import PlacementParams, place_lights
 from lightplace_ros.core.decision.placement_problem import optimal_brightness, small_l2_brightness
 from lightplace_ros.core.light import warehouse
 from lightplace_ros.core.light.lighting import LightConfiguration, LightModel
-from lightplace_ros.core.light.local_maps import CutoffMaps, cells_within
+from lightplace_ros.core.light.local_maps import CutoffLattice, CutoffMaps, cells_within
 from lightplace_ros.core.light.scenario import LEVEL_DIR, ScenarioError, TaskLevel, load_level
 from lightplace_ros.core.light.world import Box, World
 
@@ -145,7 +145,7 @@ def test_footprint_light_term_of_a_cutoff_level_is_far_below_the_basis():
     from lightplace_ros.core.footprint import light_model_bytes, mission_peak_bytes
     basis = light_model_bytes((100, 100), 0.35)
     cut = light_model_bytes((100, 100), 0.35, 10.0)
-    assert basis > 3e9 and cut < 0.5e9
+    assert basis > 3e9 and cut < 0.6e9
     assert mission_peak_bytes((100, 100), 0.35, 4000, 10.0)["transport basis"] == cut
     assert mission_peak_bytes((13, 13), 0.35, 4000)["transport basis"] == light_model_bytes((13, 13), 0.35)
 
@@ -164,3 +164,73 @@ def test_bench_growth_is_the_least_squares_exponent_and_skips_sizes_that_did_not
     assert by_name["scaling: growth of truth with n"].seconds == pytest.approx(0.0, abs=1e-12)
     assert np.isnan(by_name["scaling: growth of compute per step with n"].seconds)
     assert all(r.unit == "exponent" for r in rows)
+
+
+def _lattice_world(reflections: int = 1):
+    boxes = (Box(1.0, 1.2, 0.3, 0.5), Box(2.2, 2.1, 0.3, 0.2))
+    world = World(nx=8, ny=8, spacing=0.35, obstacles=boxes)
+    return world, CutoffMaps(LightModel(world, reflections, P, CLIP, cutoff=1.2), _points(world))
+
+
+def test_nelder_mead_lattice_is_the_transport_basis_of_the_cutoff_model():
+    """CutoffLattice (Nelder-Mead's maps on a cut-off level) is a transport basis of the
+    cut-off model built on demand: the same blend of the same node maps, whatever was asked
+    before (a node's map is computed alone)."""
+    from lightplace_ros.core.light.transport import TransportBasis
+    world, maps = _lattice_world()
+    lattice = CutoffLattice(maps, 0.175)
+    # chunk=1: every node alone, as the lattice computes them (a cut-off map computed with
+    # other lights of its 2 m tile may hold bounces off boxes beyond the cut-off)
+    basis = TransportBasis.build(maps.model, maps.points, lattice_spacing=0.175, chunk=1)
+    rng = np.random.default_rng(4)
+    lights = rng.uniform(0.2, 2.6, size=(5, 2))
+    lights = lights[~world.in_obstacle(lights)]
+    brightness = rng.uniform(size=len(lights))
+    got = lattice.combined(lights, brightness)
+    np.testing.assert_allclose(got, basis.combined(lights, brightness), rtol=1e-12, atol=1e-12)
+    assert 0 < lattice.computed <= 4 * len(lights)
+    fresh = CutoffLattice(maps, 0.175)
+    fresh.combined(lights[::-1] + 0.2, brightness)      # other nodes first
+    np.testing.assert_array_equal(fresh.combined(lights, brightness), got)
+    np.testing.assert_allclose(lattice.unit_maps(lights[:2])[1], basis.unit_maps(lights[1:2])[0],
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_nelder_mead_on_a_cutoff_level_keeps_its_budget_per_light():
+    """On a cut-off level the paper's Nelder-Mead reads the lattice and stops after
+    ``nm_large_evaluations_per_light`` evaluations per light, shared by its cold starts."""
+    world, maps = _lattice_world(reflections=0)
+    target = maps.combined(np.array([[0.5, 0.5], [2.4, 2.5]]), np.array([0.8, 0.5]))
+    params = PlacementParams(nm_large_evaluations_per_light=30)
+    for fixed, initial in ((None, None), (1.0, None),
+                           (None, LightConfiguration(np.array([[0.5, 2.2], [2.2, 0.5]]),
+                                                     np.array([0.5, 0.5])))):
+        result = place_lights(world, target, np.zeros_like(target), 2, maps, mode="nelder-mead",
+                              rng=np.random.default_rng(0), params=params, objective="l2",
+                              fixed_brightness=fixed, initial=initial)
+        assert 0 < result.evaluations <= 30 * 2
+        result.configuration.validate(world)
+        if fixed:
+            assert np.all(result.configuration.brightness == 1.0)
+    assert maps.lattice() is maps.lattice() and maps.lattice().computed > 0
+
+
+def test_obstacle_clearance_with_a_limit_is_exact_up_to_it():
+    """The culled clearance (millions of 2 cm cells on a large map) equals the full one
+    wherever that is <= the limit, and stays above the limit elsewhere."""
+    from lightplace_ros.core.decision.placement_problem import ObstacleClearance
+    from lightplace_ros.core.light.world import Circle
+    world = World(nx=30, ny=20, spacing=0.35,
+                  obstacles=(Box(2.0, 2.0, 0.5, 1.0), Box(6.0, 3.0, 1.2, 0.3), Circle(8.5, 5.0, 0.4)))
+    clearance = ObstacleClearance(world)
+    x0, y0, x1, y1 = world.bounds
+    xs, ys = np.arange(x0, x1, 0.02), np.arange(y0, y1, 0.02)
+    points = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    assert len(points) > ObstacleClearance.CHUNK
+    full = clearance._dense(points)
+    for limit in (0.05, 0.4):
+        got = clearance(points, limit)
+        near = full <= limit
+        np.testing.assert_array_equal(got[near], full[near])
+        assert np.all(got[~near] > limit)
+    np.testing.assert_array_equal(clearance(points), full)

@@ -53,6 +53,7 @@ class PlacementParams:
     min_improvement: float = 1e-5
     large_candidate_spacing: float = 0.7
     large_refine_steps: tuple[float, ...] = (0.175, 0.0875)
+    nm_large_evaluations_per_light: int = 40
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "refine_steps", tuple(float(s) for s in self.refine_steps))
@@ -60,7 +61,7 @@ class PlacementParams:
                            tuple(float(s) for s in self.large_refine_steps))
         positive = ("margin", "nm_max_evaluations", "nm_xatol", "nm_fatol_relative",
                     "nm_initial_step", "candidate_spacing", "max_sweeps",
-                    "large_candidate_spacing")
+                    "large_candidate_spacing", "nm_large_evaluations_per_light")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise PlacementError(f"placement parameter {name} must be > 0, got "
@@ -135,7 +136,12 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
     if initial is not None and len(initial.brightness) != n_lights:
         raise PlacementError(f"initial configuration has {len(initial.brightness)} lights, "
                              f"expected {n_lights}")
-    problem = PlacementProblem(world, desired - unknown_mean, unit_maps, params.margin,
+    # a cut-off light model (a large map: core/light/local_maps.py) computes each map on
+    # demand: Nelder-Mead reads blended lattice maps there and has a budget per light, the
+    # improved search a coarser candidate lattice and fewer refinement steps
+    large = getattr(unit_maps, "cutoff", None) is not None
+    maps = unit_maps.lattice() if large and mode == "nelder-mead" else unit_maps
+    problem = PlacementProblem(world, desired - unknown_mean, maps, params.margin,
                                fixed_brightness, objective)
 
     if mode == "nelder-mead":
@@ -144,8 +150,12 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
         else:
             starts = [(problem.random_positions(n_lights, rng), rng.uniform(size=n_lights))
                       for _ in range(params.nm_cold_starts)]
+        # on a large map the budget is per light and per placement, shared by the cold starts
+        budget = (max(1, min(params.nm_max_evaluations,
+                             params.nm_large_evaluations_per_light * n_lights) // len(starts))
+                  if large else params.nm_max_evaluations)
         runs = [nelder_mead(problem, positions, np.asarray(brightness, float),
-                            max_evaluations=params.nm_max_evaluations, xatol=params.nm_xatol,
+                            max_evaluations=budget, xatol=params.nm_xatol,
                             fatol_relative=params.nm_fatol_relative,
                             initial_step=params.nm_initial_step,
                             obstacle_penalty=params.nm_obstacle_penalty)
@@ -154,9 +164,6 @@ def place_lights(world: World, desired: np.ndarray, unknown_mean: np.ndarray, n_
         outcome = runs[int(np.argmin(scores))]
         outcome.evaluations = sum(run.evaluations for run in runs)
     else:
-        # a cut-off light model (a large map: core/light/local_maps.py) computes each map on
-        # demand: a coarser candidate lattice and fewer refinement steps
-        large = getattr(unit_maps, "cutoff", None) is not None
         search = ImprovedSearch(problem, candidate_spacing=(params.large_candidate_spacing if large
                                                             else params.candidate_spacing),
                                 restarts=params.restarts, kick_fraction=params.kick_fraction,

@@ -65,8 +65,55 @@ class ObstacleClearance:
         self._circ_c = np.array([(c.cx, c.cy) for c in circles]).reshape(-1, 2)
         self._circ_r = np.array([c.radius for c in circles])
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """(P, 2) points -> (P,) signed distance to the nearest obstacle (inf if none)."""
+    #: chunk of points evaluated at once (bounds the (P, obstacles, 2) temporaries)
+    CHUNK = 1 << 15
+
+    def __call__(self, points: np.ndarray, limit: float | None = None) -> np.ndarray:
+        """(P, 2) points -> (P,) signed distance to the nearest obstacle (inf if none).
+
+        With ``limit``: the same values, bit for bit, wherever they are <= ``limit``, and some
+        value > ``limit`` elsewhere (what ``valid`` and the Nelder-Mead margin table ask);
+        only the obstacles whose bounding square grown by ``limit`` holds a point are
+        evaluated there, so millions of points (a 2 cm table of a 35 m hall) cost little."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if limit is not None and len(points) > self.CHUNK:
+            return self._culled(points, float(limit))
+        if len(points) > self.CHUNK:
+            return np.concatenate([self(points[i:i + self.CHUNK])
+                                   for i in range(0, len(points), self.CHUNK)])
+        return self._dense(points)
+
+    def _culled(self, points: np.ndarray, limit: float) -> np.ndarray:
+        """``__call__`` with a limit: each obstacle against the points of its bounding square
+        grown by the limit (a slab of the points sorted by x, then y). A pair left out has a
+        box or disc distance above the limit (the 1e-9 m slack covers the rounding), so the
+        minimum over the pairs kept is the exact one wherever it is <= limit."""
+        best = np.full(points.shape[0], np.inf)
+        order = np.argsort(points[:, 0], kind="stable")
+        xs = points[order, 0]
+        reach = limit + 1e-9
+        squares = [(c, h) for c, h in zip(self._box_c, self._box_h)]
+        squares += [(c, np.array([r, r])) for c, r in zip(self._circ_c, self._circ_r)]
+        for j, (centre, half) in enumerate(squares):
+            lo = np.searchsorted(xs, centre[0] - half[0] - reach, side="left")
+            hi = np.searchsorted(xs, centre[0] + half[0] + reach, side="right")
+            near = order[lo:hi]
+            near = near[np.abs(points[near, 1] - centre[1]) <= half[1] + reach]
+            if not near.size:
+                continue
+            p = points[near]
+            if j < len(self._box_c):
+                q = np.abs(p[:, None, :] - centre) - half
+                value = (np.sqrt(np.sum(np.maximum(q, 0.0) ** 2, axis=-1))
+                         + np.minimum(np.max(q, axis=-1), 0.0))[:, 0]
+            else:
+                value = np.linalg.norm(p[:, None, :] - centre, axis=-1)[:, 0] - half[0]
+            best[near] = np.minimum(best[near], value)
+        for o in self._others:
+            best = np.minimum(best, o.sdf(points))
+        return best
+
+    def _dense(self, points: np.ndarray) -> np.ndarray:
         best = np.full(points.shape[0], np.inf)
         if self._box_c.size:
             q = np.abs(points[:, None, :] - self._box_c) - self._box_h
@@ -130,7 +177,7 @@ class PlacementProblem:
     def valid(self, positions: np.ndarray) -> np.ndarray:
         """(P,) True where a position keeps the margin from obstacles and the workspace edge."""
         inside = np.all((positions >= self.lower) & (positions <= self.upper), axis=1)
-        return inside & (self.clearance(positions) > self.margin)
+        return inside & (self.clearance(positions, self.margin) > self.margin)
 
     def lattice(self, spacing: float) -> np.ndarray:
         """Valid points of a square lattice (offset half a step from the workspace edge)."""
@@ -153,8 +200,11 @@ class PlacementProblem:
         positions = np.array(positions, dtype=float)
         bad = ~self.valid(positions)
         if np.any(bad):
-            d = np.linalg.norm(positions[bad, None, :] - self.fine_lattice, axis=-1)
-            positions[bad] = self.fine_lattice[np.argmin(d, axis=1)]
+            # one position at a time: no (bad, lattice, 2) temporary (2 M lattice points at
+            # 100x100 cells); the same distances and argmin
+            for i in np.flatnonzero(bad):
+                d = np.linalg.norm(positions[i] - self.fine_lattice, axis=-1)
+                positions[i] = self.fine_lattice[np.argmin(d)]
         return positions
 
     def random_positions(self, n: int, rng: np.random.Generator) -> np.ndarray:

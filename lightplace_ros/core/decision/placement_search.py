@@ -7,7 +7,9 @@ intruding light shines from the nearest valid point meanwhile), and any light st
 at the end is projected onto the nearest valid point of a fine lattice.
 ``adaptive=True`` (Gao & Han) and an explicit initial simplex make it usable in 60 dimensions;
 the evaluation budget is large enough for it to meet its tolerances on typical cases.
-At a fixed brightness it runs over the 2N positions only.
+At a fixed brightness it runs over the 2N positions only. On a cut-off level (a large map)
+``place_lights`` gives it the blended lattice maps of ``local_maps.CutoffLattice`` and a
+budget per light (``nm_large_evaluations_per_light``, params/placement.yaml).
 
 The improved search exploits that L^s is linear in brightness:
 1. Candidate positions: the valid points of a lattice (default: the grid-cell centres); their
@@ -83,7 +85,7 @@ class _MarginTable:
         xs = self.lower[0] + self.SPACING * np.arange(self.shape[0])
         ys = self.lower[1] + self.SPACING * np.arange(self.shape[1])
         points = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-        depth = np.maximum(problem.margin - problem.clearance(points), 0.0)
+        depth = np.maximum(problem.margin - problem.clearance(points, problem.margin), 0.0)
         self.depth = depth.reshape(self.shape)
         stand_in = points.copy()
         inside = depth > 0
@@ -100,6 +102,20 @@ class _MarginTable:
         if not depth.any():
             return points, 0.0
         return np.where(depth[:, None] > 0, self.stand_in[ix, iy], points), float(depth.sum())
+
+
+_TABLES: dict = {}
+
+
+def margin_table(problem: PlacementProblem) -> _MarginTable:
+    """The margin table of the problem's world and margin, kept for the next call (the last
+    one only): it depends on nothing else, and on a 35 m hall it holds 3 million 2 cm cells
+    (~1.7 s of CPU to build, 70 MiB)."""
+    key = (problem.world, problem.margin)
+    if key not in _TABLES:
+        _TABLES.clear()
+        _TABLES[key] = _MarginTable(problem)
+    return _TABLES[key]
 
 
 def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np.ndarray, *,
@@ -121,7 +137,7 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
         u = (np.sin(z) + 1.0) / 2.0
         return lo + span * u[:2 * n].reshape(n, 2), u[2 * n:] if fixed is None else b_buf
 
-    table = _MarginTable(problem)
+    table = margin_table(problem)
     objective = problem.objective_function(n)
     # ``decode`` + ``table.lookup`` into preallocated buffers (same arithmetic, bit for bit)
     u_buf = np.empty(n_vars)
