@@ -57,6 +57,7 @@ LEVEL_FILES = {
     "spacing_zero": (_LEVEL + "spacing: 0\n", "spacing"),
     "spacing_negative": (_LEVEL + "spacing: -0.35\n", "spacing"),
     "unknown_field": (_LEVEL + "colour: red\n", "colour"),
+    "name_list": (_LEVEL + "name: [1, 2]\n", "name must be a text"),
     "missing_field": ("n_obstacles: 2\n", "n_target_lights"),
     "negative_count": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: -2"), "-2"),
     "fraction_count": (_LEVEL.replace("n_obstacles: 2", "n_obstacles: 2.5"), "2.5"),
@@ -157,6 +158,9 @@ GRAPH_FILES = {
     "duplicate_key": ("nodes:\n  - {name: a, module: m, name: b}\n", "'name' is given twice"),
     "alias_bomb": ("nodes: []\n" + _BOMB, "aliases"),
     "empty": ("", "nodes"),
+    # a field node's value its rule refuses (core.node_rules), before any node starts
+    "node_rule": ("nodes:\n  - {name: p, module: lightplace_ros.nodes.planner_node, "
+                  "parameters: {on_blocked: sideways}}\n", "on_blocked must be 'pause'"),
 }
 
 BIG = "2147483648"   # one more than the nodes' int32 range

@@ -45,6 +45,10 @@ async def _post(app, body, headers=None, raw: bool = False):
     ('[1, 2]', "JSON object"),
     ('{"config_id": 1, "step": 0}', "'action'"),
     ('{"action": "confirm", ', "bad answer"),
+    # a key twice (the last won), a field no answer has (ignored), JSON nested too deep (a 500)
+    ('{"action": "confirm", "config_id": 1, "step": 0, "action": "abort"}', "'action' is given twice"),
+    ('{"action": "confirm", "config_id": 1, "step": 0, "lights": 2}', "unknown field(s) lights"),
+    ('{"a":' * 5000 + '1' + '}' * 5000, "nested too deep"),
 ])
 def test_a_bad_answer_is_a_400_naming_the_field(body, named):
     """Whatever a page (or anyone with the token) posts, a malformed answer is HTTP 400 with

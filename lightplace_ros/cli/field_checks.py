@@ -79,6 +79,35 @@ def check_node_values(parameters: dict, path: Path) -> None:
                              f"it at its start")
 
 
+def check_graph_values(specs) -> None:
+    """The node rules (``core.node_rules``) for a graph file's nodes (``lightplace launch``):
+    a node running a field node's module is checked, before the start, with that node's
+    rules on its ``parameters`` and on its params file's ``/**`` and own sections."""
+    from lightplace_ros.core.node_rules import value_problems
+    from lightplace_ros.core.params import read_yaml
+    from lightplace_ros.field_graph import FIELD_GRAPH, SCRIPTED_OPERATOR, STAND_INS
+    ruled_as = {n.module: n.name for n in (*FIELD_GRAPH, *STAND_INS, SCRIPTED_OPERATOR)}
+    for spec in specs:
+        node = ruled_as.get(getattr(spec, "module", None) or "")
+        if node is None:
+            continue
+        given = [("parameters", dict(spec.parameters or {}))]
+        if spec.params_file:
+            try:
+                data = read_yaml(spec.params_file)
+            except ValueError:
+                data = None          # the launcher says what is wrong with it
+            for section in ("/**", spec.name):
+                body = data.get(section) if isinstance(data, dict) else None
+                values = body.get("ros__parameters") if isinstance(body, dict) else None
+                if isinstance(values, dict):
+                    given.append((f"{spec.params_file} {section}", values))
+        for where, values in given:
+            for _, name, problem in value_problems(node, values):
+                raise UsageError(f"node {spec.name!r} ({where}): {name} {problem}; the node "
+                                 f"would refuse it at its start")
+
+
 #: what a field run gives a node itself, whatever its params file says (``field_graph
 #: .node_parameters``): node -> parameter -> what sets it; a checkpointed node's
 #: ``checkpoint_file`` and ``run_id`` too (the run folder's). A params file that sets one would

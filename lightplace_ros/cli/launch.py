@@ -103,6 +103,8 @@ def report(result: RunResult, command: str = "launch") -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lightplace_ros.cli.field_checks import check_graph_values
     graph = load_graph(args.graph)
+    check_graph_values(graph)
     with started_graph(graph, args) as launcher:
         return report(execute(launcher, args.timeout))

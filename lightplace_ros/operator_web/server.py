@@ -133,7 +133,10 @@ def make_app(board: Board, bind: str, token: str, need_token: bool) -> web.Appli
 
     async def answer(request):
         try:
-            fields = answer_fields(await request.json())
+            fields = answer_fields(json.loads(await request.text(), object_pairs_hook=_unique))
+        except RecursionError:      # nested a few thousand levels deep
+            return web.json_response({"taken": False, "message": "bad answer: nested too deep"},
+                                     status=400)
         except ValueError as exc:   # json's JSONDecodeError included
             return web.json_response({"taken": False, "message": f"bad answer: {exc}"}, status=400)
         taken, message = board.answer(*fields)
@@ -158,12 +161,31 @@ def make_app(board: Board, bind: str, token: str, need_token: bool) -> web.Appli
 _ANSWER_INT_MAX = 2**31 - 1
 
 
+#: the fields an answer may have (the page sends these, ``static/app.js`` ``send``)
+ANSWER_FIELDS = ("action", "config_id", "step", "light", "x", "y")
+
+
+def _unique(pairs) -> dict:
+    """A JSON object's pairs as a dict; ValueError for a key given twice (the last would win
+    without a word: ``{"action": "confirm", ..., "action": "abort"}``)."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"{key!r} is given twice")
+        out[key] = value
+    return out
+
+
 def answer_fields(body) -> tuple[str, int, int, int, float, float]:
     """``POST /answer``'s JSON body as ``Board.answer`` takes it (action, config id, step,
     light, x, y), or ValueError saying which field is wrong and what it must be."""
     import math
     if not isinstance(body, dict):
         raise ValueError("expected a JSON object {action, config_id, step, ...}")
+    unknown = sorted(str(key) for key in body if key not in ANSWER_FIELDS)
+    if unknown:
+        raise ValueError(f"unknown field(s) {', '.join(unknown)}; an answer has "
+                         f"{', '.join(ANSWER_FIELDS)}"[:200])
     if not isinstance(body.get("action"), str):
         raise ValueError("'action' must be one of confirm, move, abort")
 

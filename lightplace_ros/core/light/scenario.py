@@ -206,6 +206,9 @@ def load_level(path_or_name: str | Path) -> TaskLevel:
     if unknown:
         raise ScenarioError(f"{path}: unknown field(s) {unknown}; allowed: {sorted(fields)}")
     data.setdefault("name", path.stem)
+    if not isinstance(data["name"], str) or not data["name"].strip():
+        raise ScenarioError(f"{path}: name must be a text (the level's name in results and "
+                            f"bags), got {data['name']!r}")
     data["source"] = str(path)
     for name, (count, _) in LISTS.items():
         if name in data:
