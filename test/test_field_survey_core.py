@@ -93,6 +93,27 @@ def test_grid_path_is_a_shortest_route():
         assert path[0] == FIELD.start_cell and path[-1] == goal
 
 
+
+def test_on_a_57x57_warehouse_the_fast_distances_and_early_stopping_paths_are_the_full_searches():
+    """The survey's distances (scipy's BFS, chunked) and grid_path's search that stops at the
+    start give what a full move_distances search gives, blocked cells included, on the issue-34
+    hall where the Python searches took 19 s of a 2,800-stop survey's planning."""
+    from lightplace_ros.core.field.grid_route import distance_matrix
+    hall = make_scenario("warehouse57", 1, 0)
+    world, start = hall.world, hall.start_cell
+    blocked = [int(c) for c in world.free_cells[300::700] if c != start]
+    cells = np.concatenate([[start], world.free_cells[::149], blocked[:1]])
+    full = np.array([move_distances(world, int(c), blocked)[cells] for c in cells])
+    assert np.array_equal(distance_matrix(world, cells, blocked, chunk=7), full)
+    for a, b in zip(cells[:-1], cells[1:-1]):
+        path = grid_path(world, int(a), int(b), blocked)
+        assert len(path) - 1 == full[list(cells).index(a), list(cells).index(b)]
+    route = survey_route(world, start, blocked, budget=40, stride=2)
+    assert len(route.stops) == 40 and not set(route.path) & set(blocked)
+    for a, b in zip(route.path, route.path[1:]):
+        assert b in world.move_graph[a]
+    assert survey_route(world, start, blocked, budget=40, stride=2) == route     # deterministic
+
 # --- the result --------------------------------------------------------------------------------
 RNG = np.random.default_rng(4)
 N = 9

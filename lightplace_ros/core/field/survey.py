@@ -3,13 +3,16 @@ and measures it, so the light the placed configuration gives can be compared wit
 map cell by cell (the paper's field figure).
 
 The tour is a nearest-neighbour tour over move distances (number of moves on
-``World.move_graph``, ``grid_route.move_distances``) from the start cell, improved by 2-opt
+``World.move_graph``, ``grid_route.distance_matrix``) from the start cell, improved by 2-opt
 segment reversals until none shortens it. On the field level (``make_scenario("field", 1, 0)``,
 158 free cells, start 59) it walks 161 moves against a lower bound of 157 (one move per stop
 after the first); the nearest-neighbour tour is already 2-opt optimal there. A serpentine row
 order, tried instead, walked 193-199 moves (the four row and column directions), 176 after the
 same 2-opt: the boxes break the rows into pieces and every piece's end costs a detour. 2-opt
 matters on the busier simulated levels (e.g. level C env 0: 177 -> 159 moves).
+Planning every cell of a hall (one process, CPU time): warehouse57's 2,793 stops 1.0 s (19 s
+with a Python search per stop), warehouse100's 8,200 stops 12 s and 382 MiB (the stops x stops
+distances, int32); a budget of 30 on either well under a second.
 
 Each leg between stops is ``grid_route.grid_path``'s shortest route, so the route never enters
 an obstacle or a ``blocked`` cell. Same input, same tour: ties go to the lower cell index.
@@ -35,7 +38,8 @@ from typing import Iterable
 import numpy as np
 
 from lightplace_ros.core.field import goal_reasons
-from lightplace_ros.core.field.grid_route import NoRoute, grid_path, move_distances
+from lightplace_ros.core.field.grid_route import (NoRoute, distance_matrix, grid_path,
+                                                  move_distances)
 from lightplace_ros.core.light.world import World
 
 
@@ -118,7 +122,7 @@ def survey_route(world: World, start_cell: int, blocked: Iterable[int] = (), bud
     reachable = [int(c) for c in world.free_cells if reach[c] >= 0]
     chosen = survey_cells(world, reachable, budget, stride)
     cells = np.array([start] + [c for c in chosen if c != start])
-    distances = np.array([move_distances(world, c, blocked)[cells] for c in cells])
+    distances = distance_matrix(world, cells, blocked)
     order = _two_opt(_nearest_neighbour(distances), distances)
     visits = [int(cells[k]) for k in order]     # from the start, chosen or not
     path = [start]
@@ -138,7 +142,7 @@ def _nearest_neighbour(distances: np.ndarray) -> np.ndarray:
     tour, left = [0], np.ones(n, dtype=bool)
     left[0] = False
     for _ in range(n - 1):
-        nearest = int(np.argmin(np.where(left, distances[tour[-1]], np.iinfo(int).max)))
+        nearest = int(np.argmin(np.where(left, distances[tour[-1]], np.iinfo(distances.dtype).max)))
         tour.append(nearest)
         left[nearest] = False
     return np.array(tour)
