@@ -5,6 +5,9 @@
 #   scripts/test.sh             everything (CI calls this)
 #   scripts/test.sh --quick     the quick tier, before each commit: no slow test, and of the
 #                               tests that start node processes only those marked quick
+# Both run in two test processes (pytest-xdist; LIGHTPLACE_TEST_WORKERS=N for N, 0 for none):
+# most graph tests wait on their nodes, so two share two cores well; the tests that share an
+# expensive module fixture carry one xdist_group and run in one process.
 # Further arguments go to pytest (e.g. scripts/test.sh -k launcher, scripts/test.sh --quick -x).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -26,4 +29,5 @@ if ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null;
     fi
 fi
 cd "$ROOT"
-exec .venv/bin/python -m pytest test/ -q "${tier[@]}" "$@"
+workers=(-n "${LIGHTPLACE_TEST_WORKERS:-2}" --dist loadgroup)
+exec .venv/bin/python -m pytest test/ -q "${workers[@]}" "${tier[@]}" "$@"

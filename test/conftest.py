@@ -82,9 +82,17 @@ _durations: dict[str, float] = {}
 GRAPH_FIXTURES = ("ros_isolation", "ray_head")
 
 
+#: expensive module fixtures: the tests of a module that use one run in one test process
+#: (``xdist_group``, with scripts/test.sh's ``--dist loadgroup``), so it is built once
+SHARED_MODULE_FIXTURES = ("outcomes", "uninterrupted", "workspace", "ray_head", "refs")
+
+
 @pytest.hookimpl(tryfirst=True)      # before ``-m`` selects on the markers
 def pytest_collection_modifyitems(config, items):
     for item in items:
+        shared = [f for f in SHARED_MODULE_FIXTURES if f in getattr(item, "fixturenames", ())]
+        if shared and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{shared[0]}"))
         if set(GRAPH_FIXTURES) & set(getattr(item, "fixturenames", ())) and \
                 item.get_closest_marker("graph") is None:
             item.add_marker(pytest.mark.graph)

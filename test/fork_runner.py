@@ -2,7 +2,8 @@
 already imported what the commands import (numpy, scipy, gtsam, the CLI), instead of a new
 interpreter that pays ~1 s of imports per case.
 
-Started as ``python test/fork_runner.py`` by test_bad_input.py: reads one JSON list of cases
+Started as ``python test/fork_runner.py`` (``run_in_forks``, by the bad-input tables of
+test_bad_input.py and test_cli.py): reads one JSON list of cases
 on stdin (``{"name", "argv", "env", "unset", "cwd", "timeout"}``), runs up to ``WORKERS`` at
 a time, and writes one JSON list of outcomes on stdout (``{"name", "code", "stdout", "stderr",
 "seconds", "cpu_seconds", "left_processes", "left_files"}``; ``cpu_seconds``: the case's own
@@ -16,6 +17,7 @@ import json
 import os
 import shutil
 import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -65,10 +67,13 @@ def _left_processes(group: int) -> bool:
 
 
 def _left_files(tmp: Path) -> list[str]:
-    left = sorted(p.name for p in tmp.iterdir())
-    for path in tmp.iterdir():
+    """What the case left in its TMPDIR and in its current folder (the folder of ``tmp``:
+    a relative path a command made there, e.g. a literal ``~``), removed."""
+    own = {"case.out", "case.err", tmp.name}
+    left = [p for p in tmp.iterdir()] + [p for p in tmp.parent.iterdir() if p.name not in own]
+    for path in left:
         shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
-    return left
+    return sorted(str(p.relative_to(tmp.parent)) for p in left)
 
 
 def run_cases(cases: list[dict]) -> list[dict]:
@@ -103,6 +108,18 @@ def run_cases(cases: list[dict]) -> list[dict]:
                 "left_processes": _left_processes(pid), "left_files": _left_files(folder / "tmp")})
         time.sleep(0.005)
     return outcomes
+
+
+def run_in_forks(cases: list[dict], timeout: float = 540.0) -> dict[str, dict]:
+    """The outcomes of ``cases`` by name, run by this runner in an interpreter of its own (so
+    the test process keeps no state of the commands); RuntimeError if the runner fails."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, __file__], input=json.dumps(cases), text=True,
+                          capture_output=True, env=env, timeout=timeout,
+                          cwd=Path(__file__).parent)
+    if proc.returncode != 0:
+        raise RuntimeError(f"fork_runner failed ({proc.returncode}): {proc.stderr[-3000:]}")
+    return {o["name"]: o for o in json.loads(proc.stdout)}
 
 
 def main() -> None:

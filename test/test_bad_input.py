@@ -22,10 +22,10 @@ from pathlib import Path
 import pytest
 
 from bad_input_cases import BINARY, CASES, FIFO, RUNTIME, USAGE, write_inputs
+from fork_runner import run_in_forks
 
 pytestmark = pytest.mark.timeout(600)
 
-RUNNER = Path(__file__).with_name("fork_runner.py")
 #: a bad input fails within this much CPU time of its own (most take a tenth of that): the
 #: time to fail, measured so that a machine loaded by other work does not fail the test (no
 #: wall-time bound: a case still running after its 30 s timeout fails as not ended)
@@ -48,12 +48,7 @@ def outcomes(folder, tmp_path_factory) -> dict[str, dict]:
         cases.append({"name": c.name, "argv": [a.replace("{folder}", str(folder)) for a in c.argv],
                       "env": {k: v.replace("{folder}", str(folder)) for k, v in c.env.items()},
                       "unset": list(c.unset), "cwd": str(cwd), "timeout": 30.0})
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, str(RUNNER)], input=json.dumps(cases), text=True,
-                          capture_output=True, env=env, timeout=540,
-                          cwd=Path(__file__).parent)
-    assert proc.returncode == 0, proc.stderr
-    return {o["name"]: o for o in json.loads(proc.stdout)}
+    return run_in_forks(cases)
 
 
 def test_the_table_has_300_cases_across_every_subcommand():

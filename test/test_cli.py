@@ -1,9 +1,10 @@
 """The ``lightplace`` command as a user meets it: bad input fails early with one line, and the
 conventions hold (--version, defaults in --help, valid --json, progress, run folders, Ctrl-C).
 
-Every case runs the real console script in its own process. The bad-input cases all fail
-before any work starts, so they are cheap; they run concurrently (a module fixture) and each
-case then checks its own outcome.
+The bad-input cases all fail before any work starts, so they are cheap: they run
+concurrently, each in a process forked from one that has imported the commands (a module
+fixture; test/fork_runner.py), and each case then checks its own outcome. The other tests run
+the real console script.
 """
 from __future__ import annotations
 
@@ -20,10 +21,11 @@ import subprocess
 import sys
 import termios
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+
+from fork_runner import run_in_forks
 
 #: the bad-input cases take ~1 s of CPU each (most import numpy, scipy and gtsam); on a machine
 #: shared with other jobs their setup can take minutes of wall time
@@ -220,13 +222,17 @@ def folder(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def outcomes(folder) -> dict[str, subprocess.CompletedProcess]:
-    """Every case run once, several at a time (each is a process that fails within seconds)."""
-    def one(case):
-        name, argv, _, _ = case
-        return name, run_lightplace([a.replace("{folder}", str(folder)) for a in argv])
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        return dict(pool.map(one, CASES))
+def outcomes(folder, tmp_path_factory) -> dict[str, dict]:
+    """Every case run once, several at a time, each in a process forked from one that has
+    imported the commands (test/fork_runner.py: a case costs a fork, not ~1 s of imports)."""
+    cases_dir = tmp_path_factory.mktemp("cli_cases")
+    cases = []
+    for index, (name, argv, _, _) in enumerate(CASES):
+        cwd = cases_dir / str(index)
+        cwd.mkdir()
+        cases.append({"name": name, "argv": [a.replace("{folder}", str(folder)) for a in argv],
+                      "cwd": str(cwd), "timeout": 60.0})
+    return run_in_forks(cases)
 
 
 def test_at_least_80_cases_across_every_subcommand():
@@ -239,15 +245,16 @@ def test_at_least_80_cases_across_every_subcommand():
 @pytest.mark.parametrize("name, argv, code, names", CASES, ids=[c[0] for c in CASES])
 def test_bad_input_fails_with_one_line(outcomes, folder, name, argv, code, names):
     proc = outcomes[name]
-    lines = proc.stderr.splitlines()
-    assert "Traceback" not in proc.stderr + proc.stdout
-    assert proc.returncode == code, proc.stderr
-    assert len(lines) == 1, proc.stderr
+    assert proc["code"] is not None, f"still running after 60 s: {proc['stderr'][-500:]}"
+    lines = proc["stderr"].splitlines()
+    assert "Traceback" not in proc["stderr"] + proc["stdout"]
+    assert proc["code"] == code, proc["stderr"]
+    assert len(lines) == 1, proc["stderr"]
     command = f"lightplace {argv[0]}:" if argv and argv[0] != "fly" else "lightplace:"
     assert lines[0].startswith(command), lines[0]
     assert names.replace("{folder}", str(folder)) in lines[0]
     if code == USAGE:
-        assert proc.stdout == "", "a usage error stops before any work"
+        assert proc["stdout"] == "", "a usage error stops before any work"
 
 
 def test_debug_shows_the_traceback():

@@ -29,9 +29,10 @@ from lightplace_ros.ros_env import strip_wheels_bootstrap  # noqa: E402
 
 from field_helpers import START_TIMEOUT, RosProbe  # noqa: E402
 
-pytestmark = pytest.mark.timeout(200)
-#: long enough for the client to subscribe before the graph ends (a few seconds)
-STEPS = 30
+pytestmark = pytest.mark.timeout(500)
+#: long enough for the client to subscribe before the graph ends (a few seconds; the checks
+#: take the steps from the one it subscribed at)
+STEPS = 12
 WANTED = ("/step_report", "/belief/mean_map")
 #: the protocol's name, and the one the Foxglove SDK (0.30) negotiates for it: the same
 #: messages (serverInfo, advertise, subscribe, binary message data), renamed
@@ -100,7 +101,7 @@ def test_foxglove_client_decodes_the_graphs_topics(ros_isolation):
         depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     client = None
     graph = subprocess.Popen([sys.executable, "-m", "lightplace_ros.cli", "graph", "--steps",
-                              str(STEPS), "--timeout", "150", "--foxglove", str(port),
+                              str(STEPS), "--timeout", "300", "--foxglove", str(port),
                               "--domain-id", str(ros_isolation.domain_id), "--figure", ""],
                              env=env, text=True, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, cwd=ros_isolation.run_dir.parent)
@@ -114,11 +115,10 @@ def test_foxglove_client_decodes_the_graphs_topics(ros_isolation):
                 return False
             return True
         p.spin_until(connected, START_TIMEOUT, "the graph's Foxglove server")
-        p.spin_until(lambda: len(reports) == STEPS + 1 and maps
-                     and len(client.decoded("/step_report")) == STEPS + 1
-                     and client.decoded("/belief/mean_map"), 180.0, "the messages in Foxglove")
+        p.spin_until(lambda: graph.poll() is not None, 330.0, "the end of the graph's mission")
         out, err = graph.communicate(timeout=60)
         assert graph.returncode == 0, err
+        p.spin_until(lambda: len(reports) == STEPS + 1 and maps, 30.0, "the probe's messages")
     finally:
         if graph.poll() is None:
             graph.terminate()
@@ -126,10 +126,14 @@ def test_foxglove_client_decodes_the_graphs_topics(ros_isolation):
         if client is not None:
             client.stack.close()
         p.close()
+    # the client sees each step from the one it subscribed at (on a loaded machine it may
+    # connect after the first steps: the bridge forwards what comes after the subscription)
     decoded = {m.step: m for m in client.decoded("/step_report")}
-    assert sorted(decoded) == sorted(reports) == list(range(STEPS + 1))
-    for step, sent in reports.items():
-        got = decoded[step]
+    assert sorted(reports) == list(range(STEPS + 1))
+    assert decoded and sorted(decoded) == list(range(min(decoded), STEPS + 1)), sorted(decoded)
+    assert client.decoded("/belief/mean_map")
+    for step, got in decoded.items():
+        sent = reports[step]
         for field in sent.get_fields_and_field_types():
             if field == "header":
                 assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (
