@@ -33,6 +33,7 @@ The map, the checks and the parsing are plain functions (no ROS).
 """
 from __future__ import annotations
 
+import math
 import os
 import select
 import signal
@@ -119,7 +120,10 @@ def parse_answer(line: str, n_lights: int, config_id: int) -> Answer:
         try:
             x, y = float(words[2]), float(words[3])
         except ValueError:
-            return Answer("invalid", error=f"X and Y must be numbers (metres), got {words[2:]}")
+            x = y = math.nan
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return Answer("invalid", error=f"X and Y must be finite numbers (metres), got "
+                                           f"{' '.join(words[2:])}")
         return Answer("move", int(words[1]), x, y)
     return Answer("invalid", error=f"unknown answer {line.strip()!r}; {HELP}")
 

@@ -422,3 +422,14 @@ def test_every_value_a_field_run_sets_itself_is_refused_in_its_params_file(tmp_p
     run = prepare_run(params_file("field.yaml"), FieldOptions(), tmp_path / "runs")
     for node in field_nodes(run.options):
         assert set(node_parameters(run, node)) <= set(set_by_the_run(node.name)), node.name
+
+
+# --- the operator prompt's input -----------------------------------------------------------
+@pytest.mark.parametrize("line", ["m 1 nan 0.2", "m 1 0.2 inf", "m 1 1e400 1", "m 1 x 1"])
+def test_a_typed_move_to_no_position_is_refused_by_the_prompt(line):
+    """``m 1 nan 0.2`` was a move to (nan, 0.2), refused only later as 'outside the workspace
+    (nan, ...)'; a typed position must be two finite numbers."""
+    from lightplace_ros.operator_prompt import parse_answer
+    answer = parse_answer(line, 2, 7)
+    assert answer.kind == "invalid" and "X and Y must be finite numbers" in answer.error
+    assert parse_answer("m 1 0.5 1e-3", 2, 7).kind == "move"
