@@ -86,10 +86,16 @@ def _entry(key: str, what: str, entry, level, workspace: World):
 
 def check_lights_clear(key: str, lights, obstacles, obstacle_label: str) -> None:
     """Raise LayoutError for the first light of ``key`` inside (or on) one of ``obstacles``."""
-    for i, light in enumerate(lights, 1):
-        for j, obstacle in enumerate(obstacles, 1):
-            if obstacle.sdf(np.array(light[:2])) <= 0.0:
-                raise LayoutError(f"{key} entry {i} {list(light[:2])}: inside {obstacle_label} {j}")
+    if not len(lights) or not len(obstacles):
+        return
+    points = np.array([light[:2] for light in lights], dtype=float)
+    # every obstacle against every light at once (a 400x400 hall: 700 lights, 400 racks)
+    inside = np.stack([obstacle.sdf(points) <= 0.0 for obstacle in obstacles], axis=1)
+    hit = np.flatnonzero(inside.any(axis=1))
+    if hit.size:
+        i = int(hit[0])
+        j = int(np.argmax(inside[i]))
+        raise LayoutError(f"{key} entry {i + 1} {list(lights[i][:2])}: inside {obstacle_label} {j + 1}")
 
 
 def explicit_layout(level) -> dict[str, tuple | None]:
