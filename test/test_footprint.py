@@ -76,3 +76,25 @@ def test_sparse_belief_estimate_covers_its_arrays():
     assert parts["belief"] == sparse_belief_bytes(100, 100, MEASUREMENTS, REACH_ROWS)
     assert parts["belief"] < 2**30 < (2 * 100 * 100) ** 2 * 8     # less than one dense joint
 
+
+
+def test_estimate_bounds_the_measured_peak_of_a_small_cutoff_mission(tmp_path):
+    """The estimate against a real peak (VmHWM, ru_maxrss of a fresh process): a 3-step
+    baseline mission on a 20x20 warehouse (cut-off light model, residual GP, the Nelder-Mead
+    lattice and margin table) stays below it, and it is not 10x the peak either."""
+    import json
+    import subprocess
+    import sys
+
+    from lightplace_ros.core.light import warehouse
+    level = tmp_path / "warehouse20.yaml"
+    level.write_text(warehouse.level_text(20))
+    code = ("import json, resource, sys\n"
+            "from lightplace_ros.core.mission import MissionSettings, run_mission\n"
+            "run_mission(MissionSettings.for_system('baseline', level=sys.argv[1], steps=3))\n"
+            "print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024))\n")
+    done = subprocess.run([sys.executable, "-c", code, str(level)], capture_output=True,
+                          text=True, timeout=600, check=True)
+    peak = json.loads(done.stdout.strip().splitlines()[-1])
+    estimate = sum(mission_peak_bytes((20, 20), 0.35, 4000, light_cutoff=10.0).values())
+    assert peak <= estimate < 10 * peak
