@@ -34,6 +34,7 @@ import sys
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+from lightplace_ros.core.node_rules import MAX_TIME_SCALE  # its one definition (re-exported)
 from lightplace_ros.launcher import NodeSpec
 
 #: where run folders go unless ``runs_dir`` says otherwise
@@ -44,8 +45,6 @@ OPTIONS_FILE = "run.yaml"
 #: the symlink the simulated lux sensor makes to its pseudo-terminal (rehearsal)
 LUX_LINK = "lux_sensor"
 OPERATORS = ("scripted", "prompt", "web")
-#: the bridge's control loop runs at up to 100 Hz and converges at >= 5 x the time scale
-MAX_TIME_SCALE = 20.0
 
 
 class FieldRunError(ValueError):
@@ -195,9 +194,10 @@ class FieldOptions:
             raise FieldRunError(f"{path}: {exc}") from None
 
     def validate(self) -> "FieldOptions":
-        if not 0 < self.time_scale <= MAX_TIME_SCALE:
-            raise FieldRunError(f"time_scale must be in (0, {MAX_TIME_SCALE:g}], got "
-                                f"{self.time_scale}")
+        from lightplace_ros.core.node_rules import TIME_SCALE
+        problem = TIME_SCALE.problem(float(self.time_scale))
+        if problem:      # the stand-ins' rule: they would refuse it at their start
+            raise FieldRunError(f"time_scale {problem}")
         if self.time_scale != 1.0 and not self.rehearsal:
             raise FieldRunError("time_scale applies to rehearsals only: a real robot runs in "
                                 "real time")

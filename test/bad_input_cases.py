@@ -386,6 +386,8 @@ OTHER = [
     ("rehearse-params-set-by-the-run", ["rehearse", "--params-file",
                                         "{folder}/params_set_by_run.yaml"], USAGE,
      "survey_budget is set by --survey-budget"),
+    # a time scale the stand-ins refuse at their start (their rule is the flag's)
+    ("rehearse-time-scale-tiny", ["rehearse", "--time-scale", "0.0001"], USAGE, "0.001..20"),
     ("rehearse-web-port-without-web", ["rehearse", "--web-port", "9000"], USAGE,
      "--web-port serves the operator page, which runs only with --operator web"),
     # a blank value is no value (read as a path it is the current folder)

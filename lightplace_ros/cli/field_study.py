@@ -43,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"run seeds 0..N-1 (default {FULL['seeds']}; quick {QUICK['seeds']})")
     parser.add_argument("--steps", type=checks.positive_int,
                         help=f"mission steps (default {FULL['steps']}; quick {QUICK['steps']})")
-    parser.add_argument("--time-scale", type=checks.positive_float,
+    from lightplace_ros.core.node_rules import TIME_SCALE
+    parser.add_argument("--time-scale", type=checks.ruled(TIME_SCALE),
                         help=f"stand-ins run this many times faster than real time, <= 20 "
                              f"(default {FULL['time_scale']:g})")
     parser.add_argument("--survey-budget", type=checks.non_negative_int, metavar="N",
@@ -63,11 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from lightplace_ros.cli.console import progress_bar
     from lightplace_ros.experiments import field_study as fs
-    from lightplace_ros.field_graph import MAX_TIME_SCALE
 
-    if args.time_scale is not None and args.time_scale > MAX_TIME_SCALE:
-        raise UsageError(f"argument --time-scale: must be <= {MAX_TIME_SCALE:g} (the bridge's "
-                         f"control loop keeps up to that), got {args.time_scale:g}")
     if args.address and args.engine != "ray":
         raise UsageError("--address needs --engine ray")
     preset = QUICK if args.quick else FULL

@@ -21,7 +21,8 @@ from lightplace_ros.cli.field import add_field_arguments, foxglove_bind, run_fie
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_field_arguments(parser, real_robot=False)
-    parser.add_argument("--time-scale", type=checks.positive_float, default=1.0,
+    from lightplace_ros.core.node_rules import TIME_SCALE
+    parser.add_argument("--time-scale", type=checks.ruled(TIME_SCALE), default=1.0,
                         help="stand-ins run this many times faster than real time (<= 20)")
     parser.add_argument("--operator", choices=("scripted", "prompt", "web"), default="scripted",
                         help="who places the lights: the scripted operator, the real prompt "
@@ -35,13 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lightplace_ros.cli.boundary import UsageError
     from lightplace_ros.cli.field_flags import refuse_flags_the_run_ignores
     refuse_flags_the_run_ignores(args, True, add_arguments)
-    from lightplace_ros.field_graph import MAX_TIME_SCALE, FieldOptions
-    if args.time_scale > MAX_TIME_SCALE:
-        raise UsageError(f"argument --time-scale: must be <= {MAX_TIME_SCALE:g} (the bridge's "
-                         f"control loop keeps up to that), got {args.time_scale:g}")
+    from lightplace_ros.field_graph import FieldOptions
     return run_field(args, FieldOptions(rehearsal=True, survey=not args.no_survey,
                                         **survey_scale(args),
                                         time_scale=args.time_scale, operator=args.operator,

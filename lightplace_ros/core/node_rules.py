@@ -91,6 +91,12 @@ class Rule:
 BAUDS = (9600, 19200, 38400, 57600, 115200, 230400)
 #: where the Turtlebot bridge takes the robot's pose from (``core/field/pose_source.SOURCES``)
 POSE_SOURCES = ("odom", "amcl_pose", "mocap")
+#: a rehearsal's speed-up: the bridge's control loop runs at up to 100 Hz and converges at
+#: >= 5 x the time scale (so at most 20); the stand-ins' timers need at least 1e-3
+MAX_TIME_SCALE = 20.0
+TIME_SCALE = Rule(float, low=1e-3, high=MAX_TIME_SCALE,
+                  says=f"a number in 0.001..{MAX_TIME_SCALE:g} (the bridge's control loop keeps "
+                       f"up to {MAX_TIME_SCALE:g})")
 _SECONDS = Rule(float, above=0.0)
 _NON_NEGATIVE = Rule(float, low=0.0)
 
@@ -126,7 +132,9 @@ RULES: dict[str, dict[str, Rule]] = {
         "survey_budget": Rule(int, low=0, says=">= 0 (0: every cell)"),
         "survey_stride": Rule(int, low=1, says=">= 1 (1: every cell)"),
     },
+    "kobuki": {"time_scale": TIME_SCALE},
     "simulated_lux": {
+        "time_scale": TIME_SCALE,
         "cycle": Rule(int, low=1, says=">= 1 (the light sensor's buffer_size: its median is "
                                        "then the same whichever lines it took)"),
     },
@@ -136,6 +144,7 @@ RULES: dict[str, dict[str, Rule]] = {
     },
     "operator": {
         "response_timeout": _NON_NEGATIVE,
+        "time_scale": TIME_SCALE,         # the scripted operator's (a rehearsal's)
     },
 }
 

@@ -45,6 +45,7 @@ from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.field import kobuki_model
 from lightplace_ros.core.field.go_to_cell import Command, integrate_unicycle, wrap_angle
 from lightplace_ros.core.field.pose_source import GridFrame
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_checkpoint, declare_double
 
@@ -78,7 +79,8 @@ class KobukiStandinNode(Node):
         self.command_timeout = declare_double(self, "command_timeout", 0.5,
                                               "stop when no command for this long (s)", 0.0)
         self.time_scale = declare_double(self, "time_scale", 1.0,
-                                         "the robot moves this many times faster", 0.0)
+                                         "the robot moves this many times faster",
+                                         rule=rule("kobuki", "time_scale"))
         self.battery = declare_double(self, "battery_v", 16.0, "battery voltage (V)", 0.0, 25.5)
         self.map_pose = bool(declare(self, "publish_map_pose", False, description="true: also "
                                      "publish the true pose as AMCL's amcl_pose and a motion "

@@ -29,6 +29,7 @@ from rclpy.task import Future
 from lightplace_msgs.action import ApplyConfiguration
 
 from lightplace_ros import conversions
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._goals import RESULT_TIMEOUT_S
 from lightplace_ros.nodes._spin import ParameterError, run_node
 from lightplace_ros.nodes.mission_parameters import declare_double, declare_mission_parameters
@@ -59,8 +60,8 @@ class ScriptedOperatorNode(Node):
                                     "confirm (rehearsal seconds)")
         self.feedback_period = declare_double(self, "feedback_period", 1.0, "feedback this "
                                               "often while answering (rehearsal seconds)", 1e-3)
-        self.time_scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)",
-                                         1e-3)
+        self.time_scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up",
+                                         rule=rule("operator", "time_scale"))
         # the prompt's section of a field params file (it stands in for the prompt): declared
         # so that it is no misspelt parameter; the scripted answer comes before it runs out
         declare_double(self, "response_timeout", 600.0, "the prompt's (unused here: the "

@@ -83,7 +83,8 @@ class SimulatedLuxNode(Node):
                              description="lines per noise cycle of a dwell: set it to the "
                              "light sensor's buffer_size")
         rate = declare_double(self, "rate_hz", 50.0, "readings per second", 1e-3)
-        scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up (> 0)", 1e-3)
+        scale = declare_double(self, "time_scale", 1.0, "rehearsal speed-up",
+                               rule=rule("simulated_lux", "time_scale"))
         settle = declare_double(self, "settle_time", 0.1, "nothing is written for this long "
                                 "after the robot's cell or the configuration changed: the "
                                 "configuration history comes in a burst after a restart (s)")
