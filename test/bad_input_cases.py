@@ -39,6 +39,8 @@ FILES = {
     "params_int_double.yaml": "light_sensor:\n  ros__parameters:\n    pose_timeout: 1\n",
     "params_yaw_nan.yaml": "turtlebot_bridge:\n  ros__parameters:\n    grid_yaw: .nan\n",
     "params_section_list.yaml": "planner: [1, 2]\n",
+    "params_backoff.yaml": "turtlebot_bridge:\n  ros__parameters:\n    backoff_speed: 5.0\n",
+    "readings_direct.csv": "distance_m,reading\n0.5,12000\n1.0,3070\n2.0,770\n",
     "params_set_by_run.yaml": "field_survey:\n  ros__parameters:\n    survey_budget: 30\n",
 }
 _BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
@@ -377,6 +379,8 @@ OTHER = [
      USAGE, "planner.on_blocked must be 'pause'"),
     ("field-params-everyone-baud", ["field", "--params-file", "{folder}/params_everyone.yaml",
                                     "--device", "/dev/null"], USAGE, "(for node serial_lux) must be one of"),
+    ("rehearse-params-bridge-range", ["rehearse", "--params-file", "{folder}/params_backoff.yaml"],
+     USAGE, "backoff_speed must be a number >= 0.001 and <= 0.7"),
     ("rehearse-params-int-for-double", ["rehearse", "--params-file",
                                         "{folder}/params_int_double.yaml"], USAGE, "decimal point (1.0"),
     ("rehearse-params-nan", ["rehearse", "--params-file", "{folder}/params_yaw_nan.yaml"], USAGE,
@@ -386,6 +390,14 @@ OTHER = [
     ("rehearse-params-set-by-the-run", ["rehearse", "--params-file",
                                         "{folder}/params_set_by_run.yaml"], USAGE,
      "survey_budget is set by --survey-budget"),
+    # calibrate: a level file it would not write (no reflected readings), a config folder
+    # that is a file (was exit 1 from mkdir)
+    ("calibrate-level-file-no-reflection", ["calibrate", "{folder}/readings_direct.csv",
+                                            "--level-file", "{folder}/level.yaml", "--params",
+                                            "{folder}/params_types.yaml"], USAGE,
+     "no reflectivity is fitted"),
+    ("calibrate-config-dir-file", ["calibrate", "{folder}/readings_direct.csv", "--config-dir",
+                                   "{folder}/plain.txt"], USAGE, "is a file, not a folder"),
     # a time scale the stand-ins refuse at their start (their rule is the flag's)
     ("rehearse-time-scale-tiny", ["rehearse", "--time-scale", "0.0001"], USAGE, "0.001..20"),
     ("rehearse-web-port-without-web", ["rehearse", "--web-port", "9000"], USAGE,

@@ -35,9 +35,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from lightplace_ros.core.field.calibration import CalibrationError, fit, load_readings
+    import numpy as np
+    if args.config_dir is not None:       # made when missing; a file there cannot be
+        checks.folder_to_make("--config-dir", args.config_dir)
     targets = {flag: checks.input_file(flag, path, writable=True)
                for flag, path in (("--params", args.params), ("--level-file", args.level_file)) if path}
     readings = load_readings(checks.input_file("readings", args.readings))
+    if "--level-file" in targets and not np.isfinite(readings.reflected_distance).any():
+        from lightplace_ros.cli.boundary import UsageError
+        raise UsageError(f"--level-file {args.level_file}: the readings have no "
+                         f"reflected_distance_m, so no reflectivity is fitted to write there; "
+                         f"leave it out, or add readings off a box or wall")
     if (readings.reflected_distance < 0).any():
         raise CalibrationError(f"{args.readings}: a reflected_distance_m is negative; a path "
                                "length is >= 0 (leave it empty for a direct reading)")

@@ -56,6 +56,8 @@ class Rule:
             return isinstance(value, bool) and self.kind is bool
         if self.kind is float:
             return isinstance(value, float) and math.isfinite(value)
+        if self.kind is int:        # a ROS integer is 64 bits
+            return isinstance(value, int) and -2 ** 63 <= value < 2 ** 63
         return isinstance(value, self.kind)
 
     def problem(self, value) -> str | None:
@@ -116,10 +118,20 @@ RULES: dict[str, dict[str, Rule]] = {
     },
     "turtlebot_bridge": {
         "pose_source": Rule(str, choices=POSE_SOURCES),
+        "odom_frame": Rule(str, nonempty=True, says="a frame name"),
+        "map_frame": Rule(str, nonempty=True, says="a frame name"),
         "grid_origin_x": Rule(float), "grid_origin_y": Rule(float), "grid_yaw": Rule(float),
         "position_tolerance": _NON_NEGATIVE, "heading_tolerance": _NON_NEGATIVE,
-        "max_linear": _NON_NEGATIVE, "max_angular": _NON_NEGATIVE,
-        "goal_timeout": _NON_NEGATIVE, "stall_timeout": _NON_NEGATIVE,
+        "drive_heading_limit": _NON_NEGATIVE, "max_linear": _NON_NEGATIVE,
+        "max_angular": _NON_NEGATIVE, "min_angular": _NON_NEGATIVE, "k_linear": _NON_NEGATIVE,
+        "k_angular": _NON_NEGATIVE, "stall_timeout": _NON_NEGATIVE,
+        "stall_distance": _NON_NEGATIVE, "stall_angle": _NON_NEGATIVE,
+        "goal_timeout": _NON_NEGATIVE,
+        "control_rate_hz": _SECONDS, "odom_timeout": _SECONDS, "pose_wait": _NON_NEGATIVE,
+        "backoff_distance": Rule(float, low=0.0, high=1.0),
+        "backoff_speed": Rule(float, low=1e-3, high=0.7),
+        "battery_warn_v": _NON_NEGATIVE, "battery_critical_v": _NON_NEGATIVE,
+        "pose_jump_threshold": _NON_NEGATIVE, "pose_jump_speed": _NON_NEGATIVE,
     },
     "light_sensor": {
         "buffer_size": Rule(int, low=1),

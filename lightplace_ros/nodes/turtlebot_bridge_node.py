@@ -110,38 +110,46 @@ class TurtlebotBridgeNode(Node):
                               rule=rule("turtlebot_bridge", "pose_source"), description="where the robot's "
                               "pose comes from: odom (odometry), amcl_pose (AMCL, odometry "
                               "between its corrections) or mocap (motion capture on pose)")
-        odom_frame = declare(self, "odom_frame", "odom", description="frame of the odometry "
+        odom_frame = declare(self, "odom_frame", "odom",
+                             rule=rule("turtlebot_bridge", "odom_frame"), description="frame of the odometry "
                              "poses (pose_source odom): the grid sits in it")
-        map_frame = declare(self, "map_frame", "map", description="frame of the amcl_pose and "
+        map_frame = declare(self, "map_frame", "map", rule=rule("turtlebot_bridge", "map_frame"),
+                            description="frame of the amcl_pose and "
                             "mocap poses: the grid sits in it")
         self.pose_frame = odom_frame if self.source == "odom" else map_frame
         self.params = self._controller_params()
-        rate = declare_double(self, "control_rate_hz", 20.0, "control loop rate (Hz)")
+        ruled = RULES["turtlebot_bridge"]
+        rate = declare_double(self, "control_rate_hz", 20.0, "control loop rate (Hz)",
+                              rule=ruled["control_rate_hz"])
         self.pose_timeout = declare_double(self, "odom_timeout", 1.0,
-                                           "a pose older than this is stale (s)")
-        if rate <= 0 or self.pose_timeout <= 0:
-            raise ParameterError("control_rate_hz and odom_timeout must be > 0")
+                                           "a pose older than this is stale (s)",
+                                           rule=ruled["odom_timeout"])
         self.pose_wait = declare_double(
             self, "pose_wait", 10.0, "a goal whose pose stops coming (older than odom_timeout: "
             "the robot stops) waits this long after the last pose for it to come back, then "
-            "fails (s; a Kobuki driver restart takes a few)")
+            "fails (s; a Kobuki driver restart takes a few)", rule=ruled["pose_wait"])
         self.backoff_distance = declare_double(
             self, "backoff_distance", 0.05, "after a bump, back up this far when the cell "
-            "behind is free (m); 0 = never", 0.0, 1.0)
+            "behind is free (m); 0 = never", rule=ruled["backoff_distance"])
         self.backoff_speed = declare_double(self, "backoff_speed", 0.1,
-                                            "speed of the back-off (m/s)", 1e-3, 0.7)
+                                            "speed of the back-off (m/s)",
+                                            rule=ruled["backoff_speed"])
         self.battery_warn = declare_double(self, "battery_warn_v", 14.0,
-                                           "battery below this: WARN on /diagnostics (V)")
+                                           "battery below this: WARN on /diagnostics (V)",
+                                           rule=ruled["battery_warn_v"])
         self.battery_critical = declare_double(self, "battery_critical_v", 13.2,
-                                               "battery below this: no new goal (V)")
+                                               "battery below this: no new goal (V)",
+                                               rule=ruled["battery_critical_v"])
         try:
             check_battery_limits(self.battery_warn, self.battery_critical)
             self.jumps = JumpDetector(
                 declare_double(self, "pose_jump_threshold", 0.3,
-                               "a pose moving farther than this at once jumped (m)"),
+                               "a pose moving farther than this at once jumped (m)",
+                               rule=ruled["pose_jump_threshold"]),
                 declare_double(self, "pose_jump_speed", KOBUKI_MAX_SPEED,
                                "... and faster than this (m/s; the base's top speed, times "
-                               "the stand-in's time_scale in a rehearsal)"))
+                               "the stand-in's time_scale in a rehearsal)",
+                               rule=ruled["pose_jump_speed"]))
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.checkpoint_file, saved = declare_checkpoint(self)
