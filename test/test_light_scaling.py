@@ -234,3 +234,19 @@ def test_obstacle_clearance_with_a_limit_is_exact_up_to_it():
         np.testing.assert_array_equal(got[near], full[near])
         assert np.all(got[~near] > limit)
     np.testing.assert_array_equal(clearance(points), full)
+
+
+def test_a_dark_cell_reads_zero_plus_noise_never_below_zero():
+    """A cut-off hall leaves cells dark (light beyond 10 m is not modelled): the simulated
+    sensor reads them as a lux sensor does, never below 0 (the belief refuses a negative
+    reading; a 150x150 baseline mission stopped on one), and a lit cell reads as before."""
+    from lightplace_ros.core.light.scenario import make_scenario
+    from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
+    scenario = make_scenario("A", 1, 0)
+    env = SimulatedEnvironment(scenario, 1.0, np.random.default_rng(5))
+    free = scenario.world.free_cells
+    env._true_total = np.where(np.arange(free.size) % 2, 0.0, 300.0)
+    twin = np.random.default_rng(5)
+    for k in range(40):
+        value, noise = env.measure(int(free[k])), twin.standard_normal()
+        assert value == (max(0.0, noise) if k % 2 else 300.0 + noise)

@@ -68,9 +68,12 @@ class SimulatedEnvironment:
             self.apply_configuration(configuration_from_dict(state["configuration"]))
 
     def measure(self, cell: int) -> float:
-        """One noisy reading of the total light at a free cell."""
+        """One noisy reading of the total light at a free cell, never below 0 (a lux sensor's
+        reading; the belief refuses a negative one): a cell a cut-off light model leaves dark
+        (a large hall's corner) read 0 + noise and stopped a 150x150 baseline mission at step
+        ~10. Every reading of a lit cell (all of the 13x13 levels') is unchanged."""
         true_value = self.true_total[self.world.free_index[self.world.require_free_cell(cell)]]
-        return float(true_value + self._noise_std * self._rng.standard_normal())
+        return float(max(0.0, true_value + self._noise_std * self._rng.standard_normal()))
 
     def rmse(self) -> float:
         return rmse(self.scenario.desired, self.true_total)
