@@ -100,11 +100,14 @@ TIME_SCALE = Rule(float, low=1e-3, high=MAX_TIME_SCALE,
                   says=f"a number in 0.001..{MAX_TIME_SCALE:g} (the bridge's control loop keeps "
                        f"up to {MAX_TIME_SCALE:g})")
 _SECONDS = Rule(float, above=0.0)
+#: a goal's client sends it again when not accepted within this long (``nodes/_goals.py``)
+_ACCEPTANCE = Rule(float, low=0.1, says="a number >= 0.1 (s)")
 _NON_NEGATIVE = Rule(float, low=0.0)
 
 #: node name in the field graph (its params-file section) -> parameter -> rule
 RULES: dict[str, dict[str, Rule]] = {
     "planner": {
+        "goal_acceptance_timeout": _ACCEPTANCE,
         "on_blocked": Rule(str, choices=("pause", "avoid"),
                            says="'pause' (a failed goal pauses the mission) or 'avoid' (its "
                                 "cell is blocked and the planner plans around it)"),
@@ -133,7 +136,10 @@ RULES: dict[str, dict[str, Rule]] = {
         "battery_warn_v": _NON_NEGATIVE, "battery_critical_v": _NON_NEGATIVE,
         "pose_jump_threshold": _NON_NEGATIVE, "pose_jump_speed": _NON_NEGATIVE,
     },
+    "placer": {"goal_acceptance_timeout": _ACCEPTANCE},
     "light_sensor": {
+        "saturation": _NON_NEGATIVE,
+        "settle_time": Rule(float, low=0.0, high=10.0),
         "buffer_size": Rule(int, low=1),
         "buffer_timeout": _NON_NEGATIVE,
         "measurement_variance": _NON_NEGATIVE,
@@ -141,6 +147,7 @@ RULES: dict[str, dict[str, Rule]] = {
         "sensor_intensity_constant": _NON_NEGATIVE,
     },
     "field_survey": {
+        "goal_acceptance_timeout": _ACCEPTANCE,
         "survey_budget": Rule(int, low=0, says=">= 0 (0: every cell)"),
         "survey_stride": Rule(int, low=1, says=">= 1 (1: every cell)"),
     },

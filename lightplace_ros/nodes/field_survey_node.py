@@ -91,15 +91,18 @@ class FieldSurveyNode(Node):
                                        "rehearsal): add the noise-free simulated light of each "
                                        "surveyed cell and its RMSE to the result")
         self.survey_budget = declare(self, "survey_budget", 0,
-                                     rule=rule("field_survey", "survey_budget"), description="survey at most this many cells, spread over "
+                                     rule=rule("field_survey", "survey_budget"),
+                                     description="survey at most this many cells, spread over "
                                      "the free cells (core.field.survey.survey_cells); 0: every "
                                      "cell (the paper's survey)")
         self.survey_stride = declare(self, "survey_stride", 1,
-                                     rule=rule("field_survey", "survey_stride"), description="survey every k-th column and row of cells "
+                                     rule=rule("field_survey", "survey_stride"),
+                                     description="survey every k-th column and row of cells "
                                      "(from cell 0); 1: every cell")
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
-            "within this long (s)", 0.1)
+            "within this long (s)",
+            rule=rule("field_survey", "goal_acceptance_timeout"))
         self.checkpoint_file, self.saved = declare_checkpoint(self)
         self.run: list[int] | None = None          # stamp of the step-0 pose: which run
         self.last_report: StepReport | None = None

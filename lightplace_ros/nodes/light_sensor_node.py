@@ -59,7 +59,8 @@ class LightSensorNode(Node):
     def __init__(self, **node_options):
         super().__init__("lightplace_light_sensor", **node_options)
         self.saturation = declare_double(self, "saturation", 1e6,
-                                         "readings at or above this value are dropped (sensor units)", 0.0)
+                                         "readings at or above this value are dropped (sensor units)",
+                                         rule=rule("light_sensor", "saturation"))
         self.variance = declare_double(self, "measurement_variance", 1.0,
                                        "variance attached to each measurement (sensor units^2)",
                                        rule=rule("light_sensor", "measurement_variance"))
@@ -67,12 +68,14 @@ class LightSensorNode(Node):
                                            "a pose older than this (s) is not fresh",
                                            rule=rule("light_sensor", "pose_timeout"))
         self.buffer_size = declare(
-            self, "buffer_size", 1, rule=rule("light_sensor", "buffer_size"), description="readings per "
-            "measurement: 1 = each reading is one (sim); N > 1 = the median of N readings "
+            self, "buffer_size", 1, rule=rule("light_sensor", "buffer_size"),
+            description="readings per measurement: 1 = each reading is one (sim); N > 1 = the "
+            "median of N readings "
             "taken after each stop (field, a streaming driver)")
         self.settle_time = declare_double(
             self, "settle_time", 0.2, "buffered mode: readings taken this long after the stop "
-            "count, earlier ones were still integrating light from the move (s)", 0.0, 10.0)
+            "count, earlier ones were still integrating light from the move (s)",
+            rule=rule("light_sensor", "settle_time"))
         self.buffer_timeout = declare_double(
             self, "buffer_timeout", 5.0, "report a silent sensor after this long at a stop (s)",
             rule=rule("light_sensor", "buffer_timeout"))

@@ -49,6 +49,7 @@ from lightplace_msgs.msg import BeliefState, CellPose, LightConfiguration, StepR
 from lightplace_ros import conversions
 from lightplace_ros.core.checkpoint import save_checkpoint
 from lightplace_ros.core.mission import Reconfigurer, transport_basis
+from lightplace_ros.core.node_rules import rule
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.nodes._pause import Pause
 from lightplace_ros.nodes._spin import events_executor, run_node
@@ -71,7 +72,7 @@ class PlacerNode(Node):
                                          settings.rng("placer"))
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a request again when it is not accepted "
-            "within this long (s)", 0.1)
+            "within this long (s)", rule=rule("placer", "goal_acceptance_timeout"))
         self.checkpoint_file, self.saved = declare_checkpoint(self)
         self.run_pose: list[int] | None = None   # stamp of the robot's step-0 pose: the run
         self.config_pub = self.create_publisher(LightConfiguration, "light_configuration", HISTORY)

@@ -91,7 +91,7 @@ class PlannerNode(Node):
         self.goal_client = ActionClient(self, GoToCell, "go_to_cell")
         self.acceptance_timeout = declare_double(
             self, "goal_acceptance_timeout", 5.0, "send a goal again when it is not accepted "
-            "within this long (s)", 0.1)
+            "within this long (s)", rule=rule("planner", "goal_acceptance_timeout"))
         self.goal: ResentGoal | None = None     # the latest go_to_cell goal
         self.create_subscription(BeliefSnapshot, "belief/snapshot", self.on_belief, BELIEF)
         self.create_subscription(StepReport, "step_report", self.on_report, HISTORY)

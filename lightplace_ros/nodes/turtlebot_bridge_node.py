@@ -107,12 +107,13 @@ class TurtlebotBridgeNode(Node):
         self.world = scenario.world
         self.frame = declare_grid_frame(self)
         self.source = declare(self, "pose_source", "odom",
-                              rule=rule("turtlebot_bridge", "pose_source"), description="where the robot's "
-                              "pose comes from: odom (odometry), amcl_pose (AMCL, odometry "
+                              rule=rule("turtlebot_bridge", "pose_source"),
+                              description="where the robot's pose comes from: odom (odometry), amcl_pose (AMCL, odometry "
                               "between its corrections) or mocap (motion capture on pose)")
         odom_frame = declare(self, "odom_frame", "odom",
-                             rule=rule("turtlebot_bridge", "odom_frame"), description="frame of the odometry "
-                             "poses (pose_source odom): the grid sits in it")
+                             rule=rule("turtlebot_bridge", "odom_frame"),
+                             description="frame of the odometry poses (pose_source odom): the "
+                             "grid sits in it")
         map_frame = declare(self, "map_frame", "map", rule=rule("turtlebot_bridge", "map_frame"),
                             description="frame of the amcl_pose and "
                             "mocap poses: the grid sits in it")
