@@ -250,3 +250,17 @@ def test_a_dark_cell_reads_zero_plus_noise_never_below_zero():
     for k in range(40):
         value, noise = env.measure(int(free[k])), twin.standard_normal()
         assert value == (max(0.0, noise) if k % 2 else 300.0 + noise)
+
+
+def test_a_cutoff_map_does_not_depend_on_the_lights_computed_with_it():
+    """Two lights of one 2 m tile, a box within the pair's window but beyond the first light's
+    own square: the first light's map is the same computed alone or with the other (it was
+    not: the pair's window model held the box, and light bounced off it came back)."""
+    world = World(nx=20, ny=10, spacing=0.35, obstacles=(Box(0.45, 1.7, 0.2, 0.6),))
+    model = LightModel(world, 1, P, CLIP, cutoff=2.0)
+    points = _points(world)
+    a, b = np.array([[3.9, 1.7]]), np.array([[2.1, 1.7]])
+    alone = model._compute_windows(a, points)[a[0].tobytes()]
+    paired = model._compute_windows(np.vstack([a, b]), points)[a[0].tobytes()]
+    np.testing.assert_array_equal(alone[0], paired[0])
+    np.testing.assert_array_equal(alone[1], paired[1])

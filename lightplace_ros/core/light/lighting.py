@@ -27,8 +27,8 @@ Estimator (why it does not depend on the ray count or on the query points):
 Cut-off (large maps, issue 34; the level field ``light_cutoff``): with ``cutoff`` = R metres, a
 light's map is the value above at the points within R of it and 0 beyond, computed for nearby
 lights at once on the points of their window only (a point's value does not depend on which
-other points are asked, see above) and with the obstacles that reach into that window only
-(``_window_model``), and cached per light position and point set (``CACHE_BYTES``). Time and
+other points are asked, see above) and with the obstacles that reach into each light's own
+square grown by R only (``_obstacle_model``), and cached per light position and point set (``CACHE_BYTES``). Time and
 memory then grow with the lights and the cells and obstacles within R, not with the lights
 times all cells (or all racks). The error is light that travelled farther than R: the cells
 beyond R (at most P b / R^2 per light and cell from the direct term), and within R the rare
@@ -178,18 +178,22 @@ class LightModel:
 
     def _compute_windows(self, positions: np.ndarray, points: np.ndarray) -> dict:
         """Cut-off maps of ``positions`` (position bytes -> (point indices, values)), lights of
-        one ``_WINDOW_TILE`` square together on the points within the square grown by the
-        cut-off."""
+        one ``_WINDOW_TILE`` square that see the same obstacles (those reaching into the
+        light's own square grown by the cut-off) together on the points within their square
+        grown by the cut-off. So a light's map is a function of its position alone, whichever
+        lights are computed with it (a cache's history does not change a mission)."""
         r = self.cutoff
         out = {}
         tile = np.floor(positions / _WINDOW_TILE).astype(np.int64)
-        _, group = np.unique(tile, axis=0, return_inverse=True)
+        own = self._reach(positions - r, positions + r)          # (N, obstacles)
+        _, group = np.unique(np.hstack([tile, own]), axis=0, return_inverse=True)
         for g in range(int(group.max()) + 1):
             members = np.flatnonzero(group.ravel() == g)
             lo = positions[members].min(axis=0) - r
             hi = positions[members].max(axis=0) + r
             window = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
-            maps = (self._window_model(lo, hi).exact_unit_maps(positions[members], points[window])
+            model = self._obstacle_model(np.flatnonzero(own[members[0]]))
+            maps = (model.exact_unit_maps(positions[members], points[window])
                     if window.size else np.zeros((members.size, 0)))
             for row, i in enumerate(members):
                 d = np.hypot(points[window, 0] - positions[i, 0], points[window, 1] - positions[i, 1])
@@ -197,12 +201,9 @@ class LightModel:
                 out[positions[i].tobytes()] = (window[near].astype(np.int32), maps[row, near])
         return out
 
-    def _window_model(self, lo: np.ndarray, hi: np.ndarray) -> "LightModel":
-        """The exact model of this world with only the obstacles that reach into the square
-        [lo, hi] (a tile's lights grown by the cut-off): an obstacle wholly outside it is
-        farther than the cut-off from every light of the tile, so only light that travelled
-        more than the cut-off bounces off it, and no segment between two points of the square
-        crosses it. Kept per obstacle subset."""
+    def _reach(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(N, obstacles) True where an obstacle's bounding box reaches into the square
+        [lo_k, hi_k] (rows of ``lo``, ``hi``)."""
         extent = self.__dict__.get("_extent")
         if extent is None:
             boxes = [(o.cx, o.cy, o.half_w, o.half_h) if isinstance(o, Box)
@@ -210,7 +211,15 @@ class LightModel:
             b = np.array(boxes, dtype=float).reshape(-1, 4)
             extent = self._extent = (b[:, :2] - b[:, 2:], b[:, :2] + b[:, 2:])
             self._window_models = {}
-        reach = np.flatnonzero(np.all((extent[1] >= lo) & (extent[0] <= hi), axis=1))
+        lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
+        return np.all((extent[1][None] >= lo[:, None]) & (extent[0][None] <= hi[:, None]), axis=2)
+
+    def _obstacle_model(self, reach: np.ndarray) -> "LightModel":
+        """The exact model of this world with only the obstacles ``reach`` (indices): those
+        reaching into a light's square grown by the cut-off. An obstacle wholly outside it is
+        farther than the cut-off from the light, so only light that travelled more than the
+        cut-off bounces off it, and no segment from the light to a point within the cut-off
+        crosses it. Kept per obstacle subset."""
         if reach.size == len(self.world.obstacles):
             return self
         key = reach.tobytes()
