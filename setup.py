@@ -39,7 +39,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    python_requires=">=3.10",
+    python_requires=">=3.11,<3.14",
     # The base install (requirements/all.txt via scripts/bootstrap.sh) stays without Ray.
     extras_require={"ray": requirements("ray")},
     # Where colcon/ament expect the package marker, manifest, launch and parameter files.

@@ -9,7 +9,8 @@
 #      pip install requirements/EXTRA.txt: an optional extra of setup.py, not in all.txt.
 # Each step is skipped when the hash of its inputs matches the stamp it left in
 # .venv/.bootstrap/, so a run with nothing changed takes a second or two.
-# Needs only python3 (>= 3.10, with venv), gcc/g++, make and cmake >= 3.20.
+# Needs only python3 (3.11-3.13, with venv; docs/getting-started.md says why), gcc/g++, make
+# and cmake >= 3.20.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -37,6 +38,14 @@ step() {
 }
 
 if [[ ! -x "$VENV/bin/python" ]]; then
+    # the pinned wheels (gtsam, the ROS 2 Jazzy ones) exist for CPython 3.11-3.13 only
+    found="$("$PYTHON" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null || true)"
+    case "$found" in
+        3.11|3.12|3.13) ;;
+        *) say "$PYTHON: ${found:+Python $found}${found:-not found}; the pinned wheels need" \
+               "Python 3.11-3.13 (e.g. PYTHON=python3.11 $0)"
+           exit 2 ;;
+    esac
     say "creating $VENV with $("$PYTHON" --version 2>&1)"
     "$PYTHON" -m venv "$VENV"
 fi
