@@ -130,6 +130,28 @@ def set_by_the_run(node: str) -> dict[str, str]:
     return {**SET_BY_THE_RUN.get(node, {}), **own}
 
 
+def field_node_names() -> set[str]:
+    """Every node name a field run can have (``field_graph.field_nodes`` of a rehearsal with
+    the scripted operator and the live view, and of a real run)."""
+    from lightplace_ros.field_graph import FieldOptions, field_nodes
+    return {node.name for options in (FieldOptions(), FieldOptions(
+        rehearsal=True, operator="scripted", foxglove_port=0)) for node in field_nodes(options)}
+
+
+def check_sections_name_nodes(parameters: dict, path: Path) -> None:
+    """UsageError for a section that names no node of the field graph (``planer:``): no node
+    reads it, so its values would be ignored without a word (a node warns only about the
+    names it does not have in its own section)."""
+    names = field_node_names()
+    for section in parameters:
+        name = str(section).strip("/")
+        if name == "**" or "*" in name or name in names:
+            continue
+        raise UsageError(f"params file {path}: section {section!r} names no node of the field "
+                         f"graph, so no node would read it (a misspelt node name?); its nodes "
+                         f"are /** (every node), {', '.join(sorted(names))}")
+
+
 def check_values_the_run_sets(parameters: dict, path: Path) -> None:
     """UsageError for a params-file value the run would replace by its own (``field_survey:
     survey_budget: 30`` is ``--survey-budget``'s to set)."""
@@ -214,6 +236,7 @@ def check_before_start(path: Path, options, part: str, device_flag: bool = False
     except (ValueError, FieldRunError) as exc:
         raise UsageError(str(exc) if isinstance(exc, FieldRunError) else f"params file {exc}") \
             from None
+    check_sections_name_nodes(parameters, path)
     check_value_types(parameters, path)
     check_node_values(parameters, path)
     check_values_the_run_sets(parameters, path)
