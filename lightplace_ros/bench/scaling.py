@@ -231,6 +231,7 @@ GROWTH = (("predicted map", "light", "predicted"), ("truth", "light", "truth"),
           ("first placement", "light", "first_brightness"),
           ("light and placement peak memory", "light", "peak_bytes"),
           ("compute per step", "mission", "step"),
+          ("process CPU per step", "mission", "step_cpu"),
           ("mission peak memory", "mission", "peak_bytes"))
 
 
