@@ -243,3 +243,23 @@ def test_snapshot_rows_are_checked():
     block = BeliefSnapshot(np.zeros(4), cov[np.ix_([0, 2], [0, 2])], 0.1, rows=[0, 2],
                            variance=np.ones(4))
     assert list(block.column_of) == [0, -1, 1, -1] and list(snap.column_of) == [0, 1, 2, 3]
+
+
+def test_a_block_snapshot_travels_as_itself():
+    """belief/snapshot carries either form (whole rows, or the rows at their own columns: a
+    large map's); the planner node reads back the one sent, bit for bit."""
+    pytest.importorskip("rclpy")
+    from lightplace_ros import conversions
+    from lightplace_ros.core.decision.planner import reachable_positions
+
+    world = World(nx=9, ny=9, spacing=0.35, obstacles=(Box(1.2, 1.4, 0.2, 0.4),))
+    cov = se_covariance(world, 4.0, 0.6)
+    rows = reachable_positions(world, int(world.free_cells[10]), 3)
+    mean = np.random.default_rng(1).normal(0, 1, len(cov))
+    for sent in (BeliefSnapshot(mean, cov[rows], 0.1, rows=rows, variance=np.diag(cov)),
+                 BeliefSnapshot(mean, cov[np.ix_(rows, rows)], 0.1, rows=rows,
+                                variance=np.diag(cov))):
+        got = conversions.snapshot_from_msg(conversions.snapshot_to_msg(world, sent, 3, 1, None))
+        assert got.covariance.shape == sent.covariance.shape
+        for field in ("mean", "covariance", "rows", "variance", "column_of"):
+            assert np.array_equal(getattr(got, field), getattr(sent, field)), field
