@@ -22,7 +22,13 @@ used here: a grid is refused before its obstacles are drawn). Float64 throughout
 
 Calibrated against the peak RSS of 3-step missions (25x25 to 50x50 grids) and, for the sparse
 belief, of 90-measurement runs at 40x40 to 150x150 (``bench.belief.scaling_row``); the estimate
-is meant to be on the safe side. This is the one place to change when large grids get cheaper.
+is meant to be on the safe side. Against whole missions on the warehouse levels (VmHWM, 30-100
+steps, issue 34) it is 2.9-4.9x the peak: 434 MiB vs 151 MiB at 20x20 (baseline, 3 steps;
+test_footprint checks this one), 848 vs 230 at 57x57 (baseline), 1755 vs 376-431 at 100x100
+(baseline, proposed-improved), 3517 vs 630-712 at 150x150 (baseline 30 steps, proposed-improved
+100 steps); most of the margin is the belief's term, sized for ``MEASUREMENTS`` (1000) readings
+where these missions took 30-100, and ``BASE_BYTES`` (a 13x13 mission peaks at 173 MiB).
+This is the one place to change when large grids get cheaper.
 """
 from __future__ import annotations
 
