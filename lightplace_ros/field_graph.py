@@ -155,11 +155,19 @@ class FieldOptions:
     level: str = ""
 
     def mission_overrides(self) -> dict:
-        """The mission parameters the options set for every node (system and level)."""
+        """The mission parameters the options set for every node (system and level; the
+        level's grid too, ``grid_nx`` and ``grid_ny``, which every node checks against its
+        level, so a room of another size needs no params file of its own; a level that does
+        not load is left to the nodes' own refusal)."""
+        from lightplace_ros.core.light.scenario import load_level
         from lightplace_ros.core.settings import system_settings
         values = system_settings(self.system) if self.system else {}
         if self.level:
             values["level"] = self.level
+            try:
+                values["grid_nx"], values["grid_ny"] = (int(n) for n in load_level(self.level).grid)
+            except ValueError:
+                pass
         return values
 
     @classmethod

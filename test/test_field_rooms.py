@@ -101,3 +101,20 @@ def test_an_unknown_system_is_refused_before_any_folder(tmp_path):
     with pytest.raises(FieldRunError, match="system must be one of"):
         prepare_run(tmp_path / "none.yaml", FieldOptions(system="best"), tmp_path / "runs")
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_level_of_another_size_brings_its_grid_into_the_run(tmp_path):
+    """``--level warehouse57`` with the package's 13x13 field params file (issue 34): the run's
+    params file gets the level's grid for every node (each checks grid_nx/grid_ny against its
+    level) instead of a refusal that needed a params file of its own."""
+    import argparse
+
+    from field_helpers import FIELD_PARAMS
+
+    from lightplace_ros.cli.field import _with_system_and_level
+    args = argparse.Namespace(level="warehouse57", system=None, config_dir=str(tmp_path))
+    options = _with_system_and_level(args, FieldOptions(rehearsal=True, operator="scripted"))
+    run = prepare_run(FIELD_PARAMS, options, tmp_path / "runs")
+    everyone = _params(run.folder)["/**"]["ros__parameters"]
+    assert (everyone["grid_nx"], everyone["grid_ny"]) == (57, 57)
+    assert load_level(everyone["level"]).grid == (57, 57)

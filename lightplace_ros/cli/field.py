@@ -49,8 +49,9 @@ def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True
                              "params file's (docs/concepts.md, The systems; default: the params "
                              "file's settings)")
     parser.add_argument("--level", default=None, metavar="NAME_OR_FILE",
-                        help="the room: field (two unknown lights), field-no-unknown, or a "
-                             "level file (default: the params file's)")
+                        help="the room: field (two unknown lights), field-no-unknown, another "
+                             "level of params/levels (warehouse57) or a level file; its grid "
+                             "replaces the params file's (default: the params file's)")
     parser.add_argument("--no-survey", action="store_true",
                         help="end after the last step, without the final survey")
     parser.add_argument("--survey-budget", type=checks.positive_int, default=0, metavar="N",
@@ -111,7 +112,7 @@ def run_field(args: argparse.Namespace, options) -> int:
     params_file = checks.yaml_mapping_file("--params-file", named)
     runs_dir = args.runs_dir if args.resume else checks.folder_to_make("--runs-dir", args.runs_dir)
     overrides = {} if args.steps is None else {"steps": args.steps}
-    options = _with_system_and_level(args, options, params_file)
+    options = _with_system_and_level(args, options)
     if getattr(args, "seed", None) is not None:      # rehearse --seed
         if args.resume:
             raise UsageError("--seed cannot change a resumed run (it keeps its own settings)")
@@ -253,23 +254,18 @@ def survey_scale(args: argparse.Namespace) -> dict:
     return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
 
 
-def _with_system_and_level(args: argparse.Namespace, options, params_file: Path):
-    """``options`` with ``--system`` and ``--level`` (the level checked: it loads and its grid
-    is the params file's), UsageError otherwise."""
+def _with_system_and_level(args: argparse.Namespace, options):
+    """``options`` with ``--system`` and ``--level`` (the level checked: it loads and fits in
+    memory), UsageError otherwise. A level of another size than the params file's room
+    (``--level warehouse57`` with the field params file) brings its grid
+    (``FieldOptions.mission_overrides``): no params file of its own is needed."""
     from dataclasses import replace
 
-    from lightplace_ros.core.params import read_yaml
     from lightplace_ros.field_config import field_level
     level = ""
     if args.level is not None:
         level = field_level(args.level, args.config_dir)
-        task_level = checks.level_that_fits("--level", level)
-        everyone = (read_yaml(params_file).get("/**") or {}).get("ros__parameters") or {}
-        grid = (everyone.get("grid_nx"), everyone.get("grid_ny"))
-        if None not in grid and tuple(grid) != tuple(task_level.grid):
-            raise UsageError(f"--level {args.level}: its grid is {task_level.grid[0]}x"
-                             f"{task_level.grid[1]}, the params file's {grid[0]}x{grid[1]} "
-                             f"({params_file})")
+        checks.level_that_fits("--level", level)
     return replace(options, system=args.system or "", level=level)
 
 
