@@ -2,7 +2,10 @@
 36, "fail before the start"): a value the nodes would refuse after the start (exit 1, a dead
 run folder) or wait on forever is one line and exit 2 here, before a run folder is made.
 
-- the params file has ROS's shape (node: ros__parameters: {name: value});
+- the params file has ROS's shape (node: ros__parameters: {name: value}), and each section
+  names a node of the field graph (``planer:`` would be read by no node);
+- no value in it is one the run sets itself (``field_survey: survey_budget`` is
+  ``--survey-budget``'s: it would be ignored);
 - its values have the types of the package's ``params/field.yaml`` as ROS types them
   (``sensor_intensity_constant: abc``, ``steps: "three"``, ``buffer_timeout: 5`` for a
   double), and pass the rules the nodes declare their parameters with
@@ -12,6 +15,9 @@ run folder) or wait on forever is one line and exit 2 here, before a run folder 
 - a real run's sensor device exists and is a character device (not a folder, a FIFO, a file);
 - the operator page's and the live view's address and port can be listened on, the ports in
   1..65535 (0: any free port).
+
+``lightplace launch`` checks a graph file's field nodes with the same node rules
+(``check_graph_values``).
 """
 from __future__ import annotations
 
