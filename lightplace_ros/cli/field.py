@@ -54,8 +54,8 @@ def add_field_arguments(parser: argparse.ArgumentParser, real_robot: bool = True
                              "replaces the params file's (default: the params file's)")
     parser.add_argument("--no-survey", action="store_true",
                         help="end after the last step, without the final survey")
-    parser.add_argument("--survey-budget", type=checks.positive_int, default=0, metavar="N",
-                        help="survey at most N cells, spread over the free cells (default: "
+    parser.add_argument("--survey-budget", type=checks.non_negative_int, default=0, metavar="N",
+                        help="survey at most N cells, spread over the free cells (default 0: "
                              "every cell)")
     parser.add_argument("--survey-stride", type=checks.positive_int, default=1, metavar="K",
                         help="survey every K-th column and row of cells (default 1: every cell)")
@@ -244,14 +244,6 @@ def foxglove_bind(args: argparse.Namespace) -> str:
     if refusal:
         raise UsageError(f"--foxglove-bind {host!r}: {refusal}")
     return host
-
-
-def survey_scale(args: argparse.Namespace) -> dict:
-    """``FieldOptions``' survey at scale from ``--survey-budget`` / ``--survey-stride``."""
-    if args.no_survey and (args.survey_budget or args.survey_stride != 1):
-        raise UsageError("--survey-budget and --survey-stride scale the survey: drop "
-                         "--no-survey")
-    return {"survey_budget": args.survey_budget, "survey_stride": args.survey_stride}
 
 
 def _with_system_and_level(args: argparse.Namespace, options):
