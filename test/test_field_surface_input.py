@@ -433,3 +433,17 @@ def test_a_typed_move_to_no_position_is_refused_by_the_prompt(line):
     answer = parse_answer(line, 2, 7)
     assert answer.kind == "invalid" and "X and Y must be finite numbers" in answer.error
     assert parse_answer("m 1 0.5 1e-3", 2, 7).kind == "move"
+
+
+def test_a_run_folder_entry_of_the_wrong_kind_is_refused_before_a_start_is_recorded(
+        run_folder, capsys):
+    """``logs`` made a file by hand: the resume failed with exit 1 ('Not a directory') after
+    it had recorded a start; now one line, exit 2, the record untouched."""
+    from lightplace_ros.cli import main
+    folder, _ = run_folder
+    record = (folder / "run_record.yaml").read_text()
+    (folder / "logs").write_text("not a folder")
+    assert main(["field", "--resume", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "logs is a file, not a folder" in err, err
+    assert (folder / "run_record.yaml").read_text() == record

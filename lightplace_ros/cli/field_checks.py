@@ -262,6 +262,24 @@ def check_before_start(path: Path, options, part: str, device_flag: bool = False
                      int(options.foxglove_port))
 
 
+#: what a run folder holds, by kind (``core.params.path_kind_problem``), where it is there
+RUN_FOLDER_LAYOUT = {"checkpoints": "folder", "logs": "folder", "params.yaml": "file",
+                     "run.yaml": "file", "level.yaml": "file", "run_record.yaml": "file"}
+
+
+def check_layout(folder: Path) -> None:
+    """UsageError naming the first entry of a run folder about to be resumed that is of the
+    wrong kind (``logs`` made a file by hand: the start failed after it was recorded)."""
+    from lightplace_ros.core.params import path_kind_problem
+    for name, want in RUN_FOLDER_LAYOUT.items():
+        path = folder / name
+        if path.exists() or path.is_symlink():
+            problem = path_kind_problem(path, want)
+            if problem:
+                raise UsageError(f"run folder {folder}: {name} {problem}; it was changed by "
+                                 f"hand: put it back, or start a new run")
+
+
 def hold_run_folder(args, folder, rehearsal: bool | None = None) -> "object":
     """Lock the run folder ``folder`` for this command until it exits (UsageError naming the
     holder when a graph runs on it); says so when it takes over a dead holder's lock. With
@@ -278,6 +296,7 @@ def hold_run_folder(args, folder, rehearsal: bool | None = None) -> "object":
     try:
         if rehearsal is not None:
             check_kind_of(folder, "rehearsal" if rehearsal else "field")
+            check_layout(folder)
         lock = acquire_lock(folder, " ".join(["lightplace", *sys.argv[1:]]))
     except RunFolderError as exc:
         raise UsageError(str(exc)) from None
