@@ -175,7 +175,7 @@ def _lattice_world(reflections: int = 1):
 def test_nelder_mead_lattice_is_the_transport_basis_of_the_cutoff_model():
     """CutoffLattice (Nelder-Mead's maps on a cut-off level) is a transport basis of the
     cut-off model built on demand: the same blend of the same node maps, whatever was asked
-    before (a node's map is computed alone)."""
+    before."""
     from lightplace_ros.core.light.transport import TransportBasis
     world, maps = _lattice_world()
     lattice = CutoffLattice(maps, 0.175)

@@ -75,8 +75,9 @@ class CutoffLattice:
     lattice), this one here, built on demand, since Nelder-Mead moves every light a little at
     every step and the exact cut-off map of each moved light (~2.5 ms) would cost every
     evaluation ~0.12 s at 100x100 (49 lights), while nearby nodes are mostly already known.
-    A node's map is computed alone (its window is the node's own), so it does not depend on
-    which nodes were asked before: the same positions give the same value in any process.
+    The nodes an evaluation misses are computed together (``LightModel._compute_windows``; a
+    cut-off map does not depend on the lights computed with it), so the value of a position
+    does not depend on what was asked before.
     Memory: the node maps, at most ``max_bytes`` (least recently used dropped first)."""
 
     def __init__(self, maps: CutoffMaps, spacing: float, max_bytes: int = LATTICE_BYTES) -> None:
@@ -117,20 +118,25 @@ class CutoffLattice:
         weights = np.divide(weights, total, out=np.zeros_like(weights), where=~orphan[:, None])
         return nodes, weights, orphan
 
-    def _node_map(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        entry = self._node_maps.get(k)
-        if entry is not None:
+    def _node_entries(self, ks: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The maps of nodes ``ks``, the missing ones computed in one call (a light's corners
+        share a window; a cut-off map does not depend on the lights computed with it)."""
+        missing = [int(k) for k in dict.fromkeys(ks.tolist()) if k not in self._node_maps]
+        if missing:
+            fresh = self.model._compute_windows(self.nodes[missing], self.points)
+            for k in missing:
+                entry = fresh[self.nodes[k].tobytes()]
+                self.computed += 1
+                self._node_maps[k] = entry
+                self._bytes += entry[0].nbytes + entry[1].nbytes
+        entries = []
+        for k in ks.tolist():
             self._node_maps.move_to_end(k)
-            return entry
-        node = self.nodes[k:k + 1]
-        entry = self.model._compute_windows(node, self.points)[node[0].tobytes()]
-        self.computed += 1
-        self._node_maps[k] = entry
-        self._bytes += entry[0].nbytes + entry[1].nbytes
-        while self._bytes > self.max_bytes and len(self._node_maps) > 1:
+            entries.append(self._node_maps[k])
+        while self._bytes > self.max_bytes and len(self._node_maps) > len(entries):
             _, (idx, val) = self._node_maps.popitem(last=False)
             self._bytes -= idx.nbytes + val.nbytes
-        return entry
+        return entries
 
     def combined(self, positions: np.ndarray, brightness: np.ndarray) -> np.ndarray:
         """(M,) ``brightness @ unit_maps(positions)``: each light's nonzero corner maps,
@@ -139,7 +145,7 @@ class CutoffLattice:
         brightness = np.asarray(brightness, dtype=float)
         nodes, weights, orphan = self._blend(positions)
         used = weights > 0.0
-        entries = [self._node_map(int(k)) for k in nodes[used]]
+        entries = self._node_entries(nodes[used])
         if entries:
             lengths = np.array([e[0].size for e in entries])
             values = (np.concatenate([e[1] for e in entries])
