@@ -73,13 +73,12 @@ target_lights:
 """
 
 
-@pytest.mark.slow(reason="a graph start on a 46x46 hall and its in-process oracle: 89 s wall, "
-                         "13.5 s CPU (own and children) at a load of 43 on 2 cores")
 def test_graph_equals_in_process_mission_on_the_sparse_belief_path(ros_isolation, tmp_path):
     """Past ``dense_limit`` the belief node's snapshot is the block of the reachable cells
     (``core.mission.BLOCK_SNAPSHOT_ABOVE``) and the belief the sparse posterior: the graph's
     result is still the mission's bit for bit, through a re-configuration (step 2) and a step
-    planned on it (step 3)."""
+    planned on it (step 3). Cost: 24 s wall, 11.8 s CPU (own and children) at a load of 18 on
+    2 cores (89 s wall, 13.5 s CPU at a load of 43)."""
     from lightplace_ros.core.belief.params import load_belief_params
     from lightplace_ros.core.light.scenario import make_scenario
     from lightplace_ros.core.mission import BLOCK_SNAPSHOT_ABOVE
