@@ -256,3 +256,27 @@ def test_gp_large_map_path_equals_the_full_covariance_path(monkeypatch):
     _close(rowwise.covariance_diagonal(), np.diag(full.covariance()), "GP covariance diagonal")
     desired = rng.uniform(0, 300, full.n)
     _close(rowwise.log_likelihood(desired), full.log_likelihood(desired), "GP log-likelihood")
+
+
+def test_gp_large_map_rows_reuse_the_last_prior_rows_bit_for_bit(monkeypatch):
+    """The row-wise GP keeps the prior kernel rows of its last covariance_rows call (the
+    planner's diamond moves a cell a step): overlapping, new and repeated positions give the
+    same rows, bit for bit, as a belief asked nothing before, also after new hyperparameters."""
+    monkeypatch.setattr(residual_gp, "FULL_COVARIANCE_CELLS", 0)
+    world = _world(9, 8)
+    rng = np.random.default_rng(7)
+    pred = rng.uniform(0, 300, world.free_cells.size)
+    warm, fresh = ResidualGPBelief(world, GPParams()), ResidualGPBelief(world, GPParams())
+    for b in (warm, fresh):
+        b.set_configuration(0, pred)
+        b.add_measurement(int(world.free_cells[3]), 120.0)
+    warm.covariance_rows(np.array([0, 1, 2, 5]))
+    rows = np.array([2, 5, 9, 2, 30])
+    np.testing.assert_array_equal(warm.covariance_rows(rows), fresh.covariance_rows(rows))
+    for b in (warm, fresh):
+        b.hyper = (b.hyper[0] * 1.5, *b.hyper[1:])
+    other = ResidualGPBelief(world, GPParams())
+    other.set_configuration(0, pred)
+    other.add_measurement(int(world.free_cells[3]), 120.0)
+    other.hyper = warm.hyper
+    np.testing.assert_array_equal(warm.covariance_rows(rows), other.covariance_rows(rows))

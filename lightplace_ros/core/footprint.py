@@ -15,7 +15,8 @@ used here: a grid is refused before its obstacles are drawn). Float64 throughout
   grid's shorter side), a few columns of 2n per measurement of a configuration and the
   covariance rows the planner asks for (``sparse_belief_bytes``), nothing n^2;
 * residual-GP belief: kernel and posterior covariance over the cells (about 4 n^2) up to
-  ``GP_FULL_COVARIANCE_CELLS`` cells; beyond, two m x n arrays for m measurements and the rows;
+  ``GP_FULL_COVARIANCE_CELLS`` cells; beyond, two m x n arrays for m measurements and the rows
+  (the result, its product and the last call's prior rows, kept for the next);
 * measurements: at most ``MEASUREMENTS`` in a mission (the terms above that grow with them);
 * planner: the snapshot's covariance rows of the cells within the planning depth (at most
   ``REACH_ROWS`` of them) and the stacked rows of the joint they are summed from (3 rows x n).
@@ -79,7 +80,7 @@ def mission_peak_bytes(grid: tuple[int, int], spacing: float, dense_limit: int,
     factor_graph = (DENSE_COPIES * (2 * n) ** 2 * FLOAT_BYTES if 2 * n <= dense_limit
                     else sparse_belief_bytes(nx, ny, MEASUREMENTS, rows))
     gp = (GP_COPIES * n * n if n <= GP_FULL_COVARIANCE_CELLS
-          else 2 * MEASUREMENTS * n + 2 * rows * n) * FLOAT_BYTES
+          else 2 * MEASUREMENTS * n + 3 * rows * n) * FLOAT_BYTES
     return {"base": BASE_BYTES,
             "transport basis": light_model_bytes((nx, ny), spacing, light_cutoff),
             "belief": max(factor_graph, gp),

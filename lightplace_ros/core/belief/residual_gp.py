@@ -192,9 +192,28 @@ class ResidualGPBelief(HistoryBelief):
         if not self._large():
             return super().covariance_rows(positions)
         v = self._factor()[1]
-        prior = kernel_rows(self._centres[positions], self._centres, *self.hyper[:2])
+        prior = self._prior_rows(positions)
         with single_threaded_blas():
             return prior - v[:, positions].T @ v
+
+    def _prior_rows(self, positions: np.ndarray) -> np.ndarray:
+        """The prior kernel rows of ``positions``, those of the last call reused (the
+        planner's diamond moves one cell a step, so most rows repeat; a row is the same
+        elementwise arithmetic either way). Memory: one set of rows, kept until the next
+        call (or new hyperparameters)."""
+        last_hyper, last = self.__dict__.get("_prior", (None, {}))
+        if last_hyper != self.hyper:
+            last = {}
+        rows = np.empty((len(positions), self.n))
+        missing = [i for i, p in enumerate(positions.tolist()) if p not in last]
+        if missing:
+            rows[missing] = kernel_rows(self._centres[positions[missing]], self._centres,
+                                        *self.hyper[:2])
+        for i, p in enumerate(positions.tolist()):
+            if p in last:
+                rows[i] = last[p]
+        self._prior = (self.hyper, {p: rows[i] for i, p in enumerate(positions.tolist())})
+        return rows
 
     def covariance_diagonal(self) -> np.ndarray:
         """The diagonal of the covariance of L (on large maps: the variances, unfloored)."""
