@@ -6,6 +6,7 @@ Benchmarks never fail: a slow machine prints a slow number.
 """
 from __future__ import annotations
 
+import resource
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -34,3 +35,16 @@ def median_time(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> f
         times.append(time.perf_counter() - start)
     times.sort()
     return times[len(times) // 2]
+
+
+def peak_rss_bytes() -> int:
+    """This process's peak resident memory (``VmHWM``). Not ``ru_maxrss``: Linux carries that
+    across ``exec``, so a child started by a big parent reports the parent's peak."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from lightplace_ros.bench import BenchRow, median_time
+from lightplace_ros.bench import BenchRow, median_time, peak_rss_bytes
 from lightplace_ros.core.belief.factor_graph import FactorGraphBelief, condition_on_measurement
 from lightplace_ros.core.belief.params import FactorGraphParams
 from lightplace_ros.core.belief.residual_gp import ResidualGPBelief
@@ -151,7 +151,7 @@ def scaling_row(size: int, mode: str = "paper", configs: int = 3, per_config: in
             n_rows.append(reach.size)
     path = "gp" if mode == "gp" else "dense" if b._dense() else "sparse"
     out = {"size": size, "mode": mode, "free": int(b.n), "path": path, "rows_count": int(np.median(n_rows)),
-           "peak_bytes": _peak_bytes()}
+           "peak_bytes": peak_rss_bytes()}
     for k, suffix in enumerate(("", "_cpu")):
         out["setup" + suffix] = setup[k]
         for name, values in (("step", steps), ("rows", rows), ("reconfiguration", recfg)):
@@ -159,17 +159,6 @@ def scaling_row(size: int, mode: str = "paper", configs: int = 3, per_config: in
             out[f"{name}_median{suffix}"] = float(np.median(v))
             out[f"{name}_p95{suffix}"] = float(np.percentile(v, 95))
     return out
-
-
-def _peak_bytes() -> int:
-    try:
-        with open("/proc/self/status", encoding="ascii") as status:
-            for line in status:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0
 
 
 def scaling_row_in_child(size: int, mode: str = "paper", timeout: float = 900.0) -> dict | None:

@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import resource
 import subprocess
 import sys
 import tempfile
@@ -39,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lightplace_ros.bench import BenchRow
+from lightplace_ros.bench import BenchRow, peak_rss_bytes
 from lightplace_ros.bench.scaling_steps import measure, mission_rows
 
 SIZES = (13, 25, 40, 57, 80, 100, 150)
@@ -71,22 +70,6 @@ def level_for(size: int):
         yield str(path)
     finally:
         path.unlink(missing_ok=True)
-
-
-def peak_rss_bytes() -> int:
-    """This process's peak resident memory (``VmHWM``). Not ``ru_maxrss``: Linux carries that
-    across ``exec``, so a child started by a big parent reports the parent's peak."""
-    with open("/proc/self/status", encoding="ascii") as status:
-        for line in status:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-
-def _free_cells(level: str) -> int:
-    """Free cells of the default mission's world on ``level`` (env seed 1, run seed 0)."""
-    from lightplace_ros.core.light.scenario import make_scenario
-    return int(make_scenario(level, 1, 0).world.free_cells.size)
 
 
 def _refused(level: str) -> str | None:

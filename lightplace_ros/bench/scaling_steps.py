@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from lightplace_ros.bench import BenchRow
+from lightplace_ros.bench import BenchRow, peak_rss_bytes
 
 #: the per-step components, in table order
 STEP_COMPONENTS = ("belief", "trigger", "snapshot", "planning")
@@ -32,7 +32,6 @@ def _median_p95(values) -> tuple[float, float]:
 def measure(level: str, steps: int) -> dict:
     """Run the mission on ``level`` (a name or a level file) in this process; its costs as
     plain data."""
-    from lightplace_ros.bench.scaling import _free_cells, peak_rss_bytes
     from lightplace_ros.core.mission import MissionSettings, run_mission
     clocks = [(time.perf_counter(), time.process_time())]
     result = run_mission(MissionSettings(level=level, steps=steps),
@@ -96,3 +95,9 @@ def mission_rows(size: int, got: dict | str, budget: dict) -> list[BenchRow]:
         BenchRow(f"{name}: peak memory of the mission process", got["peak_bytes"],
                  budget.get("memory"), "VmHWM of its process", unit="bytes"),
     ]
+
+
+def _free_cells(level: str) -> int:
+    """Free cells of the default mission's world on ``level`` (env seed 1, run seed 0)."""
+    from lightplace_ros.core.light.scenario import make_scenario
+    return int(make_scenario(level, 1, 0).world.free_cells.size)
