@@ -9,6 +9,8 @@ a person walks the room on what it says.
   cell is its ground (``.`` free, ``#`` obstacle, ``R`` robot) followed by the number of the
   light in it (``*`` for several), so a light inside an obstacle shows as ``#2``, never hiding
   the obstacle; its line says INSIDE AN OBSTACLE.
+  A map wider than the terminal (a hall: 57x57 cells take 177 characters) is drawn in
+  blocks of k x k cells (``:`` a block partly obstacle); the list keeps every light's cell.
 - Lights are numbered from 1 everywhere: map, list, answers and error messages.
 - Anything typed while no prompt is open is discarded (and said so), and so is anything typed
   before a prompt appears: only an answer typed after the operator saw the prompt counts.
@@ -36,6 +38,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import shutil
 import signal
 import sys
 import termios
@@ -53,28 +56,51 @@ HELP = ("y ID = every light stands as shown (ID: the configuration id) | m N X Y
         "stands at X Y (metres) | a = abort (mission pauses)")
 
 
-def render_map(world: World, positions: np.ndarray, robot_cell: int | None = None) -> str:
+def render_map(world: World, positions: np.ndarray, robot_cell: int | None = None,
+               width: int | None = None) -> str:
     """The grid, top row (largest y) first; columns and rows numbered; each cell its ground
-    (``.``, ``#``, ``R``) and the number of the light in it (``*``: several)."""
-    ground = [["." if world.free_mask[world.cell_of(c, r)] else "#" for c in range(world.nx)]
-              for r in range(world.ny)]
+    (``.``, ``#``, ``R``) and the number of the light in it (``*``: several). A map wider than
+    ``width`` characters (a hall in a terminal: 57x57 cells take 177) is drawn in blocks of
+    k x k cells, the smallest k that fits: a block's ground is ``#`` when all its cells are
+    obstacles, ``:`` when some are, and it is numbered by its first column and row."""
+    k = map_block(world.nx, width)
+    bx, by = -(-world.nx // k), -(-world.ny // k)
+    ground, labels = [], [["" for _ in range(bx)] for _ in range(by)]
+    for br in range(by):
+        rows = range(br * k, min((br + 1) * k, world.ny))
+        ground.append([])
+        for bc in range(bx):
+            cells = [world.cell_of(c, r) for r in rows
+                     for c in range(bc * k, min((bc + 1) * k, world.nx))]
+            free = int(world.free_mask[cells].sum())
+            ground[br].append("." if free == len(cells) else "#" if free == 0 else ":")
     if robot_cell is not None and 0 <= robot_cell < world.n_cells:
         c, r = world.col_row(robot_cell)
-        ground[r][c] = "R"
-    labels = [["" for _ in range(world.nx)] for _ in range(world.ny)]
+        ground[r // k][c // k] = "R"
     for number, p in enumerate(np.asarray(positions, dtype=float).reshape(-1, 2), 1):
         if world.in_workspace(p.reshape(1, 2))[0]:
             c, r = world.col_row(world.nearest_cell(p))
-            labels[r][c] = "*" if labels[r][c] else str(number)
+            labels[r // k][c // k] = "*" if labels[r // k][c // k] else str(number)
             if world.in_obstacle(p.reshape(1, 2))[0]:
-                ground[r][c] = "#"   # the light's own spot, even where the cell centre is free
-    lines = ["      " + "".join(f"{c:<3d}" for c in range(world.nx))]
-    for r in reversed(range(world.ny)):
-        lines.append(f"{r:3d}   " + "".join(f"{ground[r][c]}{labels[r][c]:<2}"
-                                            for c in range(world.nx)).rstrip())
+                ground[r // k][c // k] = "#"   # the light's own spot, even where the cell is free
+    lines = ["      " + "".join(f"{c:<3d}" for c in range(0, world.nx, k))]
+    for br in reversed(range(by)):
+        lines.append(f"{br * k:3d}   " + "".join(f"{ground[br][bc]}{labels[br][bc]:<2}"
+                                                 for bc in range(bx)).rstrip())
     lines.append("      R robot, # obstacle, .N light N, #N light N INSIDE AN OBSTACLE, "
                  "* several lights in one cell")
+    if k > 1:
+        lines.append(f"      each mark is a block of {k}x{k} cells (: partly obstacle)")
     return "\n".join(lines)
+
+
+def map_block(nx: int, width: int | None) -> int:
+    """The side k of the blocks of cells one map mark stands for: 1, or the smallest k whose
+    map of ``nx`` columns (6 characters of row numbers, 3 a mark) fits in ``width``."""
+    k = 1
+    while width is not None and k < nx and 6 + 3 * -(-nx // k) > width:
+        k += 1
+    return k
 
 
 def describe_lights(world: World, positions: np.ndarray, brightness: np.ndarray | None) -> str:
@@ -176,7 +202,8 @@ class Prompt:
 
     def _show(self, now: float) -> None:
         pl = self.placement
-        self._say(render_map(self.world, pl.positions, self.robot_cell))
+        self._say(render_map(self.world, pl.positions, self.robot_cell,
+                             shutil.get_terminal_size().columns))
         self._say(describe_lights(self.world, pl.positions, pl.brightness))
         self._say(HELP)
         self.stdout.write(f"confirm configuration {pl.config_id}? [y {pl.config_id} / "
