@@ -9,7 +9,10 @@ sensor changes. Velocities are clipped to the Kobuki's limits and a command olde
 slip (0 = stuck: every command is ignored), for tests of slow and blocked goals.
 ``time_scale`` (> 0) runs the robot that many times faster: each tick integrates
 ``dt * time_scale`` (the reported twist is the speed per second of the clock), so a rehearsal
-of a whole field run fits in minutes.
+of a whole field run fits in minutes. ``command_timeout`` is the robot's time too (the clock's
+divided by ``time_scale``): a driver that falls behind (a loaded machine) stops the robot after
+as much robot motion as it would at time scale 1, instead of letting it drive on blind for
+``time_scale`` times as far (at 10, under a load of 35, that turned goals into stalls).
 
 The robot's true pose is in the frame ``map``; odometry starts there (frame ``odom`` = ``map``)
 until a driver restart is simulated. ``publish_map_pose`` adds the true pose as AMCL's
@@ -77,7 +80,8 @@ class KobukiStandinNode(Node):
         self.speed_scale = declare_double(self, "speed_scale", 1.0,
                                           "fraction of the commanded speed achieved", 0.0, 1.0)
         self.command_timeout = declare_double(self, "command_timeout", 0.5,
-                                              "stop when no command for this long (s)", 0.0)
+                                              "stop when no command for this long (s of the robot's time: the "
+                                              "clock's times time_scale)", 0.0)
         self.time_scale = declare_double(self, "time_scale", 1.0,
                                          "the robot moves this many times faster",
                                          rule=rule("kobuki", "time_scale"))
@@ -161,7 +165,9 @@ class KobukiStandinNode(Node):
     def on_tick(self) -> None:
         now = self.get_clock().now()
         command = self.command
-        if self.command_time is None or (now - self.command_time).nanoseconds * 1e-9 > self.command_timeout:
+        age = (math.inf if self.command_time is None
+               else (now - self.command_time).nanoseconds * 1e-9)
+        if age * self.time_scale > self.command_timeout:
             command = Command()
         scale = 0.0 if self.dropped else self.speed_scale * self.time_scale
         command = Command(command.linear * scale, command.angular * scale)
