@@ -149,7 +149,8 @@ def uninterrupted(tmp_path_factory, short_params):
     return _outcome(run)
 
 
-#: where the whole rehearsal is killed: (node whose log names the moment, the line)
+#: where the whole rehearsal is killed, in the order the moments come: (node whose log names
+#: the moment, the line); each start but the first is the resume of the one killed before it
 KILL_POINTS = {
     "mid-mission": ("light_sensor", r"measured step 6\b"),
     "operator prompt": ("operator", r"request .*configuration 1\b"),
@@ -157,24 +158,28 @@ KILL_POINTS = {
 }
 
 
-@pytest.mark.slow(reason="a killed and a resumed rehearsal (12 steps, 50-stop survey), and once "
-                         "for the module the uninterrupted one")
-@pytest.mark.parametrize("point", list(KILL_POINTS))
+@pytest.mark.slow(reason="one rehearsal (12 steps, 50-stop survey) killed with SIGKILL at three "
+                         "moments and resumed after each, and once for the module the "
+                         "uninterrupted one")
 def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
-        ros_isolation, tmp_path, short_params, uninterrupted, point):
+        ros_isolation, tmp_path, short_params, uninterrupted):
+    """Killed whole mid-mission, then (its resume) at the operator's prompt, then (the next
+    resume) mid-survey: each ``--resume`` goes on from the checkpoints, and the last one ends
+    with the uninterrupted run's measurements, configurations and survey."""
     runs = tmp_path / "runs"
-    first = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
-                            TIME_SCALE, *BUDGET, "-q", name="first")
-    node, line = KILL_POINTS[point]
-    wait_for_log(first, node, line, 600)
-    kill_all(first)
-    folder = first.folder
-    assert not (folder / "field_result.json").exists()
-    second = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q", name="second")
-    assert second.wait(900) == 0, second.stderr()[-4000:]
-    assert second.folder == folder and (folder / "bag_2.mcap").is_file()
-    assert _outcome(second) == uninterrupted
-    measured = [int(s) for s in re.findall(r"measured step (\d+)", second.log("light_sensor"))]
+    run = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
+                          TIME_SCALE, *BUDGET, "-q", name="start_1")
+    folder = run.folder
+    for number, (point, (node, line)) in enumerate(KILL_POINTS.items(), start=2):
+        wait_for_log(run, node, line, 600, this_start=True)
+        kill_all(run)
+        assert not (folder / "field_result.json").exists(), point
+        run = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q",
+                              name=f"start_{number}")
+    assert run.wait(900) == 0, run.stderr()[-4000:]
+    assert run.folder == folder and (folder / f"bag_{len(KILL_POINTS) + 1}.mcap").is_file()
+    assert _outcome(run) == uninterrupted
+    measured = [int(s) for s in re.findall(r"measured step (\d+)", run.log("light_sensor"))]
     assert len(measured) == len(set(measured)), "a step was measured twice"
 
 
