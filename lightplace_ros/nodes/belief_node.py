@@ -2,7 +2,9 @@
 
 Consumes ``light_configuration`` and ``measurement``, publishes after every event
 ``belief/snapshot`` (lightplace_msgs/BeliefSnapshot: what the planner scores hypothetical
-measurements with, the covariance rows of the cells within its depth of the robot's cell) and
+measurements with: the covariance rows of the cells within its depth of the robot's cell, or
+above ``core.mission.BLOCK_SNAPSHOT_ABOVE`` free cells only their block among those cells, the
+only entries the search reads: ``covariance`` is then len(rows) x len(rows)) and
 ``belief`` (lightplace_msgs/BeliefState: mean/std of L, L^u, L^s and the log-likelihood of the
 desired map, for the trigger and viewers), plus for viewers ``belief/mean_map``,
 ``belief/std_map`` and ``belief/error_map`` (|mean - desired|) as nav_msgs/OccupancyGrid on the
