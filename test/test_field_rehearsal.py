@@ -169,10 +169,10 @@ def test_rehearsal_killed_with_sigkill_resumes_to_the_uninterrupted_result(
     runs = tmp_path / "runs"
     run = start_rehearsal(ros_isolation, runs, "--params-file", short_params, "--time-scale",
                           TIME_SCALE, *BUDGET, "-q", name="start_1")
-    folder = run.folder
     for number, (point, (node, line)) in enumerate(KILL_POINTS.items(), start=2):
         wait_for_log(run, node, line, 600, this_start=True)
         kill_all(run)
+        folder = run.folder             # made by the first start, the same for every resume
         assert not (folder / "field_result.json").exists(), point
         run = start_rehearsal(ros_isolation, runs, "--resume", str(folder), "-q",
                               name=f"start_{number}")
