@@ -122,6 +122,8 @@ def test_a_pose_gap_stops_the_robot_and_the_goal_drives_on_when_the_driver_is_ba
             p.spin_until(lambda: _age(p, p.odoms[-1]) > 1.5, 10.0, "odometry to stop", [run])
             result = p.goal(2, route[0], [run])
             assert result.success and result.cell == route[0], result.message
+            # the cell pose is another topic than the goal's result: it may come just after it
+            p.spin_until(lambda: len(p.poses) >= 3, 10.0, "the third cell pose", [run])
             assert [m.cell for m in p.poses] == [start, route[2], route[0]]
         finally:
             p.close()

@@ -79,7 +79,8 @@ def test_sparse_belief_estimate_covers_its_arrays():
 
 
 def test_estimate_bounds_the_measured_peak_of_a_small_cutoff_mission(tmp_path):
-    """The estimate against a real peak (VmHWM, ru_maxrss of a fresh process): a 3-step
+    """The estimate against a real peak (VmHWM of a fresh process; not ru_maxrss, which a
+    child inherits from a big parent across exec, as from a pytest-xdist worker): a 3-step
     baseline mission on a 20x20 warehouse (cut-off light model, residual GP, the Nelder-Mead
     lattice and margin table) stays below it, and it is not 10x the peak either."""
     import json
@@ -89,10 +90,11 @@ def test_estimate_bounds_the_measured_peak_of_a_small_cutoff_mission(tmp_path):
     from lightplace_ros.core.light import warehouse
     level = tmp_path / "warehouse20.yaml"
     level.write_text(warehouse.level_text(20))
-    code = ("import json, resource, sys\n"
+    code = ("import json, sys\n"
+            "from lightplace_ros.bench import peak_rss_bytes\n"
             "from lightplace_ros.core.mission import MissionSettings, run_mission\n"
             "run_mission(MissionSettings.for_system('baseline', level=sys.argv[1], steps=3))\n"
-            "print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024))\n")
+            "print(json.dumps(peak_rss_bytes()))\n")
     done = subprocess.run([sys.executable, "-c", code, str(level)], capture_output=True,
                           text=True, timeout=600, check=True)
     peak = json.loads(done.stdout.strip().splitlines()[-1])
