@@ -65,7 +65,7 @@ from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
 from lightplace_ros.core.settings import system_of
 from lightplace_ros.nodes._goals import ResentGoal
 from lightplace_ros.core.node_rules import rule
-from lightplace_ros.nodes._spin import NodeFinished, declare, run_node
+from lightplace_ros.nodes._spin import NodeFinished, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_checkpoint, declare_double,
                                                      declare_mission_parameters)
@@ -323,7 +323,7 @@ def _writable_json(path: str) -> bool:
 
 
 def main(args=None):
-    return run_node(FieldSurveyNode, args)
+    return run_node(FieldSurveyNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

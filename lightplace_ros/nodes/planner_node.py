@@ -41,6 +41,7 @@ passes (a timeout, a pose gap or jump), or a re-plan that finds no move, pauses 
 """
 from __future__ import annotations
 
+import scipy.stats  # noqa: F401 - the planner's t-test (imported lazily by core): at start, not in plan 1
 from action_msgs.msg import GoalStatus
 from nav_msgs.msg import Path
 from rclpy.action import ActionClient

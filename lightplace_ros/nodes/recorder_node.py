@@ -13,6 +13,10 @@ and logs which, so the streams recorded before the restart (``odom``, raw readin
 ``/diagnostics``) stay in the earlier file; one cut off by a SIGKILL reads up to its last
 flushed chunk (``--allow-truncated``).
 
+Both times of a message in the bag, log and publish, are when the recorder took it: on rclpy
+7.1's events executor (``nodes/_spin.py``, on which this node runs) a callback cannot have the
+message's info, which holds the publisher's send time.
+
 Subscriptions are raw (the CDR bytes go to the bag untouched) with the publishers' QoS:
 transient local when every publisher offers it (so a late recorder still gets the history),
 reliable unless a publisher is best effort. On SIGINT/SIGTERM it drains what is still
@@ -35,7 +39,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from lightplace_ros.bag.writer import CHUNK_SIZE, FLUSH_PERIOD_S, BagWriter
 from lightplace_ros.core.node_rules import rule
-from lightplace_ros.nodes._spin import ParameterError, command_line_parameters, declare
+from lightplace_ros.nodes._spin import (ParameterError, command_line_parameters, declare,
+                                        events_executor)
 
 MISSION_METADATA = "lightplace_mission"
 EXCLUDED = ("/rosout", "/parameter_events")
@@ -144,10 +149,9 @@ class RecorderNode(Node):
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT)
         self.writer.add_topic(topic, type_name, [profile_dict(q) for q in offered])
 
-        def on_message(data: bytes, info: dict) -> None:
+        def on_message(data: bytes) -> None:
             now = time.time_ns()
-            self.writer.write(topic, data, info.get("received_timestamp") or now,
-                              info.get("source_timestamp") or now)
+            self.writer.write(topic, data, now, now)
             self.received += 1
             self.last_received = time.monotonic()
 
@@ -176,15 +180,20 @@ def main(args=None, drain_s: float = 0.3, drain_max_s: float = 3.0,
             raise ParameterError(str(exc)) from None
         print(f"recorder: {exc}", file=sys.stderr, flush=True)
         return 2
+    # the events executor: rclpy's own executor rebuilds its wait set in Python on every turn,
+    # about 1.7 ms of CPU per message recorded (a rehearsal's 260 messages/s took 0.4 of a core)
+    executor = events_executor()
+    executor.add_node(node)
     try:
         while not stop and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         end = time.monotonic() + drain_max_s
         while time.monotonic() < end and time.monotonic() - node.last_received < drain_s:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
     finally:
         node.close()
         node.get_logger().info(f"recorded {node.writer.count} messages")
+        executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

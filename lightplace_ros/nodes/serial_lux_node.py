@@ -36,7 +36,7 @@ from lightplace_ros import conversions
 from lightplace_ros.core.field.serial_lines import (DEFAULT_LINE_FORMAT, SKIP_REASONS, LineReader,
                                                    Skipped, compile_line_format)
 from lightplace_ros.nodes._spin import (EXIT_PARAMETER_ERROR, NodeFinished, ParameterError, declare,
-                                        run_node)
+                                        events_executor, run_node)
 from lightplace_ros.core.node_rules import BAUDS, rule
 from lightplace_ros.nodes.mission_parameters import declare_double
 from lightplace_ros.nodes.diagnostics import ERROR, OK, NodeDiagnostics
@@ -48,6 +48,9 @@ SKIP_LOG_PERIOD_S = 5.0
 #: a problem that lasts (a device that stays unreadable) is said again this often (s)
 REPEAT_S = 10.0
 
+
+#: how often the device is read (s): every line waiting is taken, each stamped when read
+POLL_PERIOD_S = 0.02
 
 class DeviceRefused(Exception):
     """The device path can never be read as a sensor (retrying cannot help): exit 2."""
@@ -113,7 +116,7 @@ class SerialLuxNode(Node):
         self.last_reading = self.get_clock().now()
         self.silent_reports = 0
         self._open()
-        self.create_timer(0.02, self._poll)
+        self.create_timer(POLL_PERIOD_S, self._poll)
         self.create_timer(self.reopen_period, self._reopen)
 
     # --- device ---------------------------------------------------------------------------
@@ -209,7 +212,7 @@ class SerialLuxNode(Node):
 
 
 def main(args=None):
-    return run_node(SerialLuxNode, args)
+    return run_node(SerialLuxNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

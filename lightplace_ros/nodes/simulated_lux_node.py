@@ -3,10 +3,11 @@
 Opens a pseudo-terminal and points the symlink ``device_link`` at it (a stale link is
 replaced; a path that exists and is not a symlink is refused), so the unchanged ``serial_lux``
 driver reads it with ``device`` = that link, in whichever order the two start. It writes what
-a lux sketch prints, ``412.53 lx`` lines at ``rate_hz`` x ``time_scale``, of the simulated
-truth of the seeded room (``core.mission.SimulatedEnvironment``: the newest configuration by
-config id on ``light_configuration``) at the robot's cell (its ``odom`` pose in the grid frame
-of ``grid_origin_x/y``, ``grid_yaw``, the bridge's), in sensor units (x
+a lux sketch prints, ``412.53 lx`` lines at ``rate_hz`` x ``time_scale`` (at most
+``MAX_WRITE_HZ``), of the simulated truth of the seeded room
+(``core.mission.SimulatedEnvironment``: the newest configuration by config id on
+``light_configuration``) at the robot's cell (its ``odom`` pose in the grid frame of
+``grid_origin_x/y``, ``grid_yaw``, the bridge's), in sensor units (x
 ``sensor_intensity_constant`` / ``INTENSITY_CONSTANT``). Before the first configuration it
 writes the unknown light alone, and only while the newest ``robot_pose`` is step 0: a
 restarted node's configuration history may still be on its way. The ``banner`` lines go out
@@ -48,11 +49,12 @@ from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_
                                                          reading_line)
 from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
 from lightplace_ros.core.node_rules import rule
-from lightplace_ros.nodes._spin import ParameterError, declare, run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_double, declare_grid_frame,
                                                      declare_mission_parameters)
 from lightplace_ros.nodes.qos import HISTORY
+from lightplace_ros.nodes.serial_lux_node import POLL_PERIOD_S
 
 #: the pty speed this node sets; a driver opening the port sets its own baud rate
 MARK_SPEED = termios.B1200
@@ -62,6 +64,10 @@ MARK_SPEED = termios.B1200
 #: light it holds: with 1024 bytes (~0.2 s of readings at 500/s) a driver that fell behind at a
 #: stop took readings of the cell before it for the new stop (3 stops of 158 in one survey)
 MAX_BACKLOG = 24
+#: lines are written at most this often (Hz): with at most MAX_BACKLOG bytes (two lines)
+#: waiting, a driver reading every POLL_PERIOD_S takes no more than two lines per read, so
+#: ticking faster (a rehearsal's 50 Hz x time scale 10) only cost CPU and delivered no more
+MAX_WRITE_HZ = 2 / POLL_PERIOD_S
 DEFAULT_BANNER = ["lux sensor ready", "mode: continuous high-res"]
 
 
@@ -105,10 +111,11 @@ class SimulatedLuxNode(Node):
                                  self.on_configuration, HISTORY)
         self.create_subscription(CellPose, "robot_pose", self.on_pose, HISTORY)
         self.create_subscription(Odometry, "odom", self.on_odom, 10)
-        self.create_timer(1.0 / (rate * scale), self.on_tick)
+        rate = min(rate * scale, MAX_WRITE_HZ)
+        self.create_timer(1.0 / rate, self.on_tick)
         self.get_logger().info(f"simulated lux sensor on {self.link} -> {os.ttyname(self.slave)}: "
                                f"level {scenario.level.name}, env {self.settings.env_seed}, "
-                               f"seed {self.settings.seed}, {rate * scale:g} readings/s")
+                               f"seed {self.settings.seed}, {rate:g} readings/s")
 
     def _declare_banner(self) -> list[str]:
         value = self.declare_parameter("banner", DEFAULT_BANNER, ParameterDescriptor(
@@ -213,7 +220,7 @@ class SimulatedLuxNode(Node):
 
 
 def main(args=None):
-    return run_node(SimulatedLuxNode, args)
+    return run_node(SimulatedLuxNode, args, executor_factory=events_executor)
 
 
 if __name__ == "__main__":

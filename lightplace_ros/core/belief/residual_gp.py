@@ -27,7 +27,6 @@ import math
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
-from scipy.optimize import minimize
 
 from lightplace_ros.core.belief.factor_graph import HistoryBelief, single_threaded_blas
 from lightplace_ros.core.belief.params import GP_FULL_COVARIANCE_CELLS, GPParams
@@ -110,6 +109,7 @@ class ResidualGPBelief(HistoryBelief):
     def fit_hyperparameters(self) -> tuple[float, float, float]:
         """Maximise the log marginal likelihood over (lengthscale, signal, noise) from the current
         values (L-BFGS-B in log space, bounded); sets and returns the new hyperparameters."""
+        from scipy.optimize import minimize     # here: 0.3 s of every importer's start
         x = self._centres[self._positions]
         r = np.asarray(self._residuals)
         res = minimize(lambda t: -log_marginal_likelihood(x, r, *np.exp(t)), np.log(self.hyper),

@@ -29,7 +29,6 @@ from functools import cached_property
 from typing import Protocol
 
 import numpy as np
-from scipy.optimize import linprog, lsq_linear
 
 from lightplace_ros.core.light.world import Box, Circle, World
 
@@ -222,6 +221,8 @@ def optimal_brightness(maps: np.ndarray, target: np.ndarray,
     common factor (b is unchanged) to keep HiGHS well conditioned for sensor units in the
     thousands.
     """
+    # imported here: scipy.optimize costs 0.3 s of the start of every process importing this
+    from scipy.optimize import linprog, lsq_linear
     if norm == "l2":
         b = np.clip(lsq_linear(maps.T, target, bounds=(0.0, 1.0), method="bvls").x, 0.0, 1.0)
         return b, float(residual_cost(target - b @ maps, "l2"))
@@ -250,6 +251,7 @@ def small_l2_brightness(maps: np.ndarray, target: np.ndarray) -> tuple[np.ndarra
     except np.linalg.LinAlgError:
         return optimal_brightness(maps, target, "l2")
     rhs = np.linalg.solve(upper.T, maps @ target)
+    from scipy.optimize import lsq_linear   # here: as in optimal_brightness
     b = np.clip(lsq_linear(upper, rhs, bounds=(0.0, 1.0), method="bvls").x, 0.0, 1.0)
     return b, float(residual_cost(target - b @ maps, "l2"))
 

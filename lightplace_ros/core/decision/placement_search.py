@@ -40,8 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.spatial import cKDTree
 
 from lightplace_ros.core.decision.placement_problem import (PlacementProblem, best_candidate,
                                                    optimal_brightness, small_l2_brightness)
@@ -91,6 +89,7 @@ class _MarginTable:
         inside = depth > 0
         if np.any(inside):
             fine = problem.fine_lattice
+            from scipy.spatial import cKDTree   # here: scipy.spatial, with optimize 0.3 s of a start
             stand_in[inside] = fine[cKDTree(fine).query(points[inside])[1]]
         self.stand_in = stand_in.reshape(*self.shape, 2)
 
@@ -172,6 +171,7 @@ def nelder_mead(problem: PlacementProblem, positions: np.ndarray, brightness: np
     u0 = np.concatenate([((positions - lo) / span).ravel(), brightness if fixed is None else []])
     z0 = np.arcsin(np.clip(2.0 * u0 - 1.0, -1.0, 1.0))
     simplex = np.vstack([z0, z0 + initial_step * np.eye(n_vars)])
+    from scipy.optimize import minimize   # here: 0.3 s of every importer's start
     result = minimize(cost, z0, method="Nelder-Mead",
                       options={"maxfev": max_evaluations, "maxiter": max_evaluations,
                                "xatol": xatol, "fatol": fatol_relative * problem.scale,

@@ -38,7 +38,6 @@ import warnings
 from typing import Iterable
 
 import numpy as np
-from scipy.stats import ttest_ind
 
 from lightplace_ros.core.decision.planner_base import (BeliefSnapshot, Plan, Planner, PlannerError,
                                                        PlannerParams, entropy, free_neighbours,
@@ -65,6 +64,7 @@ def welch_p(a, b) -> float:
     both = np.concatenate([a, b])
     if np.ptp(both) <= 1e-12 * max(1.0, float(np.max(np.abs(both)))):
         return 1.0
+    from scipy.stats import ttest_ind   # here: scipy.stats costs 0.8 s of every importer's start
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         p = float(ttest_ind(a, b, equal_var=False).pvalue)
