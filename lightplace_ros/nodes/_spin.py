@@ -73,9 +73,14 @@ def events_executor() -> Executor:
     """rclpy's events executor (``rclpy.experimental``, C++): it queues each event as it comes
     instead of rebuilding and scanning a wait set in Python on every turn, which cost the mission
     nodes about a millisecond per message hop (issue 19). The mission nodes on a step's critical
-    path run on it. Caveat: an exception escaping a Future's done-callback ends the process with
+    path run on it, and so do the field nodes that stream (recorder, serial_lux, field_survey,
+    the simulated_lux and kobuki stand-ins: half a rehearsal's CPU went into wait sets).
+    Caveats (rclpy 7.1): an exception escaping a Future's done-callback ends the process with
     SIGSEGV under it (an exception from a subscription or timer callback reaches ``run_node`` as
-    usual), so such callbacks go through ``nodes/_goals.py``'s guard."""
+    usual), so such callbacks go through ``nodes/_goals.py``'s guard; a callback taking the
+    message info raises ``SystemError`` (the recorder's bag times are its own); and a coroutine
+    awaiting a Future is polled in a busy loop, so the nodes whose action servers await one
+    (turtlebot_bridge, the scripted operator) stay on the default executor."""
     from rclpy.experimental import EventsExecutor
     return EventsExecutor()
 

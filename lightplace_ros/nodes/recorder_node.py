@@ -13,9 +13,8 @@ and logs which, so the streams recorded before the restart (``odom``, raw readin
 ``/diagnostics``) stay in the earlier file; one cut off by a SIGKILL reads up to its last
 flushed chunk (``--allow-truncated``).
 
-Both times of a message in the bag, log and publish, are when the recorder took it: on rclpy
-7.1's events executor (``nodes/_spin.py``, on which this node runs) a callback cannot have the
-message's info, which holds the publisher's send time.
+Both times of a message in the bag, log and publish, are when the recorder took it
+(``nodes/_spin.py``'s ``events_executor``: why).
 
 Subscriptions are raw (the CDR bytes go to the bag untouched) with the publishers' QoS:
 transient local when every publisher offers it (so a late recorder still gets the history),
