@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import resource
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,16 @@ from pathlib import Path
 import pytest
 
 from lightplace_ros import ros_env
+
+#: the reference-points cache (core/evaluation_cache.py) of test runs: shared by both test
+#: processes and kept between runs (its file names hash the code), not the user's ~/.cache
+os.environ.setdefault("LIGHTPLACE_CACHE_DIR",
+                      str(Path(__file__).resolve().parents[1] / ".venv" / "lightplace-cache"))
+# a test run started with Ctrl-C ignored (a shell's background job: `scripts/test.sh &`) passes
+# that on to every program a test starts, and the tests stop programs with Ctrl-C: give it
+# back its default action here, so they inherit that
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @dataclass

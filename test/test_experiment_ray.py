@@ -117,12 +117,10 @@ def sweep_cmd(address: str, out: Path, seeds: int, steps: int) -> list[str]:
 
 
 def start(cmd: list[str]) -> subprocess.Popen:
-    """``cmd`` in the background, in a session of its own (so a kill reaches only it), with
-    Ctrl-C's default action even when this test run was started with SIGINT ignored (as a
-    background job of a shell is)."""
+    """``cmd`` in the background, in a session of its own (so a kill reaches only it; Ctrl-C's
+    action is the default even in a background test run: test/conftest.py)."""
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=RAY_ENV, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            env=RAY_ENV, start_new_session=True)
 
 
 def session_pids(sid: int) -> list[int]:

@@ -28,6 +28,7 @@ import numpy as np
 
 from lightplace_ros.core.decision.placement import place_lights
 from lightplace_ros.core.decision.placement_problem import optimal_brightness
+from lightplace_ros.core.evaluation_cache import cached
 from lightplace_ros.core.light.lighting import LightConfiguration
 from lightplace_ros.core.light.scenario import Scenario
 from lightplace_ros.core.light.transport import TransportBasis
@@ -67,6 +68,15 @@ def reference_points(scenario: Scenario, prediction_basis: TransportBasis) -> Re
               if scenario.world.free_cells.size <= ORACLE_MAX_FREE_CELLS else None)
     return ReferencePoints(all_off=rms(target), floor=rms(np.maximum(unknown - desired, 0.0)),
                            oracle=oracle, unknown_above_desired=float(np.mean(unknown > desired)))
+
+
+def scenario_reference_points(scenario: Scenario) -> ReferencePoints:
+    """``reference_points`` on the scenario's own 1-reflection basis, computed once per
+    scenario and code (``core/evaluation_cache.py``)."""
+    from lightplace_ros.core.mission import transport_basis
+    return cached("reference_points", scenario,
+                  lambda: reference_points(scenario, transport_basis(scenario)),
+                  lambda stored: ReferencePoints(**stored))
 
 
 def oracle_rmse(scenario: Scenario, prediction_basis: TransportBasis) -> float:
@@ -157,9 +167,9 @@ def with_evaluation(result: dict) -> dict:
     scenario (all lights off, hard floor, oracle) and the per-run metrics against them: the
     result document of ``lightplace mission --json`` and of the graph's mission monitor."""
     from lightplace_ros.core.light.scenario import make_scenario
-    from lightplace_ros.core.mission import MissionSettings, transport_basis
+    from lightplace_ros.core.mission import MissionSettings
     settings = MissionSettings(**result["settings"])
     scenario = make_scenario(settings.level, settings.env_seed, settings.seed, settings.regime)
-    refs = reference_points(scenario, transport_basis(scenario))
+    refs = scenario_reference_points(scenario)
     return {**result, "references": refs.to_dict(),
             "metrics": run_metrics(result["rmse_per_step"], result["placement_steps"], refs)}

@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Callable, Protocol
 
-from lightplace_ros.core.evaluation import ReferencePoints, reference_points
+from lightplace_ros.core.evaluation import ReferencePoints, scenario_reference_points
 from lightplace_ros.core.light.scenario import make_scenario
-from lightplace_ros.core.mission import MissionSettings, run_mission, transport_basis
+from lightplace_ros.core.mission import MissionSettings, run_mission
 from lightplace_ros.experiments.results import ResultsFile, result_row, run_key
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -46,7 +46,7 @@ def scenario_references(settings: MissionSettings) -> ReferencePoints:
     if key not in _REFERENCES:
         scenario = make_scenario(settings.level, settings.env_seed, settings.seed,
                                  settings.regime)
-        _REFERENCES[key] = reference_points(scenario, transport_basis(scenario))
+        _REFERENCES[key] = scenario_reference_points(scenario)
     return _REFERENCES[key]
 
 
