@@ -74,7 +74,9 @@ def events_executor() -> Executor:
     instead of rebuilding and scanning a wait set in Python on every turn, which cost the mission
     nodes about a millisecond per message hop (issue 19). The mission nodes on a step's critical
     path run on it, and so do the field nodes that stream (recorder, serial_lux, field_survey,
-    the simulated_lux and kobuki stand-ins: half a rehearsal's CPU went into wait sets).
+    the kobuki stand-in: half a rehearsal's CPU went into wait sets). Not the simulated_lux
+    stand-in: restarted on it mid-rehearsal once, it wrote two lines and then none for 10 min
+    (cause not found; on the default executor it never did).
     Caveats (rclpy 7.1): an exception escaping a Future's done-callback ends the process with
     SIGSEGV under it (an exception from a subscription or timer callback reaches ``run_node`` as
     usual), so such callbacks go through ``nodes/_goals.py``'s guard; a callback taking the

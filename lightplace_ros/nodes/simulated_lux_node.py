@@ -49,7 +49,7 @@ from lightplace_ros.core.field.simulated_sensor import (COMPONENT, Dwell, dwell_
                                                          reading_line)
 from lightplace_ros.core.light.simulated_environment import SimulatedEnvironment
 from lightplace_ros.core.node_rules import rule
-from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.diagnostics import ERROR, NodeDiagnostics
 from lightplace_ros.nodes.mission_parameters import (declare_double, declare_grid_frame,
                                                      declare_mission_parameters)
@@ -220,7 +220,7 @@ class SimulatedLuxNode(Node):
 
 
 def main(args=None):
-    return run_node(SimulatedLuxNode, args, executor_factory=events_executor)
+    return run_node(SimulatedLuxNode, args)
 
 
 if __name__ == "__main__":
