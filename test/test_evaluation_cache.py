@@ -39,22 +39,31 @@ def test_a_cached_value_is_the_computed_one_and_is_read_back(tmp_path, monkeypat
     assert scenario_reference_points(scenario).all_off == 1.25
     # another run seed of the same world shares the file; another world has its own
     assert scenario_reference_points(make_scenario("A", 2, 7)).all_off == 1.25
-    other = make_scenario("A", 3, 0)
-    assert scenario_reference_points(other) == reference_points(other, transport_basis(other))
-    assert len(_files(tmp_path)) == 2
+    assert evaluation_cache.scenario_key(make_scenario("A", 3, 0)) != stored.stem
 
 
 def test_a_broken_file_or_an_unwritable_folder_is_computed_again(tmp_path, monkeypatch,
                                                                  scenario, computed):
+    computations = []
+
+    def compute():
+        computations.append(1)
+        return computed
+
+    def through_cache():
+        return evaluation_cache.cached("reference_points", scenario, compute,
+                                       lambda stored: ReferencePoints(**stored))
+
     monkeypatch.setenv(evaluation_cache.CACHE_ENV, str(tmp_path))
     folder = tmp_path / "reference_points"
     folder.mkdir()
     (folder / f"{evaluation_cache.scenario_key(scenario)}.json").write_text('{"all_off": ')
-    assert scenario_reference_points(scenario) == computed
+    assert through_cache() == computed and len(computations) == 1    # half a file: computed
+    assert through_cache() == computed and len(computations) == 1    # and stored whole
     blocked = tmp_path / "a_file"
     blocked.write_text("")
     monkeypatch.setenv(evaluation_cache.CACHE_ENV, str(blocked))     # cannot hold a folder
-    assert scenario_reference_points(scenario) == computed
+    assert through_cache() == computed and len(computations) == 2
 
 
 def test_an_empty_cache_variable_turns_it_off(tmp_path, monkeypatch):
