@@ -73,10 +73,11 @@ def events_executor() -> Executor:
     """rclpy's events executor (``rclpy.experimental``, C++): it queues each event as it comes
     instead of rebuilding and scanning a wait set in Python on every turn, which cost the mission
     nodes about a millisecond per message hop (issue 19). The mission nodes on a step's critical
-    path run on it, and so do the field nodes that stream (recorder, serial_lux, field_survey,
-    the kobuki stand-in: half a rehearsal's CPU went into wait sets). Not the simulated_lux
-    stand-in: restarted on it mid-rehearsal once, it wrote two lines and then none for 10 min
-    (cause not found; on the default executor it never did).
+    path run on it, and so do the field nodes that stream (recorder, serial_lux, field_survey:
+    half a rehearsal's CPU went into wait sets). Not the stand-ins, whose timers pace the
+    simulated robot: on it, a simulated_lux restarted mid-rehearsal wrote two lines and then none
+    for 10 min, and the kobuki stand-in's 0.25 s checkpoint fell 0.117 m behind its pose once
+    (test_bridge_routes' bound: 0.1 m); causes not found, on the default executor neither did.
     Caveats (rclpy 7.1): an exception escaping a Future's done-callback ends the process with
     SIGSEGV under it (an exception from a subscription or timer callback reaches ``run_node`` as
     usual), so such callbacks go through ``nodes/_goals.py``'s guard; a callback taking the

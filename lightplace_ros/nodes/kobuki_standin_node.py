@@ -49,7 +49,7 @@ from lightplace_ros.core.field import kobuki_model
 from lightplace_ros.core.field.go_to_cell import Command, integrate_unicycle, wrap_angle
 from lightplace_ros.core.field.pose_source import GridFrame
 from lightplace_ros.core.node_rules import rule
-from lightplace_ros.nodes._spin import ParameterError, declare, events_executor, run_node
+from lightplace_ros.nodes._spin import ParameterError, declare, run_node
 from lightplace_ros.nodes.mission_parameters import declare_checkpoint, declare_double
 
 KOBUKI_MAX_LINEAR = 0.7    # m/s
@@ -243,7 +243,7 @@ def _set_pose(pose, x: float, y: float, yaw: float) -> None:
 
 
 def main(args=None):
-    return run_node(KobukiStandinNode, args, executor_factory=events_executor)
+    return run_node(KobukiStandinNode, args)
 
 
 if __name__ == "__main__":
